@@ -1,0 +1,480 @@
+"""The :class:`Block` base class: a block *declares*, the simulator *owns*.
+
+A block declares its input and output ports (name, shape), its continuous and
+discrete state (shape, initial value), its parameters (name, default, shape,
+check), its periodic discrete updates and its zero-crossing events, and for
+each output port which inputs it depends on directly (feedthrough). It then
+implements pure functions of a :class:`LocalContext` ``ctx``:
+
+``ctx.t``
+    time [s] (a float, or a CasADi symbol on the symbolic path)
+``ctx.x``
+    the block's continuous state, shape as declared
+``ctx.z``
+    the block's discrete state, shape as declared
+``ctx.u``
+    dict of input values by port name
+``ctx.p``
+    dict of parameter values by name
+``ctx.xp``
+    the array namespace (:mod:`blocks.backend`), numpy or CasADi
+
+Values never live in the block object, so one block object can be simulated
+with many contexts (save/restore, sweeps, batches, symbolic evaluation).
+
+Example
+-------
+>>> class Leak(Block):
+...     def __init__(self, a=1.0, *, name=None):
+...         super().__init__(name)
+...         self.declare_input("u")
+...         self.declare_state(shape=(), initial=0.0)
+...         self.declare_parameter("a", a, check=positive)
+...         self.declare_output("y", (), self.calc_y, feedthrough=())
+...     def calc_y(self, ctx):
+...         return ctx.x
+...     def derivatives(self, ctx):
+...         return -ctx.p["a"] * ctx.x + ctx.u["u"]
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+from .errors import DeclarationError, ParameterError, UnknownNameError, suggest
+
+__all__ = [
+    "Block",
+    "LocalContext",
+    "InputPort",
+    "OutputPort",
+    "ParameterSpec",
+    "EventSpec",
+    "PeriodicUpdateSpec",
+    "ALL",
+    "positive",
+    "nonnegative",
+    "positive_definite",
+    "finite",
+    "as_shape",
+]
+
+ALL = "all"
+"""Feedthrough marker: the output depends directly on every input."""
+
+Shape = tuple[int, ...]
+
+
+def as_shape(shape: int | Sequence[int] | None) -> Shape:
+    """Normalise ``3``, ``(3,)``, ``[2, 2]`` or ``()`` to a tuple of ints."""
+    if shape is None:
+        return ()
+    if isinstance(shape, (int, np.integer)):
+        return (int(shape),)
+    out = tuple(int(s) for s in shape)
+    if any(s < 0 for s in out):
+        raise DeclarationError(f"negative dimension in shape {out}")
+    return out
+
+
+# ----------------------------------------------------------------------------- checks
+def positive(value: np.ndarray) -> str | None:
+    """Parameter check: every element > 0."""
+    return None if np.all(np.asarray(value) > 0) else "must be > 0"
+
+
+def nonnegative(value: np.ndarray) -> str | None:
+    """Parameter check: every element >= 0."""
+    return None if np.all(np.asarray(value) >= 0) else "must be >= 0"
+
+
+def finite(value: np.ndarray) -> str | None:
+    """Parameter check: every element finite."""
+    return None if np.all(np.isfinite(np.asarray(value, dtype=float))) else "must be finite"
+
+
+def positive_definite(value: np.ndarray) -> str | None:
+    """Parameter check: a symmetric positive-definite matrix (a vector means its diagonal)."""
+    a = np.asarray(value, dtype=float)
+    if a.ndim <= 1:
+        return None if np.all(a > 0) else "must be positive definite (all diagonal entries > 0)"
+    if a.shape[0] != a.shape[1] or not np.allclose(a, a.T, atol=1e-12 * max(1.0, np.abs(a).max())):
+        return "must be a symmetric square matrix"
+    lo = np.linalg.eigvalsh(a).min()
+    return None if lo > 0 else f"must be positive definite (smallest eigenvalue {lo:.3g})"
+
+
+# ----------------------------------------------------------------------------- specs
+@dataclass(frozen=True)
+class InputPort:
+    """A declared input port. ``default`` (or None) is used when left unconnected."""
+
+    block: "Block"
+    name: str
+    shape: Shape
+    default: np.ndarray | None = None
+
+    @property
+    def path(self) -> str:
+        return f"{self.block.name}.{self.name}"
+
+
+@dataclass(frozen=True)
+class OutputPort:
+    """A declared output port; ``feedthrough`` lists the inputs it depends on directly."""
+
+    block: "Block"
+    name: str
+    shape: Shape
+    calc: Callable[["LocalContext"], Any]
+    feedthrough: tuple[str, ...]
+
+    @property
+    def path(self) -> str:
+        return f"{self.block.name}.{self.name}"
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """A declared parameter: default value (as a float array), shape and optional check."""
+
+    name: str
+    default: np.ndarray
+    shape: Shape
+    check: Callable[[np.ndarray], str | None] | None = None
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class PeriodicUpdateSpec:
+    """A discrete update ``z <- update(ctx)`` at ``t = offset + k * period``."""
+
+    period: float
+    offset: float
+    update: Callable[["LocalContext"], Any]
+
+
+@dataclass(frozen=True)
+class EventSpec:
+    """A zero-crossing event of a block.
+
+    ``guard(ctx)`` is a scalar; the event fires when it crosses zero in
+    ``direction`` (+1 rising, -1 falling, 0 both). ``reset(ctx)`` returns
+    ``(x_new, z_new)`` (either may be None: unchanged). ``terminal`` stops the
+    run; with ``error`` set, stopping raises :class:`~blocks.errors.TerminalEventError`
+    with that text.
+    """
+
+    name: str
+    guard: Callable[["LocalContext"], Any]
+    direction: int = 0
+    reset: Callable[["LocalContext"], Any] | None = None
+    terminal: bool = False
+    error: str | None = None
+
+
+class LocalContext:
+    """The view of the simulator's context that one block function sees."""
+
+    __slots__ = ("t", "x", "z", "u", "p", "xp", "block")
+
+    def __init__(self, block: str, xp: Any, t: Any = 0.0, x: Any = None, z: Any = None,
+                 u: dict | None = None, p: dict | None = None) -> None:
+        self.block = block
+        self.xp = xp
+        self.t = t
+        self.x = x
+        self.z = z
+        self.u = {} if u is None else u
+        self.p = {} if p is None else p
+
+    def __repr__(self) -> str:
+        return f"LocalContext(block={self.block!r}, t={self.t!r})"
+
+
+_counter = itertools.count()
+
+
+class Block:
+    """Base class of every block. Subclasses declare in ``__init__`` and implement pure functions.
+
+    Parameters
+    ----------
+    name : str, optional
+        Name of the block inside its diagram (letters, digits, ``_``). Default:
+        the lower-case class name with a unique number.
+
+    Class attributes
+    ----------------
+    symbolic : bool
+        True if every function of the block evaluates on CasADi symbols
+        (``ctx.xp`` is :data:`blocks.backend.CASADI`). Numeric-only blocks
+        (FMUs, arbitrary Python callables) set False and symbolic paths refuse them.
+    """
+
+    symbolic: bool = True
+
+    def __init__(self, name: str | None = None) -> None:
+        if name is None:
+            name = f"{type(self).__name__.lower()}{next(_counter)}"
+        if not isinstance(name, str) or not name or not all(ch.isalnum() or ch == "_" for ch in name):
+            raise DeclarationError(
+                f"invalid block name {name!r}: use letters, digits and '_' (dots separate hierarchy levels)",
+                block=str(name))
+        self.name = name
+        self._inputs: dict[str, InputPort] = {}
+        self._outputs: dict[str, OutputPort] = {}
+        self._params: dict[str, ParameterSpec] = {}
+        self._x_shape: Shape | None = None
+        self._x_initial: Any = None
+        self._z_shape: Shape | None = None
+        self._z_initial: Any = None
+        self._updates: list[PeriodicUpdateSpec] = []
+        self._events: list[EventSpec] = []
+
+    # ------------------------------------------------------------------ declarations
+    def declare_input(self, name: str, shape: int | Sequence[int] = (), default: Any = None) -> InputPort:
+        """Declare an input port.
+
+        Parameters
+        ----------
+        name : str
+            Port name (``u`` for single-input blocks).
+        shape : int or tuple of int
+            Shape of the value, ``()`` for a scalar.
+        default : array_like, optional
+            Value used when the port is left unconnected. Without a default,
+            an unconnected input is a build error.
+        """
+        self._check_new_port(name)
+        shape = as_shape(shape)
+        if default is not None:
+            default = self._coerce(default, shape, f"default of input '{name}'")
+        port = InputPort(self, name, shape, default)
+        self._inputs[name] = port
+        return port
+
+    def declare_output(self, name: str, shape: int | Sequence[int], calc: Callable[[LocalContext], Any],
+                       feedthrough: str | Iterable[str] = ALL) -> OutputPort:
+        """Declare an output port computed by ``calc(ctx)``.
+
+        Parameters
+        ----------
+        feedthrough : "all" or iterable of str
+            Inputs this output depends on directly (at the same instant).
+            ``()`` for an output computed from state and time only, which
+            breaks algebraic loops. Declare it as tightly as you can: loops are
+            found on this port graph.
+        """
+        self._check_new_port(name)
+        if feedthrough == ALL:
+            ft = ALL
+        else:
+            ft = tuple(feedthrough)
+            for f in ft:
+                if f not in self._inputs:
+                    raise DeclarationError(
+                        f"block '{self.name}': output '{name}' declares feedthrough from unknown input '{f}'"
+                        + suggest(f, self._inputs), block=self.name, port=name)
+        port = OutputPort(self, name, as_shape(shape), calc, ft)  # type: ignore[arg-type]
+        self._outputs[name] = port
+        return port
+
+    def declare_state(self, shape: int | Sequence[int], initial: Any = 0.0) -> None:
+        """Declare the block's continuous state.
+
+        Parameters
+        ----------
+        shape : int or tuple of int
+            Shape of ``ctx.x``.
+        initial : array_like or callable
+            Initial value, or ``initial(p) -> array`` computed from the
+            parameter dict (so an initial state can follow a parameter).
+        """
+        if self._x_shape is not None:
+            raise DeclarationError(f"block '{self.name}' declares its continuous state twice", block=self.name)
+        self._x_shape = as_shape(shape)
+        self._x_initial = initial if callable(initial) else self._coerce(initial, self._x_shape, "initial state")
+
+    def declare_discrete_state(self, shape: int | Sequence[int], initial: Any = 0.0) -> None:
+        """Declare the block's discrete state (changed only by updates and event resets)."""
+        if self._z_shape is not None:
+            raise DeclarationError(f"block '{self.name}' declares its discrete state twice", block=self.name)
+        self._z_shape = as_shape(shape)
+        self._z_initial = initial if callable(initial) else self._coerce(initial, self._z_shape, "initial discrete state")
+
+    def declare_parameter(self, name: str, default: Any, shape: int | Sequence[int] | None = None,
+                          check: Callable[[np.ndarray], str | None] | None = None, doc: str = "") -> None:
+        """Declare a parameter (a float array; its value lives in the context).
+
+        Parameters
+        ----------
+        default : array_like
+            Default value; also fixes the shape unless ``shape`` is given.
+        check : callable, optional
+            ``check(value) -> None or message``, e.g. :func:`positive`,
+            :func:`positive_definite`. Run on the default and on every override.
+        """
+        if name in self._params:
+            raise DeclarationError(f"block '{self.name}' declares parameter '{name}' twice",
+                                   block=self.name, parameter=name)
+        value = np.asarray(default, dtype=float)
+        shp = value.shape if shape is None else as_shape(shape)
+        spec = ParameterSpec(name, self._coerce(value, shp, f"parameter '{name}'"), shp, check, doc)
+        self._params[name] = spec
+        self.validate_parameter(name, spec.default)
+
+    def declare_periodic_update(self, period: float, update: Callable[[LocalContext], Any],
+                                offset: float = 0.0) -> None:
+        """Declare ``z <- update(ctx)`` at ``t = offset + k period`` (first at ``offset``, default t = 0).
+
+        All updates due at one instant see the values from before any of them
+        (Drake semantics); the continuous integrator restarts afterwards.
+        """
+        if not (period > 0 and np.isfinite(period)):
+            raise DeclarationError(f"block '{self.name}': update period must be > 0, got {period}",
+                                   block=self.name)
+        if self._z_shape is None:
+            raise DeclarationError(f"block '{self.name}': declare_discrete_state before a periodic update",
+                                   block=self.name)
+        self._updates.append(PeriodicUpdateSpec(float(period), float(offset), update))
+
+    def declare_event(self, name: str, guard: Callable[[LocalContext], Any], direction: int = 0,
+                      reset: Callable[[LocalContext], Any] | None = None, terminal: bool = False,
+                      error: str | None = None) -> None:
+        """Declare a zero-crossing event (see :class:`EventSpec`)."""
+        if direction not in (-1, 0, 1):
+            raise DeclarationError(f"block '{self.name}': event '{name}' direction must be -1, 0 or +1",
+                                   block=self.name)
+        if error is not None:
+            terminal = True
+        self._events.append(EventSpec(name, guard, direction, reset, terminal, error))
+
+    # ------------------------------------------------------------------ behaviour
+    def derivatives(self, ctx: LocalContext) -> Any:
+        """Time derivative of the continuous state (same shape as ``ctx.x``)."""
+        raise NotImplementedError(f"block '{self.name}' declares a continuous state but no derivatives()")
+
+    def start(self, p: dict[str, np.ndarray], t0: float) -> None:
+        """Hook called by the simulator before a run with the run's parameters.
+
+        Numeric-only blocks that wrap an external resource (an FMU instance)
+        acquire or reset it here. Pure blocks do nothing.
+        """
+
+    def stop(self) -> None:
+        """Hook called by the simulator after a run (also after a failed one)."""
+
+    # ------------------------------------------------------------------ introspection
+    @property
+    def input_ports(self) -> dict[str, InputPort]:
+        return dict(self._inputs)
+
+    @property
+    def output_ports(self) -> dict[str, OutputPort]:
+        return dict(self._outputs)
+
+    @property
+    def parameters(self) -> dict[str, ParameterSpec]:
+        return dict(self._params)
+
+    @property
+    def state_shape(self) -> Shape | None:
+        return self._x_shape
+
+    @property
+    def discrete_state_shape(self) -> Shape | None:
+        return self._z_shape
+
+    @property
+    def events(self) -> list[EventSpec]:
+        return list(self._events)
+
+    @property
+    def periodic_updates(self) -> list[PeriodicUpdateSpec]:
+        return list(self._updates)
+
+    def input_port(self, name: str) -> InputPort:
+        try:
+            return self._inputs[name]
+        except KeyError:
+            raise UnknownNameError(f"block '{self.name}' has no input port '{name}'" + suggest(name, self._inputs)
+                                   + f" (inputs: {sorted(self._inputs) or 'none'})",
+                                   block=self.name, port=name) from None
+
+    def output_port(self, name: str) -> OutputPort:
+        try:
+            return self._outputs[name]
+        except KeyError:
+            raise UnknownNameError(f"block '{self.name}' has no output port '{name}'" + suggest(name, self._outputs)
+                                   + f" (outputs: {sorted(self._outputs) or 'none'})",
+                                   block=self.name, port=name) from None
+
+    def initial_state(self, p: dict[str, np.ndarray]) -> np.ndarray | None:
+        """Initial continuous state for parameter values ``p``."""
+        return self._initial(self._x_shape, self._x_initial, p, "initial state")
+
+    def initial_discrete_state(self, p: dict[str, np.ndarray]) -> np.ndarray | None:
+        """Initial discrete state for parameter values ``p``."""
+        return self._initial(self._z_shape, self._z_initial, p, "initial discrete state")
+
+    def validate_parameter(self, name: str, value: Any) -> np.ndarray:
+        """Coerce ``value`` to the declared shape and run the declared check.
+
+        Raises
+        ------
+        ParameterError
+            naming the block and the parameter.
+        """
+        if name not in self._params:
+            raise ParameterError(f"block '{self.name}' has no parameter '{name}'" + suggest(name, self._params)
+                                 + f" (parameters: {sorted(self._params) or 'none'})",
+                                 block=self.name, parameter=name)
+        spec = self._params[name]
+        arr = self._coerce(value, spec.shape, f"parameter '{name}'", error=ParameterError, parameter=name)
+        if not np.all(np.isfinite(arr)):
+            raise ParameterError(f"block '{self.name}': parameter '{name}' must be finite, got {value!r}",
+                                 block=self.name, parameter=name)
+        if spec.check is not None:
+            msg = spec.check(arr)
+            if msg:
+                raise ParameterError(f"block '{self.name}': parameter '{name}' {msg}, got {value!r}",
+                                     block=self.name, parameter=name)
+        return arr
+
+    def check_parameters(self, p: dict[str, np.ndarray]) -> None:
+        """Cross-parameter checks; override to raise :class:`ParameterError` for inconsistent sets."""
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} '{self.name}'>"
+
+    # ------------------------------------------------------------------ helpers
+    def _check_new_port(self, name: str) -> None:
+        if not isinstance(name, str) or not name.isidentifier():
+            raise DeclarationError(f"block '{self.name}': invalid port name {name!r}", block=self.name)
+        if name in self._inputs or name in self._outputs:
+            raise DeclarationError(f"block '{self.name}' declares port '{name}' twice", block=self.name, port=name)
+
+    def _initial(self, shape, initial, p, what):
+        if shape is None:
+            return None
+        value = initial(p) if callable(initial) else initial
+        return self._coerce(value, shape, what)
+
+    def _coerce(self, value, shape, what, error=DeclarationError, parameter=None):
+        try:
+            arr = np.array(value, dtype=float)
+        except (TypeError, ValueError):
+            raise error(f"block '{self.name}': {what} must be numeric, got {value!r}",
+                        block=self.name, parameter=parameter) from None
+        if arr.shape != tuple(shape):
+            if arr.size == int(np.prod(shape)) and (arr.ndim <= 1 or len(shape) <= 1):
+                arr = arr.reshape(shape)
+            else:
+                raise error(f"block '{self.name}': {what} must have shape {tuple(shape)}, got {arr.shape}",
+                            block=self.name, parameter=parameter)
+        return arr

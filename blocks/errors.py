@@ -1,0 +1,157 @@
+"""The typed error hierarchy of bfnn-cosim.
+
+Every error raised on purpose by ``blocks``, ``fmu`` or ``bfnn_blocks`` is a
+:class:`BlocksError`. It carries the hierarchical path of the block involved
+(``robot.wall``), and where relevant the port and parameter names, so that a
+program can react to the culprit and a person can read it in the message.
+"""
+
+from __future__ import annotations
+
+import difflib
+from typing import Any, Iterable, Sequence
+
+__all__ = [
+    "BlocksError",
+    "DeclarationError",
+    "ParameterError",
+    "UnknownNameError",
+    "WiringError",
+    "UnconnectedInputError",
+    "DoubleWiringError",
+    "ShapeMismatchError",
+    "DuplicateNameError",
+    "AlgebraicLoopError",
+    "SymbolicUnsupportedError",
+    "SimulationError",
+    "NonFiniteError",
+    "BlockRuntimeError",
+    "TerminalEventError",
+    "SolverConfigError",
+    "FMUError",
+    "suggest",
+]
+
+
+def suggest(name: str, candidates: Iterable[str]) -> str:
+    """Return a ``" Did you mean 'x'?"`` hint for a mistyped name, or ``""``."""
+    matches = difflib.get_close_matches(name, list(candidates), n=3, cutoff=0.5)
+    if not matches:
+        return ""
+    if len(matches) == 1:
+        return f" Did you mean '{matches[0]}'?"
+    return " Did you mean one of " + ", ".join(f"'{m}'" for m in matches) + "?"
+
+
+class BlocksError(Exception):
+    """Base class of every error the library raises on purpose.
+
+    Attributes
+    ----------
+    block : str or None
+        Hierarchical path of the block involved, e.g. ``"robot.wall"``.
+    port : str or None
+        Port name involved, if any.
+    parameter : str or None
+        Parameter name involved, if any.
+    """
+
+    def __init__(self, message: str, *, block: str | None = None, port: str | None = None,
+                 parameter: str | None = None) -> None:
+        super().__init__(message)
+        self.message = message
+        self.block = block
+        self.port = port
+        self.parameter = parameter
+
+
+class DeclarationError(BlocksError):
+    """A block declared something inconsistent (duplicate port, bad shape, ...)."""
+
+
+class ParameterError(BlocksError, ValueError):
+    """A parameter value is invalid (wrong shape, out of range, not finite, unknown name)."""
+
+
+class UnknownNameError(BlocksError, KeyError):
+    """A block, port, parameter or signal name does not exist."""
+
+    def __str__(self) -> str:  # KeyError would otherwise quote the message
+        return self.message
+
+
+class WiringError(BlocksError):
+    """Base class of diagram wiring errors found by ``DiagramBuilder.build()``."""
+
+
+class UnconnectedInputError(WiringError):
+    """An input port has no source and no declared default."""
+
+
+class DoubleWiringError(WiringError):
+    """An input port is driven by more than one source."""
+
+
+class ShapeMismatchError(WiringError):
+    """A connection joins ports of different shapes."""
+
+
+class DuplicateNameError(WiringError):
+    """Two blocks in one diagram share a name."""
+
+
+class AlgebraicLoopError(WiringError):
+    """A cycle of direct-feedthrough connections was found on the port graph.
+
+    Attributes
+    ----------
+    loop : list of str
+        The port chain, starting and ending at the same port.
+    """
+
+    def __init__(self, message: str, *, loop: Sequence[str], block: str | None = None) -> None:
+        super().__init__(message, block=block)
+        self.loop = list(loop)
+
+
+class SymbolicUnsupportedError(BlocksError):
+    """A symbolic path (fusion, linearization, export) met a numeric-only block."""
+
+
+class SolverConfigError(BlocksError, ValueError):
+    """Invalid solver name or option."""
+
+
+class SimulationError(BlocksError):
+    """A simulation stopped early.
+
+    Attributes
+    ----------
+    time : float or None
+        Simulation time at which the run stopped [s].
+    result : blocks.Result or None
+        What was computed up to that time (signals, events, context).
+    """
+
+    def __init__(self, message: str, *, time: float | None = None, result: Any = None,
+                 block: str | None = None, port: str | None = None,
+                 parameter: str | None = None) -> None:
+        super().__init__(message, block=block, port=port, parameter=parameter)
+        self.time = time
+        self.result = result
+
+
+class NonFiniteError(SimulationError):
+    """A state, derivative or output became NaN or infinite."""
+
+
+class BlockRuntimeError(SimulationError):
+    """A block function raised while the simulation was running."""
+
+
+class TerminalEventError(SimulationError):
+    """A terminal event declared as an error fired (e.g. a barrier constraint reached)."""
+
+
+class FMUError(BlocksError):
+    """Base class of errors about FMU files and FMU calls (used by ``fmu``)."""
