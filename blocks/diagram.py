@@ -1,0 +1,336 @@
+"""Diagrams: blocks wired by name, validated at build time, usable as blocks themselves.
+
+:class:`DiagramBuilder` collects blocks and connections; :meth:`DiagramBuilder.build`
+checks the wiring (unknown names, shapes, double and missing connections,
+algebraic loops on the port graph) and returns an immutable :class:`Diagram`.
+A diagram exports inputs and outputs, so it can be added to another builder;
+names then nest (``robot.wall.f``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Iterable, Sequence, Union
+
+import numpy as np
+
+from .block import ALL, Block, InputPort, OutputPort
+from .errors import (DeclarationError, DoubleWiringError, DuplicateNameError, ShapeMismatchError,
+                     UnconnectedInputError, UnknownNameError, WiringError, suggest)
+
+__all__ = ["Diagram", "DiagramBuilder", "Connection"]
+
+PortRef = Union[str, InputPort, OutputPort]
+
+
+@dataclass(frozen=True)
+class Connection:
+    """One wire at one diagram level: ``src`` output of child ``src_block`` to input ``dst`` of ``dst_block``."""
+
+    src_block: str
+    src: str
+    dst_block: str
+    dst: str
+
+    def __str__(self) -> str:
+        return f"{self.src_block}.{self.src} -> {self.dst_block}.{self.dst}"
+
+
+def _shape_str(shape: tuple[int, ...]) -> str:
+    return "scalar ()" if shape == () else str(tuple(shape))
+
+
+class Diagram:
+    """A validated, immutable block diagram. Build one with :class:`DiagramBuilder`.
+
+    A diagram has no calc functions of its own: the simulator flattens it to
+    its leaf blocks. Its exported inputs and outputs make it usable as a block
+    inside another diagram.
+
+    Attributes
+    ----------
+    name : str
+        Name of the diagram (its prefix when nested).
+    children : dict of str to Block or Diagram
+        The direct children by name.
+    connections : list of Connection
+        The wires at this level.
+    """
+
+    symbolic = True
+
+    def __init__(self, name: str, children: dict[str, Any], connections: list[Connection],
+                 exported_inputs: dict[str, list[tuple[str, str]]],
+                 exported_outputs: dict[str, tuple[str, str]]) -> None:
+        self.name = name
+        self.children = dict(children)
+        self.connections = list(connections)
+        self.exported_inputs = {k: list(v) for k, v in exported_inputs.items()}
+        self.exported_outputs = dict(exported_outputs)
+        self.symbolic = all(getattr(c, "symbolic", True) for c in self.children.values())
+        self._inputs = {n: InputPort(self, n, self._child_input(refs[0]).shape)  # type: ignore[arg-type]
+                        for n, refs in self.exported_inputs.items()}
+        self._outputs = {}
+        self._flat = None
+        from .flatten import flatten  # the flat view also checks loops across levels
+        flat = flatten(self)
+        self._flat = flat
+        for n, ref in self.exported_outputs.items():
+            port = self._child_output(ref)
+            ft = tuple(flat.exported_feedthrough(n))
+            self._outputs[n] = OutputPort(self, n, port.shape, None, ft)  # type: ignore[arg-type]
+
+    # -- block-like interface --------------------------------------------------
+    @property
+    def input_ports(self) -> dict[str, InputPort]:
+        return dict(self._inputs)
+
+    @property
+    def output_ports(self) -> dict[str, OutputPort]:
+        return dict(self._outputs)
+
+    def input_port(self, name: str) -> InputPort:
+        if name not in self._inputs:
+            raise UnknownNameError(f"diagram '{self.name}' exports no input '{name}'" + suggest(name, self._inputs)
+                                   + f" (exported inputs: {sorted(self._inputs) or 'none'})",
+                                   block=self.name, port=name)
+        return self._inputs[name]
+
+    def output_port(self, name: str) -> OutputPort:
+        if name not in self._outputs:
+            raise UnknownNameError(f"diagram '{self.name}' exports no output '{name}'" + suggest(name, self._outputs)
+                                   + f" (exported outputs: {sorted(self._outputs) or 'none'})",
+                                   block=self.name, port=name)
+        return self._outputs[name]
+
+    # -- introspection ---------------------------------------------------------
+    @property
+    def flat(self):
+        """The flattened view (:class:`blocks.flatten.FlatDiagram`) used by the simulator."""
+        return self._flat
+
+    def create_context(self):
+        """A new :class:`blocks.Context` with every parameter and initial state at its default."""
+        from .context import Context
+        return Context.default(self)
+
+    def connection_table(self) -> str:
+        """A readable table of every wire, at every level, with shapes."""
+        rows = [("source", "destination", "shape")]
+        for path, d in self._walk():
+            pre = f"{path}." if path else ""
+            for c in d.connections:
+                shape = d._child_output((c.src_block, c.src)).shape
+                rows.append((f"{pre}{c.src_block}.{c.src}", f"{pre}{c.dst_block}.{c.dst}", _shape_str(shape)))
+            for n, refs in d.exported_inputs.items():
+                for b, p in refs:
+                    rows.append((f"{pre}{n} (diagram input)", f"{pre}{b}.{p}", _shape_str(d._inputs[n].shape)))
+            for n, (b, p) in d.exported_outputs.items():
+                rows.append((f"{pre}{b}.{p}", f"{pre}{n} (diagram output)", _shape_str(d._outputs[n].shape)))
+        w0 = max(len(r[0]) for r in rows)
+        w1 = max(len(r[1]) for r in rows)
+        lines = [f"{a:<{w0}}  {b:<{w1}}  {c}" for a, b, c in rows]
+        lines.insert(1, "-" * len(lines[0]))
+        return "\n".join(lines)
+
+    def to_dot(self) -> str:
+        """Graphviz source of the diagram (subdiagrams as clusters)."""
+        out = [f'digraph "{self.name}" {{', "  rankdir=LR;", "  node [shape=box, fontname=Helvetica];"]
+
+        def emit(d: Diagram, prefix: str, indent: str) -> None:
+            for name, child in d.children.items():
+                path = f"{prefix}{name}"
+                if isinstance(child, Diagram):
+                    out.append(f'{indent}subgraph "cluster_{path}" {{ label="{name}";')
+                    emit(child, path + ".", indent + "  ")
+                    out.append(f"{indent}}}")
+                else:
+                    ins = "|".join(f"<i_{p}>{p}" for p in child._inputs)
+                    outs = "|".join(f"<o_{p}>{p}" for p in child._outputs)
+                    label = f"{{{{{ins}}}|{name}\\n{type(child).__name__}|{{{outs}}}}}"
+                    out.append(f'{indent}"{path}" [shape=record, label="{label}"];')
+
+        emit(self, "", "  ")
+        flat = self._flat
+        for dst, src in flat.sources.items():
+            (sb, sp), (db, dp) = src, dst
+            out.append(f'  "{sb}":"o_{sp}" -> "{db}":"i_{dp}";')
+        out.append("}")
+        return "\n".join(out)
+
+    def __repr__(self) -> str:
+        return f"<Diagram '{self.name}' with {len(self.children)} blocks>"
+
+    # -- helpers ---------------------------------------------------------------
+    def _walk(self, path: str = ""):
+        yield path, self
+        for n, c in self.children.items():
+            if isinstance(c, Diagram):
+                yield from c._walk(f"{path}.{n}" if path else n)
+
+    def _child_input(self, ref: tuple[str, str]) -> InputPort:
+        return self.children[ref[0]].input_port(ref[1])
+
+    def _child_output(self, ref: tuple[str, str]) -> OutputPort:
+        return self.children[ref[0]].output_port(ref[1])
+
+
+class DiagramBuilder:
+    """Collects blocks and wires, then builds a validated :class:`Diagram`.
+
+    Parameters
+    ----------
+    name : str
+        Name of the diagram (``"root"`` by default; used as a prefix only when
+        the diagram is nested in another).
+
+    Examples
+    --------
+    >>> b = DiagramBuilder()
+    >>> src = b.add(L.Constant(1.0, name="c"))          # doctest: +SKIP
+    >>> b.connect("c.y", "gain.u")                       # doctest: +SKIP
+    >>> d = b.build()                                    # doctest: +SKIP
+    """
+
+    def __init__(self, name: str = "root") -> None:
+        if not isinstance(name, str) or not name or not all(ch.isalnum() or ch == "_" for ch in name):
+            raise DeclarationError(f"invalid diagram name {name!r}: use letters, digits and '_'", block=str(name))
+        self.name = name
+        self._children: dict[str, Any] = {}
+        self._connections: list[Connection] = []
+        self._exported_inputs: dict[str, list[tuple[str, str]]] = {}
+        self._exported_outputs: dict[str, tuple[str, str]] = {}
+        self._built = False
+
+    def add(self, block: Any) -> Any:
+        """Add a block or a built diagram; returns it (so ``k = b.add(L.Gain(...))`` reads well).
+
+        Raises
+        ------
+        DuplicateNameError
+            if a child of that name exists already.
+        """
+        if not isinstance(block, (Block, Diagram)):
+            raise WiringError(f"diagram '{self.name}': add() takes a Block or a Diagram, got {type(block).__name__}",
+                              block=self.name)
+        if block.name in self._children:
+            other = self._children[block.name]
+            if other is block:
+                raise DuplicateNameError(f"diagram '{self.name}': block '{block.name}' was added twice",
+                                         block=block.name)
+            raise DuplicateNameError(
+                f"diagram '{self.name}': two blocks are named '{block.name}' "
+                f"({type(other).__name__} and {type(block).__name__}); give one another name=",
+                block=block.name)
+        if any(block is c for c in self._children.values()):
+            raise DuplicateNameError(f"diagram '{self.name}': the same block object was added twice",
+                                     block=block.name)
+        self._children[block.name] = block
+        return block
+
+    def connect(self, src: PortRef, dst: PortRef) -> None:
+        """Wire output ``src`` ("block.port" or an OutputPort) to input ``dst``.
+
+        Fan-out (one output to several inputs) is allowed; an input accepts one wire.
+        """
+        sb, sp = self._ref(src, "output")
+        db, dp = self._ref(dst, "input")
+        self._connections.append(Connection(sb, sp, db, dp))
+
+    def export_input(self, dst: PortRef | Sequence[PortRef], name: str | None = None) -> str:
+        """Make child input(s) ``dst`` a diagram input called ``name`` (one diagram input may feed several)."""
+        targets = [dst] if isinstance(dst, (str, InputPort)) else list(dst)
+        refs = [self._ref(t, "input") for t in targets]
+        name = name or refs[0][1]
+        if name in self._exported_inputs:
+            raise DuplicateNameError(f"diagram '{self.name}' already exports an input '{name}'", block=self.name,
+                                     port=name)
+        self._exported_inputs[name] = refs
+        return name
+
+    def export_output(self, src: PortRef, name: str | None = None) -> str:
+        """Make child output ``src`` a diagram output called ``name``."""
+        ref = self._ref(src, "output")
+        name = name or ref[1]
+        if name in self._exported_outputs:
+            raise DuplicateNameError(f"diagram '{self.name}' already exports an output '{name}'", block=self.name,
+                                     port=name)
+        self._exported_outputs[name] = ref
+        return name
+
+    def build(self) -> Diagram:
+        """Validate everything and return the :class:`Diagram`.
+
+        Raises
+        ------
+        UnknownNameError, ShapeMismatchError, DoubleWiringError, UnconnectedInputError, AlgebraicLoopError
+        """
+        self._validate()
+        return Diagram(self.name, self._children, self._connections, self._exported_inputs,
+                       self._exported_outputs)
+
+    # -- validation ------------------------------------------------------------
+    def _ref(self, ref: PortRef, kind: str) -> tuple[str, str]:
+        if isinstance(ref, (InputPort, OutputPort)):
+            if (kind == "input") != isinstance(ref, InputPort):
+                raise WiringError(f"diagram '{self.name}': {ref.path} is an {'input' if kind == 'output' else 'output'}"
+                                  f" port; expected an {kind} port here", block=ref.block.name, port=ref.name)
+            owner = self._children.get(ref.block.name)
+            if owner is not ref.block:
+                raise UnknownNameError(f"diagram '{self.name}': port {ref.path} belongs to a block that was not "
+                                       f"added to this builder", block=ref.block.name, port=ref.name)
+            return ref.block.name, ref.name
+        if not isinstance(ref, str) or "." not in ref:
+            raise WiringError(f"diagram '{self.name}': port reference {ref!r} must be 'block.port' or a port object",
+                              block=self.name)
+        bname, _, pname = ref.rpartition(".")
+        if bname not in self._children:
+            raise UnknownNameError(f"diagram '{self.name}' has no block '{bname}' (in {ref!r})"
+                                   + suggest(bname, self._children)
+                                   + f" (blocks: {sorted(self._children) or 'none'})", block=bname)
+        child = self._children[bname]
+        ports = child.input_ports if kind == "input" else child.output_ports
+        if pname not in ports:
+            other = child.output_ports if kind == "input" else child.input_ports
+            hint = (f" ('{pname}' is an {'output' if kind == 'input' else 'input'} port)" if pname in other
+                    else suggest(pname, ports))
+            raise UnknownNameError(f"block '{bname}' has no {kind} port '{pname}'{hint}"
+                                   f" ({kind}s: {sorted(ports) or 'none'})", block=bname, port=pname)
+        return bname, pname
+
+    def _validate(self) -> None:
+        driven: dict[tuple[str, str], str] = {}
+        for c in self._connections:
+            src = self._children[c.src_block].output_port(c.src)
+            dst = self._children[c.dst_block].input_port(c.dst)
+            if tuple(src.shape) != tuple(dst.shape):
+                raise ShapeMismatchError(
+                    f"diagram '{self.name}': cannot connect output port {c.src_block}.{c.src} "
+                    f"(shape {_shape_str(src.shape)}) to input port {c.dst_block}.{c.dst} "
+                    f"(shape {_shape_str(dst.shape)}); insert a Mux/Demux/Gain or fix the declared shapes",
+                    block=c.dst_block, port=c.dst)
+            key = (c.dst_block, c.dst)
+            if key in driven:
+                raise DoubleWiringError(
+                    f"diagram '{self.name}': input port {c.dst_block}.{c.dst} is wired twice "
+                    f"(from {driven[key]} and from {c.src_block}.{c.src}); an input takes one source — "
+                    f"use a Sum block to add signals", block=c.dst_block, port=c.dst)
+            driven[key] = f"{c.src_block}.{c.src}"
+        for name, refs in self._exported_inputs.items():
+            shapes = {tuple(self._children[b].input_port(p).shape) for b, p in refs}
+            if len(shapes) > 1:
+                raise ShapeMismatchError(f"diagram '{self.name}': exported input '{name}' feeds ports of different "
+                                         f"shapes {sorted(shapes)}", block=self.name, port=name)
+            for b, p in refs:
+                if (b, p) in driven:
+                    raise DoubleWiringError(f"diagram '{self.name}': input port {b}.{p} is both wired (from "
+                                            f"{driven[(b, p)]}) and exported as diagram input '{name}'",
+                                            block=b, port=p)
+                driven[(b, p)] = f"diagram input '{name}'"
+        for bname, child in self._children.items():
+            for pname, port in child.input_ports.items():
+                if (bname, pname) not in driven and getattr(port, "default", None) is None:
+                    raise UnconnectedInputError(
+                        f"diagram '{self.name}': input port {bname}.{pname} (shape {_shape_str(port.shape)}) is not "
+                        f"connected; connect it, export it with export_input('{bname}.{pname}'), or declare a "
+                        f"default", block=bname, port=pname)

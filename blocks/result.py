@@ -1,0 +1,170 @@
+"""Simulation results: named signals by port path, with the settings that produced them."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from .errors import UnknownNameError, suggest
+
+__all__ = ["Result", "EventRecord", "atomic_write"]
+
+
+@dataclass(frozen=True)
+class EventRecord:
+    """One event that fired: time [s], block path, event name, crossing direction (+1/-1)."""
+
+    time: float
+    block: str
+    name: str
+    direction: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"time": self.time, "block": self.block, "name": self.name, "direction": self.direction}
+
+
+def atomic_write(path: str | os.PathLike, write) -> Path:
+    """Write a file through a temporary in the same folder, then rename (never a half-written result)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+@dataclass
+class Result:
+    """What a run produced.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Sample times [s].
+    signals : dict of str to ndarray
+        Recorded signals by path (``"plant.y"``), time first: shape ``(n, *port_shape)``.
+    events : list of EventRecord
+        Events that fired, in time order.
+    params : dict
+        Every parameter value used (``"leaf.name" -> value``).
+    solver : dict
+        The :class:`~blocks.SolverConfig` as a dict.
+    context : Context
+        The context at the final time (continue a run from it).
+    status : str
+        ``"ok"``, ``"terminated"`` (a terminal event ended the run) or ``"error"``.
+    message : str
+        Why the run ended early, if it did.
+    stats : dict
+        Counters (steps, function evaluations, wall time [s]).
+    """
+
+    t: np.ndarray
+    signals: dict[str, np.ndarray]
+    events: list[EventRecord] = field(default_factory=list)
+    params: dict[str, Any] = field(default_factory=dict)
+    solver: dict[str, Any] = field(default_factory=dict)
+    context: Any = None
+    status: str = "ok"
+    message: str = ""
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name in ("t", "time"):
+            return self.t
+        try:
+            return self.signals[name]
+        except KeyError:
+            raise UnknownNameError(f"no recorded signal '{name}'" + suggest(name, self.signals)
+                                   + f" (recorded: {sorted(self.signals)}; pass record=[...] to simulate)",
+                                   port=name) from None
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.signals
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.signals)
+
+    def events_named(self, name: str) -> list[EventRecord]:
+        """Events called ``name`` (or ``"block.name"``)."""
+        return [e for e in self.events if e.name == name or f"{e.block}.{e.name}" == name]
+
+    def metadata(self) -> dict[str, Any]:
+        """Parameters, solver settings, status and events (JSON-ready)."""
+        return {"params": self.params, "solver": self.solver, "status": self.status, "message": self.message,
+                "events": [e.to_dict() for e in self.events], "stats": self.stats}
+
+    # -- export ------------------------------------------------------------------
+    def columns(self) -> tuple[list[str], np.ndarray]:
+        """Column names (``plant.y[0]``...) and a 2-D array with time first."""
+        names = ["t"]
+        cols = [self.t.reshape(-1, 1)]
+        for key, arr in self.signals.items():
+            flat = arr.reshape(arr.shape[0], -1)
+            if arr.ndim == 1:
+                names.append(key)
+            else:
+                idx = np.ndindex(*arr.shape[1:])
+                names += [f"{key}[{','.join(map(str, i))}]" for i in idx]
+            cols.append(flat)
+        return names, np.hstack(cols) if cols else np.zeros((0, 0))
+
+    def to_csv(self, path: str | os.PathLike) -> Path:
+        """Write all signals as CSV (atomically); the metadata goes to ``<path>.json`` beside it."""
+        names, data = self.columns()
+
+        def write(fh):
+            fh.write((",".join(names) + "\n").encode())
+            np.savetxt(fh, data, delimiter=",", fmt="%.17g")
+
+        out = atomic_write(path, write)
+        atomic_write(str(path) + ".json", lambda fh: fh.write(json.dumps(self.metadata(), indent=2).encode()))
+        return out
+
+    def to_npz(self, path: str | os.PathLike) -> Path:
+        """Write signals, time and metadata to a compressed ``.npz`` (atomically)."""
+        arrays = {"t": self.t, **{f"signal:{k}": v for k, v in self.signals.items()}}
+        meta = json.dumps(self.metadata())
+        return atomic_write(path, lambda fh: np.savez_compressed(fh, __metadata__=np.array(meta), **arrays))
+
+    @classmethod
+    def from_npz(cls, path: str | os.PathLike) -> "Result":
+        """Read a result written by :meth:`to_npz` (no context)."""
+        with np.load(path) as z:
+            meta = json.loads(str(z["__metadata__"]))
+            signals = {k[len("signal:"):]: z[k] for k in z.files if k.startswith("signal:")}
+            return cls(z["t"], signals, [EventRecord(**e) for e in meta["events"]], meta["params"], meta["solver"],
+                       None, meta["status"], meta["message"], meta.get("stats", {}))
+
+    def plot(self, names: Sequence[str] | None = None, ax=None, **kwargs):
+        """Plot signals against time on one axes (returns it)."""
+        import matplotlib.pyplot as plt
+        if ax is None:
+            _, ax = plt.subplots()
+        for name in names or self.names:
+            arr = self[name].reshape(len(self.t), -1)
+            for j in range(arr.shape[1]):
+                label = name if arr.shape[1] == 1 else f"{name}[{j}]"
+                ax.plot(self.t, arr[:, j], label=label, **kwargs)
+        for e in self.events:
+            ax.axvline(e.time, color="0.8", lw=0.8, zorder=0)
+        ax.set_xlabel("t [s]")
+        ax.legend(loc="best", fontsize="small")
+        return ax
+
+    def __repr__(self) -> str:
+        return (f"Result(status={self.status!r}, n={len(self.t)}, t=[{self.t[0] if len(self.t) else '-'}, "
+                f"{self.t[-1] if len(self.t) else '-'}], signals={self.names}, events={len(self.events)})")
