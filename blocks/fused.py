@@ -1,0 +1,329 @@
+"""The fused simulation path: the whole fixed-step loop as one compiled CasADi function.
+
+The step of :func:`blocks.symbolic.fuse`'s closed loop (discrete updates due
+at the step's start, then one RK4 or Euler step) is accumulated over a chunk
+of steps with ``Function.mapaccum``, generated as C by CasADi, compiled with
+the system C compiler and cached on disk under a hash of the source, so a
+second run (another process, another parameter set) only loads the library.
+Parameters are inputs of the compiled function: changing them needs no
+recompilation.
+
+Differences from the interpreted path (documented, tested):
+* events with a reset map are not supported (:class:`SymbolicUnsupportedError`);
+* terminal events and non-finite states are detected at step resolution after
+  each chunk; witness events are located by linear interpolation of the guard.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import shutil
+import subprocess
+import tempfile
+import time as _time
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .errors import BlocksError, NonFiniteError, SymbolicUnsupportedError, TerminalEventError
+from .result import EventRecord, Result
+from .symbolic import FusedSystem, fuse
+
+__all__ = ["compiled_stepper", "simulate_fused", "cache_dir", "compile_function"]
+
+CHUNK = 1000
+
+
+def cache_dir() -> Path:
+    """Folder of compiled functions: ``$BFNN_CACHE`` or ``~/.cache/bfnn-cosim``."""
+    root = os.environ.get("BFNN_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "bfnn-cosim")
+    p = Path(root)
+    p.mkdir(parents=True, exist_ok=True)
+    return p
+
+
+def compile_function(fn: Any, flags: tuple[str, ...] = ("-O2",)) -> tuple[Any, dict[str, Any]]:
+    """Generate C for CasADi Function ``fn``, compile it (cached by source hash) and load it.
+
+    Returns
+    -------
+    (casadi.Function, info)
+        ``info`` holds ``compile_s`` (0 when loaded from the cache), ``cached`` and ``library``.
+    """
+    name = fn.name()
+    with tempfile.TemporaryDirectory() as tmp:
+        cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+        cg.add(fn)
+        cwd = os.getcwd()
+        os.chdir(tmp)
+        try:
+            cg.generate()
+        finally:
+            os.chdir(cwd)
+        src = Path(tmp, f"{name}.c").read_bytes()
+    cc = os.environ.get("CC", "cc")
+    key = hashlib.sha256(src + " ".join((cc,) + flags).encode() + ca.__version__.encode()).hexdigest()[:20]
+    lib = cache_dir() / f"{name}_{key}.so"
+    info: dict[str, Any] = {"library": str(lib), "cached": lib.exists(), "compile_s": 0.0}
+    if not lib.exists():
+        if shutil.which(cc) is None:
+            raise BlocksError(f"no C compiler '{cc}' found for the fused path; install one (gcc) or set CC")
+        t0 = _time.perf_counter()
+        with tempfile.TemporaryDirectory() as tmp:
+            c_file = Path(tmp, f"{name}.c")
+            c_file.write_bytes(src)
+            out = Path(tmp, "lib.so")
+            proc = subprocess.run([cc, *flags, "-fPIC", "-shared", str(c_file), "-o", str(out), "-lm"],
+                                  capture_output=True, text=True)
+            if proc.returncode != 0:
+                raise BlocksError(f"compiling the fused function failed ({cc}):\n{proc.stderr[-4000:]}")
+            tmp_lib = lib.with_suffix(f".{os.getpid()}.tmp")
+            shutil.copyfile(out, tmp_lib)
+            os.replace(tmp_lib, lib)  # atomic: concurrent processes never load a half-written library
+        info["compile_s"] = _time.perf_counter() - t0
+    return ca.external(name, str(lib)), info
+
+
+def _step_function(fs: FusedSystem, method: str) -> Any:
+    """(x, z, t, h, flags, u, p) -> (x_next, z_next, signals and guards at t after the updates)."""
+    x, z, u, p, t = fs.x, fs.z, fs.u, fs.p, fs.t
+    h = ca.SX.sym("h")
+    n_up = len(fs.updates)
+    flags = ca.SX.sym("flags", n_up)
+    lay_z = z
+    # all updates due at t see the values before any of them (Drake semantics)
+    z_after = z
+    if n_up:
+        pieces = [z[i] for i in range(z.numel())]
+        for k, (_, _, path, znew) in enumerate(fs.updates):
+            from .context import layout_of
+            s = layout_of(fs.diagram).z_slots[path]
+            for i in range(s.start, s.stop):
+                pieces[i] = ca.if_else(flags[k] > 0.5, znew[i], pieces[i])
+        z_after = ca.vertcat(*pieces)
+    f = ca.Function("rhs", [t, x, z, u, p], [fs.xdot])
+    if method == "euler":
+        x_next = x + h * f(t, x, z_after, u, p)
+    else:
+        k1 = f(t, x, z_after, u, p)
+        k2 = f(t + h / 2, x + h / 2 * k1, z_after, u, p)
+        k3 = f(t + h / 2, x + h / 2 * k2, z_after, u, p)
+        k4 = f(t + h, x + h * k3, z_after, u, p)
+        x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    sig = ca.Function("sig", [t, x, z, u, p], [ca.vertcat(ca.vertcat(*fs.signals.values()) if fs.signals
+                                                          else ca.SX(0, 1),
+                                                          ca.vertcat(*[g for _, _, g in fs.guards]) if fs.guards
+                                                          else ca.SX(0, 1))])
+    out = sig(t, x, z_after, u, p)
+    del lay_z
+    return ca.Function("step", [x, z, t, h, flags, u, p], [x_next, z_after, out])
+
+
+def compiled_stepper(diagram: Any, method: str = "rk4", chunk: int = CHUNK, context: Any = None):
+    """Compile (or load) the chunk function of ``diagram``; returns ``(fs, fn, info)``.
+
+    ``fn(x, z, t_row, h_row, flag_rows, u, p) -> (x_end, z_end, X, Z, S)`` runs ``chunk`` steps;
+    ``X``, ``Z`` and ``S`` hold the state before each step and the signals/guards at its start.
+    """
+    fs = fuse(diagram, context)
+    for path, ev, _ in fs.guards:
+        if ev.reset is not None:
+            raise SymbolicUnsupportedError(
+                f"event '{ev.name}' of block '{path}' has a reset map, which the fused path does not support; "
+                f"run with fused=False", block=path)
+    cache = getattr(diagram, "_compiled", {})
+    key = (method, chunk)
+    if key in cache:
+        return fs, cache[key][0], dict(cache[key][1], cached=True, compile_s=0.0)
+    step = _step_function(fs, method)
+    # keep the state before each step as an output too: mapaccum stacks the non-accumulated outputs
+    x, z = ca.SX.sym("x", fs.x.numel()), ca.SX.sym("z", fs.z.numel())
+    t, h = ca.SX.sym("t"), ca.SX.sym("h")
+    fl = ca.SX.sym("fl", len(fs.updates))
+    u, p = ca.SX.sym("u", fs.u.numel()), ca.SX.sym("p", fs.p.numel())
+    xn, zn, s = step(x, z, t, h, fl, u, p)
+    wrapped = ca.Function("wstep", [x, z, t, h, fl, u, p], [xn, zn, x, zn, s])
+    acc = wrapped.mapaccum("fused_chunk", chunk, 2)
+    fn, info = compile_function(acc)
+    cache[key] = (fn, info)
+    diagram._compiled = cache
+    return fs, fn, info
+
+
+def simulate_fused(diagram, ctx, t_final, cfg, record, record_states, inputs, progress) -> Result:
+    """Run the fused path (called by :func:`blocks.simulate` with ``fused=True``)."""
+    from .recorder import resolve_signals
+    if inputs:
+        bad = [k for k, v in inputs.items() if callable(v)]
+        if bad:
+            raise SymbolicUnsupportedError(f"diagram input '{bad[0]}' is a function of time; the fused path takes "
+                                           f"constant inputs (use a source block inside the diagram)", port=bad[0])
+        ctx.inputs.update(inputs)
+    started = _time.perf_counter()
+    fs, fn, info = compiled_stepper(diagram, cfg.solver, CHUNK, ctx)
+    wall_compile = _time.perf_counter() - started
+    h = cfg.dt
+    t0 = ctx.t
+    n_steps = int(math.floor((t_final - t0) / h + 1e-9))
+    rest = (t_final - t0) - n_steps * h
+    times = t0 + h * np.arange(n_steps + 1)
+    steps_h = np.full(n_steps, h)
+    if rest > 1e-12 * max(1.0, abs(t_final)):
+        times = np.append(times, t_final)
+        steps_h = np.append(steps_h, rest)
+    n_total = len(steps_h)
+    # update flags per step, decided numerically at build time (sample hits on the grid)
+    n_up = len(fs.updates)
+    flags = np.zeros((n_up, n_total + 1))
+    for k, (period, offset, _, _) in enumerate(fs.updates):
+        m = (times - offset) / period
+        hit = (np.abs(m - np.round(m)) * period <= 1e-9 * max(1.0, h)) & (m >= -1e-9)
+        flags[k, :] = hit
+        off_grid = offset + period * np.arange(0, int((t_final - offset) / period) + 1)
+        off_grid = off_grid[off_grid >= t0 - 1e-12]
+        if not np.all(np.abs((off_grid - t0) / h - np.round((off_grid - t0) / h)) <= 1e-6):
+            raise SymbolicUnsupportedError(f"the fused path needs update periods on the step grid; block "
+                                           f"'{fs.updates[k][2]}' samples every {period} s with dt = {h} s",
+                                           block=fs.updates[k][2])
+    x = ca.DM(ctx.x)
+    z = ca.DM(ctx.z)
+    u = ca.DM(fs.u0)
+    p = ca.DM(fs.p0)
+    X_parts, Z_parts, S_parts = [], [], []
+    n_chunks = int(math.ceil(n_total / CHUNK)) if n_total else 0
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=n_chunks, unit="chunk")
+    t_run = _time.perf_counter()
+    for c in range(n_chunks):
+        a = c * CHUNK
+        b = min(a + CHUNK, n_total)
+        n = b - a
+        tt = np.zeros(CHUNK); hh = np.zeros(CHUNK); ff = np.zeros((n_up, CHUNK))
+        tt[:n] = times[a:b]; hh[:n] = steps_h[a:b]; ff[:, :n] = flags[:, a:b]
+        if n < CHUNK:  # pad with zero-length steps that change nothing
+            tt[n:] = times[b] if b < len(times) else times[-1]
+        x_end, z_end, Xc, Zc, Sc = fn(x, z, tt.reshape(1, -1), hh.reshape(1, -1), ff, u, p)
+        Xc = np.array(Xc)[:, :n]; Zc = np.array(Zc)[:, :n]; Sc = np.array(Sc)[:, :n]
+        X_parts.append(Xc); Z_parts.append(Zc); S_parts.append(Sc)
+        x, z = x_end[:, -1], z_end[:, -1]  # accumulated outputs come stacked over the chunk
+        xe = np.array(x).ravel()
+        if not np.all(np.isfinite(xe)) or not np.all(np.isfinite(Xc)):
+            break
+        if fs.guards and _terminal_crossed(fs, Sc):
+            break
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    run_s = _time.perf_counter() - t_run
+    # final sample: signals at t_final after the updates due there
+    X = np.hstack(X_parts + [np.array(x)]) if X_parts else np.array(x)
+    n_done = X.shape[1]
+    t_rec = times[:n_done]
+    fin_flags = flags[:, n_done - 1:n_done] if n_up else np.zeros((0, 1))
+    _, z_fin, S_fin = _step_once(fs, np.array(x).ravel(), np.array(z).ravel(), t_rec[-1], fin_flags.ravel())
+    Z = np.hstack(Z_parts + [z_fin.reshape(-1, 1)]) if Z_parts else z_fin.reshape(-1, 1)
+    S = np.hstack(S_parts + [S_fin.reshape(-1, 1)]) if S_parts else S_fin.reshape(-1, 1)
+    return _assemble(diagram, ctx, fs, cfg, record, record_states, t_rec, X, Z, S, info, wall_compile, run_s,
+                     started)
+
+
+def _step_once(fs, x, z, t, flags):
+    step = getattr(fs, "_step_once_fn", None)
+    if step is None:
+        step = _step_function(fs, "euler")
+        fs._step_once_fn = step
+    xn, zn, s = step(x, z, t, 0.0, flags, fs.u0, fs.p0)
+    return np.array(xn).ravel(), np.array(zn).ravel(), np.array(s).ravel()
+
+
+def _terminal_crossed(fs, S) -> bool:
+    n_sig = sum(e.numel() for e in fs.signals.values())
+    G = S[n_sig:, :]
+    for k, (_, ev, _) in enumerate(fs.guards):
+        if ev.terminal and _first_crossing(G[k], ev.direction) is not None:
+            return True
+    return False
+
+
+def _first_crossing(g: np.ndarray, direction: int):
+    a, b = g[:-1], g[1:]
+    rise = (a < 0) & (b >= 0) & (a != b)
+    fall = (a > 0) & (b <= 0) & (a != b)
+    mask = rise if direction > 0 else fall if direction < 0 else rise | fall
+    idx = np.flatnonzero(mask)
+    return int(idx[0]) if idx.size else None
+
+
+def _assemble(diagram, ctx, fs, cfg, record, record_states, t, X, Z, S, info, wall_compile, run_s, started):
+    from .recorder import resolve_signals
+    n_sig = sum(e.numel() for e in fs.signals.values())
+    G = S[n_sig:, :]
+    events: list[EventRecord] = []
+    stop_at, stop_ev = None, None
+    for k, (path, ev, _) in enumerate(fs.guards):
+        g = G[k]
+        a, b = g[:-1], g[1:]
+        for i in np.flatnonzero(((a < 0) & (b >= 0) & (a != b)) | ((a > 0) & (b <= 0) & (a != b))):
+            d = 1 if b[i] > a[i] else -1
+            if ev.direction not in (0, d):
+                continue
+            te = t[i] + (t[i + 1] - t[i]) * a[i] / (a[i] - b[i])
+            events.append(EventRecord(float(te), path, ev.name, d))
+            if ev.terminal and (stop_at is None or i + 1 < stop_at):
+                stop_at, stop_ev = i + 1, events[-1]
+    events.sort(key=lambda e: e.time)
+    bad = np.flatnonzero(~np.all(np.isfinite(X), axis=0))
+    first_bad = int(bad[0]) if bad.size else None
+    n = len(t)
+    if first_bad is not None:
+        n = first_bad
+    if stop_at is not None:
+        n = min(n, stop_at + 1)
+        events = [e for e in events if e.time <= stop_ev.time]
+    signals = resolve_signals(diagram, record)
+    from .evaluator import Evaluator  # noqa: F401 - shapes come from the leaves
+    out: dict[str, np.ndarray] = {}
+    for name, ref in signals.items():
+        sl = fs.signal_slices[f"{ref[0]}.{ref[1]}"]
+        shape = diagram.flat.leaves[ref[0]].output_ports[ref[1]].shape
+        out[name] = S[sl, :n].T.reshape((n,) + tuple(shape))
+    ctx = ctx.copy()
+    ctx.t = float(t[n - 1])
+    ctx.x[:] = X[:, n - 1]
+    ctx.z[:] = Z[:, n - 1]
+    stats = {"steps": int(n - 1), "wall_time_s": _time.perf_counter() - started, "run_s": run_s,
+             "compile_s": info.get("compile_s", 0.0), "setup_s": wall_compile, "cached": info.get("cached")}
+    res = Result(t[:n].copy(), out, events, ctx.parameter_dict(), cfg.to_dict(), ctx, "ok", "", stats)
+    if record_states:
+        res.x = X[:, :n].T.copy()
+        res.z = Z[:, :n].T.copy()
+    if first_bad is not None and (stop_at is None or first_bad <= stop_at):
+        lay_paths = _bad_block(diagram, X[:, first_bad])
+        res.status, res.message = "error", "non-finite state"
+        raise NonFiniteError(f"non-finite state in block '{lay_paths}' at t = {t[first_bad]:.9g} s (fused path); "
+                             f"the result up to the last finite state is attached as err.result",
+                             time=float(t[first_bad]), result=res, block=lay_paths)
+    if stop_at is not None:
+        spec = next(ev for path, ev, _ in fs.guards if ev.name == stop_ev.name and path == stop_ev.block)
+        if spec.error:
+            res.status, res.message = "error", spec.error
+            raise TerminalEventError(f"{spec.error} (event '{stop_ev.name}' of block '{stop_ev.block}' at "
+                                     f"t = {stop_ev.time:.9g} s, fused path)", time=stop_ev.time, result=res,
+                                     block=stop_ev.block)
+        res.status, res.message = "terminated", f"terminal event '{stop_ev.block}.{stop_ev.name}'"
+    return res
+
+
+def _bad_block(diagram, x):
+    from .context import layout_of
+    for path, s in layout_of(diagram).x_slots.items():
+        if not np.all(np.isfinite(x[s.start:s.stop])):
+            return path
+    return None
