@@ -19,16 +19,15 @@ from .simulator import simulate
 from .solver_config import SolverConfig
 
 
-def __getattr__(name):  # heavy or optional parts load on first use
+from .symbolic import fuse, lie_derivative, linearize
+
+
+def __getattr__(name):  # parts that import heavier dependencies load on first use
+    import importlib
     if name == "library":
-        from . import library
-        return library
-    if name in ("symbolic", "linearize", "fuse", "lyapunov"):
-        from . import symbolic
-        return symbolic if name == "symbolic" else getattr(symbolic, name)
+        return importlib.import_module(".library", __name__)
     if name == "sweep":
-        from .sweep import sweep
-        return sweep
+        return importlib.import_module(".sweep", __name__).sweep
     raise AttributeError(f"module 'blocks' has no attribute '{name}'")
 
 
@@ -36,5 +35,5 @@ __all__ = [
     "backend", "errors", "ALL", "Block", "EventSpec", "InputPort", "LocalContext", "OutputPort",
     "ParameterSpec", "PeriodicUpdateSpec", "finite", "nonnegative", "positive", "positive_definite",
     "Context", "Connection", "Diagram", "DiagramBuilder", "EventRecord", "Result", "simulate", "SolverConfig",
-    "library", "symbolic", "linearize", "fuse", "sweep",
+    "library", "linearize", "fuse", "lie_derivative", "sweep",
 ]

@@ -472,7 +472,9 @@ class Block:
             raise error(f"block '{self.name}': {what} must be numeric, got {value!r}",
                         block=self.name, parameter=parameter) from None
         if arr.shape != tuple(shape):
-            if arr.size == int(np.prod(shape)) and (arr.ndim <= 1 or len(shape) <= 1):
+            if arr.ndim == 0:
+                arr = np.full(shape, float(arr))
+            elif arr.size == int(np.prod(shape)) and (arr.ndim <= 1 or len(shape) <= 1):
                 arr = arr.reshape(shape)
             else:
                 raise error(f"block '{self.name}': {what} must have shape {tuple(shape)}, got {arr.shape}",

@@ -121,6 +121,7 @@ class Evaluator:
                 targets = [(p, n) for (p, n), ext in flat.external.items() if ext == name]
                 self._ext_inputs.append((value, targets, lay.input_shapes[name]))
 
+        self._owners: dict[tuple[bool, int], tuple[str, str]] = {}
         self.eval_all = self._generate(all_outputs=True)
         self.eval_deriv = self._generate(all_outputs=False)
 
@@ -167,6 +168,7 @@ class Evaluator:
             block = flat.leaves[ref[0]]
             fname = f"f{i}"
             env[fname] = block.output_ports[ref[1]].calc
+            self._owners[(all_outputs, len(lines) + 1)] = (ref[0], f"output '{ref[1]}'")
             lines.append(f"    v = {fname}({names[ref[0]]})")
             lines.append(f"    V[{i}] = v")
             for p, n in consumers.get(ref, []):
@@ -176,6 +178,7 @@ class Evaluator:
             block = flat.leaves[path]
             dname = f"d_{names[path]}"
             env[dname] = block.derivatives
+            self._owners[(all_outputs, len(lines) + 1)] = (path, "derivatives()")
             if len(slot.shape) <= 1:
                 lines.append(f"    D[{slot.start}:{slot.stop}] = {dname}({names[path]})")
             else:
@@ -244,6 +247,20 @@ class Evaluator:
                 pass
 
     # ------------------------------------------------------------------ diagnostics
+    def locate_exception(self, exc: BaseException) -> tuple[str, str, float] | None:
+        """(block path, what, time) of the generated call an exception came through, if any."""
+        tb = exc.__traceback__
+        found = None
+        while tb is not None:
+            code = tb.tb_frame.f_code
+            if code.co_filename.startswith("<blocks evaluator"):
+                key = (code.co_filename.endswith("all>"), tb.tb_lineno)
+                if key in self._owners:
+                    path, what = self._owners[key]
+                    found = (path, what, float(tb.tb_frame.f_locals.get("t", float("nan"))))
+            tb = tb.tb_next
+        return found
+
     def diagnose(self, t: float, exc: BaseException | None = None) -> tuple[str | None, str]:
         """Find which block produced an exception or a non-finite value at the present buffers.
 
@@ -263,6 +280,12 @@ class Evaluator:
             block = flat.leaves[ref[0]]
             try:
                 v = block.output_ports[ref[1]].calc(self.ctxs[ref[0]])
+            except KeyError as e:
+                if e.args and e.args[0] in block.input_ports:
+                    return ref[0], (f"output '{ref[1]}' reads input '{e.args[0]}' before it is available: it "
+                                    f"does not declare feedthrough from it; declare "
+                                    f"feedthrough=(..., '{e.args[0]}') or do not read the input there")
+                return ref[0], f"output '{ref[1]}' raised KeyError: {e}"
             except Exception as e:  # noqa: BLE001 - reported with the block's name
                 return ref[0], f"output '{ref[1]}' raised {type(e).__name__}: {e}"
             if not np.all(np.isfinite(np.asarray(v, dtype=float))):

@@ -253,10 +253,20 @@ class _Run:
                 raise
             except Exception as e:  # a block function raised: name it
                 self.wall = _time.perf_counter() - started
-                block, why = self.ev.diagnose(self.t, e)
+                hit = self.ev.locate_exception(e)
+                if hit is not None:
+                    block, what, t_fail = hit
+                    why = f"{what} raised {type(e).__name__}: {e}"
+                    if isinstance(e, KeyError) and e.args and e.args[0] in self.diagram.flat.leaves[block].input_ports:
+                        why = (f"{what} reads input '{e.args[0]}' before it is available: it does not declare "
+                               f"feedthrough from it; declare feedthrough=(..., '{e.args[0]}') or do not read it there")
+                else:
+                    t_fail = self.t
+                    block, why = self.ev.diagnose(self.t, e)
                 res = self.result("error", why)
-                where = f"block '{block}'" if block else "a block"
-                raise BlockRuntimeError(f"{where} failed at t = {self.t:.9g} s: {why}", time=self.t, result=res,
+                where = f"block '{block}' failed" if block else "the simulation failed"
+                t_fail = t_fail if math.isfinite(t_fail) else self.t
+                raise BlockRuntimeError(f"{where} at t = {t_fail:.9g} s: {why}", time=t_fail, result=res,
                                         block=block) from e
         finally:
             self.ev.stop()
@@ -324,7 +334,7 @@ class _FixedStep(_Run):
         g1 = g(1.0)
         if g1 == 0.0:
             return 1.0
-        theta = brentq(g, 0.0, 1.0, xtol=max(self.cfg.event_tol / h, 1e-15), rtol=4.4e-16, maxiter=200)
+        theta = brentq(g, 0.0, 1.0, xtol=max(self.cfg.event_tol / h, 1e-15), rtol=8.9e-16, maxiter=200)
         return theta
 
     def _run(self) -> None:
@@ -490,8 +500,16 @@ class _Adaptive(_Run):
                             max_step=cfg.max_step, events=events or None,
                             dense_output=cfg.record_dt is not None)
             if sol.status == -1:
-                raise SimulationError(f"solver '{cfg.solver}' failed at t = {sol.t[-1]:.9g} s: {sol.message}",
-                                      time=float(sol.t[-1]), result=None)
+                for tt, y in zip(sol.t[1:], sol.y.T[1:]):
+                    self.eval_all(tt, y, D)
+                    self.rec.sample(tt, y)
+                np.copyto(X, sol.y[:, -1])
+                self.t = float(sol.t[-1])
+                block = _fastest_growing(ev, self.last_good, X)
+                where = f" (block '{block}' has the fastest-growing state: {np.abs(X).max():.3g})" if block else ""
+                raise SimulationError(f"solver '{cfg.solver}' failed at t = {sol.t[-1]:.9g} s: {sol.message}"
+                                      f"{where}. Try a stiff solver ('radau', 'bdf') or check the model.",
+                                      time=self.t, result=self.result("error", sol.message), block=block)
             t_end = float(sol.t[-1])
             self.n_steps += len(sol.t) - 1
             # samples of this segment
@@ -560,3 +578,15 @@ def _direction_at(ev, k, te, ye, D) -> int:
     ev.eval_all(te + dt, np.empty_like(D))
     g1 = float(spec.guard(c))
     return 1 if g1 >= g0 else -1
+
+
+def _fastest_growing(ev, x_start, x_end):
+    """The leaf whose state grew most over a failed segment (relative to its start)."""
+    best, best_ratio = None, 0.0
+    for path, s in ev.layout.x_slots.items():
+        a = np.abs(x_start[s.start:s.stop]).max() if s.stop > s.start else 0.0
+        b = np.abs(x_end[s.start:s.stop]).max() if s.stop > s.start else 0.0
+        ratio = b / (1.0 + a)
+        if ratio > best_ratio:
+            best, best_ratio = path, ratio
+    return best
