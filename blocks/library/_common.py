@@ -1,0 +1,207 @@
+"""Helpers shared by the library blocks: argument checks, shapes, and CasADi lifting.
+
+Nothing here is public API; the blocks in the sibling modules are.
+"""
+
+from __future__ import annotations
+
+import inspect
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+from ..backend import is_symbolic
+from ..block import Block, as_shape
+from ..errors import DeclarationError, ParameterError, suggest
+
+try:
+    import casadi as ca
+except ImportError:  # pragma: no cover
+    ca = None
+
+Shape = tuple[int, ...]
+
+
+def reject_unknown(block: Block, unknown: dict[str, Any]) -> None:
+    """Raise :class:`DeclarationError` for keyword arguments the block's ``__init__`` does not take.
+
+    The blocks collect stray keywords in ``**unknown`` instead of letting Python raise a
+    bare ``TypeError``, so the error is typed, names the block, and suggests the keyword
+    that was probably meant.
+    """
+    if not unknown:
+        return
+    accepted = [n for n, prm in inspect.signature(type(block).__init__).parameters.items()
+                if n != "self" and prm.kind not in (prm.VAR_KEYWORD, prm.VAR_POSITIONAL)]
+    bad = sorted(unknown)
+    hint = suggest(bad[0], accepted)
+    raise DeclarationError(
+        f"{type(block).__name__} '{block.name}': unknown keyword argument"
+        f"{'s' if len(bad) > 1 else ''} {', '.join(repr(b) for b in bad)}.{hint}"
+        f" Accepted keywords: {', '.join(accepted)}", block=block.name, parameter=bad[0])
+
+
+def block_shape(block: Block, shape: Any, what: str = "shape") -> Shape:
+    """Normalise a shape argument; the library supports scalars, vectors and matrices (ndim <= 2)."""
+    try:
+        shp = as_shape(shape)
+    except (TypeError, ValueError, DeclarationError):
+        raise DeclarationError(f"{type(block).__name__} '{block.name}': {what} must be an int or a tuple of "
+                               f"non-negative ints, got {shape!r}", block=block.name) from None
+    if len(shp) > 2:
+        raise DeclarationError(f"{type(block).__name__} '{block.name}': {what} {shp} has more than 2 dimensions; "
+                               "the CasADi backend holds scalars, vectors and matrices only", block=block.name)
+    return shp
+
+
+def numeric(block: Block, name: str, value: Any) -> np.ndarray:
+    """``value`` as a finite float array, or :class:`ParameterError` naming ``name``."""
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{type(block).__name__} '{block.name}': {name} must be numeric, got {value!r}",
+                             block=block.name, parameter=name) from None
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{type(block).__name__} '{block.name}': {name} must be finite, got {value!r}",
+                             block=block.name, parameter=name)
+    return arr
+
+
+def broadcast_values(block: Block, values: dict[str, Any], shape: Any = None) -> tuple[Shape, dict[str, np.ndarray]]:
+    """Broadcast named numeric arguments to one shape (``shape`` if given, else their common shape).
+
+    Returns the shape and the arguments as float arrays of exactly that shape, so each
+    element becomes its own entry of the declared parameter (sweepable element-wise).
+    """
+    arrays = {k: numeric(block, k, v) for k, v in values.items()}
+    if shape is None:
+        try:
+            shp = np.broadcast_shapes(*(a.shape for a in arrays.values()))
+        except ValueError:
+            desc = ", ".join(f"{k} {a.shape}" for k, a in arrays.items())
+            raise ParameterError(f"{type(block).__name__} '{block.name}': argument shapes do not broadcast: {desc}",
+                                 block=block.name, parameter=next(iter(arrays))) from None
+        shp = block_shape(block, shp)
+    else:
+        shp = block_shape(block, shape)
+    out = {}
+    for k, a in arrays.items():
+        try:
+            out[k] = np.array(np.broadcast_to(a, shp), dtype=float)
+        except ValueError:
+            raise ParameterError(f"{type(block).__name__} '{block.name}': {k} of shape {a.shape} does not fit "
+                                 f"the block shape {shp}", block=block.name, parameter=k) from None
+    return shp, out
+
+
+def casadi_shape(shape: Shape) -> tuple[int, int]:
+    """The CasADi (rows, cols) of a numpy shape: scalars are 1x1, vectors are columns."""
+    if len(shape) == 0:
+        return (1, 1)
+    if len(shape) == 1:
+        return (shape[0], 1)
+    return (shape[0], shape[1])
+
+
+def lift(xp: Any, value: Any) -> Any:
+    """On the CasADi backend turn a numeric value into a ``casadi.DM`` (vectors as columns).
+
+    Library functions whose result is built from parameters alone (``Constant``) return
+    a CasADi type on the symbolic path whatever the engine passes as parameter values.
+    """
+    if not xp.symbolic or is_symbolic(value) or isinstance(value, ca.DM):
+        return value
+    return ca.DM(np.asarray(value, dtype=float))
+
+
+def element_indices(shape: Shape) -> list[tuple[str, Any]]:
+    """``(label, index)`` pairs addressing each element of a value of ``shape`` on both backends.
+
+    A scalar has the single pair ``("", None)``; a vector ``("[i]", i)``; a matrix
+    ``("[i,j]", (i, j))``. ``u[i]`` on a CasADi column and ``u[i, j]`` on a CasADi matrix
+    address the same element as on the numpy array.
+    """
+    if len(shape) == 0:
+        return [("", None)]
+    if len(shape) == 1:
+        return [(f"[{i}]", i) for i in range(shape[0])]
+    return [(f"[{i},{j}]", (i, j)) for i in range(shape[0]) for j in range(shape[1])]
+
+
+def pick(value: Any, index: Any) -> Any:
+    """Element ``index`` (from :func:`element_indices`) of ``value``."""
+    return value if index is None else value[index]
+
+
+def accepts_keyword(fn: Callable, keyword: str) -> bool:
+    """True if ``fn`` has a parameter explicitly named ``keyword`` that can be passed by keyword.
+
+    A bare ``**kwargs`` does not count: passing ``xp`` to such a callable would silently
+    declare it symbolic-capable.
+    """
+    try:
+        params = inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return False
+    prm = params.get(keyword)
+    return prm is not None and prm.kind in (prm.POSITIONAL_OR_KEYWORD, prm.KEYWORD_ONLY)
+
+
+def check_call_signature(block: Block, fn: Callable, n_positional: int, keywords: Iterable[str],
+                         what: str) -> None:
+    """Raise :class:`DeclarationError` now if ``fn`` cannot be called as the block will call it.
+
+    Callables without an inspectable signature (some builtins) are accepted unchecked.
+    """
+    try:
+        sig = inspect.signature(fn)
+    except (TypeError, ValueError):
+        return
+    kws = list(keywords)
+    try:
+        sig.bind(*range(n_positional), **{k: None for k in kws})
+    except TypeError as exc:
+        call = ", ".join([what] + [f"{k}=..." for k in kws]) if what else ", ".join(f"{k}=..." for k in kws)
+        raise DeclarationError(f"{type(block).__name__} '{block.name}': the callable {getattr(fn, '__name__', fn)!r}"
+                               f"{sig} cannot be called as fn({call}): {exc}", block=block.name) from None
+
+
+def fix_result_shape(block: Block, value: Any, shape: Shape, what: str) -> Any:
+    """Reshape a callable's result to the declared ``shape`` (numpy) or check its size (CasADi)."""
+    if is_symbolic(value) or (ca is not None and isinstance(value, ca.DM)):
+        want = casadi_shape(shape)
+        if value.shape == want:
+            return value
+        if value.numel() == want[0] * want[1] and (value.shape[1] == 1 or value.shape[0] == 1):
+            return ca.reshape(value, *want)
+        raise DeclarationError(f"{type(block).__name__} '{block.name}': {what} returned a CasADi value of shape "
+                               f"{value.shape}, the declared shape is {shape}", block=block.name)
+    arr = np.asarray(value, dtype=float)
+    if arr.shape == shape:
+        return arr
+    if arr.size == int(np.prod(shape)) and (arr.ndim <= 1 or len(shape) <= 1):
+        return arr.reshape(shape)
+    raise DeclarationError(f"{type(block).__name__} '{block.name}': {what} returned shape {arr.shape}, "
+                           f"the declared shape is {shape}", block=block.name)
+
+
+def variadic_names(prefix: str, count: int) -> list[str]:
+    """Port names of a variadic block: ``u0, u1, ...``, or just ``u`` when there is one port.
+
+    The one-port case follows the library rule that single-input/single-output
+    blocks name their ports ``u`` and ``y``.
+    """
+    return [prefix] if count == 1 else [f"{prefix}{i}" for i in range(count)]
+
+
+def shapes_argument(block: Block, shapes: int | Sequence[Any], what: str, allow_empty: bool = False) -> list[Shape]:
+    """A list of port shapes from ``k`` (k scalars) or a sequence of shapes (an int n means ``(n,)``)."""
+    if isinstance(shapes, (int, np.integer)) and not isinstance(shapes, bool):
+        if shapes < 1:
+            raise DeclarationError(f"{type(block).__name__} '{block.name}': {what} must be >= 1, got {shapes}",
+                                   block=block.name)
+        return [()] * int(shapes)
+    if isinstance(shapes, (str, bytes)) or not isinstance(shapes, Sequence) or (len(shapes) == 0 and not allow_empty):
+        raise DeclarationError(f"{type(block).__name__} '{block.name}': {what} must be a count or a non-empty "
+                               f"sequence of shapes, got {shapes!r}", block=block.name)
+    return [block_shape(block, s, f"{what}[{i}]") for i, s in enumerate(shapes)]

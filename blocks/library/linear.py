@@ -1,0 +1,269 @@
+"""Linear dynamic blocks: Integrator, StateSpace and TransferFunction (from python-control)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import control as ct
+
+from ..block import Block, LocalContext
+from ..errors import DeclarationError, ParameterError
+from ._common import broadcast_values, lift, numeric, reject_unknown
+from .realization import is_proper, realize
+
+__all__ = ["Integrator", "StateSpace", "TransferFunction"]
+
+
+class Integrator(Block):
+    """A continuous integrator ``dx/dt = u``, ``y = x``, ``x(0) = x0``.
+
+    Parameters
+    ----------
+    shape : int or tuple of int, optional
+        Shape of ``u``, ``x`` and ``y``; default: the shape of ``x0``.
+    x0 : array_like, default 0.0
+        Initial state (unit of ``y``); broadcast to ``shape``. Declared as parameter
+        ``x0``, so the initial state follows a parameter override.
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    u : input, ``shape`` (unit of ``y`` per second)
+    y : output, ``shape``; no direct feedthrough (it breaks algebraic loops)
+    """
+
+    def __init__(self, shape: Any = None, x0: Any = 0.0, *, name: str | None = None, **unknown: Any) -> None:
+        super().__init__(name)
+        reject_unknown(self, unknown)
+        shp, vals = broadcast_values(self, {"x0": x0}, shape)
+        self.declare_parameter("x0", vals["x0"], doc="initial state")
+        self.declare_input("u", shp)
+        self.declare_state(shp, initial=_initial_from("x0"))
+        self.declare_output("y", shp, self.calc_y, feedthrough=())
+
+    def calc_y(self, ctx: LocalContext) -> Any:
+        return ctx.x
+
+    def derivatives(self, ctx: LocalContext) -> Any:
+        return ctx.u["u"]
+
+
+def _initial_from(pname: str):
+    def initial(p: dict[str, np.ndarray]) -> np.ndarray:
+        return p[pname]
+    return initial
+
+
+def _stacked_initial(p: dict[str, np.ndarray]) -> np.ndarray:
+    return np.concatenate([p["x0"], p["x0"]])
+
+
+class StateSpace(Block):
+    """A linear time-invariant system from a ``control.StateSpace`` (continuous or discrete).
+
+    Continuous time (``sys.dt == 0`` or ``None``)::
+
+        dx/dt = A x + B u,    y = C x + D u,    x(0) = x0
+
+    Discrete time (``sys.dt > 0``): a periodic-update block with sample time ``dt``, first
+    sample at ``t = 0``. With ``t_k = k dt``,
+
+        x[k+1] = A x[k] + B u(t_k),    y(t) = C x[k] + D u(t)  for t_k <= t < t_{k+1},
+
+    which is the convention of ``control.forced_response`` and of a sampled controller:
+    the output over a sample interval uses the state of that interval. Since all updates
+    at an instant see the values from before any of them, the block keeps both ``x[k]``
+    and ``x[k+1]`` as its discrete state (shape ``(2n,)``) and each update shifts
+    ``x[k+1]`` into place and computes ``x[k+2]``; the output never needs a same-instant
+    value of another block's discrete state.
+
+    Parameters
+    ----------
+    sys : control.StateSpace or tuple (A, B, C, D)
+        The system; a tuple means continuous time. ``A`` is ``(n, n)``, ``B`` ``(n, m)``,
+        ``C`` ``(p, n)``, ``D`` ``(p, m)``. ``dt=True`` (discrete, unspecified period) is
+        refused: give the sample time [s].
+    x0 : array_like, optional
+        Initial state ``x(0)`` (or ``x[0]``), shape ``(n,)``; default zeros.
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    u : input, ``(m,)`` (absent when ``m == 0``)
+    y : output, ``(p,)``; direct feedthrough from ``u`` exactly when ``D != 0``
+
+    Notes
+    -----
+    ``A, B, C, D`` and ``x0`` are declared parameters and can be overridden in a context,
+    but ``D`` may become nonzero only if it was nonzero at construction (the feedthrough
+    declaration, and so the algebraic-loop analysis, is fixed then). The sample time is
+    structural and cannot be swept.
+    """
+
+    def __init__(self, sys: Any, x0: Any = None, *, name: str | None = None, **unknown: Any) -> None:
+        super().__init__(name)
+        reject_unknown(self, unknown)
+        A, B, C, D, dt = self._matrices(sys)
+        n, m, p = A.shape[0], B.shape[1], C.shape[0]
+        if p == 0:
+            raise ParameterError(f"{type(self).__name__} '{self.name}': the system has no outputs",
+                                 block=self.name, parameter="C")
+        x0 = np.zeros(n) if x0 is None else numeric(self, "x0", x0)
+        if x0.size != n:
+            raise ParameterError(f"{type(self).__name__} '{self.name}': x0 must have {n} entries (one per state), "
+                                 f"got shape {x0.shape}", block=self.name, parameter="x0")
+        self.dt = dt
+        self._n, self._m, self._p = n, m, p
+        self._feedthrough = bool(np.any(D != 0))
+        for pname, value in (("A", A), ("B", B), ("C", C), ("D", D), ("x0", x0.reshape(n))):
+            self.declare_parameter(pname, value)
+        if m:
+            self.declare_input("u", (m,))
+        if n and dt == 0:
+            self.declare_state((n,), initial=_initial_from("x0"))
+        elif n:
+            self.declare_discrete_state((2 * n,), initial=_stacked_initial)
+            self.declare_periodic_update(dt, self.update)
+        self.declare_output("y", (p,), self._choose_output(), feedthrough=("u",) if self._feedthrough else ())
+
+    # ------------------------------------------------------------------ construction
+    def _matrices(self, sys: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+        kind = type(self).__name__
+        if isinstance(sys, ct.StateSpace):
+            dt = sys.dt
+            if dt is True:
+                raise ParameterError(f"{kind} '{self.name}': the system is discrete with an unspecified sample "
+                                     "time (dt=True); build it with a numeric dt [s]", block=self.name, parameter="dt")
+            dt = 0.0 if dt is None else float(dt)
+            if not (np.isfinite(dt) and dt >= 0):
+                raise ParameterError(f"{kind} '{self.name}': sample time dt must be > 0 (or 0 for continuous), "
+                                     f"got {sys.dt}", block=self.name, parameter="dt")
+            mats = [np.asarray(getattr(sys, k), dtype=float) for k in "ABCD"]
+        elif isinstance(sys, ct.TransferFunction):
+            raise DeclarationError(f"{kind} '{self.name}': got a transfer function; use "
+                                   "blocks.library.TransferFunction(tf) for it", block=self.name)
+        elif isinstance(sys, (tuple, list)) and len(sys) == 4:
+            mats = [np.atleast_2d(numeric(self, k, v)) for k, v in zip("ABCD", sys)]
+            dt = 0.0
+        else:
+            raise DeclarationError(f"{kind} '{self.name}': sys must be a control.StateSpace or a tuple (A, B, C, D), "
+                                   f"got {type(sys).__name__}", block=self.name)
+        for k, mat in zip("ABCD", mats):
+            numeric(self, k, mat)
+            if mat.ndim != 2:
+                raise ParameterError(f"{kind} '{self.name}': {k} must be a matrix, got shape {mat.shape}",
+                                     block=self.name, parameter=k)
+        A, B, C, D = mats
+        n = A.shape[0]
+        expected = {"A": (n, n), "B": (n, B.shape[1]), "C": (C.shape[0], n), "D": (C.shape[0], B.shape[1])}
+        for k, mat in zip("ABCD", mats):
+            if mat.shape != expected[k]:
+                raise ParameterError(f"{kind} '{self.name}': {k} has shape {mat.shape}, expected {expected[k]} from "
+                                     f"A {A.shape}, B {B.shape}, C {C.shape}", block=self.name, parameter=k)
+        return A, B, C, D, dt
+
+    def _choose_output(self):
+        discrete = self.dt > 0
+        if self._n and self._feedthrough:
+            return self.calc_y_discrete_feedthrough if discrete else self.calc_y_feedthrough
+        if self._n:
+            return self.calc_y_discrete if discrete else self.calc_y
+        return self.calc_y_static if self._feedthrough else self.calc_y_zero
+
+    def check_parameters(self, p: dict[str, np.ndarray]) -> None:
+        """Refuse a nonzero ``D`` override when the block was built without feedthrough."""
+        if not self._feedthrough and np.any(np.asarray(p.get("D", 0.0)) != 0):
+            raise ParameterError(f"{type(self).__name__} '{self.name}': D was zero at construction, so the block "
+                                 "declares no feedthrough from u to y and a nonzero D cannot be set later; "
+                                 "construct the block with a nonzero D", block=self.name, parameter="D")
+
+    # ------------------------------------------------------------------ properties
+    def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The default ``(A, B, C, D)`` of the block (its realisation)."""
+        prm = self.parameters
+        return tuple(prm[k].default.copy() for k in "ABCD")  # type: ignore[return-value]
+
+    def to_control(self) -> ct.StateSpace:
+        """The block's default system as a ``control.StateSpace`` (with its ``dt``)."""
+        return ct.ss(*self.matrices(), self.dt)
+
+    # ------------------------------------------------------------------ behaviour
+    def derivatives(self, ctx: LocalContext) -> Any:
+        p = ctx.p
+        if self._m:
+            return p["A"] @ ctx.x + p["B"] @ ctx.u["u"]
+        return p["A"] @ ctx.x
+
+    def update(self, ctx: LocalContext) -> Any:
+        p, n = ctx.p, self._n
+        x_next = ctx.z[n:]
+        x_after = p["A"] @ x_next + p["B"] @ ctx.u["u"] if self._m else p["A"] @ x_next
+        return ctx.xp.concat([x_next, x_after])
+
+    def calc_y(self, ctx: LocalContext) -> Any:
+        return ctx.p["C"] @ ctx.x
+
+    def calc_y_feedthrough(self, ctx: LocalContext) -> Any:
+        p = ctx.p
+        return p["C"] @ ctx.x + p["D"] @ ctx.u["u"]
+
+    def calc_y_discrete(self, ctx: LocalContext) -> Any:
+        return ctx.p["C"] @ ctx.z[:self._n]
+
+    def calc_y_discrete_feedthrough(self, ctx: LocalContext) -> Any:
+        p = ctx.p
+        return p["C"] @ ctx.z[:self._n] + p["D"] @ ctx.u["u"]
+
+    def calc_y_static(self, ctx: LocalContext) -> Any:
+        return ctx.p["D"] @ ctx.u["u"]
+
+    def calc_y_zero(self, ctx: LocalContext) -> Any:
+        # no state and D == 0: a zero system; its output is a constant zero vector
+        return lift(ctx.xp, np.zeros(self._p))
+
+
+class TransferFunction(StateSpace):
+    """A linear system from a ``control.TransferFunction`` (SISO or MIMO, continuous or discrete).
+
+    The transfer function is realised in state space (:func:`blocks.library.realization.realize`:
+    ``control.tf2ss`` for SISO, one realisation per nonzero entry for MIMO) and simulated
+    as a :class:`StateSpace`; :meth:`matrices` returns the realisation. Zero initial state
+    by default (the step response of the transfer function).
+
+    Parameters
+    ----------
+    tf : control.TransferFunction
+        A proper transfer function (deg num <= deg den in every entry); a discrete one
+        (``dt > 0``) gives a periodic-update block with sample time ``dt``.
+    x0 : array_like, optional
+        Initial state of the realisation, shape ``(n,)``; default zeros.
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    u : input, ``(ninputs,)``
+    y : output, ``(noutputs,)``; direct feedthrough exactly when the realisation's ``D != 0``
+    """
+
+    def __init__(self, tf: Any, x0: Any = None, *, name: str | None = None, **unknown: Any) -> None:
+        Block.__init__(self, name)
+        reject_unknown(self, unknown)
+        if not isinstance(tf, ct.TransferFunction):
+            raise DeclarationError(f"TransferFunction '{self.name}': expected a control.TransferFunction "
+                                   f"(e.g. control.tf([1], [1, 2])), got {type(tf).__name__}", block=self.name)
+        bad = is_proper(tf)
+        if bad:
+            i, j = bad[0]
+            raise ParameterError(f"TransferFunction '{self.name}': entry (output {i}, input {j}) is improper "
+                                 "(numerator degree > denominator degree) and has no state-space realisation",
+                                 block=self.name, parameter="tf")
+        if tf.dt is True:
+            raise ParameterError(f"TransferFunction '{self.name}': the transfer function is discrete with an "
+                                 "unspecified sample time (dt=True); build it with a numeric dt [s]",
+                                 block=self.name, parameter="dt")
+        dt = 0 if tf.dt is None else tf.dt
+        StateSpace.__init__(self, ct.ss(*realize(tf), dt), x0, name=self.name)

@@ -1,0 +1,153 @@
+"""Memoryless arithmetic blocks: Gain, Sum, Product (all with direct feedthrough)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ..block import Block, LocalContext
+from ..errors import DeclarationError, ParameterError
+from ._common import block_shape, numeric, reject_unknown, variadic_names
+
+__all__ = ["Gain", "Sum", "Product"]
+
+
+class Gain(Block):
+    """A matrix (or scalar) gain ``y = K @ u``.
+
+    Parameters
+    ----------
+    K : array_like
+        A matrix of shape ``(m, n)``: ``u`` has shape ``(n,)`` and ``y`` shape ``(m,)``.
+        Or a scalar: ``y = K * u`` element-wise, with ``u`` and ``y`` of shape ``shape``.
+        A 1-D ``K`` is refused as ambiguous (write ``K.reshape(1, -1)`` for a row gain or
+        ``np.diag(K)`` for an element-wise one). Declared as parameter ``K``.
+    shape : int or tuple of int, optional
+        Shape of ``u`` and ``y`` for a scalar ``K`` (default scalar). For a matrix ``K`` it
+        is inferred, and if given must equal ``(n,)``.
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    u : input, ``(n,)`` (matrix ``K``) or ``shape`` (scalar ``K``)
+    y : output, ``(m,)`` (matrix ``K``) or ``shape`` (scalar ``K``); direct feedthrough from ``u``
+    """
+
+    def __init__(self, K: Any, *, shape: Any = None, name: str | None = None, **unknown: Any) -> None:
+        super().__init__(name)
+        reject_unknown(self, unknown)
+        k = numeric(self, "K", K)
+        if k.ndim == 0:
+            u_shape = y_shape = block_shape(self, shape)
+            calc = self.calc_scalar_y
+        elif k.ndim == 2:
+            u_shape, y_shape = (k.shape[1],), (k.shape[0],)
+            calc = self.calc_matrix_y
+            if shape is not None and block_shape(self, shape) != u_shape:
+                raise ParameterError(f"Gain '{self.name}': K of shape {k.shape} takes u of shape {u_shape}, "
+                                     f"but shape={block_shape(self, shape)} was given; drop shape=",
+                                     block=self.name, parameter="K")
+        elif k.ndim == 1:
+            raise ParameterError(f"Gain '{self.name}': a 1-D K of shape {k.shape} is ambiguous; pass "
+                                 "K.reshape(1, -1) for a row gain (y of shape (1,)) or np.diag(K) for an "
+                                 "element-wise gain", block=self.name, parameter="K")
+        else:
+            raise ParameterError(f"Gain '{self.name}': K must be a scalar or a matrix, got shape {k.shape}",
+                                 block=self.name, parameter="K")
+        self.declare_parameter("K", k, doc="gain matrix, y = K @ u")
+        self.declare_input("u", u_shape)
+        self.declare_output("y", y_shape, calc)
+
+    def calc_matrix_y(self, ctx: LocalContext) -> Any:
+        return ctx.p["K"] @ ctx.u["u"]
+
+    def calc_scalar_y(self, ctx: LocalContext) -> Any:
+        return ctx.p["K"] * ctx.u["u"]
+
+
+def _operator_string(block: Block, text: Any, allowed: str, what: str) -> str:
+    if not isinstance(text, str) or not text or any(c not in allowed for c in text):
+        raise DeclarationError(f"{type(block).__name__} '{block.name}': {what} must be a non-empty string of "
+                               f"{' and '.join(repr(c) for c in allowed)} (one per input), got {text!r}",
+                               block=block.name, parameter=what)
+    return text
+
+
+class Sum(Block):
+    """A signed sum ``y = s0 * u0 + s1 * u1 + ...`` with ``s_i`` from ``signs``.
+
+    Parameters
+    ----------
+    signs : str, default "++"
+        One ``'+'`` or ``'-'`` per input, e.g. ``"+-"`` for ``y = u0 - u1``.
+    shape : int or tuple of int, default ()
+        Common shape of every input and of ``y``.
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    u0, u1, ... : inputs, ``shape`` (a single input is named ``u``)
+    y : output, ``shape``; direct feedthrough from every input
+    """
+
+    def __init__(self, signs: str = "++", shape: Any = (), *, name: str | None = None, **unknown: Any) -> None:
+        super().__init__(name)
+        reject_unknown(self, unknown)
+        signs = _operator_string(self, signs, "+-", "signs")
+        shp = block_shape(self, shape)
+        names = variadic_names("u", len(signs))
+        for n in names:
+            self.declare_input(n, shp)
+        self._terms = [(n, s == "+") for n, s in zip(names, signs)]
+        self.declare_output("y", shp, self.calc_y)
+
+    def calc_y(self, ctx: LocalContext) -> Any:
+        u = ctx.u
+        first, plus = self._terms[0]
+        y = u[first] if plus else -u[first]
+        for n, plus in self._terms[1:]:
+            y = y + u[n] if plus else y - u[n]
+        return y
+
+
+class Product(Block):
+    """An element-wise product and quotient, e.g. ``ops="**/"`` gives ``y = u0 * u1 / u2``.
+
+    A leading ``'/'`` means a reciprocal: ``ops="/"`` gives ``y = 1 / u``. Division by
+    zero follows the backend (``inf``/``nan``, which the simulator reports as a
+    non-finite output).
+
+    Parameters
+    ----------
+    ops : str, default "**"
+        One ``'*'`` or ``'/'`` per input.
+    shape : int or tuple of int, default ()
+        Common shape of every input and of ``y``.
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    u0, u1, ... : inputs, ``shape`` (a single input is named ``u``)
+    y : output, ``shape``; direct feedthrough from every input
+    """
+
+    def __init__(self, ops: str = "**", shape: Any = (), *, name: str | None = None, **unknown: Any) -> None:
+        super().__init__(name)
+        reject_unknown(self, unknown)
+        ops = _operator_string(self, ops, "*/", "ops")
+        shp = block_shape(self, shape)
+        names = variadic_names("u", len(ops))
+        for n in names:
+            self.declare_input(n, shp)
+        self._factors = [(n, o == "*") for n, o in zip(names, ops)]
+        self.declare_output("y", shp, self.calc_y)
+
+    def calc_y(self, ctx: LocalContext) -> Any:
+        u = ctx.u
+        first, times = self._factors[0]
+        y = u[first] if times else 1.0 / u[first]
+        for n, times in self._factors[1:]:
+            y = y * u[n] if times else y / u[n]
+        return y

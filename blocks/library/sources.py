@@ -1,0 +1,213 @@
+"""Source blocks: outputs that depend on time and parameters only (no inputs).
+
+All sources have a single output port ``y`` and no direct feedthrough.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from ..block import Block, LocalContext
+from ..errors import DeclarationError, ParameterError
+from ._common import (accepts_keyword, block_shape, broadcast_values, check_call_signature, fix_result_shape,
+                      lift, numeric, reject_unknown)
+
+__all__ = ["Constant", "Step", "Sine", "Clock", "FromFunction"]
+
+
+class Constant(Block):
+    """A constant output ``y = value``.
+
+    Parameters
+    ----------
+    value : array_like
+        The output value (any unit); its shape (scalar, vector or matrix) is the
+        shape of ``y``. Declared as parameter ``value``, so it can be swept.
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    y : output, shape of ``value``
+    """
+
+    def __init__(self, value: Any, *, name: str | None = None, **unknown: Any) -> None:
+        super().__init__(name)
+        reject_unknown(self, unknown)
+        arr = numeric(self, "value", value)
+        shape = block_shape(self, arr.shape, "value shape")
+        self.declare_parameter("value", arr, doc="output value")
+        self.declare_output("y", shape, self.calc_y, feedthrough=())
+
+    def calc_y(self, ctx: LocalContext) -> Any:
+        return lift(ctx.xp, ctx.p["value"])
+
+
+class Step(Block):
+    """A step: ``y = initial`` for ``t < step_time`` and ``y = final`` for ``t >= step_time``.
+
+    The output is right-continuous (``final`` at ``t = step_time``). A non-terminal
+    witness event ``step`` (guard ``t - step_time``, rising) lets event-locating solvers
+    land exactly on the discontinuity instead of stepping across it.
+
+    Parameters
+    ----------
+    step_time : float
+        Time of the step [s].
+    initial, final : array_like
+        Output before and after the step (any unit); broadcast to one shape.
+    shape : tuple of int, optional
+        Shape of ``y``; default: the broadcast shape of ``initial`` and ``final``.
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    y : output, ``shape``
+    """
+
+    def __init__(self, step_time: float = 1.0, initial: Any = 0.0, final: Any = 1.0, *,
+                 shape: Any = None, name: str | None = None, **unknown: Any) -> None:
+        super().__init__(name)
+        reject_unknown(self, unknown)
+        st = numeric(self, "step_time", step_time)
+        if st.shape != ():
+            raise ParameterError(f"Step '{self.name}': step_time must be a scalar time [s], got shape {st.shape}",
+                                 block=self.name, parameter="step_time")
+        shp, vals = broadcast_values(self, {"initial": initial, "final": final}, shape)
+        self.declare_parameter("step_time", st, doc="time of the step [s]")
+        self.declare_parameter("initial", vals["initial"], doc="output before the step")
+        self.declare_parameter("final", vals["final"], doc="output from the step on")
+        self.declare_output("y", shp, self.calc_y, feedthrough=())
+        self.declare_event("step", self.step_guard, direction=1)
+
+    def calc_y(self, ctx: LocalContext) -> Any:
+        p, xp = ctx.p, ctx.xp
+        return xp.where(ctx.t >= p["step_time"], lift(xp, p["final"]), lift(xp, p["initial"]))
+
+    def step_guard(self, ctx: LocalContext) -> Any:
+        return ctx.t - ctx.p["step_time"]
+
+
+class Sine(Block):
+    """A sinusoid ``y = amplitude * sin(frequency * t + phase) + bias``.
+
+    Parameters
+    ----------
+    amplitude : array_like
+        Amplitude (unit of ``y``).
+    frequency : array_like
+        Angular frequency [rad/s] (not Hz).
+    phase : array_like
+        Phase [rad].
+    bias : array_like
+        Offset added to the sinusoid (unit of ``y``).
+    shape : tuple of int, optional
+        Shape of ``y``; default: the broadcast shape of the four arguments.
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    y : output, ``shape``
+    """
+
+    def __init__(self, amplitude: Any = 1.0, frequency: Any = 1.0, phase: Any = 0.0, bias: Any = 0.0, *,
+                 shape: Any = None, name: str | None = None, **unknown: Any) -> None:
+        super().__init__(name)
+        reject_unknown(self, unknown)
+        shp, vals = broadcast_values(self, {"amplitude": amplitude, "frequency": frequency, "phase": phase,
+                                            "bias": bias}, shape)
+        self.declare_parameter("amplitude", vals["amplitude"], doc="amplitude")
+        self.declare_parameter("frequency", vals["frequency"], doc="angular frequency [rad/s]")
+        self.declare_parameter("phase", vals["phase"], doc="phase [rad]")
+        self.declare_parameter("bias", vals["bias"], doc="offset")
+        self.declare_output("y", shp, self.calc_y, feedthrough=())
+
+    def calc_y(self, ctx: LocalContext) -> Any:
+        p = ctx.p
+        return p["amplitude"] * ctx.xp.sin(p["frequency"] * ctx.t + p["phase"]) + p["bias"]
+
+
+class Clock(Block):
+    """The simulation time as a signal, ``y = t`` [s].
+
+    Parameters
+    ----------
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    y : output, scalar, [s]
+    """
+
+    def __init__(self, *, name: str | None = None, **unknown: Any) -> None:
+        super().__init__(name)
+        reject_unknown(self, unknown)
+        self.declare_output("y", (), self.calc_y, feedthrough=())
+
+    def calc_y(self, ctx: LocalContext) -> Any:
+        return ctx.t
+
+
+class FromFunction(Block):
+    """A signal given by a Python function of time, ``y = fn(t, **params)``.
+
+    Symbolic capability: the block is symbolic-capable (``symbolic = True``) when ``fn``
+    has a parameter explicitly named ``xp``; it is then called as ``fn(t, xp=xp)`` with the
+    array namespace (:mod:`blocks.backend`) and must write its math with ``xp`` (``xp.sin``,
+    ``xp.stack``, ...), so it also builds CasADi expressions of a symbolic ``t``. Without an
+    ``xp`` parameter the block is numeric-only and the symbolic paths (fusion,
+    linearization, export) refuse it. ``symbolic=`` overrides the detection, e.g.
+    ``symbolic=True`` for a function that uses only arithmetic operators on ``t``.
+
+    Parameters
+    ----------
+    fn : callable
+        ``fn(t, [xp=...], **params) -> array_like`` of shape ``shape``; ``t`` in [s].
+        It should be a pure function of its arguments: solvers call it at trial times
+        and out of order.
+    shape : int or tuple of int, default ()
+        Shape of ``y``. A numeric result of the same size is reshaped; another size is a
+        :class:`~blocks.errors.DeclarationError`.
+    params : mapping of str to array_like, optional
+        Extra parameters passed to ``fn`` as keyword arguments; declared as block
+        parameters, so they live in the context and can be swept.
+    symbolic : bool, optional
+        Override the ``xp`` detection described above.
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    y : output, ``shape``
+    """
+
+    def __init__(self, fn: Callable[..., Any], shape: Any = (), *, params: Mapping[str, Any] | None = None,
+                 symbolic: bool | None = None, name: str | None = None, **unknown: Any) -> None:
+        super().__init__(name)
+        reject_unknown(self, unknown)
+        if not callable(fn):
+            raise DeclarationError(f"FromFunction '{self.name}': fn must be callable, got {fn!r}", block=self.name)
+        self._fn = fn
+        self._shape = block_shape(self, shape)
+        self._param_names = tuple(params or {})
+        for pname in self._param_names:
+            self.declare_parameter(pname, numeric(self, pname, params[pname]))  # type: ignore[index]
+        self._pass_xp = accepts_keyword(fn, "xp")
+        keywords = list(self._param_names) + (["xp"] if self._pass_xp else [])
+        check_call_signature(self, fn, 1, keywords, "t")
+        self.symbolic = self._pass_xp if symbolic is None else bool(symbolic)
+        self.declare_output("y", self._shape, self.calc_y, feedthrough=())
+
+    def calc_y(self, ctx: LocalContext) -> Any:
+        kw = {n: ctx.p[n] for n in self._param_names}
+        if self._pass_xp:
+            kw["xp"] = ctx.xp
+        value = self._fn(ctx.t, **kw)
+        if type(value) is np.ndarray and value.shape == self._shape:
+            return value
+        return fix_result_shape(self, lift(ctx.xp, value), self._shape, "fn")
