@@ -85,6 +85,8 @@ class Context:
         Parameter values by leaf path and name.
     inputs : dict of str to ndarray
         Values of the top-level diagram inputs (constant over a run), if any.
+    updates_done_at : float
+        The instant whose periodic updates ``z`` already reflects (-inf for a fresh context).
     """
 
     diagram: Any
@@ -93,6 +95,9 @@ class Context:
     z: np.ndarray
     params: dict[str, dict[str, np.ndarray]]
     inputs: dict[str, np.ndarray] = field(default_factory=dict)
+    updates_done_at: float = float("-inf")
+    """Time of the last instant whose periodic updates are already applied to ``z`` (a run that
+    continues from this context does not apply them twice)."""
 
     # -- construction ----------------------------------------------------------
     @classmethod
@@ -111,7 +116,7 @@ class Context:
         """A deep copy (save/restore)."""
         return Context(self.diagram, float(self.t), self.x.copy(), self.z.copy(),
                        {b: {n: v.copy() for n, v in p.items()} for b, p in self.params.items()},
-                       {k: np.array(v, copy=True) for k, v in self.inputs.items()})
+                       {k: np.array(v, copy=True) for k, v in self.inputs.items()}, self.updates_done_at)
 
     def reset_states(self) -> None:
         """Set ``x`` and ``z`` to the initial states implied by the current parameters."""

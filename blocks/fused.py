@@ -189,6 +189,8 @@ def simulate_fused(diagram, ctx, t_final, cfg, record, record_states, inputs, pr
             raise SymbolicUnsupportedError(f"the fused path needs update periods on the step grid; block "
                                            f"'{fs.updates[k][2]}' samples every {period} s with dt = {h} s",
                                            block=fs.updates[k][2])
+    if n_up and abs(ctx.updates_done_at - t0) <= 1e-12 * max(1.0, abs(t0)):
+        flags[:, 0] = 0.0  # continued run: z already holds the updates of the start instant
     x = ca.DM(ctx.x)
     z = ca.DM(ctx.z)
     u = ca.DM(fs.u0)
@@ -230,8 +232,12 @@ def simulate_fused(diagram, ctx, t_final, cfg, record, record_states, inputs, pr
     _, z_fin, S_fin = _step_once(fs, np.array(x).ravel(), np.array(z).ravel(), t_rec[-1], fin_flags.ravel())
     Z = np.hstack(Z_parts + [z_fin.reshape(-1, 1)]) if Z_parts else z_fin.reshape(-1, 1)
     S = np.hstack(S_parts + [S_fin.reshape(-1, 1)]) if S_parts else S_fin.reshape(-1, 1)
-    return _assemble(diagram, ctx, fs, cfg, record, record_states, t_rec, X, Z, S, info, wall_compile, run_s,
-                     started)
+    res = _assemble(diagram, ctx, fs, cfg, record, record_states, t_rec, X, Z, S, info, wall_compile, run_s,
+                    started)
+    n_last = len(res.t) - 1
+    if n_up and np.any(flags[:, n_last] > 0.5):
+        res.context.updates_done_at = float(res.t[-1])
+    return res
 
 
 def _step_once(fs, x, z, t, flags):

@@ -172,6 +172,10 @@ class _Run:
 
     def do_updates(self, t: float) -> bool:
         """Apply the updates due at ``t`` (outputs must be current); True if any ran."""
+        if abs(t - self.ctx.updates_done_at) <= self.tol:  # a continued run: z already holds them
+            for k, (_, up) in enumerate(self.ev.update_list):
+                self.hit_counters[k] = int(math.floor((t - up.offset) / up.period + 1e-9)) + 1
+            return False
         due = []
         for k, (_, up) in enumerate(self.ev.update_list):
             hit = up.offset + self.hit_counters[k] * up.period
@@ -186,6 +190,7 @@ class _Run:
                     self.hit_counters[k] += 1
         if due:
             self.ev.apply_updates(due)
+            self.updates_done_at = t
         return bool(due)
 
     def fire(self, t: float, k: int, direction: int) -> None:
@@ -207,6 +212,8 @@ class _Run:
         ctx.t = float(self.t)
         ctx.x[:] = self.X
         ctx.z[:] = self.ev.Z
+        if abs(getattr(self, "updates_done_at", -math.inf) - ctx.t) <= self.tol:
+            ctx.updates_done_at = ctx.t
         res = Result(self.rec.times(), self.rec.signals(), list(self.events), ctx.parameter_dict(),
                      self.cfg.to_dict(), ctx, status, message,
                      {"steps": self.n_steps, "evaluations": self.n_evals, "wall_time_s": self.wall})
