@@ -1,0 +1,102 @@
+r"""The adaptive impedance control law (21)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from blocks import Block, LocalContext, nonnegative, positive, positive_definite
+from blocks.errors import ParameterError
+
+from . import arm_model
+from .arm_model import TABLE_I
+from .checks import diagonal_positive
+
+__all__ = ["ControlLaw"]
+
+
+class ControlLaw(Block):
+    r"""Cartesian control force (21).
+
+    ``tau_x = -rho + D_hat alpha1dot + C_hat alpha1 + G_hat - Kp z2 - Kr sgn(z2) + tau_e``
+
+    Parameters
+    ----------
+    Kp : (2, 2) array_like
+        Symmetric positive-definite feedback gain [N s/m] (paper: diag(80, 80)).
+    Kr : (2, 2) array_like
+        Diagonal positive robust gain [N] (paper: diag(20, 20)); diagonal so
+        that ``z2^T Kr sgn(z2) >= 0`` as the proof of (25)-(27) needs.
+    eps : float
+        Boundary-layer width [m/s] of ``sign="tanh"`` (default 0.01).
+    sign : {"sgn", "tanh"}
+        ``"sgn"``: the literal ``sgn(z2)`` of (21) (0 at 0); ``"tanh"``: ``tanh(z2/eps)``.
+    model : {"bfnn", "true"}
+        ``"bfnn"``: the estimates ``D_hat, C_hat, G_hat`` are inputs (from the
+        estimators); ``"true"``: the exact ``D_x, C_x, G_x`` of eqs. (2)-(4)
+        are computed from inputs ``q, qdot`` with the link parameters
+        ``m1 .. g`` (parameters of this block, Table I defaults).
+    name : str, optional
+
+    Ports
+    -----
+    inputs ``rho`` [m], ``z2`` [m/s], ``alpha1`` [m/s], ``alpha1dot`` [m/s^2],
+    ``tau_e`` [N] (the measured contact force), each (2,); with ``model="bfnn"``
+    ``D_hat`` (2, 2), ``C_hat`` (2, 2), ``G_hat`` (2,); with ``model="true"``
+    ``q``, ``qdot`` (2,). Output ``tau_x`` (2,) [N], direct feedthrough.
+    """
+
+    def __init__(self, *, Kp: Any = np.diag([80.0, 80.0]), Kr: Any = np.diag([20.0, 20.0]), eps: float = 0.01,
+                 sign: str = "sgn", model: str = "bfnn", name: str | None = None, **link: float) -> None:
+        super().__init__(name)
+        if sign not in ("sgn", "tanh"):
+            raise ParameterError(f"block '{self.name}': sign must be 'sgn' or 'tanh', got {sign!r}",
+                                 block=self.name, parameter="sign")
+        if model not in ("bfnn", "true"):
+            raise ParameterError(f"block '{self.name}': model must be 'bfnn' or 'true', got {model!r}",
+                                 block=self.name, parameter="model")
+        unknown = set(link) - set(TABLE_I)
+        if unknown or (link and model != "true"):
+            bad = sorted(unknown)[0] if unknown else sorted(link)[0]
+            from blocks.errors import suggest
+            raise ParameterError(f"block '{self.name}': unexpected keyword '{bad}'" + suggest(bad, TABLE_I)
+                                 + (" (link parameters are used only with model='true')" if not unknown else ""),
+                                 block=self.name, parameter=bad)
+        self.sign = sign
+        self.model = model
+        self.declare_parameter("Kp", Kp, shape=(2, 2), check=positive_definite, doc="feedback gain [N s/m]")
+        self.declare_parameter("Kr", Kr, shape=(2, 2), check=diagonal_positive, doc="robust gain [N]")
+        self.declare_parameter("eps", eps, check=positive, doc="tanh boundary layer [m/s]")
+        for port in ("rho", "z2", "alpha1", "alpha1dot", "tau_e"):
+            self.declare_input(port, 2)
+        if model == "bfnn":
+            self.declare_input("D_hat", (2, 2))
+            self.declare_input("C_hat", (2, 2))
+            self.declare_input("G_hat", 2)
+        else:
+            for pname, default in TABLE_I.items():
+                check = nonnegative if pname == "g" else positive
+                self.declare_parameter(pname, link.get(pname, default), check=check)
+            self.declare_input("q", 2)
+            self.declare_input("qdot", 2)
+        self.declare_output("tau_x", 2, self.calc_tau_x)
+
+    def switching(self, ctx: LocalContext) -> Any:
+        """``sgn(z2)`` or ``tanh(z2/eps)``."""
+        z2 = ctx.u["z2"]
+        if self.sign == "sgn":
+            return ctx.xp.sign(z2)
+        return ctx.xp.tanh(z2 / ctx.p["eps"])
+
+    def model_terms(self, ctx: LocalContext) -> tuple[Any, Any, Any]:
+        """``(D, C, G)``: the estimates, or the exact (2)-(4) with ``model="true"``."""
+        if self.model == "bfnn":
+            return ctx.u["D_hat"], ctx.u["C_hat"], ctx.u["G_hat"]
+        return arm_model.cartesian_dynamics(ctx.xp, ctx.u["q"], ctx.u["qdot"], ctx.p)
+
+    def calc_tau_x(self, ctx: LocalContext) -> Any:
+        u, p = ctx.u, ctx.p
+        d, c, g = self.model_terms(ctx)
+        return (-u["rho"] + d @ u["alpha1dot"] + c @ u["alpha1"] + g - p["Kp"] @ u["z2"]
+                - p["Kr"] @ self.switching(ctx) + u["tau_e"])
