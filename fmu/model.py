@@ -125,6 +125,34 @@ def _coerce(items: Iterable[Any] | None, cls: type, role: str, block: str) -> tu
     return tuple(out)
 
 
+def _four_argument(fz: Any, which: str, name: str) -> casadi.Function:
+    """``fz.f`` / ``fz.g`` as a Function of (t, x, u, p); a (t, x, z, u, p) one needs an empty z."""
+    fun = getattr(fz, which)
+    for attr, what in (("updates", "periodic (discrete-time) updates"), ("guards", "events")):
+        items = list(getattr(fz, attr, None) or [])
+        if items:
+            paths = sorted({str(item[2] if attr == "updates" else item[0]) for item in items})
+            raise InvalidModelError(
+                f"Fused model '{name}' has {what} in block(s) {paths}; an exported FMU is a pure ODE with "
+                f"outputs. Export the continuous part only, or replace those blocks.", block=paths[0])
+    if not isinstance(fun, casadi.Function) or fun.n_in() != 5:
+        return fun
+    nz = fun.sparsity_in(2).numel()
+    if nz:
+        discrete = list(getattr(fz, "discrete_names", []))
+        raise InvalidModelError(f"Fused model '{name}' has {nz} discrete states {discrete[:4]}; an exported FMU "
+                                f"supports continuous states only.", block=name)
+    sym = casadi.SX if fun.is_a("SXFunction") else casadi.MX
+    args = [sym.sym("t", fun.sparsity_in(0).size1(), fun.sparsity_in(0).size2()),
+            sym.sym("x", fun.sparsity_in(1).numel()), sym(fun.sparsity_in(2).size1(), fun.sparsity_in(2).size2()),
+            sym.sym("u", fun.sparsity_in(3).numel()), sym.sym("p", fun.sparsity_in(4).numel())]
+    x_arg = casadi.reshape(args[1], fun.sparsity_in(1).size1(), fun.sparsity_in(1).size2())
+    u_arg = casadi.reshape(args[3], fun.sparsity_in(3).size1(), fun.sparsity_in(3).size2())
+    p_arg = casadi.reshape(args[4], fun.sparsity_in(4).size1(), fun.sparsity_in(4).size2())
+    out = casadi.vec(fun(args[0], x_arg, args[2], u_arg, p_arg))
+    return casadi.Function(which, [args[0], args[1], args[3], args[4]], [out], ["t", "x", "u", "p"], [which])
+
+
 def _column_size(sp: casadi.Sparsity, what: str, block: str) -> int:
     rows, cols = sp.size1(), sp.size2()
     if rows * cols == 0:
@@ -268,7 +296,8 @@ class SymbolicModel:
         Parameters
         ----------
         fz : object
-            Has ``f``, ``g`` (casadi.Function of (t, x, u, p)), ``state_names``, ``input_names``,
+            Has ``f``, ``g`` (casadi.Function of (t, x, u, p), or of (t, x, z, u, p) as
+            :class:`blocks.symbolic.FusedSystem` has them: then the discrete state z must be empty), ``state_names``, ``input_names``,
             ``output_names``, ``param_names`` (one str per flat element, e.g. ``"arm.q[0]"``) and
             ``x0``, ``u0``, ``p0`` (numpy arrays of the defaults).
         name : str
@@ -279,6 +308,12 @@ class SymbolicModel:
             Unit and description by original element name.
         fixed : iterable of str
             Original parameter names to export as ``variability="fixed"``; the others are tunable.
+
+        Raises
+        ------
+        InvalidModelError
+            The fused system has discrete states, periodic updates or events (an exported FMU
+            is a pure ODE with outputs), or its tables disagree in size.
 
         Returns
         -------
@@ -315,7 +350,8 @@ class SymbolicModel:
         if unknown:
             raise InvalidModelError(f"fixed names {sorted(unknown)} are not parameters of the fused model "
                                     f"'{name}'.", block=name)
-        model = cls(name=name, f=fz.f, g=fz.g, description=description, **tables)
+        f, g = _four_argument(fz, "f", name), _four_argument(fz, "g", name)
+        model = cls(name=name, f=f, g=g, description=description, **tables)
         model.source_names = source_names
         return model
 

@@ -338,11 +338,17 @@ int bfnn_do_step(BfnnInstance *inst, double t_comm, double h_comm) {
                         memcpy(inst->xt, inst->xe, sizeof(double) * MODEL_NX);
                         return report_nonfinite(inst, t);
                     }
-                    bfnn_log(inst, BFNN_ERROR, "logStatusError",
-                             "The error-controlled step fell below %g s at t=%.17g (stiff or singular model?).",
-                             h_min, t);
-                    inst->s.mode = BFNN_ERROR_STATE;
-                    return BFNN_ERROR;
+                    /* A finite-time blow-up or extreme stiffness: keep the last accepted state. */
+                    inst->s.last_successful_time = t;
+                    inst->s.terminate_requested = 1;
+                    inst->s.mode = BFNN_STEP_FAILED;
+                    inst->s.cache_valid = 0;
+                    r[0] = t;
+                    bfnn_log(inst, BFNN_DISCARD, "logStatusDiscard",
+                             "The error-controlled step fell below %g s at t=%.17g (the state grows without "
+                             "bound or the model is too stiff); the FMU keeps the last accepted state at that "
+                             "time (lastSuccessfulTime). Check the parameters and inputs.", h_min, t);
+                    return BFNN_DISCARD;
                 }
             }
         }

@@ -196,3 +196,36 @@ def run_open_loop(slave, t_comm, h_comm, u_of_t=torque):
         slave.step(t_comm[k], h_comm)
         xs.append(slave.get(STATE_NAMES))
     return np.array(xs), np.array(ys)
+
+
+def pendulum_diagram():
+    """A damped pendulum block plus a feedthrough Gain on the input, as a blocks diagram
+    (inputs "u"; outputs "angles" = pendulum state, "scaled" = 2 u)."""
+    import blocks
+    from blocks import Block
+    from blocks import library as L
+
+    class Pendulum(Block):
+        symbolic = True
+
+        def __init__(self, name=None):
+            super().__init__(name)
+            self.declare_input("u", (1,))
+            self.declare_state((2,), np.array([0.5, 0.0]))
+            self.declare_parameter("g", 9.81)
+            self.declare_parameter("l", 0.7)
+            self.declare_parameter("b", 0.3)
+            self.declare_output("y", (2,), lambda c: c.x, feedthrough=())
+
+        def derivatives(self, c):
+            xp = c.xp
+            th, om = c.x[0], c.x[1]
+            return xp.stack([om, -(c.p["g"] / c.p["l"]) * xp.sin(th) - c.p["b"] * om + c.u["u"][0]])
+
+    b = blocks.DiagramBuilder(name="rig")
+    b.add(Pendulum(name="pend"))
+    b.add(L.Gain(2.0, shape=(1,), name="k"))
+    b.export_input(["pend.u", "k.u"], name="u")
+    b.export_output("pend.y", name="angles")
+    b.export_output("k.y", name="scaled")
+    return b.build()

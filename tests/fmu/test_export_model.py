@@ -1,0 +1,166 @@
+"""SymbolicModel validation, the fuse() adapter, and export errors (typed, naming the culprit)."""
+
+from __future__ import annotations
+
+import os
+from types import SimpleNamespace
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import fmu
+from blocks.errors import FMUError, ParameterError
+from fmu.errors import CompilationError, CompilerNotFoundError, InvalidModelError
+
+import _models as M
+
+
+def _tiny(nx=2, nu=1, ny=1, np_=1):
+    t, x, u, p = ca.SX.sym("t"), ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("p", np_)
+    f = ca.Function("f", [t, x, u, p], [ca.vertcat(x[1], -p[0] * x[0] + u[0])])
+    g = ca.Function("g", [t, x, u, p], [x[0] + u[0]])
+    return f, g
+
+
+def test_valid_model_tables_coerced():
+    f, g = _tiny()
+    m = fmu.SymbolicModel("osc", f, g, states=["x", ("v", 1.0, "m/s")], inputs=[{"name": "F"}], outputs=["y"],
+                          parameters=[fmu.Parameter("k", 4.0, variability="fixed")])
+    assert [s.name for s in m.states] == ["x", "v"] and m.states[1].start == 1.0 and m.states[1].unit == "m/s"
+    assert (m.nx, m.nu, m.ny, m.np) == (2, 1, 1, 1)
+
+
+@pytest.mark.parametrize("kwargs, text", [
+    (dict(name="3osc"), "C identifier"),
+    (dict(states=["x", "x"]), "unique"),
+    (dict(states=["x", "v"], inputs=["bad name"]), "structured name"),
+    (dict(parameters=["time"]), "reserved"),
+    (dict(states=["x"]), "has 2 elements but the model declares 1"),
+    (dict(outputs=["y", "z"]), "returns 1 elements but the model declares 2"),
+])
+def test_invalid_models_raise_typed_errors(kwargs, text):
+    f, g = _tiny()
+    args = dict(name="osc", f=f, g=g, states=["x", "v"], inputs=["F"], outputs=["y"], parameters=["k"])
+    args.update(kwargs)
+    with pytest.raises(InvalidModelError, match=text) as info:
+        fmu.SymbolicModel(**args)
+    assert isinstance(info.value, FMUError)
+
+
+def test_non_finite_start_is_parameter_error():
+    f, g = _tiny()
+    with pytest.raises(ParameterError, match="'k'") as info:
+        fmu.SymbolicModel("osc", f, g, states=["x", "v"], inputs=["F"], outputs=["y"],
+                          parameters=[fmu.Parameter("k", float("nan"))])
+    assert info.value.parameter == "k"
+
+
+def test_free_symbols_rejected():
+    t, x, u, p, c = ca.MX.sym("t"), ca.MX.sym("x", 1), ca.MX.sym("u", 0), ca.MX.sym("p", 0), ca.MX.sym("c")
+    f = ca.Function("f", [t, x, u, p], [-c * x], {"allow_free": True})
+    g = ca.Function("g", [t, x, u, p], [x])
+    with pytest.raises(InvalidModelError, match="free symbols"):
+        fmu.SymbolicModel("decay", f, g, states=["x"], outputs=["y"])
+
+
+def test_structured_names():
+    assert fmu.to_structured_name("arm.q[0]") == "arm.q[0]"
+    assert fmu.to_structured_name("ctrl.K[0,1]") == "ctrl.K[0,1]"
+    for bad in ("sum 1.y", "9lives", "a-b.c", "der(x)"):
+        fixed = fmu.to_structured_name(bad)
+        assert fixed != bad and fmu.model.is_structured_name(fixed), fixed
+
+
+def test_from_fused_four_argument_namespace():
+    f, g = _tiny()
+    fz = SimpleNamespace(f=f, g=g, state_names=["osc.x[0]", "osc.x[1]"], input_names=["F"],
+                         output_names=["out y"], param_names=["osc.k"], x0=np.array([1.0, 2.0]),
+                         u0=np.array([0.5]), p0=np.array([3.0]))
+    m = fmu.SymbolicModel.from_fused(fz, "osc", units={"osc.k": "N/m"}, fixed=["osc.k"])
+    assert [v.name for v in m.states] == ["osc.x[0]", "osc.x[1]"]
+    assert [v.start for v in m.states] == [1.0, 2.0] and m.inputs[0].start == 0.5
+    assert m.outputs[0].name == "out_y" and m.source_names["out_y"] == "out y"
+    assert m.parameters[0].unit == "N/m" and m.parameters[0].variability == "fixed"
+    with pytest.raises(InvalidModelError, match="not parameters"):
+        fmu.SymbolicModel.from_fused(fz, "osc", fixed=["nope"])
+
+
+def test_from_fused_rejects_discrete_states_and_events():
+    t, x, z, u, p = ca.SX.sym("t"), ca.SX.sym("x", 1), ca.SX.sym("z", 1), ca.SX.sym("u", 0), ca.SX.sym("p", 0)
+    f = ca.Function("f", [t, x, z, u, p], [-x + z])
+    g = ca.Function("g", [t, x, z, u, p], [x])
+    fz = SimpleNamespace(f=f, g=g, state_names=["a.x"], input_names=[], output_names=["y"], param_names=[],
+                         discrete_names=["zoh.z"], x0=np.ones(1), u0=np.zeros(0), p0=np.zeros(0),
+                         updates=[], guards=[])
+    with pytest.raises(InvalidModelError, match="discrete states"):
+        fmu.SymbolicModel.from_fused(fz, "m")
+    fz.guards = [("ball", None, None)]
+    with pytest.raises(InvalidModelError, match="events") as info:
+        fmu.SymbolicModel.from_fused(fz, "m")
+    assert info.value.block == "ball"
+
+
+def test_export_option_errors(tmp_path, arm_model):
+    with pytest.raises(InvalidModelError, match="fmi_version"):
+        fmu.export_fmu(arm_model, tmp_path / "a.fmu", fmi_version=1)
+    with pytest.raises(InvalidModelError, match="method"):
+        fmu.export_fmu(arm_model, tmp_path / "a.fmu", method="euler")
+    with pytest.raises(InvalidModelError, match="step"):
+        fmu.export_fmu(arm_model, tmp_path / "a.fmu", step=0.0)
+    with pytest.raises(InvalidModelError, match="default_experiment"):
+        fmu.export_fmu(arm_model, tmp_path / "a.fmu", default_experiment=(1.0, 0.0, 0.1))
+    with pytest.raises(InvalidModelError, match="does not exist"):
+        fmu.export_fmu(arm_model, tmp_path / "missing" / "a.fmu")
+    with pytest.raises(InvalidModelError, match="SymbolicModel"):
+        fmu.export_fmu("arm", tmp_path / "a.fmu")
+    with pytest.raises(TypeError):
+        fmu.export_fmu(arm_model, tmp_path / "a.fmu", stepsize=1e-3)
+
+
+def test_missing_compiler_names_cc(tmp_path, monkeypatch, arm_model):
+    monkeypatch.setenv("CC", "/nonexistent/bin/cc-missing")
+    with pytest.raises(CompilerNotFoundError, match="CC environment variable"):
+        fmu.export_fmu(arm_model, tmp_path / "a.fmu")
+    assert not (tmp_path / "a.fmu").exists()
+
+
+def test_compiler_failure_carries_stderr(tmp_path, monkeypatch, arm_model):
+    monkeypatch.setenv("CC", "cc -include /nonexistent/forced_header.h")
+    with pytest.raises(CompilationError, match="forced_header.h") as info:
+        fmu.export_fmu(arm_model, tmp_path / "a.fmu")
+    assert "forced_header.h" in info.value.stderr and info.value.command[0] == "cc"
+
+
+def test_fused_diagram_exports_and_matches_native_simulation(tmp_path):
+    """A real blocks diagram -> fuse -> SymbolicModel -> FMU equals blocks.simulate(rk4) at the same step."""
+    import blocks
+    from blocks.symbolic import fuse
+
+    from _models import Slave
+
+    d = M.pendulum_diagram()
+    fz = fuse(d)
+    model = fmu.SymbolicModel.from_fused(fz, "rig", units={"pend.l": "m"})
+    assert [v.name for v in model.states] == ["pend.x[0]", "pend.x[1]"]
+    path = fmu.export_fmu(model, tmp_path / "rig.fmu", fmi_version=3, step=1e-3)
+    from fmpy import extract, read_model_description
+    md = read_model_description(path)
+    deps = {v.variable.name: sorted(d.name for d in v.dependencies) for v in md.outputs}
+    assert deps == {"angles[0]": ["pend.x[0]"], "angles[1]": ["pend.x[1]"], "scaled[0]": ["u[0]"]}
+    s = Slave(path, extract(path))
+    s.init(values={"u[0]": 0.4})
+    t = np.round(np.arange(0, 101) * 0.01, 12)
+    xs = [s.get(["pend.x[0]", "pend.x[1]"])]
+    for k in range(100):
+        s.step(t[k], 0.01)
+        xs.append(s.get(["pend.x[0]", "pend.x[1]"]))
+    scaled = s.get(["scaled[0]"])[0]
+    s.close()
+    res = blocks.simulate(d, 1.0, solver="rk4", dt=1e-3, inputs={"u": np.array([0.4])}, record=["angles"])
+    native = np.asarray(res["angles"])
+    idx = [int(np.argmin(np.abs(res.t - tk))) for tk in t]
+    err = np.max(np.abs(np.array(xs) - native[idx]))
+    print(f"fused pendulum diagram: FMU vs blocks.simulate rk4: {err:.2e}")
+    assert np.allclose(res.t[idx], t, atol=1e-12)
+    assert err <= 1e-8 and scaled == pytest.approx(0.8)

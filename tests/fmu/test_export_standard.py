@@ -1,0 +1,186 @@
+"""Exported FMUs against the FMI standard: validators, exported symbols, runtime libraries,
+start values, ModelStructure dependencies, rebuilding from sources/."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import _models as M
+
+KEYS = ["fmi2", "fmi3", "fmi2_rk45"]
+FMUTOOL = str(Path(sys.executable).parent / "fmutool")
+C_DIR = Path(__file__).parents[2] / "fmu" / "c"
+
+
+@pytest.mark.parametrize("key", KEYS)
+def test_fmpy_validate_fmu_reports_no_problem(exported_fmus, key):
+    from fmpy.validation import validate_fmu
+
+    problems = validate_fmu(str(exported_fmus[key][0]))
+    assert problems == []
+
+
+def _fmutool_check(path):
+    proc = subprocess.run([FMUTOOL, "-input", str(path), "-check"], capture_output=True, text=True, timeout=120)
+    return proc.returncode, proc.stdout + proc.stderr
+
+
+@pytest.mark.parametrize("key", ["fmi2", "fmi3"])
+def test_fmutool_check_compliant(exported_fmus, key):
+    rc, out = _fmutool_check(exported_fmus[key][0])
+    version = "2" if key == "fmi2" else "3"
+    assert rc == 0, out
+    assert f"compliant with FMI-{version}.0" in out, out
+    assert f"No semantic error against the FMI-{version} standard" in out, out
+    assert "ERROR" not in out.upper().replace("NO SEMANTIC ERROR", ""), out
+
+
+def test_fmutool_check_detects_a_broken_model_structure(exported_fmus, tmp_path):
+    """Negative control: the same checker, run the same way, flags an FMU without its Outputs."""
+    src, _ = exported_fmus["fmi2"]
+    broken = tmp_path / "broken.fmu"
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(broken, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = re.sub(rb"<Outputs>.*?</Outputs>", b"", data, flags=re.S)
+            zout.writestr(item, data)
+    _, out = _fmutool_check(broken)
+    assert "is not listed in <Outputs>" in out
+
+
+def _header_functions(version):
+    text = (C_DIR / f"fmi{version}Functions.h").read_text()
+    return set(re.findall(rf"FMI{version}_Export\s+fmi{version}\w+TYPE\s+(fmi{version}\w+)\s*;", text))
+
+
+@pytest.mark.parametrize("key", ["fmi2", "fmi3"])
+def test_binary_exports_every_fmi_function_and_needs_only_libc_libm(exported_fmus, key):
+    version = key[-1]
+    _, unzip = exported_fmus[key]
+    so = next((unzip / "binaries").rglob("*.so"))
+    expected = _header_functions(version)
+    assert len(expected) == (75 if version == "3" else 44)
+    nm = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True, check=True).stdout
+    exported = {line.split()[-1] for line in nm.splitlines() if " T " in line}
+    assert exported == expected, (expected - exported, exported - expected)  # hidden visibility: nothing else
+    undefined = subprocess.run(["nm", "-D", "--undefined-only", str(so)], capture_output=True, text=True,
+                               check=True).stdout
+    assert not re.search(r"\b_?Py", undefined)
+    readelf = subprocess.run(["readelf", "-d", str(so)], capture_output=True, text=True, check=True).stdout
+    needed = set(re.findall(r"\(NEEDED\)\s+Shared library: \[(.+?)\]", readelf))
+    assert needed <= {"libc.so.6", "libm.so.6", "libgcc_s.so.1", "ld-linux-x86-64.so.2"}, needed
+    ldd = subprocess.run(["ldd", str(so)], capture_output=True, text=True, check=True).stdout
+    assert "python" not in ldd.lower()
+    print(f"{key}: {len(exported)} fmi{version}* functions exported; NEEDED {sorted(needed)}")
+
+
+@pytest.mark.parametrize("key", ["fmi2", "fmi3"])
+def test_xml_start_values_equal_binary_defaults(exported_fmus, key):
+    from fmpy import read_model_description
+
+    path, unzip = exported_fmus[key]
+    md = read_model_description(path)
+    with_start = [v for v in md.modelVariables if v.start is not None]
+    assert {v.name for v in with_start} >= {*M.STATE_NAMES, *M.INPUT_NAMES, *M.P_NAMES, "fixedInternalStepSize"}
+    s = M.Slave(path, unzip)
+    s.enter_init()
+    got = s.get([v.name for v in with_start])
+    assert np.array_equal(got, np.array([float(v.start) for v in with_start]))
+    # calculated outputs at the start point against the numpy model
+    y = s.get(list(M.OUTPUT_NAMES))
+    s.close()
+    assert np.allclose(y, M.arm_outputs(M.X0, np.zeros(2), M.P0), rtol=0, atol=1e-13)
+    start = {v.name: float(v.start) for v in with_start}
+    assert [start[n] for n in M.P_NAMES] == list(M.P0) and [start[n] for n in M.STATE_NAMES] == list(M.X0)
+
+
+@pytest.mark.parametrize("key", ["fmi2", "fmi3"])
+def test_declared_dependencies_match_numerical_sensitivity(exported_fmus, key):
+    """ModelStructure says tip.x/tip.y do not depend on the torques (no false algebraic loop), ddq[0] and
+    power do; perturbing the running FMU shows exactly that pattern."""
+    from fmpy import read_model_description
+
+    path, unzip = exported_fmus[key]
+    md = read_model_description(path)
+    declared = {u.variable.name: {d.name for d in u.dependencies} for u in md.outputs}
+    assert declared["tip.x"] == {"q[0]", "q[1]"} and declared["power"] == {"dq[0]", "dq[1]", "tau[0]", "tau[1]"}
+    s = M.Slave(path, unzip)
+    s.init()
+    s.step(0.0, 0.05)
+    knowns = list(M.INPUT_NAMES)
+    base = s.get(list(M.OUTPUT_NAMES))
+    for name in knowns:
+        s.set([name], [0.7])
+        moved = s.get(list(M.OUTPUT_NAMES)) != base
+        s.set([name], [0.0])
+        for out, m in zip(M.OUTPUT_NAMES, moved):
+            assert bool(m) == (name in declared[out]), (out, name)
+    s.close()
+    # state dependencies: perturb one initial state at a time (nonzero torques, so power sees dq)
+    def outputs_with(values):
+        s = M.Slave(path, unzip)
+        s.init(values={"tau[0]": 0.7, "tau[1]": 0.3, **values})
+        y = s.get(list(M.OUTPUT_NAMES))
+        s.close()
+        return y
+
+    base = outputs_with({})
+    for i, st in enumerate(M.STATE_NAMES):
+        moved = outputs_with({st: M.X0[i] + 0.3}) != base
+        for out, m in zip(M.OUTPUT_NAMES, moved):
+            assert bool(m) == (st in declared[out]), (out, st)
+
+
+@pytest.mark.parametrize("key", ["fmi2", "fmi3"])
+def test_default_experiment_units_and_capabilities(exported_fmus, key):
+    from fmpy import read_model_description
+
+    md = read_model_description(exported_fmus[key][0])
+    de = md.defaultExperiment
+    assert (float(de.startTime), float(de.stopTime), float(de.stepSize)) == (0.0, 2.0, 0.01)
+    units = {u.name for u in md.unitDefinitions}
+    by_name = {v.name: v for v in md.modelVariables}
+    assert by_name["tau[0]"].unit == "N.m" and by_name["m1"].unit == "kg" and by_name["der(q[0])"].unit == "rad/s"
+    assert {v.unit for v in md.modelVariables if v.unit} <= units
+    cs = md.coSimulation
+    assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate and cs.canHandleVariableCommunicationStepSize
+    if key == "fmi3":
+        assert float(cs.fixedInternalStepSize) == 1e-3
+        assert sum(v.causality == "independent" for v in md.modelVariables) == 1
+    assert by_name["l1"].variability == "fixed" and by_name["m1"].variability == "tunable"
+
+
+@pytest.mark.parametrize("key", ["fmi2", "fmi3"])
+def test_fmpy_rebuilds_binary_from_sources(exported_fmus, key, tmp_path):
+    """sources/ (with buildDescription.xml for FMI 3, <SourceFiles> for FMI 2) rebuild with FMPy's CMake
+    project into an FMU that gives bit-identical results."""
+    if shutil.which("cmake") is None:
+        pytest.skip("cmake is not installed")
+    from fmpy.build import build_platform_binary
+
+    path, unzip = exported_fmus[key]
+    rebuilt = tmp_path / "rebuilt"
+    shutil.copytree(unzip, rebuilt, ignore=shutil.ignore_patterns("binaries"))
+    build_dir = tmp_path / "build"
+    build_dir.mkdir()
+    build_platform_binary(rebuilt, build_dir=build_dir)
+    assert list((rebuilt / "binaries").rglob("*.so"))
+    t = np.round(np.arange(0, 51) * 0.01, 12)
+    runs = []
+    for d in (unzip, rebuilt):
+        s = M.Slave(path, d)
+        s.init()
+        runs.append(M.run_open_loop(s, t, 0.01)[0])
+        s.close()
+    diff = np.max(np.abs(runs[0] - runs[1]))
+    print(f"{key}: rebuilt-from-sources binary vs exported binary: max diff {diff:.1e}")
+    assert diff <= 1e-12
