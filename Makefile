@@ -12,7 +12,6 @@ venv: $(STAMP)
 # Re-install when the project metadata changes (a stale .venv is rebuilt in place).
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 

@@ -11,7 +11,8 @@ Conventions (both backends)
 * A vector of length n is ``(n,)`` in numpy and an ``(n, 1)`` column in CasADi.
   Use ``xp.dot(a, b)`` for the inner product of two vectors, ``A @ v`` for a
   matrix times a vector, ``xp.outer(a, b)`` for ``a b^T``.
-* Build vectors with ``xp.stack([a, b, ...])`` and matrices with
+* Build vectors with ``xp.stack([a, b, ...])`` (from float scalars: on numpy it is
+  ``np.array`` itself, so ``xp.stack([0, 1])`` would be an integer array) and matrices with
   ``xp.matrix([[a, b], [c, d]])``; do not call ``np.array`` on values that
   may be symbolic.
 * Branches on values use ``xp.where(cond, a, b)`` (both sides are evaluated).
@@ -31,10 +32,6 @@ except ImportError:  # pragma: no cover
     ca = None
 
 __all__ = ["NUMPY", "CASADI", "is_symbolic", "namespace_of"]
-
-
-def _np_stack(items):
-    return np.array(items, dtype=float)
 
 
 def _np_matrix(rows):
@@ -61,7 +58,7 @@ NUMPY = SimpleNamespace(
     det=np.linalg.det,
     sum=np.sum,
     norm=np.linalg.norm,
-    stack=_np_stack,
+    stack=np.array,  # bound directly: a wrapper would cost a call per output on the hot path
     matrix=_np_matrix,
     zeros=np.zeros,
     ones=np.ones,

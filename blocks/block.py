@@ -18,6 +18,8 @@ implements pure functions of a :class:`LocalContext` ``ctx``:
     dict of parameter values by name
 ``ctx.xp``
     the array namespace (:mod:`blocks.backend`), numpy or CasADi
+``ctx.cache``
+    values of the block's declared cache entries for this evaluation
 
 Values never live in the block object, so one block object can be simulated
 with many contexts (save/restore, sweeps, batches, symbolic evaluation).
@@ -55,6 +57,7 @@ __all__ = [
     "ParameterSpec",
     "EventSpec",
     "PeriodicUpdateSpec",
+    "CacheSpec",
     "ALL",
     "positive",
     "nonnegative",
@@ -150,6 +153,20 @@ class ParameterSpec:
 
 
 @dataclass(frozen=True)
+class CacheSpec:
+    """A value computed once per evaluation and shared by a block's outputs and derivatives.
+
+    ``depends_on`` lists the inputs ``calc`` reads (default none: time, state and
+    parameters only). The engine computes the entry just before the block's first
+    function in the evaluation order at which those inputs are available.
+    """
+
+    name: str
+    calc: Callable[["LocalContext"], Any]
+    depends_on: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
 class PeriodicUpdateSpec:
     """A discrete update ``z <- update(ctx)`` at ``t = offset + k * period``."""
 
@@ -180,7 +197,7 @@ class EventSpec:
 class LocalContext:
     """The view of the simulator's context that one block function sees."""
 
-    __slots__ = ("t", "x", "z", "u", "p", "xp", "block")
+    __slots__ = ("t", "x", "z", "u", "p", "xp", "block", "cache")
 
     def __init__(self, block: str, xp: Any, t: Any = 0.0, x: Any = None, z: Any = None,
                  u: dict | None = None, p: dict | None = None) -> None:
@@ -191,6 +208,7 @@ class LocalContext:
         self.z = z
         self.u = {} if u is None else u
         self.p = {} if p is None else p
+        self.cache: dict[str, Any] = {}
 
     def __repr__(self) -> str:
         return f"LocalContext(block={self.block!r}, t={self.t!r})"
@@ -235,6 +253,7 @@ class Block:
         self._z_initial: Any = None
         self._updates: list[PeriodicUpdateSpec] = []
         self._events: list[EventSpec] = []
+        self._caches: dict[str, CacheSpec] = {}
 
     # ------------------------------------------------------------------ declarations
     def declare_input(self, name: str, shape: int | Sequence[int] = (), default: Any = None) -> InputPort:
@@ -328,6 +347,22 @@ class Block:
         self._params[name] = spec
         self.validate_parameter(name, spec.default)
 
+    def declare_cache(self, name: str, calc: Callable[[LocalContext], Any],
+                      depends_on: Iterable[str] = ()) -> None:
+        """Declare ``ctx.cache[name] = calc(ctx)``, computed once per evaluation (Drake's cache entries).
+
+        Use it for work that several outputs and the derivatives share (kinematics,
+        a network's activations). ``depends_on`` names the inputs ``calc`` reads.
+        """
+        deps = tuple(depends_on)
+        for d in deps:
+            if d not in self._inputs:
+                raise DeclarationError(f"block '{self.name}': cache '{name}' depends on unknown input '{d}'"
+                                       + suggest(d, self._inputs), block=self.name, port=d)
+        if name in self._caches:
+            raise DeclarationError(f"block '{self.name}' declares cache '{name}' twice", block=self.name)
+        self._caches[name] = CacheSpec(name, calc, deps)
+
     def declare_periodic_update(self, period: float, update: Callable[[LocalContext], Any],
                                 offset: float = 0.0) -> None:
         """Declare ``z <- update(ctx)`` at ``t = offset + k period`` (first at ``offset``, default t = 0).
@@ -389,6 +424,10 @@ class Block:
     @property
     def discrete_state_shape(self) -> Shape | None:
         return self._z_shape
+
+    @property
+    def caches(self) -> dict[str, CacheSpec]:
+        return dict(self._caches)
 
     @property
     def events(self) -> list[EventSpec]:

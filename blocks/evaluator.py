@@ -11,7 +11,6 @@ evaluation is one call per output port and per derivative, and nothing else.
 
 from __future__ import annotations
 
-import math
 from typing import Any, Callable
 
 import numpy as np
@@ -19,7 +18,8 @@ import numpy as np
 from .backend import NUMPY
 from .block import LocalContext
 from .context import Context, layout_of
-from .errors import BlockRuntimeError, NonFiniteError
+from .errors import UnconnectedInputError
+from .flatten import plan_calls
 
 __all__ = ["Evaluator"]
 
@@ -80,7 +80,6 @@ class Evaluator:
         given.update(inputs or {})
         for name in diagram.input_ports:
             if name not in given:
-                from .errors import UnconnectedInputError
                 raise UnconnectedInputError(
                     f"diagram input '{name}' has no value: pass inputs={{'{name}': value or function of t}}",
                     port=name)
@@ -161,28 +160,36 @@ class Evaluator:
         consumers: dict[tuple[str, str], list[tuple[str, str]]] = {}
         for dst, src in flat.sources.items():
             consumers.setdefault(src, []).append(dst)
-        for ref in flat.order:
-            if not all_outputs and ref not in self.needed:
-                continue
-            i = self.port_index[ref]
-            block = flat.leaves[ref[0]]
-            fname = f"f{i}"
-            env[fname] = block.output_ports[ref[1]].calc
-            self._owners[(all_outputs, len(lines) + 1)] = (ref[0], f"output '{ref[1]}'")
-            lines.append(f"    v = {fname}({names[ref[0]]})")
-            lines.append(f"    V[{i}] = v")
-            for p, n in consumers.get(ref, []):
-                env[f"u_{names[p]}"] = self.ctxs[p].u
-                lines.append(f"    u_{names[p]}[{n!r}] = v")
-        for path, slot in lay.x_slots.items():
+        outs = [r for r in flat.order if all_outputs or r in self.needed]
+        for kind, path, name in plan_calls(flat, outs, list(lay.x_slots), all_blocks=all_outputs):
             block = flat.leaves[path]
-            dname = f"d_{names[path]}"
-            env[dname] = block.derivatives
-            self._owners[(all_outputs, len(lines) + 1)] = (path, "derivatives()")
-            if len(slot.shape) <= 1:
-                lines.append(f"    D[{slot.start}:{slot.stop}] = {dname}({names[path]})")
+            cname = names[path]
+            if kind == "cache":
+                fname = f"k_{cname}_{name}"
+                env[fname] = block.caches[name].calc
+                env[f"cache_{cname}"] = self.ctxs[path].cache
+                self._owners[(all_outputs, len(lines) + 1)] = (path, f"cache '{name}'")
+                lines.append(f"    cache_{cname}[{name!r}] = {fname}({cname})")
+            elif kind == "output":
+                ref = (path, name)
+                i = self.port_index[ref]
+                fname = f"f{i}"
+                env[fname] = block.output_ports[name].calc
+                self._owners[(all_outputs, len(lines) + 1)] = (path, f"output '{name}'")
+                lines.append(f"    v = {fname}({cname})")
+                lines.append(f"    V[{i}] = v")
+                for p, n in consumers.get(ref, []):
+                    env[f"u_{names[p]}"] = self.ctxs[p].u
+                    lines.append(f"    u_{names[p]}[{n!r}] = v")
             else:
-                lines.append(f"    D[{slot.start}:{slot.stop}] = _ravel({dname}({names[path]}))")
+                slot = lay.x_slots[path]
+                dname = f"d_{cname}"
+                env[dname] = block.derivatives
+                self._owners[(all_outputs, len(lines) + 1)] = (path, "derivatives()")
+                if len(slot.shape) <= 1:
+                    lines.append(f"    D[{slot.start}:{slot.stop}] = {dname}({cname})")
+                else:
+                    lines.append(f"    D[{slot.start}:{slot.stop}] = _ravel({dname}({cname}))")
         env["_ravel"] = np.ravel
         if len(lines) == 1:
             lines.append("    pass")
@@ -276,7 +283,14 @@ class Evaluator:
             e = np.asarray(fn(t), dtype=float).reshape(shape)
             for p, n in targets:
                 self.ctxs[p].u[n] = float(e) if shape == () else e
-        for ref in flat.order:
+        for kind, path, name in plan_calls(flat, list(flat.order), [], all_blocks=True):
+            if kind == "cache":
+                try:
+                    self.ctxs[path].cache[name] = flat.leaves[path].caches[name].calc(self.ctxs[path])
+                except Exception as e:  # noqa: BLE001
+                    return path, f"cache '{name}' raised {type(e).__name__}: {e}"
+                continue
+            ref = (path, name)
             block = flat.leaves[ref[0]]
             try:
                 v = block.output_ports[ref[1]].calc(self.ctxs[ref[0]])

@@ -188,3 +188,45 @@ def _loop_error(flat: FlatDiagram, cycle: list[Ref]) -> AlgebraicLoopError:
            "Integrator, or, if an output does not really depend on its input at the same instant, declare it "
            f"with feedthrough=() (blocks involved: {', '.join(blocks_in)}).")
     return AlgebraicLoopError(msg, loop=ports, block=flow[0][0])
+
+
+def plan_calls(flat: FlatDiagram, outputs: list[Ref], derivative_paths: list[str],
+               all_blocks: bool = False) -> list[tuple[str, str, str]]:
+    """The evaluation sequence: ``("cache", path, name)``, ``("output", path, port)``, ``("deriv", path, "")``.
+
+    Outputs come in ``outputs`` order (already topological), derivatives after
+    them. Each cache entry is placed just before its block's first call at which
+    every input it depends on has been produced. With ``all_blocks``, cache
+    entries of blocks that have no call in the sequence come last (guards and
+    updates read them).
+    """
+    items: list[tuple[str, str, str]] = [("output", p, n) for p, n in outputs]
+    items += [("deriv", p, "") for p in derivative_paths]
+    produced: set[Ref] = set()
+    pending = {path: list(block.caches.values()) for path, block in flat.leaves.items() if block.caches}
+    seq: list[tuple[str, str, str]] = []
+
+    def ready(path: str, spec) -> bool:
+        for name in spec.depends_on:
+            src = flat.sources.get((path, name))
+            if src is not None and src not in produced:
+                return False
+        return True
+
+    for kind, path, name in items:
+        if path in pending:
+            waiting = []
+            for spec in pending[path]:
+                if ready(path, spec):
+                    seq.append(("cache", path, spec.name))
+                else:
+                    waiting.append(spec)
+            pending[path] = waiting
+        seq.append((kind, path, name))
+        if kind == "output":
+            produced.add((path, name))
+    used = {p for _, p, _ in items}
+    for path, specs in pending.items():
+        if specs and (all_blocks or path in used):
+            seq += [("cache", path, spec.name) for spec in specs]
+    return seq

@@ -25,6 +25,7 @@ from .backend import CASADI
 from .block import LocalContext
 from .context import Context, layout_of
 from .errors import DeclarationError, SymbolicUnsupportedError, UnknownNameError, suggest
+from .flatten import plan_calls
 
 import casadi as ca
 
@@ -236,30 +237,38 @@ def fuse(diagram: Any, context: Context | None = None) -> FusedSystem:
     for dst, src in flat.sources.items():
         consumers.setdefault(src, []).append(dst)
     signals: dict[str, Any] = {}
-    for ref in flat.order:
-        block = flat.leaves[ref[0]]
-        port = block.output_ports[ref[1]]
-        what = f"output '{ref[1]}' of block '{ref[0]}'"
-        try:
-            v = port.calc(ctxs[ref[0]])
-        except SymbolicUnsupportedError:
-            raise
-        except Exception as e:  # a block that claims symbolic support but fails on SX
-            raise SymbolicUnsupportedError(f"{what} failed on CasADi symbols: {type(e).__name__}: {e}",
-                                           block=ref[0], port=ref[1]) from e
-        v = _canonical(v, port.shape, what)
-        signals[f"{ref[0]}.{ref[1]}"] = flatten_symbolic(v, port.shape, what)
-        for bp, bn in consumers.get(ref, []):
-            ctxs[bp].u[bn] = v
     parts = []
-    for path, s in lay.x_slots.items():
+    for kind, path, name in plan_calls(flat, list(flat.order), list(lay.x_slots), all_blocks=True):
         block = flat.leaves[path]
-        try:
-            d = block.derivatives(ctxs[path])
-        except Exception as e:
-            raise SymbolicUnsupportedError(f"derivatives() of block '{path}' failed on CasADi symbols: "
-                                           f"{type(e).__name__}: {e}", block=path) from e
-        parts.append(flatten_symbolic(d, s.shape, f"derivatives of block '{path}'"))
+        if kind == "cache":
+            try:
+                ctxs[path].cache[name] = block.caches[name].calc(ctxs[path])
+            except Exception as e:
+                raise SymbolicUnsupportedError(f"cache '{name}' of block '{path}' failed on CasADi symbols: "
+                                               f"{type(e).__name__}: {e}", block=path) from e
+        elif kind == "output":
+            port = block.output_ports[name]
+            what = f"output '{name}' of block '{path}'"
+            try:
+                v = port.calc(ctxs[path])
+            except SymbolicUnsupportedError:
+                raise
+            except Exception as e:  # a block that claims symbolic support but fails on SX
+                raise SymbolicUnsupportedError(f"{what} failed on CasADi symbols: {type(e).__name__}: {e}",
+                                               block=path, port=name) from e
+            v = _canonical(v, port.shape, what)
+            signals[f"{path}.{name}"] = flatten_symbolic(v, port.shape, what)
+            for bp, bn in consumers.get((path, name), []):
+                ctxs[bp].u[bn] = v
+        else:
+            s_ = lay.x_slots[path]
+            try:
+                d = block.derivatives(ctxs[path])
+            except Exception as e:
+                raise SymbolicUnsupportedError(f"derivatives() of block '{path}' failed on CasADi symbols: "
+                                               f"{type(e).__name__}: {e}", block=path) from e
+            parts.append(flatten_symbolic(d, s_.shape, f"derivatives of block '{path}'"))
+    signals = {f"{r[0]}.{r[1]}": signals[f"{r[0]}.{r[1]}"] for r in flat.order}
     xdot = ca.vertcat(*parts) if parts else ca.SX(0, 1)
     updates = []
     for path, block in flat.leaves.items():

@@ -1,0 +1,226 @@
+"""Benchmark: a two-link arm against a wall under Cartesian PD control, 20 s, RK4 h = 1 ms.
+
+The same equations three ways, timed in one run:
+
+1. the interpreted engine, as four blocks (reference, controller, plant, wall);
+2. the fused path (the whole loop compiled to C; its one-time compile reported apart);
+3. a monolithic numpy RK4 loop, the baseline.
+
+Plant: m = 10 kg, l = 1 m, I = 0.83 kg m^2 about the centre of mass at l/2, g = 9.8 m/s^2,
+in a vertical plane. Wall: f = [k_w max(0, x1 - 1.1), 0], k_w = 1000 N/m, entering as -J^T f.
+Reference: x_d = [1 - 0.3 cos t, 1 + 0.3 sin t]. Controller:
+tau = J^T (Kp (x_d - x) + Kd (xdot_d - J qdot)) + G(q), Kp = 400, Kd = 40.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+
+import blocks
+from blocks import Block
+
+M, L, LC, INERTIA, GRAV = 10.0, 1.0, 0.5, 0.83, 9.8
+Q0 = (0.58 * math.pi, -0.58 * math.pi)
+T_FINAL, H = 20.0, 1e-3
+
+
+def arm_terms(xp, q1, q2, qd1, qd2, p):
+    """Mass matrix, Coriolis product, gravity and Jacobian of the two-link arm (shared by all three runs)."""
+    m, l, lc, I, g = p["m"], p["l"], p["lc"], p["I"], p["g"]
+    c1, s1 = xp.cos(q1), xp.sin(q1)
+    c2, s2 = xp.cos(q2), xp.sin(q2)
+    c12, s12 = xp.cos(q1 + q2), xp.sin(q1 + q2)
+    d22 = m * lc * lc + I
+    d12 = d22 + m * l * lc * c2
+    d11 = d12 + m * l * l + m * lc * lc + I + m * l * lc * c2
+    hh = -m * l * lc * s2
+    cq1 = hh * qd2 * qd1 + hh * (qd1 + qd2) * qd2
+    cq2 = -hh * qd1 * qd1
+    g2 = m * lc * g * c12
+    g1 = (m * lc + m * l) * g * c1 + g2
+    j11, j12 = -l * s1 - l * s12, -l * s12
+    j21, j22 = l * c1 + l * c12, l * c12
+    return d11, d12, d22, cq1, cq2, g1, g2, j11, j12, j21, j22, c1, s1, c12, s12
+
+
+class Reference(Block):
+    def __init__(self, name="ref"):
+        super().__init__(name)
+        self.declare_output("xd", (4,), self.calc, feedthrough=())
+
+    def calc(self, c):
+        xp, t = c.xp, c.t
+        ct, st = xp.cos(t), xp.sin(t)
+        return xp.stack([1.0 - 0.3 * ct, 1.0 + 0.3 * st, 0.3 * st, 0.3 * ct])
+
+
+class Arm(Block):
+    """The plant; its kinematics (x, xdot, J, G) are outputs, computed once per evaluation in a cache."""
+
+    def __init__(self, name="arm"):
+        super().__init__(name)
+        self.declare_input("tau", (2,))
+        self.declare_input("f", (2,))
+        for k, v in dict(m=M, l=L, lc=LC, I=INERTIA, g=GRAV).items():
+            self.declare_parameter(k, v)
+        self.declare_state((4,), [Q0[0], Q0[1], 0.0, 0.0])
+        self.declare_cache("terms", self.calc_terms)
+        self.declare_output("q", (4,), lambda c: c.x, feedthrough=())
+        self.declare_output("x", (2,), lambda c: c.cache["terms"][1], feedthrough=())
+        self.declare_output("kin", (2, 2), lambda c: c.cache["terms"][2], feedthrough=())  # the Jacobian J
+        self.declare_output("g", (2,), lambda c: c.cache["terms"][3], feedthrough=())
+
+    def calc_terms(self, c):
+        xp, x, l = c.xp, c.x, c.p["l"]
+        t = arm_terms(xp, x[0], x[1], x[2], x[3], c.p)
+        d11, d12, d22, cq1, cq2, g1, g2, j11, j12, j21, j22, c1, s1, c12, s12 = t
+        pos = xp.stack([l * c1 + l * c12, l * s1 + l * s12])
+        return t, pos, xp.matrix([[j11, j12], [j21, j22]]), xp.stack([g1, g2])
+
+    def derivatives(self, c):
+        xp, x = c.xp, c.x
+        d11, d12, d22, cq1, cq2, g1, g2, j11, j12, j21, j22, *_ = c.cache["terms"][0]
+        tau, f = c.u["tau"], c.u["f"]
+        r1 = tau[0] - (j11 * f[0] + j21 * f[1]) - cq1 - g1
+        r2 = tau[1] - (j12 * f[0] + j22 * f[1]) - cq2 - g2
+        det = d11 * d22 - d12 * d12
+        return xp.stack([x[2], x[3], (d22 * r1 - d12 * r2) / det, (d11 * r2 - d12 * r1) / det])
+
+
+class Wall(Block):
+    def __init__(self, name="wall"):
+        super().__init__(name)
+        self.declare_input("x", (2,))
+        self.declare_parameter("k_w", 1000.0)
+        self.declare_parameter("x_w", 1.1)
+        self.declare_output("f", (2,), self.calc)
+
+    def calc(self, c):
+        xp = c.xp
+        return xp.stack([c.p["k_w"] * xp.maximum(0.0, c.u["x"][0] - c.p["x_w"]), 0.0])
+
+
+class PD(Block):
+    """Cartesian PD with gravity compensation, on the plant's kinematic outputs."""
+
+    def __init__(self, name="ctrl"):
+        super().__init__(name)
+        for port, shape in (("q", 4), ("x", 2), ("J", (2, 2)), ("g", 2), ("xd", 4)):
+            self.declare_input(port, shape)
+        self.declare_parameter("Kp", 400.0)
+        self.declare_parameter("Kd", 40.0)
+        self.declare_output("tau", (2,), self.calc)
+
+    def calc(self, c):
+        u, p = c.u, c.p
+        q, x, J, g, xd = u["q"], u["x"], u["J"], u["g"], u["xd"]
+        j11, j12, j21, j22 = J[0, 0], J[0, 1], J[1, 0], J[1, 1]
+        fx = p["Kp"] * (xd[0] - x[0]) + p["Kd"] * (xd[2] - (j11 * q[2] + j12 * q[3]))
+        fy = p["Kp"] * (xd[1] - x[1]) + p["Kd"] * (xd[3] - (j21 * q[2] + j22 * q[3]))
+        return c.xp.stack([j11 * fx + j21 * fy + g[0], j12 * fx + j22 * fy + g[1]])
+
+
+def diagram():
+    b = blocks.DiagramBuilder("arm_wall_pd")
+    b.add(Reference())
+    b.add(Arm())
+    b.add(Wall())
+    b.add(PD())
+    b.connect("ref.xd", "ctrl.xd")
+    b.connect("arm.q", "ctrl.q")
+    b.connect("arm.x", "ctrl.x")
+    b.connect("arm.kin", "ctrl.J")
+    b.connect("arm.g", "ctrl.g")
+    b.connect("arm.x", "wall.x")
+    b.connect("wall.f", "arm.f")
+    b.connect("ctrl.tau", "arm.tau")
+    return b.build()
+
+
+P = dict(m=M, l=L, lc=LC, I=INERTIA, g=GRAV)
+
+
+def monolithic(t_final=T_FINAL, h=H, k_w=1000.0):
+    """The baseline: the same equations in one numpy RK4 loop."""
+    xp = blocks.backend.NUMPY
+    p = P
+    Kp, Kd, x_w, l = 400.0, 40.0, 1.1, L
+
+    def rhs(t, s):
+        q1, q2, qd1, qd2 = s
+        d11, d12, d22, cq1, cq2, g1, g2, j11, j12, j21, j22, c1, s1, c12, s12 = arm_terms(xp, q1, q2, qd1, qd2, p)
+        ct, st = np.cos(t), np.sin(t)
+        x = l * c1 + l * c12
+        y = l * s1 + l * s12
+        fx = Kp * (1.0 - 0.3 * ct - x) + Kd * (0.3 * st - (j11 * qd1 + j12 * qd2))
+        fy = Kp * (1.0 + 0.3 * st - y) + Kd * (0.3 * ct - (j21 * qd1 + j22 * qd2))
+        fw = k_w * np.maximum(0.0, x - x_w)
+        r1 = j11 * fx + j21 * fy + g1 - j11 * fw - cq1 - g1
+        r2 = j12 * fx + j22 * fy + g2 - j12 * fw - cq2 - g2
+        det = d11 * d22 - d12 * d12
+        return np.array([qd1, qd2, (d22 * r1 - d12 * r2) / det, (d11 * r2 - d12 * r1) / det])
+
+    n = int(round(t_final / h))
+    s = np.array([Q0[0], Q0[1], 0.0, 0.0])
+    out = np.empty((n + 1, 4))
+    out[0] = s
+    t = 0.0
+    for k in range(n):
+        k1 = rhs(t, s)
+        k2 = rhs(t + h / 2, s + h / 2 * k1)
+        k3 = rhs(t + h / 2, s + h / 2 * k2)
+        k4 = rhs(t + h, s + h * k3)
+        s = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        t = (k + 1) * h
+        out[k + 1] = s
+    return out
+
+
+def best_of(fn, repeat):
+    best, value = math.inf, None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        value = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, value
+
+
+def main(repeat: int = 3) -> dict:
+    d = diagram()
+    t_mono, ref = best_of(monolithic, repeat)
+    t_eng, res = best_of(lambda: blocks.simulate(d, T_FINAL, solver="rk4", dt=H, record=["arm.q"]), repeat)
+    c0 = time.perf_counter()
+    first = blocks.simulate(d, T_FINAL, solver="rk4", dt=H, record=["arm.q"], fused=True)
+    t_first = time.perf_counter() - c0
+    t_fused, fres = best_of(lambda: blocks.simulate(d, T_FINAL, solver="rk4", dt=H, record=["arm.q"], fused=True),
+                            max(repeat, 5))
+    err_eng = np.abs(res["arm.q"] - ref).max()
+    err_fused = np.abs(fres["arm.q"] - ref).max()
+    n_evals = 4 * int(round(T_FINAL / H))
+    per_block_us = (t_eng - t_mono) / n_evals / 4 * 1e6
+    figures = {
+        "monolithic_numpy_s": t_mono, "engine_s": t_eng, "engine_over_numpy": t_eng / t_mono,
+        "engine_overhead_per_block_eval_us": per_block_us,
+        "fused_s": t_fused, "fused_run_only_s": fres.stats["run_s"],
+        "fused_first_call_s": t_first, "fused_compile_s": first.stats["compile_s"],
+        "fused_over_numpy": t_fused / t_mono,
+        "max_abs_diff_engine_vs_numpy": float(err_eng), "max_abs_diff_fused_vs_numpy": float(err_fused),
+    }
+    print("arm_wall_pd: 20 s, RK4 h = 1 ms, 4 blocks")
+    print(f"  monolithic numpy RK4 loop : {t_mono * 1e3:9.1f} ms   (baseline)")
+    print(f"  interpreted engine        : {t_eng * 1e3:9.1f} ms   ratio {t_eng / t_mono:5.2f} x baseline"
+          f"   ({per_block_us:+.2f} us per block evaluation beyond the blocks' math)")
+    print(f"  fused compiled path       : {t_fused * 1e3:9.2f} ms   ratio {t_fused / t_mono:7.4f} x baseline"
+          f"   (loop only {fres.stats['run_s'] * 1e3:.2f} ms)")
+    print(f"    one-time compile        : {first.stats['compile_s']:9.2f} s    (first call {t_first:.2f} s, "
+          f"cached: {first.stats['cached']})")
+    print(f"  max |q - q_numpy|         : engine {err_eng:.2e}, fused {err_fused:.2e}")
+    return figures
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 3)
