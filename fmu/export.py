@@ -11,7 +11,9 @@ import subprocess
 import tempfile
 import zipfile
 from pathlib import Path
-from typing import Literal, Sequence
+from typing import Any, Literal, Sequence
+
+from blocks.errors import suggest
 
 from .errors import CompilationError, CompilerNotFoundError, InvalidModelError
 from .export_c import C_DIR, casadi_source, model_data_header, model_token
@@ -103,7 +105,7 @@ def export_fmu(model: SymbolicModel, path: str | os.PathLike, *, fmi_version: Li
                step: float = 1e-3, method: Literal["rk4", "rk45"] = "rk4", rtol: float = 1e-8,
                atol: float = 1e-10, description: str | None = None,
                default_experiment: Sequence[float] | None = None,
-               generation_tool: str = "bfnn-cosim fmu.export_fmu") -> Path:
+               generation_tool: str = "bfnn-cosim fmu.export_fmu", **unknown: Any) -> Path:
     """Write a native co-simulation FMU of ``model``; the binary needs only libc and libm.
 
     Inside ``doStep`` the inputs are held constant and the ODE is integrated with classical
@@ -111,7 +113,9 @@ def export_fmu(model: SymbolicModel, path: str | os.PathLike, *, fmi_version: Li
     one short last step per communication step), or with ``method="rk45"`` by Dormand-Prince
     5(4) with error control (parameters ``maxInternalStepSize``, ``relativeTolerance``,
     ``absoluteTolerance``). States are exposed as local variables with ``initial="exact"``
-    (settable before initialization), together with their derivatives ``der(...)``.
+    (settable before initialization), together with their derivatives ``der(...)``. With rk45 a
+    tolerance passed to ``fmi2SetupExperiment`` / ``fmi3EnterInitializationMode`` replaces
+    ``relativeTolerance``.
 
     Parameters
     ----------
@@ -142,12 +146,18 @@ def export_fmu(model: SymbolicModel, path: str | os.PathLike, *, fmi_version: Li
     Raises
     ------
     InvalidModelError
-        Bad options.
+        Bad options (including unknown keyword arguments).
     CompilerNotFoundError
         No C compiler (set ``CC``).
     CompilationError
         The compiler failed; the message contains its stderr.
     """
+    if unknown:
+        accepted = ["fmi_version", "step", "method", "rtol", "atol", "description", "default_experiment",
+                    "generation_tool"]
+        bad = sorted(unknown)
+        raise InvalidModelError(f"export_fmu: unknown keyword argument(s) {', '.join(map(repr, bad))}."
+                                f"{suggest(bad[0], accepted)}")
     start, stop, dt = _check_options(model, fmi_version, step, method, rtol, atol, default_experiment)
     out = Path(path)
     if not out.parent.is_dir():

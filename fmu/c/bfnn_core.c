@@ -180,6 +180,16 @@ int bfnn_set_real(BfnnInstance *inst, const unsigned int vr[], size_t nvr, const
     return BFNN_OK;
 }
 
+void bfnn_set_tolerance(BfnnInstance *inst, int defined, double tolerance) {
+#if MODEL_METHOD == 1
+    if (defined && isfinite(tolerance) && tolerance > 0.0) inst->s.r[MODEL_VR_RTOL] = tolerance;
+#else
+    (void)inst;
+    (void)defined;
+    (void)tolerance;
+#endif
+}
+
 int bfnn_exit_initialization(BfnnInstance *inst) {
     inst->s.cache_valid = 0;
     if (!all_finite(inst->s.r + MODEL_VR_X, MODEL_NX)) {

@@ -86,6 +86,8 @@ int bfnn_update_cache(BfnnInstance *inst);
 int bfnn_get_real(BfnnInstance *inst, const unsigned int vr[], size_t nvr, double value[]);
 int bfnn_set_real(BfnnInstance *inst, const unsigned int vr[], size_t nvr, const double value[]);
 int bfnn_exit_initialization(BfnnInstance *inst);
+/* The importer's tolerance replaces relativeTolerance of the error-controlled method (ignored by RK4). */
+void bfnn_set_tolerance(BfnnInstance *inst, int defined, double tolerance);
 int bfnn_do_step(BfnnInstance *inst, double t_comm, double h_comm);
 size_t bfnn_serialized_size(void);
 void bfnn_serialize(const BfnnState *state, unsigned char *buffer);

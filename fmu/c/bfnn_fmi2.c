@@ -102,8 +102,7 @@ void fmi2FreeInstance(fmi2Component c) {
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     INSTANCE(c, "fmi2SetupExperiment", BFNN_INSTANTIATED);
-    (void)toleranceDefined;
-    (void)tolerance;
+    bfnn_set_tolerance(&w->core, toleranceDefined ? 1 : 0, tolerance);
     w->core.s.start_time = startTime;
     w->core.s.r[0] = startTime;
     w->core.s.stop_time_defined = stopTimeDefined ? 1 : 0;

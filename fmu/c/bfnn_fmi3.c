@@ -126,8 +126,7 @@ void fmi3FreeInstance(fmi3Instance instance) {
 fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
                                        fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
     INSTANCE(instance, "fmi3EnterInitializationMode", BFNN_INSTANTIATED);
-    (void)toleranceDefined;
-    (void)tolerance;
+    bfnn_set_tolerance(&w->core, toleranceDefined ? 1 : 0, tolerance);
     w->core.s.start_time = startTime;
     w->core.s.r[0] = startTime;
     w->core.s.stop_time_defined = stopTimeDefined ? 1 : 0;

@@ -130,3 +130,23 @@ def test_libcosimpy(exported_fmus, key):
     err = np.max(np.abs(np.array(out["x"]) - ref[1:]))
     print(f"libcosimpy FMI 2 with the torque profile vs numpy RK4, t in (0, 1]: {err:.2e}")
     assert err <= 1e-8
+
+
+def test_rk45_tolerance_from_setup_experiment_controls_the_error(exported_fmus):
+    """fmi2SetupExperiment(tolerance) becomes relativeTolerance; a loose one gives a larger error."""
+    path, unzip = exported_fmus["fmi2_rk45"]
+    t = np.round(np.arange(0, 51) * 0.02, 12)
+    ref = _ivp_reference(t)
+    errors = {}
+    for tol in (1e-4, None):
+        s = M.Slave(path, unzip)
+        s.fmu.setupExperiment(tolerance=tol, startTime=0.0)
+        s.fmu.enterInitializationMode()
+        rtol = s.get(["relativeTolerance"])[0]
+        s.fmu.exitInitializationMode()
+        xs, _ = M.run_open_loop(s, t, 0.02)
+        s.close()
+        errors[rtol] = np.max(np.abs(xs - ref))
+    print(f"rk45 error vs solve_ivp by relativeTolerance: {errors}")
+    assert set(errors) == {1e-4, 1e-10}
+    assert errors[1e-10] < 1e-8 < errors[1e-4] < 1e-2

@@ -114,7 +114,7 @@ def test_export_option_errors(tmp_path, arm_model):
         fmu.export_fmu(arm_model, tmp_path / "missing" / "a.fmu")
     with pytest.raises(InvalidModelError, match="SymbolicModel"):
         fmu.export_fmu("arm", tmp_path / "a.fmu")
-    with pytest.raises(TypeError):
+    with pytest.raises(InvalidModelError, match="unknown keyword.*'stepsize'.*Did you mean 'step'"):
         fmu.export_fmu(arm_model, tmp_path / "a.fmu", stepsize=1e-3)
 
 
@@ -164,3 +164,27 @@ def test_fused_diagram_exports_and_matches_native_simulation(tmp_path):
     print(f"fused pendulum diagram: FMU vs blocks.simulate rk4: {err:.2e}")
     assert np.allclose(res.t[idx], t, atol=1e-12)
     assert err <= 1e-8 and scaled == pytest.approx(0.8)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_model_without_inputs_or_parameters_and_time_dependence(tmp_path, version):
+    """Empty u and p, explicit time: x' = -x + cos t, y = x + t, against the analytic solution."""
+    from fmpy import extract, read_model_description, simulate_fmu
+    from fmpy.validation import validate_fmu
+
+    t, x, u, p = ca.SX.sym("t"), ca.SX.sym("x"), ca.SX.sym("u", 0), ca.SX.sym("p", 0)
+    model = fmu.SymbolicModel("forced", ca.Function("f", [t, x, u, p], [-x + ca.cos(t)]),
+                              ca.Function("g", [t, x, u, p], [x + t]), states=[("x", 2.0)], outputs=["y"])
+    path = fmu.export_fmu(model, tmp_path / "forced.fmu", fmi_version=version, step=1e-3,
+                          default_experiment=(0.0, 3.0, 0.05))
+    assert validate_fmu(str(path)) == []
+    res = simulate_fmu(path, output=["y", "x"])
+    tt = res["time"]
+    exact = (np.cos(tt) + np.sin(tt)) / 2 + 1.5 * np.exp(-tt)
+    err = np.max(np.abs(res["x"] - exact))
+    print(f"FMI {version} forced decay vs analytic: {err:.1e}")
+    assert tt[-1] == pytest.approx(3.0) and err < 1e-11
+    assert np.allclose(res["y"], res["x"] + tt, atol=1e-14)
+    md = read_model_description(path)
+    deps = {d.name for d in md.outputs[0].dependencies}
+    assert deps == ({"x", "time"} if version == 3 else {"x"})
