@@ -110,8 +110,6 @@ def _coerce(items: Iterable[Any] | None, cls: type, role: str, block: str) -> tu
     for item in items or ():
         if isinstance(item, cls):
             out.append(item)
-        elif cls is Variable and isinstance(item, Parameter):
-            out.append(Variable(item.name, item.start, item.unit, item.description))
         elif isinstance(item, str):
             out.append(cls(item))
         elif isinstance(item, dict):
@@ -183,6 +181,8 @@ class SymbolicModel:
         One entry per element of p, in order.
     description : str
         Model description written into ``modelDescription.xml``.
+    source_names : dict of str to str
+        FMU variable name -> name in the source (set by :meth:`from_fused`).
 
     Raises
     ------
@@ -200,6 +200,7 @@ class SymbolicModel:
     outputs: Sequence[Variable] = field(default_factory=tuple)
     parameters: Sequence[Parameter] = field(default_factory=tuple)
     description: str = ""
+    source_names: dict[str, str] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         self.states = _coerce(self.states, Variable, "states", str(self.name))
@@ -351,8 +352,4 @@ class SymbolicModel:
             raise InvalidModelError(f"fixed names {sorted(unknown)} are not parameters of the fused model "
                                     f"'{name}'.", block=name)
         f, g = _four_argument(fz, "f", name), _four_argument(fz, "g", name)
-        model = cls(name=name, f=f, g=g, description=description, **tables)
-        model.source_names = source_names
-        return model
-
-    source_names: dict[str, str] = field(default_factory=dict, repr=False)
+        return cls(name=name, f=f, g=g, description=description, source_names=source_names, **tables)

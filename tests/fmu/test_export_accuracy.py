@@ -107,10 +107,14 @@ print("RESULT " + json.dumps({"ok": bool(ok), "x": xs}))
 """
 
 
+def _no_core_dump():
+    import resource
+
+    resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+
+
 @pytest.mark.parametrize("key", ["fmi2", "fmi3"])
 def test_libcosimpy(exported_fmus, key):
-    if key == "fmi3":
-        pytest.skip("libcosimpy 0.0.6 crashes (SIGSEGV) on every FMI 3.0 FMU, ours and the Reference FMUs")
     path, _ = exported_fmus[key]
     from fmpy import read_model_description
 
@@ -120,7 +124,10 @@ def test_libcosimpy(exported_fmus, key):
     n = 100
     proc = subprocess.run([sys.executable, "-c", _LIBCOSIM, str(path), "0.01", str(n), json.dumps(vrs),
                            str(Path(M.__file__).parent), json.dumps(vr_u)],
-                          capture_output=True, text=True, timeout=120)
+                          capture_output=True, text=True, timeout=120, preexec_fn=_no_core_dump)
+    if key == "fmi3" and proc.returncode in (-11, 139):
+        pytest.skip("libcosimpy 0.0.6 crashed (SIGSEGV) in the subprocess on this FMI 3.0 FMU, as it does on "
+                    "the FMI 3.0 Reference FMUs (shared/design/fmi-facts.md 3.1)")
     assert proc.returncode == 0, proc.stderr[-2000:]
     line = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")][-1]
     out = json.loads(line[len("RESULT "):])
@@ -128,7 +135,7 @@ def test_libcosimpy(exported_fmus, key):
     t = np.round(np.arange(0, n + 1) * 0.01, 12)
     ref = M.rk4_reference(M.X0, M.P0, t, 0.01, H, M.torque)
     err = np.max(np.abs(np.array(out["x"]) - ref[1:]))
-    print(f"libcosimpy FMI 2 with the torque profile vs numpy RK4, t in (0, 1]: {err:.2e}")
+    print(f"libcosimpy {key} with the torque profile vs numpy RK4, t in (0, 1]: {err:.2e}")
     assert err <= 1e-8
 
 

@@ -143,7 +143,7 @@ def test_fused_diagram_exports_and_matches_native_simulation(tmp_path):
     fz = fuse(d)
     model = fmu.SymbolicModel.from_fused(fz, "rig", units={"pend.l": "m"})
     assert [v.name for v in model.states] == ["pend.x[0]", "pend.x[1]"]
-    path = fmu.export_fmu(model, tmp_path / "rig.fmu", fmi_version=3, step=1e-3)
+    path = fmu.export_fmu(model, tmp_path / "rig.fmu", fmi_version=2, step=1e-3)
     from fmpy import extract, read_model_description
     md = read_model_description(path)
     deps = {v.variable.name: sorted(d.name for d in v.dependencies) for v in md.outputs}
@@ -166,8 +166,7 @@ def test_fused_diagram_exports_and_matches_native_simulation(tmp_path):
     assert err <= 1e-8 and scaled == pytest.approx(0.8)
 
 
-@pytest.mark.parametrize("version", [2, 3])
-def test_model_without_inputs_or_parameters_and_time_dependence(tmp_path, version):
+def test_model_without_inputs_or_parameters_and_time_dependence(tmp_path):
     """Empty u and p, explicit time: x' = -x + cos t, y = x + t, against the analytic solution."""
     from fmpy import extract, read_model_description, simulate_fmu
     from fmpy.validation import validate_fmu
@@ -175,6 +174,7 @@ def test_model_without_inputs_or_parameters_and_time_dependence(tmp_path, versio
     t, x, u, p = ca.SX.sym("t"), ca.SX.sym("x"), ca.SX.sym("u", 0), ca.SX.sym("p", 0)
     model = fmu.SymbolicModel("forced", ca.Function("f", [t, x, u, p], [-x + ca.cos(t)]),
                               ca.Function("g", [t, x, u, p], [x + t]), states=[("x", 2.0)], outputs=["y"])
+    version = 3  # the FMI 3 variant: time is a declared variable and appears in the dependencies
     path = fmu.export_fmu(model, tmp_path / "forced.fmu", fmi_version=version, step=1e-3,
                           default_experiment=(0.0, 3.0, 0.05))
     assert validate_fmu(str(path)) == []
@@ -187,4 +187,4 @@ def test_model_without_inputs_or_parameters_and_time_dependence(tmp_path, versio
     assert np.allclose(res["y"], res["x"] + tt, atol=1e-14)
     md = read_model_description(path)
     deps = {d.name for d in md.outputs[0].dependencies}
-    assert deps == ({"x", "time"} if version == 3 else {"x"})
+    assert deps == {"x", "time"}

@@ -285,3 +285,30 @@ def test_wrong_guid_is_refused_with_a_log_message(exported_fmus, key):
             s.instantiate(logMessage=lambda env, st, cat, msg: messages.append(msg.decode()))
     s.freeLibrary()
     assert md.guid != s.guid and any("does not match" in m for m in messages)
+
+
+@pytest.mark.parametrize("key", ["fmi2", "fmi3"])
+def test_instances_stepping_in_parallel_threads_match_sequential_runs(exported_fmus, key):
+    """ctypes releases the GIL during FMU calls, so two threads really run the C code at once;
+    results equal the sequential runs bit for bit (no shared mutable state in the binary)."""
+    import threading
+
+    path, unzip = exported_fmus[key]
+    t = np.round(np.arange(0, 301) * H_COMM, 12)
+
+    def run(damping, out, slot):
+        s = M.Slave(path, unzip, f"thread{slot}")
+        s.init(values={"damping": damping})
+        out[slot] = M.run_open_loop(s, t, H_COMM)[0]
+        s.close()
+
+    sequential, parallel = {}, {}
+    for i, d in enumerate((0.1, 0.9)):
+        run(d, sequential, i)
+    threads = [threading.Thread(target=run, args=(d, parallel, i)) for i, d in enumerate((0.1, 0.9))]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    assert np.array_equal(parallel[0], sequential[0]) and np.array_equal(parallel[1], sequential[1])
+    assert not np.array_equal(sequential[0], sequential[1])
