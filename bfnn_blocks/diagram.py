@@ -38,7 +38,7 @@ PAPER_DEFAULTS: dict[str, Any] = {
     "Theta_D": 0.3, "Theta_C": 0.5, "Theta_G": 0.2,
     "q0": PAPER_Q0, "qdot0": (0.0, 0.0),
     # not given by the paper
-    "gamma": 1.0, "eta_D": None, "eta_C": None, "eta_G": None, "N_max": 32,
+    "gamma": 1.0, "eta_D": None, "eta_C": None, "eta_G": None, "N_max": 16,
     "capacity_policy": "error", "growth_period": 1e-3,
     "sign": "sgn", "eps": 0.01, "model": "bfnn",
     # trajectory (33); target=(x, y) replaces the circle by a fixed set point

@@ -89,7 +89,7 @@ class BFNNEstimator(Block):
 
     def __init__(self, *, inputs: Sequence[tuple[str, int]], output_shape: Sequence[int],
                  multiplier: str | None, Theta: float, delta: float, Gamma: float = 1.0,
-                 eta: float | None = None, N_max: int = 32, period: float = 1e-3,
+                 eta: float | None = None, N_max: int = 16, period: float = 1e-3,
                  capacity_policy: str = "error", c0: Sequence[float] | None = None,
                  w0: Sequence[float] | None = None, name: str | None = None, **unknown: Any) -> None:
         super().__init__(name)
@@ -154,6 +154,23 @@ class BFNNEstimator(Block):
             return to_matrix(xp, f, *self.output_shape)
         return f
 
+    def _symbolic_network(self, ctx: LocalContext) -> tuple[Any, Any]:
+        """``(f, vartheta)`` on CasADi, built once per set of symbols.
+
+        The output and the adaptive law need the same regressor; building it
+        twice would duplicate every membership in the fused expression. The
+        memo keeps the symbol objects themselves and compares by identity, so
+        a hit is always the same function of the same symbols.
+        """
+        xi = self.network_input(ctx)
+        key = (ctx.x, ctx.z, ctx.p["eta"], *[ctx.u[p] for p, _ in self.in_ports])
+        memo = getattr(self, "_memo", None)
+        if memo is not None and len(memo[0]) == len(key) and all(a is b for a, b in zip(memo[0], key)):
+            return memo[1]
+        value = bfnn.network_output(ctx.xp, self.layout, ctx.x, ctx.z, xi, ctx.p["eta"])
+        self._memo = (key, value)
+        return value
+
     # ------------------------------------------------------------------ outputs
     def calc_estimate(self, ctx: LocalContext) -> Any:
         if not ctx.xp.symbolic:
@@ -162,10 +179,12 @@ class BFNNEstimator(Block):
             a = lay.N * (lay.n + 1)
             w = (ctx.x[0:k * lay.m] + ctx.z[a:a + k * lay.m]).reshape(k, lay.m)
             return (th @ w).reshape(self.output_shape)
-        f, _ = bfnn.network_output(ctx.xp, self.layout, ctx.x, ctx.z, self.network_input(ctx), ctx.p["eta"])
+        f, _ = self._symbolic_network(ctx)
         return self._shape_output(ctx.xp, f)
 
     def calc_vartheta(self, ctx: LocalContext) -> Any:
+        if ctx.xp.symbolic:
+            return self._symbolic_network(ctx)[1]
         return bfnn.regressor(ctx.xp, self.layout, ctx.z, self.network_input(ctx), ctx.p["eta"])
 
     def calc_nodes(self, ctx: LocalContext) -> Any:
@@ -196,7 +215,7 @@ class BFNNEstimator(Block):
             out = np.zeros(lay.N * lay.m)
             out[0:k * lay.m] = -p["Gamma"] * (np.outer(th, self.adaptation_signal(ctx)).ravel() + p["delta"] * w)
             return out
-        th = bfnn.regressor(xp, lay, ctx.z, self.network_input(ctx), p["eta"])
+        th = self._symbolic_network(ctx)[1]
         w = lay.weights(xp, ctx.x, ctx.z)
         active = xp.outer(lay.mask(ctx.z), xp.ones((lay.m,)))
         dw = -p["Gamma"] * (xp.outer(th, self.adaptation_signal(ctx)) + p["delta"] * w)
