@@ -184,3 +184,97 @@ def test_fmpy_rebuilds_binary_from_sources(exported_fmus, key, tmp_path):
     diff = np.max(np.abs(runs[0] - runs[1]))
     print(f"{key}: rebuilt-from-sources binary vs exported binary: max diff {diff:.1e}")
     assert diff <= 1e-12
+
+
+_C_RUNNER = r"""
+#include <dlfcn.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <stdarg.h>
+typedef void *(*alloc_t)(size_t, size_t);
+#if FMI == 2
+typedef struct { void (*logger)(void *, const char *, int, const char *, const char *, ...);
+                 alloc_t allocateMemory; void (*freeMemory)(void *); void *stepFinished; void *env; } Callbacks;
+static void logger(void *env, const char *name, int status, const char *cat, const char *msg, ...) {
+    fprintf(stderr, "[%d] %s\n", status, msg); }
+#else
+static void logger(void *env, int status, const char *cat, const char *msg) { fprintf(stderr, "[%d] %s\n", status, msg); }
+#endif
+#define LOAD(T, name) __typeof__(T) name = (__typeof__(T))dlsym(lib, #name); if (!name) { printf("missing %s\n", #name); return 2; }
+int main(int argc, char **argv) {
+    void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    unsigned int vr_x[4], vr_u[2];
+    double x[4], u[2], t = 0.0, h = 0.01;
+    int i, k;
+    if (!lib) { printf("dlopen failed: %s\n", dlerror()); return 2; }
+    for (i = 0; i < 4; i++) vr_x[i] = (unsigned)atoi(argv[3 + i]);
+    for (i = 0; i < 2; i++) vr_u[i] = (unsigned)atoi(argv[7 + i]);
+    u[0] = atof(argv[9]); u[1] = atof(argv[10]);
+#if FMI == 2
+    Callbacks cb = {logger, calloc, free, NULL, NULL};
+    LOAD(void *(*)(const char *, int, const char *, const char *, const Callbacks *, int, int), fmi2Instantiate)
+    LOAD(int (*)(void *, int, double, double, int, double), fmi2SetupExperiment)
+    LOAD(int (*)(void *), fmi2EnterInitializationMode)
+    LOAD(int (*)(void *), fmi2ExitInitializationMode)
+    LOAD(int (*)(void *, const unsigned *, size_t, const double *), fmi2SetReal)
+    LOAD(int (*)(void *, const unsigned *, size_t, double *), fmi2GetReal)
+    LOAD(int (*)(void *, double, double, int), fmi2DoStep)
+    LOAD(void (*)(void *), fmi2FreeInstance)
+    void *c = fmi2Instantiate("c_runner", 1, argv[2], "", &cb, 0, 0);
+    if (!c || fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0) || fmi2EnterInitializationMode(c) ||
+        fmi2ExitInitializationMode(c)) { printf("init failed\n"); return 3; }
+    for (k = 0; k < 100; k++, t += h)
+        if (fmi2SetReal(c, vr_u, 2, u) || fmi2DoStep(c, t, h, 1)) { printf("step failed\n"); return 4; }
+    fmi2GetReal(c, vr_x, 4, x);
+    fmi2FreeInstance(c);
+#else
+    LOAD(void *(*)(const char *, const char *, const char *, int, int, int, int, const unsigned *, size_t, void *,
+                   void (*)(void *, int, const char *, const char *), void *), fmi3InstantiateCoSimulation)
+    LOAD(int (*)(void *, int, double, double, int, double), fmi3EnterInitializationMode)
+    LOAD(int (*)(void *), fmi3ExitInitializationMode)
+    LOAD(int (*)(void *, const unsigned *, size_t, const double *, size_t), fmi3SetFloat64)
+    LOAD(int (*)(void *, const unsigned *, size_t, double *, size_t), fmi3GetFloat64)
+    LOAD(int (*)(void *, double, double, int, int *, int *, int *, double *), fmi3DoStep)
+    LOAD(void (*)(void *), fmi3FreeInstance)
+    int ev, term, early; double last;
+    void *c = fmi3InstantiateCoSimulation("c_runner", argv[2], "", 0, 0, 0, 0, NULL, 0, NULL, logger, NULL);
+    if (!c || fmi3EnterInitializationMode(c, 0, 0.0, 0.0, 0, 0.0) || fmi3ExitInitializationMode(c)) {
+        printf("init failed\n"); return 3; }
+    for (k = 0; k < 100; k++, t += h)
+        if (fmi3SetFloat64(c, vr_u, 2, u, 2) || fmi3DoStep(c, t, h, 1, &ev, &term, &early, &last)) {
+            printf("step failed\n"); return 4; }
+    fmi3GetFloat64(c, vr_x, 4, x, 4);
+    fmi3FreeInstance(c);
+#endif
+    printf("%.17g %.17g %.17g %.17g\n", x[0], x[1], x[2], x[3]);
+    dlclose(lib);
+    return 0;
+}
+"""
+
+
+@pytest.mark.parametrize("key", ["fmi2", "fmi3"])
+def test_runs_in_a_python_free_c_importer(exported_fmus, key, tmp_path):
+    """A plain C master (dlopen, no Python in the process) runs the FMU binary."""
+    from fmpy import read_model_description
+
+    path, unzip = exported_fmus[key]
+    md = read_model_description(path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    src = tmp_path / "runner.c"
+    src.write_text(_C_RUNNER)
+    exe = tmp_path / "runner"
+    subprocess.run(["cc", f"-DFMI={key[-1]}", "-O1", str(src), "-o", str(exe), "-ldl"], check=True,
+                   capture_output=True, timeout=120)
+    so = next((unzip / "binaries").rglob("*.so"))
+    args = [str(exe), str(so), md.guid, *(str(vr[n]) for n in M.STATE_NAMES),
+            *(str(vr[n]) for n in M.INPUT_NAMES), "0.6", "-0.4"]
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=60, env={"PATH": "/usr/bin:/bin"})
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    x = np.array([float(v) for v in proc.stdout.split()])
+    t = np.round(np.arange(0, 101) * 0.01, 12)
+    ref = M.rk4_reference(M.X0, M.P0, t, 0.01, 1e-3, lambda _t: np.array([0.6, -0.4]))
+    err = np.max(np.abs(x - ref[-1]))
+    print(f"{key}: Python-free C importer vs numpy RK4 at t=1: {err:.1e}")
+    assert err <= 1e-8
