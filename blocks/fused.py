@@ -46,8 +46,11 @@ def cache_dir() -> Path:
     return p
 
 
-def compile_function(fn: Any, flags: tuple[str, ...] = ("-O2",)) -> tuple[Any, dict[str, Any]]:
+def compile_function(fn: Any, flags: tuple[str, ...] | None = None) -> tuple[Any, dict[str, Any]]:
     """Generate C for CasADi Function ``fn``, compile it (cached by source hash) and load it.
+
+    ``flags`` default to ``-O2``, and to ``-O1`` for functions of more than 5000
+    instructions: on those gcc's -O2 takes minutes and, measured here, gives no faster code.
 
     Returns
     -------
@@ -55,6 +58,12 @@ def compile_function(fn: Any, flags: tuple[str, ...] = ("-O2",)) -> tuple[Any, d
         ``info`` holds ``compile_s`` (0 when loaded from the cache), ``cached`` and ``library``.
     """
     name = fn.name()
+    if flags is None:
+        try:
+            size = fn.n_instructions()
+        except RuntimeError:  # a Map or MapAccum: size of the function it repeats
+            size = fn.n_nodes() if hasattr(fn, "n_nodes") else 0
+        flags = ("-O1",) if size > 5000 else ("-O2",)
     with tempfile.TemporaryDirectory() as tmp:
         cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
         cg.add(fn)
@@ -148,7 +157,7 @@ def compiled_stepper(diagram: Any, method: str = "rk4", chunk: int = CHUNK, cont
     xn, zn, s = step(x, z, t, h, fl, u, p)
     wrapped = ca.Function("wstep", [x, z, t, h, fl, u, p], [xn, zn, x, zn, s])
     acc = wrapped.mapaccum("fused_chunk", chunk, 2)
-    fn, info = compile_function(acc)
+    fn, info = compile_function(acc, ("-O1",) if wrapped.n_instructions() > 5000 else ("-O2",))
     cache[key] = (fn, info)
     diagram._compiled = cache
     return fs, fn, info
