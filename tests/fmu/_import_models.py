@@ -1,0 +1,449 @@
+"""Test FMUs for the FMU importer, all made at test time from registry packages or our own code.
+
+* :func:`build_c_me2` -- a hand-written FMI 2.0 model-exchange FMU compiled with gcc and FMPy's
+  headers: ``"bb"`` a bouncing ball (state event), ``"sq"`` a first-order lag driven by a square
+  wave with time events and a direct-feedthrough output.
+* :func:`build_pythonfmu_cs2` -- a Python-backed FMI 2.0 co-simulation FMU from pythonfmu
+  (exact exponential step of a first-order lag).
+* :func:`build_casadi_me3` -- a native FMI 3.0 model-exchange FMU from ``casadi.DaeBuilder``.
+* :func:`lag_model` -- a :class:`fmu.SymbolicModel` for the project's own exporter (FMI 2/3 CS).
+* :func:`broken_fmus` -- zip files with one defect each (for the typed errors).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+FMPY_HEADERS = Path(__import__("fmpy").__file__).parent / "c-code"
+
+C_SOURCE = r"""/* A small hand-written FMI 2.0 model-exchange FMU (test model of the FMU importer).
+ * MODEL_BB: bouncing ball, h' = v, v' = -g; event indicator h; at h <= 0 with v < 0: v = -e v.
+ * MODEL_SQ: x' = -k x + s + u, y = x + d u; s toggles 0/1 at t = T, 2T, ... (time events).
+ * Parameter checks at exitInitializationMode return fmi2Error with a log message (g <= 0, k < 0). */
+#include <float.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include "fmi2Functions.h"
+
+#ifdef MODEL_BB
+#define NR 7   /* 0 h, 1 der(h), 2 v, 3 der(v), 4 g, 5 e, 6 h0 */
+#define NX 2
+#define NZ 1
+static const double R0[NR] = {1.0, 0.0, 0.0, -9.81, 9.81, 0.8, 1.0};
+#else
+#define NR 8   /* 0 x, 1 der(x), 2 u, 3 y, 4 k, 5 d, 6 T, 7 x0 */
+#define NX 1
+#define NZ 0
+static const double R0[NR] = {0.0, 0.0, 0.0, 0.0, 2.0, 0.5, 0.25, 0.0};
+#endif
+
+typedef struct {
+    double r[NR];
+    double time;
+    double s;          /* discrete state of MODEL_SQ */
+    int n_events;
+    int initialized;
+} State;
+
+typedef struct {
+    State st;
+    const fmi2CallbackFunctions *cb;
+    char name[64];
+} Comp;
+
+static void logmsg(Comp *c, fmi2Status status, const char *msg) {
+    if (c->cb && c->cb->logger) c->cb->logger(c->cb->componentEnvironment, c->name, status, "logStatusError", "%s", msg);
+}
+
+static void compute(Comp *c) {
+    double *r = c->st.r;
+#ifdef MODEL_BB
+    r[1] = r[2];
+    r[3] = -r[4];
+#else
+    r[1] = -r[4] * r[0] + c->st.s + r[2];
+    r[3] = r[0] + r[5] * r[2];
+#endif
+}
+
+static int state_vr[NX] =
+#ifdef MODEL_BB
+    {0, 2};
+#else
+    {0};
+#endif
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]) { return fmi2OK; }
+
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String res,
+                              const fmi2CallbackFunctions *cb, fmi2Boolean visible, fmi2Boolean logging) {
+    Comp *c = (Comp *)calloc(1, sizeof(Comp));
+    if (!c) return NULL;
+    c->cb = cb;
+    strncpy(c->name, name ? name : "", sizeof(c->name) - 1);
+    if (type != fmi2ModelExchange) { logmsg(c, fmi2Error, "only model exchange is supported"); free(c); return NULL; }
+    memcpy(c->st.r, R0, sizeof(R0));
+    return c;
+}
+
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real t0, fmi2Boolean stopDef, fmi2Real t1) {
+    ((Comp *)c)->st.time = t0;
+    return fmi2OK;
+}
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component cc) {
+    Comp *c = (Comp *)cc;
+#ifdef MODEL_BB
+    if (!(c->st.r[4] > 0)) { logmsg(c, fmi2Error, "parameter g must be > 0"); return fmi2Error; }
+    c->st.r[0] = c->st.r[6];
+#else
+    if (c->st.r[4] < 0) { logmsg(c, fmi2Error, "parameter k must be >= 0"); return fmi2Error; }
+    c->st.r[0] = c->st.r[7];
+    c->st.s = 0.0;
+#endif
+    c->st.initialized = 1;
+    compute(c);
+    return fmi2OK;
+}
+fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component cc) {
+    Comp *c = (Comp *)cc;
+    memset(&c->st, 0, sizeof(State));
+    memcpy(c->st.r, R0, sizeof(R0));
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetReal(fmi2Component cc, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
+    Comp *c = (Comp *)cc;
+    compute(c);
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] >= NR) { logmsg(c, fmi2Error, "bad value reference"); return fmi2Error; }
+        v[i] = c->st.r[vr[i]];
+    }
+    return fmi2OK;
+}
+fmi2Status fmi2SetReal(fmi2Component cc, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
+    Comp *c = (Comp *)cc;
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] >= NR) { logmsg(c, fmi2Error, "bad value reference"); return fmi2Error; }
+        c->st.r[vr[i]] = v[i];
+    }
+    return fmi2OK;
+}
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) { return n ? fmi2Error : fmi2OK; }
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) { return n ? fmi2Error : fmi2OK; }
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) { return n ? fmi2Error : fmi2OK; }
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) { return n ? fmi2Error : fmi2OK; }
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]) { return n ? fmi2Error : fmi2OK; }
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) { return n ? fmi2Error : fmi2OK; }
+
+fmi2Status fmi2GetFMUstate(fmi2Component cc, fmi2FMUstate *s) {
+    State *p = (State *)malloc(sizeof(State));
+    if (!p) return fmi2Error;
+    memcpy(p, &((Comp *)cc)->st, sizeof(State));
+    *s = p;
+    return fmi2OK;
+}
+fmi2Status fmi2SetFMUstate(fmi2Component cc, fmi2FMUstate s) { memcpy(&((Comp *)cc)->st, s, sizeof(State)); return fmi2OK; }
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) { free(*s); *s = NULL; return fmi2OK; }
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *size) { *size = sizeof(State); return fmi2OK; }
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t size) {
+    if (size != sizeof(State)) return fmi2Error;
+    memcpy(b, s, size);
+    return fmi2OK;
+}
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t size, fmi2FMUstate *s) {
+    if (size != sizeof(State)) { logmsg((Comp *)c, fmi2Error, "serialized state has the wrong size"); return fmi2Error; }
+    State *p = (State *)malloc(sizeof(State));
+    if (!p) return fmi2Error;
+    memcpy(p, b, size);
+    *s = p;
+    return fmi2OK;
+}
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference z[],
+                                        size_t nz, const fmi2Real dv[], fmi2Real dz[]) { return fmi2Error; }
+
+fmi2Status fmi2EnterEventMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2NewDiscreteStates(fmi2Component cc, fmi2EventInfo *info) {
+    Comp *c = (Comp *)cc;
+    double *r = c->st.r;
+    info->newDiscreteStatesNeeded = fmi2False;
+    info->terminateSimulation = fmi2False;
+    info->nominalsOfContinuousStatesChanged = fmi2False;
+    info->valuesOfContinuousStatesChanged = fmi2False;
+    info->nextEventTimeDefined = fmi2False;
+    info->nextEventTime = 0.0;
+#ifdef MODEL_BB
+    if (r[0] <= 0 && r[2] < 0) {
+        r[0] = DBL_MIN;  /* as the Reference BouncingBall: leave the ball just above the floor */
+        r[2] = -r[5] * r[2];
+        c->st.n_events++;
+        info->valuesOfContinuousStatesChanged = fmi2True;
+    }
+#else
+    {
+        /* the square wave: s = floor(t / T) mod 2, with the next toggle as a time event */
+        double T = r[6];
+        double k = floor(c->st.time / T + 1e-9);
+        double s = fmod(k, 2.0);
+        if (s != c->st.s) { c->st.s = s; c->st.n_events++; }
+        info->nextEventTimeDefined = fmi2True;
+        info->nextEventTime = (k + 1.0) * T;
+    }
+#endif
+    compute(c);
+    return fmi2OK;
+}
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSet, fmi2Boolean *enter, fmi2Boolean *term) {
+    *enter = fmi2False;
+    *term = fmi2False;
+    return fmi2OK;
+}
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real t) { ((Comp *)c)->st.time = t; return fmi2OK; }
+fmi2Status fmi2SetContinuousStates(fmi2Component cc, const fmi2Real x[], size_t nx) {
+    Comp *c = (Comp *)cc;
+    if (nx != NX) { logmsg(c, fmi2Error, "wrong number of states"); return fmi2Error; }
+    for (size_t i = 0; i < nx; i++) c->st.r[state_vr[i]] = x[i];
+    return fmi2OK;
+}
+fmi2Status fmi2GetDerivatives(fmi2Component cc, fmi2Real dx[], size_t nx) {
+    Comp *c = (Comp *)cc;
+    compute(c);
+    for (size_t i = 0; i < nx; i++) dx[i] = c->st.r[state_vr[i] + 1];
+    return fmi2OK;
+}
+fmi2Status fmi2GetEventIndicators(fmi2Component cc, fmi2Real z[], size_t nz) {
+#ifdef MODEL_BB
+    if (nz > 0) z[0] = ((Comp *)cc)->st.r[0];
+#endif
+    return fmi2OK;
+}
+fmi2Status fmi2GetContinuousStates(fmi2Component cc, fmi2Real x[], size_t nx) {
+    Comp *c = (Comp *)cc;
+    for (size_t i = 0; i < nx; i++) x[i] = c->st.r[state_vr[i]];
+    return fmi2OK;
+}
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
+    for (size_t i = 0; i < nx; i++) x[i] = 1.0;
+    return fmi2OK;
+}
+
+/* co-simulation functions: not supported by this model-exchange-only FMU */
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], const fmi2Real v[]) { return fmi2Error; }
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], fmi2Real v[]) { return fmi2Error; }
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet) { return fmi2Error; }
+fmi2Status fmi2CancelStep(fmi2Component c) { return fmi2Error; }
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *v) { return fmi2Error; }
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *v) { return fmi2Error; }
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *v) { return fmi2Error; }
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v) { return fmi2Error; }
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *v) { return fmi2Error; }
+"""
+
+_BB_XML = """<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="bb" guid="{bb-test-guid}" numberOfEventIndicators="1"
+    generationTool="bfnn-cosim tests" variableNamingConvention="structured">
+  <ModelExchange modelIdentifier="bb" canGetAndSetFMUstate="true" canSerializeFMUstate="true"
+      completedIntegratorStepNotNeeded="true"/>
+  <DefaultExperiment startTime="0" stopTime="3" stepSize="0.01"/>
+  <ModelVariables>
+    <ScalarVariable name="h" valueReference="0" causality="output" variability="continuous" initial="calculated"><Real/></ScalarVariable>
+    <ScalarVariable name="der(h)" valueReference="1" causality="local" variability="continuous" initial="calculated"><Real derivative="1"/></ScalarVariable>
+    <ScalarVariable name="v" valueReference="2" causality="output" variability="continuous" initial="exact"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="der(v)" valueReference="3" causality="local" variability="continuous" initial="calculated"><Real derivative="3"/></ScalarVariable>
+    <ScalarVariable name="g" valueReference="4" causality="parameter" variability="fixed" initial="exact"><Real start="9.81"/></ScalarVariable>
+    <ScalarVariable name="e" valueReference="5" causality="parameter" variability="tunable" initial="exact"><Real start="0.8"/></ScalarVariable>
+    <ScalarVariable name="h0" valueReference="6" causality="parameter" variability="fixed" initial="exact"><Real start="1"/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs><Unknown index="1" dependencies="1"/><Unknown index="3" dependencies="3"/></Outputs>
+    <Derivatives><Unknown index="2" dependencies="3"/><Unknown index="4" dependencies=""/></Derivatives>
+    <InitialUnknowns><Unknown index="1" dependencies="7"/><Unknown index="2" dependencies=""/><Unknown index="4" dependencies="5"/></InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+_SQ_XML = """<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="sq" guid="{sq-test-guid}" numberOfEventIndicators="0"
+    generationTool="bfnn-cosim tests" variableNamingConvention="structured">
+  <ModelExchange modelIdentifier="sq" canGetAndSetFMUstate="true" canSerializeFMUstate="true"
+      completedIntegratorStepNotNeeded="true"/>
+  <DefaultExperiment startTime="0" stopTime="1" stepSize="0.01"/>
+  <ModelVariables>
+    <ScalarVariable name="x" valueReference="0" causality="local" variability="continuous" initial="calculated"><Real/></ScalarVariable>
+    <ScalarVariable name="der(x)" valueReference="1" causality="local" variability="continuous" initial="calculated"><Real derivative="1"/></ScalarVariable>
+    <ScalarVariable name="u" valueReference="2" causality="input" variability="continuous"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="y" valueReference="3" causality="output" variability="continuous" initial="calculated"><Real/></ScalarVariable>
+    <ScalarVariable name="k" valueReference="4" causality="parameter" variability="tunable" initial="exact"><Real start="2"/></ScalarVariable>
+    <ScalarVariable name="d" valueReference="5" causality="parameter" variability="tunable" initial="exact"><Real start="0.5"/></ScalarVariable>
+    <ScalarVariable name="T" valueReference="6" causality="parameter" variability="fixed" initial="exact"><Real start="0.25"/></ScalarVariable>
+    <ScalarVariable name="x0" valueReference="7" causality="parameter" variability="fixed" initial="exact"><Real start="0"/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs><Unknown index="4" dependencies="1 3"/></Outputs>
+    <Derivatives><Unknown index="2" dependencies="1 3"/></Derivatives>
+    <InitialUnknowns><Unknown index="1" dependencies="8"/><Unknown index="2" dependencies="3 5 8"/><Unknown index="4" dependencies="3 6 8"/></InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def _zip_dir(src: Path, fmu: Path) -> Path:
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as zf:
+        for p in sorted(src.rglob("*")):
+            if p.is_file():
+                zf.write(p, p.relative_to(src).as_posix())
+    return fmu
+
+
+def build_c_me2(kind: str, out_dir: Path) -> Path:
+    """Compile the hand-written FMI 2.0 ME model ``kind`` ("bb" or "sq") into ``out_dir/<kind>.fmu``."""
+    out_dir = Path(out_dir)
+    root = out_dir / f"{kind}_src"
+    (root / "binaries" / "linux64").mkdir(parents=True, exist_ok=True)
+    (root / "sources").mkdir(exist_ok=True)
+    (root / "modelDescription.xml").write_text(_BB_XML if kind == "bb" else _SQ_XML)
+    source = root / "sources" / "model.c"
+    source.write_text(C_SOURCE)
+    cmd = ["gcc", "-std=c99", "-O2", "-fPIC", "-shared", f"-DMODEL_{kind.upper()}", "-I", str(FMPY_HEADERS),
+           str(source), "-o", str(root / "binaries" / "linux64" / f"{kind}.so"), "-lm"]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    return _zip_dir(root, out_dir / f"{kind}.fmu")
+
+
+_PYTHONFMU_SCRIPT = '''
+import math
+from pythonfmu import Fmi2Causality, Fmi2Variability, Fmi2Slave, Real
+
+
+class PyLag(Fmi2Slave):
+    """x' = -a x + b u (u held over a step), y = x; each doStep is the exact exponential solution."""
+
+    author = "bfnn-cosim tests"
+    description = "first-order lag, exact steps"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.a = 2.0
+        self.b = 3.0
+        self.x0 = 0.5
+        self.u = 0.0
+        self.y = 0.5
+        self.register_variable(Real("a", causality=Fmi2Causality.parameter, variability=Fmi2Variability.tunable))
+        self.register_variable(Real("b", causality=Fmi2Causality.parameter, variability=Fmi2Variability.tunable))
+        self.register_variable(Real("x0", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
+        self.register_variable(Real("u", causality=Fmi2Causality.input))
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+
+    def exit_initialization_mode(self):
+        self.y = self.x0
+
+    def do_step(self, current_time, step_size):
+        e = math.exp(-self.a * step_size)
+        self.y = e * self.y + (1.0 - e) * self.b / self.a * self.u
+        return True
+'''
+
+
+def build_pythonfmu_cs2(out_dir: Path) -> Path:
+    """``pythonfmu build`` of a first-order lag with exact steps -> ``out_dir/PyLag.fmu`` (FMI 2.0 CS)."""
+    out_dir = Path(out_dir)
+    script = out_dir / "PyLag.py"
+    script.write_text(_PYTHONFMU_SCRIPT)
+    exe = Path(sys.executable).with_name("pythonfmu")
+    subprocess.run([str(exe), "build", "-f", str(script), "-d", str(out_dir)], check=True, capture_output=True,
+                   text=True)
+    return out_dir / "PyLag.fmu"
+
+
+def build_casadi_me3(out_dir: Path) -> Path:
+    """``casadi.DaeBuilder.export_fmu`` of x' = -a x + u, ys = x, yf = x + d u, compiled -> FMI 3.0 ME."""
+    import casadi as ca
+
+    out_dir = Path(out_dir)
+    root = out_dir / "lagme_src"
+    root.mkdir(parents=True, exist_ok=True)
+    cwd = os.getcwd()
+    os.chdir(root)
+    try:
+        dae = ca.DaeBuilder("lagme")
+        a = dae.add("a", "parameter", "tunable", dict(start=2.0))
+        d = dae.add("d", "parameter", "tunable", dict(start=0.5))
+        x = dae.add("x", dict(start=0.5))
+        u = dae.add("u", "input", dict(start=0.0))
+        dae.eq(dae.der(x), -a * x + u)
+        ys = dae.add("ys", "output")
+        dae.eq(ys, x)
+        yf = dae.add("yf", "output")
+        dae.eq(yf, x + d * u)
+        files = dae.export_fmu()
+    finally:
+        os.chdir(cwd)
+    (root / "sources").mkdir(exist_ok=True)
+    for name, rel in files.items():
+        dest = root / rel
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        if (root / name).resolve() != dest.resolve():
+            shutil.move(str(root / name), dest)
+    lib = root / "binaries" / "x86_64-linux" / "lagme.so"
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    cmd = ["gcc", "-O2", "-fPIC", "-shared", "-I", str(FMPY_HEADERS), "-I", str(root / "sources"),
+           str(root / "sources" / "lagme.c"), str(root / "sources" / "lagme_wrap.c"), "-o", str(lib), "-lm"]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    return _zip_dir(root, out_dir / "lagme.fmu")
+
+
+def build_exported_arm(out_dir: Path, fmi_version: int) -> Path:
+    """The two-link arm test model of the export tests, exported by :func:`fmu.export_fmu` (RK4, step 1e-3)."""
+    import _models
+
+    import fmu
+
+    return fmu.export_fmu(_models.arm_model(), Path(out_dir) / f"arm_import_fmi{fmi_version}.fmu",
+                          fmi_version=fmi_version, default_experiment=(0.0, 1.0, 0.01))
+
+
+_BUILDERS = {
+    "bb": lambda d: build_c_me2("bb", d),
+    "sq": lambda d: build_c_me2("sq", d),
+    "pylag": build_pythonfmu_cs2,
+    "lagme3": build_casadi_me3,
+    "arm2": lambda d: build_exported_arm(d, 2),
+    "arm3": lambda d: build_exported_arm(d, 3),
+}
+_CACHE: dict[str, Path] = {}
+
+
+class FMUFactory:
+    """Builds each test FMU once per test session, on first use (``factory["bb"]``)."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+
+    def __getitem__(self, key: str) -> str:
+        if key not in _CACHE:
+            d = self.root / key
+            d.mkdir(parents=True, exist_ok=True)
+            _CACHE[key] = _BUILDERS[key](d)
+        return str(_CACHE[key])
+
+
+@pytest.fixture(scope="session")
+def fmus(tmp_path_factory) -> FMUFactory:
+    """Test FMUs by key ("bb", "sq", "pylag", "lagme3", "arm2", "arm3"), each built once per session
+    (import this fixture into a test module: ``from _import_models import fmus``)."""
+    return FMUFactory(tmp_path_factory.mktemp("import_fmus"))

@@ -1,0 +1,168 @@
+"""Co-simulation FMUs as blocks: agreement with FMPy's simulate_fmu, analytic closed loops, reuse, save/restore.
+
+Truths: fmpy.simulate_fmu on the same FMU, inputs and communication grid (its master loop is
+independent of ours); the exact discrete recursion of a first-order lag with exact steps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fmpy import simulate_fmu
+
+import blocks
+from blocks import library as L
+
+from _import_models import fmus  # noqa: F401  (session fixture)
+from fmu.import_cs import CoSimulationFMUBlock
+from fmu.importer import FMUBlock
+
+
+def _torque(t):
+    return np.array([np.sin(3.0 * t), 0.5 * np.cos(2.0 * t)])
+
+
+def _fmpy_input(ts, fn, names):
+    arr = np.zeros(len(ts), dtype=[("time", float)] + [(n, float) for n in names])
+    arr["time"] = ts
+    vals = np.array([np.atleast_1d(fn(t)) for t in ts])
+    for i, n in enumerate(names):
+        arr[n] = vals[:, i]
+    return arr
+
+
+@pytest.mark.parametrize("key", ["arm2", "arm3"])
+def test_exported_arm_matches_simulate_fmu(fmus, key):
+    """Our FMI 2/3 exported arm, driven by a torque profile: block == simulate_fmu to 1e-12 (one-step shift)."""
+    arm = FMUBlock(fmus[key], name="arm")
+    assert isinstance(arm, CoSimulationFMUBlock) and arm.step == 0.01
+    assert arm.input_ports["tau"].shape == (2,)
+    assert arm.port_variables["tau"] == ["tau[0]", "tau[1]"]
+    assert all(p.feedthrough == () for p in arm.output_ports.values())
+    b = blocks.DiagramBuilder(name="d")
+    b.add(arm)
+    b.export_input("arm.tau", name="tau")
+    d = b.build()
+    res = blocks.simulate(d, 1.0, dt=0.01, inputs={"tau": _torque}, params={"arm.m1": 1.5, "arm.l2": 0.45},
+                          record=["arm.tip_x", "arm.tip_y", "arm.power"])
+    ts = np.arange(101) * 0.01
+    ref = simulate_fmu(fmus[key], stop_time=1.0, output_interval=0.01, start_values={"m1": 1.5, "l2": 0.45},
+                       input=_fmpy_input(ts, _torque, ["tau[0]", "tau[1]"]))
+    assert len(ref) == 101 and res.t.shape == (101,)
+    # the sample at t_k shows y_FMU(t_{k+1}) (see CoSimulationFMUBlock)
+    for ours, theirs in (("arm.tip_x", "tip.x"), ("arm.tip_y", "tip.y"), ("arm.power", "power")):
+        assert np.max(np.abs(res[ours][:-1] - ref[theirs][1:])) <= 1e-12
+    # the parameter reached the FMU: the default parameters give a different trajectory
+    ref0 = simulate_fmu(fmus[key], stop_time=1.0, output_interval=0.01,
+                        input=_fmpy_input(ts, _torque, ["tau[0]", "tau[1]"]))
+    assert np.max(np.abs(ref0["tip.x"] - ref["tip.x"])) > 1e-3
+
+
+def test_pythonfmu_matches_simulate_fmu_and_exact_solution(fmus):
+    """A pythonfmu (Python-backed FMI 2 CS) FMU: == simulate_fmu, and == the exact step recursion."""
+    lag = FMUBlock(fmus["pylag"], name="lag", step=0.1)
+    b = blocks.DiagramBuilder(name="d")
+    b.add(lag)
+    b.export_input("lag.u", name="u")
+    d = b.build()
+    u = lambda t: np.sin(2.0 * t)  # noqa: E731
+    res = blocks.simulate(d, 2.0, dt=0.1, inputs={"u": u}, params={"lag.a": 1.5}, record=["lag.y"])
+    ts = np.arange(21) * 0.1
+    ref = simulate_fmu(fmus["pylag"], stop_time=2.0, output_interval=0.1, input=_fmpy_input(ts, u, ["u"]),
+                       start_values={"a": 1.5})
+    assert np.max(np.abs(res["lag.y"][:-1] - ref["y"][1:])) <= 1e-12
+    a, bb, h = 1.5, 3.0, 0.1
+    x, exact = 0.5, []
+    for k in range(21):
+        x = np.exp(-a * h) * x + (1 - np.exp(-a * h)) * bb / a * u(k * h)
+        exact.append(x)
+    assert np.max(np.abs(res["lag.y"] - np.array(exact))) <= 1e-12
+
+
+def test_closed_loop_with_native_controller_is_the_jacobi_recursion(fmus):
+    """FMU plant + native P controller u = K (r - y): u(t_k) uses y_FMU(t_k), as a Jacobi master does."""
+    lag = FMUBlock(fmus["pylag"], name="plant", step=0.05)
+    b = blocks.DiagramBuilder(name="loop")
+    b.add(lag)
+    b.add(L.Constant(1.0, name="r"))
+    b.add(L.Sum("+-", name="err"))
+    b.add(L.Gain(0.8, name="K"))
+    b.connect("r.y", "err.u0")
+    b.connect("plant.y", "err.u1")
+    b.connect("err.y", "K.u")
+    b.connect("K.y", "plant.u")
+    d = b.build()  # no algebraic loop: the CS block's outputs have no feedthrough
+    res = blocks.simulate(d, 3.0, dt=0.05, record=["plant.y", "K.y"])
+    a, bb, h, K = 2.0, 3.0, 0.05, 0.8
+    y, ys = 0.5, [0.5]
+    for _ in range(61):  # the update at t_final = 3 s also steps
+        y = np.exp(-a * h) * y + (1 - np.exp(-a * h)) * bb / a * K * (1.0 - y)
+        ys.append(y)
+    ys = np.array(ys)
+    assert np.max(np.abs(res["plant.y"] - ys[1:])) <= 1e-12
+    # closed-loop steady state b K / (a + b K) (the recursion converges to it)
+    assert abs(res["plant.y"][-1] - bb * K / (a + bb * K)) < 1e-6
+
+
+def test_cs_output_breaks_loops_but_me_feedthrough_would_not(fmus):
+    """The arm's 'power' output depends on tau directly, yet as CS it cannot form an algebraic loop."""
+    arm = FMUBlock(fmus["arm2"], name="arm")
+    b = blocks.DiagramBuilder(name="d")
+    b.add(arm)
+    b.add(L.Function(lambda p: np.array([-0.1 * p, 0.0]), input_shapes=[()], output_shape=(2,), name="fb"))
+    b.connect("arm.power", "fb.u")
+    b.connect("fb.y", "arm.tau")
+    d = b.build()
+    res = blocks.simulate(d, 0.2, dt=0.01, record=["arm.power", "fb.y"])
+    # the feedback the FMU received at t_k is computed from the output shown at t_k (before the update)
+    assert np.all(np.isfinite(res["arm.power"]))
+    assert np.allclose(res["fb.y"][1:, 0], -0.1 * res["arm.power"][:-1], rtol=0, atol=1e-15)
+
+
+def test_reset_reuse_gives_identical_runs(fmus):
+    """Two runs of one block: identical results, one instantiation (reset() between runs)."""
+    arm = FMUBlock(fmus["arm3"], name="arm")
+    b = blocks.DiagramBuilder(name="d")
+    b.add(arm)
+    b.export_input("arm.tau", name="tau")
+    d = b.build()
+    r1 = blocks.simulate(d, 0.5, dt=0.01, inputs={"tau": _torque}, record=["arm.tip_x"])
+    r2 = blocks.simulate(d, 0.5, dt=0.01, inputs={"tau": _torque}, record=["arm.tip_x"], params={"arm.m2": 2.0})
+    r3 = blocks.simulate(d, 0.5, dt=0.01, inputs={"tau": _torque}, record=["arm.tip_x"])
+    assert np.array_equal(r1["arm.tip_x"], r3["arm.tip_x"])
+    assert np.max(np.abs(r1["arm.tip_x"] - r2["arm.tip_x"])) > 1e-4
+    assert arm.instantiations == 1
+
+
+@pytest.mark.parametrize("key", ["arm2", "arm3"])
+def test_state_save_restore_continues_exactly(fmus, key):
+    """Run 0 -> 0.4, save; run 0.4 -> 1 from the saved state and context == one run 0 -> 1."""
+    arm = FMUBlock(fmus[key], name="arm")
+    b = blocks.DiagramBuilder(name="d")
+    b.add(arm)
+    b.export_input("arm.tau", name="tau")
+    d = b.build()
+    full = blocks.simulate(d, 1.0, dt=0.01, inputs={"tau": _torque}, record=["arm.tip_x"])
+    first = blocks.simulate(d, 0.4, dt=0.01, inputs={"tau": _torque}, record=["arm.tip_x"])
+    saved, ctx = arm.get_state(), first.context
+    assert isinstance(saved, bytes)
+    blocks.simulate(d, 0.7, dt=0.01, inputs={"tau": _torque})  # disturb the instance in between
+    arm.set_state(saved)
+    second = blocks.simulate(d, 1.0, dt=0.01, inputs={"tau": _torque}, record=["arm.tip_x"], context=ctx)
+    assert np.max(np.abs(second["arm.tip_x"] - full["arm.tip_x"][40:])) <= 1e-15
+    # a restored state is used once: the next run starts from the beginning again
+    again = blocks.simulate(d, 1.0, dt=0.01, inputs={"tau": _torque}, record=["arm.tip_x"])
+    assert np.array_equal(again["arm.tip_x"], full["arm.tip_x"])
+
+
+def test_output_selection_and_start_values(fmus):
+    """outputs= keeps only the named ports; start_values= writes a state before initialization."""
+    arm = FMUBlock(fmus["arm2"], name="arm", outputs=["tip.x", "power"], start_values={"q[0]": 0.0})
+    assert sorted(arm.output_ports) == ["power", "tip_x"]
+    b = blocks.DiagramBuilder(name="d")
+    b.add(arm)
+    b.export_input("arm.tau", name="tau")
+    d = b.build()
+    ctx = d.create_context()
+    # initial outputs are read after initialization: with q = (0, -0.2), tip.x = l1 + l2 cos(-0.2)
+    assert abs(ctx.discrete_state("arm")[0] - (0.5 + 0.4 * np.cos(-0.2))) <= 1e-14
