@@ -28,10 +28,11 @@ class Function(Block):
         ``(n,)`` arrays on numpy and ``(n, 1)`` columns on CasADi), preceded by ``t`` [s]
         if ``time=True``, followed by ``params`` as keywords and ``xp=`` if accepted.
         Returns an array_like of shape ``output_shape``. Must be pure.
-    input_shapes : sequence of shapes or mapping of str to shape, default ()
+    input_shapes : int, sequence of shapes or mapping of str to shape, default ()
         A sequence gives inputs ``u0, u1, ...`` (one input is named ``u``); an int entry
-        ``n`` means ``(n,)`` and ``()`` a scalar. A mapping names the inputs itself.
-        An empty sequence makes a block without inputs.
+        ``n`` means ``(n,)`` and ``()`` a scalar. An int ``k`` alone means ``k`` scalar
+        inputs. A mapping names the inputs itself. An empty sequence makes a block
+        without inputs.
     output_shape : int or tuple of int, default ()
         Shape of ``y``.
     feedthrough : bool, str or iterable of str, default True
@@ -56,7 +57,7 @@ class Function(Block):
     y : output, ``output_shape``
     """
 
-    def __init__(self, fn: Callable[..., Any], input_shapes: Sequence[Any] | Mapping[str, Any] = (),
+    def __init__(self, fn: Callable[..., Any], input_shapes: int | Sequence[Any] | Mapping[str, Any] = (),
                  output_shape: Any = (), feedthrough: bool | str | Iterable[str] = True, *, time: bool = False,
                  params: Mapping[str, Any] | None = None, symbolic: bool | None = None,
                  name: str | None = None, **unknown: Any) -> None:

@@ -33,6 +33,9 @@ def test_integrator_derivative_output_and_initial_state():
     np.testing.assert_array_equal(it.initial_state({"x0": np.array([7.0, 8.0])}), [7.0, 8.0])  # follows the parameter
     assert L.Integrator(x0=[[1.0, 2.0], [3.0, 4.0]]).state_shape == (2, 2)
     assert L.Integrator().state_shape == ()
+    with pytest.raises(ParameterError, match=r"Integrator 'i2': x0 of shape \(3,\) does not fit the block shape \(2,\)") as e:
+        L.Integrator(2, x0=[1.0, 2.0, 3.0], name="i2")
+    assert e.value.parameter == "x0"
 
 
 # ----------------------------------------------------------------------------- continuous StateSpace
