@@ -151,6 +151,27 @@ def _four_argument(fz: Any, which: str, name: str) -> casadi.Function:
     return casadi.Function(which, [args[0], args[1], args[3], args[4]], [out], ["t", "x", "u", "p"], [which])
 
 
+def _without_unused_parameters(f: casadi.Function, g: casadi.Function, p0: np.ndarray):
+    """f, g of (t, x, u, p_kept) and the kept indices; dropped parameters are fixed at p0."""
+    used: set[int] = set()
+    for fun in (f, g):
+        if fun.sparsity_out(0).numel() and fun.sparsity_in(3).numel():
+            used.update(int(c) for c in fun.jac_sparsity(0, 3).get_triplet()[1])
+    keep = sorted(used)
+    if len(keep) == p0.size:
+        return f, g, keep
+    sym = casadi.SX if f.is_a("SXFunction") and g.is_a("SXFunction") else casadi.MX
+    t, x, u = sym.sym("t"), sym.sym("x", f.sparsity_in(1).numel()), sym.sym("u", f.sparsity_in(2).numel())
+    pk = sym.sym("p", len(keep))
+    slot = {i: j for j, i in enumerate(keep)}
+    p_full = casadi.vertcat(*[pk[slot[i]] if i in slot else sym(float(p0[i])) for i in range(p0.size)]) \
+        if p0.size else sym(0, 1)
+    names = ["t", "x", "u", "p"]
+    f2 = casadi.Function("f", [t, x, u, pk], [f(t, x, u, p_full)], names, ["f"])
+    g2 = casadi.Function("g", [t, x, u, pk], [g(t, x, u, p_full)], names, ["g"])
+    return f2, g2, keep
+
+
 def _column_size(sp: casadi.Sparsity, what: str, block: str) -> int:
     rows, cols = sp.size1(), sp.size2()
     if rows * cols == 0:
@@ -291,7 +312,7 @@ class SymbolicModel:
     @classmethod
     def from_fused(cls, fz: Any, name: str, *, description: str = "",
                    units: dict[str, str] | None = None, descriptions: dict[str, str] | None = None,
-                   fixed: Iterable[str] = ()) -> "SymbolicModel":
+                   fixed: Iterable[str] = (), drop_unused_parameters: bool = True) -> "SymbolicModel":
         """Build a model from the result of ``blocks.symbolic.fuse(diagram)``.
 
         Parameters
@@ -309,6 +330,10 @@ class SymbolicModel:
             Unit and description by original element name.
         fixed : iterable of str
             Original parameter names to export as ``variability="fixed"``; the others are tunable.
+        drop_unused_parameters : bool
+            Leave out parameters that neither f nor g depends on (structurally), e.g. a block's
+            initial-state parameters such as ``arm.q0[0]``: in the FMU the initial state is set
+            through the state variables, and such a parameter would silently do nothing.
 
         Raises
         ------
@@ -352,4 +377,10 @@ class SymbolicModel:
             raise InvalidModelError(f"fixed names {sorted(unknown)} are not parameters of the fused model "
                                     f"'{name}'.", block=name)
         f, g = _four_argument(fz, "f", name), _four_argument(fz, "g", name)
+        if drop_unused_parameters and tables["parameters"]:
+            f, g, keep = _without_unused_parameters(f, g, np.asarray(fz.p0, dtype=float).reshape(-1))
+            dropped = [v.name for i, v in enumerate(tables["parameters"]) if i not in keep]
+            tables["parameters"] = [tables["parameters"][i] for i in keep]
+            for n in dropped:
+                source_names.pop(n, None)
         return cls(name=name, f=f, g=g, description=description, source_names=source_names, **tables)

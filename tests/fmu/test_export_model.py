@@ -188,3 +188,60 @@ def test_model_without_inputs_or_parameters_and_time_dependence(tmp_path):
     md = read_model_description(path)
     deps = {d.name for d in md.outputs[0].dependencies}
     assert deps == {"x", "time"}
+
+
+def test_two_link_arm_diagram_fmu_equals_native_block_simulation(tmp_path):
+    """bfnn_blocks.TwoLinkArm driven by a sine torque plus an FMU input: the exported FMI 3 FMU
+    equals blocks.simulate(rk4) of the same diagram at the same internal step."""
+    import blocks
+    from blocks import library as L
+    from blocks.symbolic import fuse
+    from bfnn_blocks.arm import TwoLinkArm
+    from fmpy import extract, read_model_description
+
+    b = blocks.DiagramBuilder(name="armrig")
+    b.add(TwoLinkArm(input="joint", name="arm"))
+    b.add(L.Sine(amplitude=[20.0, 6.0], frequency=[3.0, 2.0], name="profile"))
+    b.add(L.Sum("++", shape=(2,), name="sum"))
+    b.connect("profile.y", "sum.u0")
+    b.export_input("sum.u1", name="tau_extra")
+    b.connect("sum.y", "arm.tau_q")
+    b.export_output("arm.q", name="q")
+    b.export_output("arm.x", name="tip")
+    b.export_output("sum.y", name="tau")
+    d = b.build()
+    model = fmu.SymbolicModel.from_fused(fuse(d), "armrig")
+    names = [v.name for v in model.parameters]
+    assert "arm.m1" in names and not any(n.startswith(("arm.q0", "arm.qdot0")) for n in names)
+    path = fmu.export_fmu(model, tmp_path / "armrig.fmu", fmi_version=3, step=1e-3)
+    md = read_model_description(path)
+    deps = {u.variable.name: {v.name for v in u.dependencies} for u in md.outputs}
+    assert deps["tip[0]"] == {"arm.x[0]", "arm.x[1]"} and deps["tau[1]"] == {"tau_extra[1]", "time"}
+    s = M.Slave(path, extract(path))
+    extra = [1.5, -0.5]
+    s.init(values={"tau_extra[0]": extra[0], "tau_extra[1]": extra[1]})
+    t = np.round(np.arange(0, 151) * 0.01, 12)
+    q = [s.get(["q[0]", "q[1]"])]
+    for k in range(150):
+        s.step(t[k], 0.01)
+        q.append(s.get(["q[0]", "q[1]"]))
+    s.close()
+    res = blocks.simulate(d, 1.5, solver="rk4", dt=1e-3, inputs={"tau_extra": np.array(extra)}, record=["q"])
+    idx = [int(np.argmin(np.abs(res.t - tk))) for tk in t]
+    native = np.asarray(res["q"])[idx]
+    err = np.max(np.abs(np.array(q) - native))
+    print(f"TwoLinkArm diagram: FMU vs native blocks.simulate rk4: {err:.2e} (swing {np.ptp(native):.2f} rad)")
+    assert err <= 1e-8 and np.ptp(native) > 0.1
+
+
+def test_from_fused_drops_parameters_the_model_does_not_use():
+    f, g = _tiny(np_=2)  # f uses p[0] only; p[1] plays an initial-state parameter
+    fz = SimpleNamespace(f=f, g=g, state_names=["x[0]", "x[1]"], input_names=["F"], output_names=["y"],
+                         param_names=["k", "x0"], x0=np.array([1.0, 0.0]), u0=np.zeros(1),
+                         p0=np.array([3.0, 1.0]))
+    m = fmu.SymbolicModel.from_fused(fz, "osc")
+    assert [v.name for v in m.parameters] == ["k"] and m.f.sparsity_in(3).numel() == 1
+    x, u = np.array([0.3, -0.2]), np.array([0.5])
+    assert np.allclose(np.array(m.f(0.0, x, u, [3.0])).ravel(), np.array(f(0.0, x, u, [3.0, 1.0])).ravel())
+    kept = fmu.SymbolicModel.from_fused(fz, "osc", drop_unused_parameters=False)
+    assert [v.name for v in kept.parameters] == ["k", "x0"]
