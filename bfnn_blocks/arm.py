@@ -10,7 +10,9 @@ import numpy as np
 from blocks import Block, LocalContext, finite, nonnegative, positive
 from blocks.errors import ParameterError
 
+from . import _m2 as m2
 from . import arm_model
+from ._xp import scalar_ns
 from .arm_model import TABLE_I
 
 from .checks import reject_unknown
@@ -97,8 +99,10 @@ class TwoLinkArm(Block):
                 block=self.name, parameter="q0")
 
     @staticmethod
-    def _split(ctx: LocalContext) -> tuple[Any, Any]:
-        return ctx.x[0:2], ctx.x[2:4]
+    def _terms(ctx: LocalContext) -> tuple[arm_model.ArmTerms, tuple]:
+        x = ctx.x
+        s = (x[0], x[1], x[2], x[3]) if ctx.xp.symbolic else tuple(x.tolist())
+        return arm_model.arm_terms(ctx.xp, s[0:2], s[2:4], ctx.p, scalars=True), s
 
     def calc_q(self, ctx: LocalContext) -> Any:
         return ctx.x[0:2]
@@ -110,16 +114,21 @@ class TwoLinkArm(Block):
         return arm_model.forward_kinematics(ctx.xp, ctx.x[0:2], ctx.p)
 
     def calc_xdot(self, ctx: LocalContext) -> Any:
-        q, qdot = self._split(ctx)
-        return arm_model.cartesian_velocity(ctx.xp, q, qdot, ctx.p)
+        xp, x, p = ctx.xp, ctx.x, ctx.p
+        S = scalar_ns(xp)
+        q1, q12 = x[0], x[0] + x[1]
+        w1, w12 = x[2], x[2] + x[3]
+        s1, s12, c1, c12 = S.sin(q1), S.sin(q12), S.cos(q1), S.cos(q12)
+        return xp.stack([-p["l1"] * s1 * w1 - p["l2"] * s12 * w12, p["l1"] * c1 * w1 + p["l2"] * c12 * w12])
 
     def derivatives(self, ctx: LocalContext) -> Any:
+        """``[qdot, D^-1 (tau - C qdot - G)]`` with ``tau = J^T (tau_x - f_e)`` or ``tau_q - J^T f_e``."""
         xp = ctx.xp
-        q, qdot = self._split(ctx)
-        jt = arm_model.jacobian(xp, q, ctx.p).T
+        t, s = self._terms(ctx)
+        fe = m2.vec(xp, ctx.u["f_e"])
         if self.input_kind == "cartesian":
-            tau = jt @ (ctx.u["tau_x"] - ctx.u["f_e"])
+            tau = m2.mtv(t.J, m2.vsub(m2.vec(xp, ctx.u["tau_x"]), fe))
         else:
-            tau = ctx.u["tau_q"] - jt @ ctx.u["f_e"]
-        qddot = arm_model.joint_acceleration(xp, q, qdot, tau, ctx.p)
-        return xp.concat([qdot, qddot])
+            tau = m2.vsub(m2.vec(xp, ctx.u["tau_q"]), m2.mtv(t.J, fe))
+        qdd = arm_model.solve_dynamics(t, s[2:4], tau)
+        return xp.stack([s[2], s[3], qdd[0], qdd[1]])

@@ -32,20 +32,15 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from ._xp import inv2, scalar_ns
+from dataclasses import dataclass
+
+from . import _m2 as m2
+from ._xp import scalar_ns
 
 __all__ = [
-    "TABLE_I",
-    "inertia_matrix",
-    "coriolis_matrix",
-    "gravity_vector",
-    "joint_dynamics",
-    "forward_kinematics",
-    "jacobian",
-    "jacobian_dot",
-    "cartesian_velocity",
-    "cartesian_dynamics",
-    "joint_acceleration",
+    "TABLE_I", "ArmTerms", "arm_terms", "cartesian_terms", "solve_dynamics",
+    "inertia_matrix", "coriolis_matrix", "gravity_vector", "joint_dynamics", "forward_kinematics",
+    "jacobian", "jacobian_dot", "cartesian_velocity", "cartesian_dynamics", "joint_acceleration",
 ]
 
 TABLE_I: dict[str, float] = {"m1": 10.0, "m2": 10.0, "l1": 1.0, "l2": 1.0, "I1": 0.83, "I2": 0.83, "g": 9.8}
@@ -54,80 +49,131 @@ TABLE_I: dict[str, float] = {"m1": 10.0, "m2": 10.0, "l1": 1.0, "l2": 1.0, "I1":
 Params = Mapping[str, Any]
 
 
-def _inertia_terms(p: Params):
-    lc1, lc2 = 0.5 * p["l1"], 0.5 * p["l2"]
-    a = p["m1"] * lc1 * lc1 + p["I1"] + p["m2"] * (p["l1"] * p["l1"] + lc2 * lc2) + p["I2"]
-    b = p["m2"] * p["l1"] * lc2
-    d = p["m2"] * lc2 * lc2 + p["I2"]
-    return a, b, d
+@dataclass(frozen=True)
+class ArmTerms:
+    """All model terms at one ``(q, qdot)`` as tuples of scalars (see :mod:`bfnn_blocks._m2`).
+
+    ``D, C, J, Jdot`` are row-major 2x2 tuples, ``G, x, xdot`` 2-tuples.
+    Computing them together shares the trigonometry; the public functions
+    below return arrays.
+    """
+
+    D: tuple
+    C: tuple
+    G: tuple
+    J: tuple
+    Jdot: tuple
+    x: tuple
+    xdot: tuple
+
+
+def arm_terms(xp: Any, q: Any, qdot: Any, p: Params, scalars: bool = False) -> ArmTerms:
+    """Joint-space model, kinematics and their derivatives at ``(q, qdot)``.
+
+    ``q`` and ``qdot`` are arrays (numpy ``(2,)`` / CasADi ``(2, 1)``), or
+    2-tuples of scalars with ``scalars=True``.
+
+    Closed forms (uniform rods, ``lc = l/2``), from the Lagrangian::
+
+        D11 = m1 lc1^2 + I1 + m2 (l1^2 + lc2^2 + 2 l1 lc2 cos q2) + I2
+        D12 = m2 (lc2^2 + l1 lc2 cos q2) + I2,   D22 = m2 lc2^2 + I2
+        h = -m2 l1 lc2 sin q2,   C = [[h qd2, h (qd1 + qd2)], [-h qd1, 0]]   (Christoffel form)
+        G1 = (m1 lc1 + m2 l1) g cos q1 + m2 lc2 g cos(q1 + q2),   G2 = m2 lc2 g cos(q1 + q2)
+    """
+    S = scalar_ns(xp)
+    q1, q2 = q if scalars else m2.vec(xp, q)
+    w1, w2 = qdot if scalars else m2.vec(xp, qdot)
+    l1, l2, m1, mm2, g = p["l1"], p["l2"], p["m1"], p["m2"], p["g"]
+    lc1, lc2 = 0.5 * l1, 0.5 * l2
+    s1, c1, s2, c2 = S.sin(q1), S.cos(q1), S.sin(q2), S.cos(q2)
+    s12, c12 = S.sin(q1 + q2), S.cos(q1 + q2)
+    b = mm2 * l1 * lc2
+    d22 = mm2 * lc2 * lc2 + p["I2"]
+    d11 = m1 * lc1 * lc1 + p["I1"] + mm2 * (l1 * l1 + lc2 * lc2) + p["I2"] + 2.0 * b * c2
+    d12 = d22 + b * c2
+    h = -b * s2
+    w12 = w1 + w2
+    g2 = mm2 * lc2 * g * c12
+    J = (-l1 * s1 - l2 * s12, -l2 * s12, l1 * c1 + l2 * c12, l2 * c12)
+    return ArmTerms(
+        D=(d11, d12, d12, d22),
+        C=(h * w2, h * w12, -h * w1, 0.0 * h),
+        G=((m1 * lc1 + mm2 * l1) * g * c1 + g2, g2),
+        J=J,
+        Jdot=(-l1 * c1 * w1 - l2 * c12 * w12, -l2 * c12 * w12, -l1 * s1 * w1 - l2 * s12 * w12, -l2 * s12 * w12),
+        x=(l1 * c1 + l2 * c12, l1 * s1 + l2 * s12),
+        xdot=m2.mv(J, (w1, w2)),
+    )
+
+
+def cartesian_terms(t: ArmTerms) -> tuple[tuple, tuple, tuple]:
+    """``(D_x, C_x, G_x)`` as tuples (eqs. (2), (3) corrected, (4)).
+
+    ``D_x = J^-T D J^-1``, ``C_x = J^-T (C - D J^-1 Jdot) J^-1``, ``G_x = J^-T G``.
+    """
+    j_inv = m2.minv(t.J)
+    j_inv_t = m2.mt(j_inv)
+    dj = m2.mm(t.D, j_inv)
+    cd = m2.mm(dj, t.Jdot)
+    c_x = m2.mm(m2.mm(j_inv_t, tuple(a - b for a, b in zip(t.C, cd))), j_inv)
+    return m2.mm(j_inv_t, dj), c_x, m2.mv(j_inv_t, t.G)
+
+
+def solve_dynamics(t: ArmTerms, qdot: tuple, tau: tuple) -> tuple:
+    """``qddot = D^-1 (tau - C qdot - G)`` on tuples."""
+    return m2.mv(m2.minv(t.D), m2.vsub(m2.vsub(tau, m2.mv(t.C, qdot)), t.G))
+
+
+def _rest(q: Any) -> Any:
+    return q * 0.0
 
 
 def inertia_matrix(xp: Any, q: Any, p: Params) -> Any:
     """Joint-space inertia matrix D(q) [kg m^2], symmetric positive definite, shape (2, 2)."""
-    S = scalar_ns(xp)
-    a, b, d = _inertia_terms(p)
-    c2 = S.cos(q[1])
-    d12 = d + b * c2
-    return xp.matrix([[a + 2.0 * b * c2, d12], [d12, d]])
+    return m2.to_mat(xp, arm_terms(xp, q, _rest(q), p).D)
 
 
 def coriolis_matrix(xp: Any, q: Any, qdot: Any, p: Params) -> Any:
     """Coriolis/centrifugal matrix C(q, qdot) [kg m^2/s] in Christoffel form, shape (2, 2).
 
-    ``C_kj = sum_i c_ijk qdot_i`` with ``c_ijk = 1/2 (dD_kj/dq_i + dD_ki/dq_j - dD_ij/dq_k)``;
-    for this arm ``h = -m2 l1 lc2 sin q2`` and ``C = [[h qdot2, h (qdot1 + qdot2)], [-h qdot1, 0]]``.
+    ``C_kj = sum_i c_ijk qdot_i`` with ``c_ijk = 1/2 (dD_kj/dq_i + dD_ki/dq_j - dD_ij/dq_k)``,
+    so that ``Ddot - 2 C`` is skew-symmetric.
     """
-    S = scalar_ns(xp)
-    _, b, _ = _inertia_terms(p)
-    h = -b * S.sin(q[1])
-    return xp.matrix([[h * qdot[1], h * (qdot[0] + qdot[1])], [-h * qdot[0], 0.0 * h]])
+    return m2.to_mat(xp, arm_terms(xp, q, qdot, p).C)
 
 
 def gravity_vector(xp: Any, q: Any, p: Params) -> Any:
     """Gravity torque G(q) = dU/dq [N m], shape (2,), gravity along -y."""
-    S = scalar_ns(xp)
-    lc1, lc2 = 0.5 * p["l1"], 0.5 * p["l2"]
-    c1, c12 = S.cos(q[0]), S.cos(q[0] + q[1])
-    g2 = p["m2"] * lc2 * p["g"] * c12
-    return xp.stack([(p["m1"] * lc1 + p["m2"] * p["l1"]) * p["g"] * c1 + g2, g2])
+    return m2.to_vec(xp, arm_terms(xp, q, _rest(q), p).G)
 
 
 def joint_dynamics(xp: Any, q: Any, qdot: Any, p: Params) -> tuple[Any, Any, Any]:
     """``(D, C, G)`` of the joint-space model ``D qddot + C qdot + G = tau``."""
-    return inertia_matrix(xp, q, p), coriolis_matrix(xp, q, qdot, p), gravity_vector(xp, q, p)
+    t = arm_terms(xp, q, qdot, p)
+    return m2.to_mat(xp, t.D), m2.to_mat(xp, t.C), m2.to_vec(xp, t.G)
 
 
 def forward_kinematics(xp: Any, q: Any, p: Params) -> Any:
     """End-effector position x = [l1 cos q1 + l2 cos(q1+q2), l1 sin q1 + l2 sin(q1+q2)] [m], shape (2,)."""
     S = scalar_ns(xp)
-    q12 = q[0] + q[1]
-    return xp.stack([p["l1"] * S.cos(q[0]) + p["l2"] * S.cos(q12),
-                     p["l1"] * S.sin(q[0]) + p["l2"] * S.sin(q12)])
+    q1, q2 = m2.vec(xp, q)
+    return xp.stack([p["l1"] * S.cos(q1) + p["l2"] * S.cos(q1 + q2),
+                     p["l1"] * S.sin(q1) + p["l2"] * S.sin(q1 + q2)])
 
 
 def jacobian(xp: Any, q: Any, p: Params) -> Any:
     """Jacobian J = dx/dq [m/rad], shape (2, 2); det J = l1 l2 sin q2 (singular at q2 = 0, pi)."""
-    S = scalar_ns(xp)
-    q12 = q[0] + q[1]
-    s1, c1, s12, c12 = S.sin(q[0]), S.cos(q[0]), S.sin(q12), S.cos(q12)
-    l1, l2 = p["l1"], p["l2"]
-    return xp.matrix([[-l1 * s1 - l2 * s12, -l2 * s12], [l1 * c1 + l2 * c12, l2 * c12]])
+    return m2.to_mat(xp, arm_terms(xp, q, _rest(q), p).J)
 
 
 def jacobian_dot(xp: Any, q: Any, qdot: Any, p: Params) -> Any:
     """Time derivative of the Jacobian along ``qdot``, shape (2, 2)."""
-    S = scalar_ns(xp)
-    q12 = q[0] + q[1]
-    w1, w12 = qdot[0], qdot[0] + qdot[1]
-    s1, c1, s12, c12 = S.sin(q[0]), S.cos(q[0]), S.sin(q12), S.cos(q12)
-    l1, l2 = p["l1"], p["l2"]
-    return xp.matrix([[-l1 * c1 * w1 - l2 * c12 * w12, -l2 * c12 * w12],
-                      [-l1 * s1 * w1 - l2 * s12 * w12, -l2 * s12 * w12]])
+    return m2.to_mat(xp, arm_terms(xp, q, qdot, p).Jdot)
 
 
 def cartesian_velocity(xp: Any, q: Any, qdot: Any, p: Params) -> Any:
     """End-effector velocity xdot = J qdot [m/s], shape (2,)."""
-    return jacobian(xp, q, p) @ qdot
+    return m2.to_vec(xp, arm_terms(xp, q, qdot, p).xdot)
 
 
 def cartesian_dynamics(xp: Any, q: Any, qdot: Any, p: Params) -> tuple[Any, Any, Any]:
@@ -139,16 +185,10 @@ def cartesian_dynamics(xp: Any, q: Any, qdot: Any, p: Params) -> tuple[Any, Any,
     C_x : (2, 2) [kg/s]
     G_x : (2,) [N]
     """
-    d, c, gv = joint_dynamics(xp, q, qdot, p)
-    j_inv = inv2(xp, jacobian(xp, q, p))
-    j_inv_t = j_inv.T
-    dj = d @ j_inv
-    d_x = j_inv_t @ dj
-    c_x = j_inv_t @ (c - dj @ jacobian_dot(xp, q, qdot, p)) @ j_inv
-    return d_x, c_x, j_inv_t @ gv
+    d_x, c_x, g_x = cartesian_terms(arm_terms(xp, q, qdot, p))
+    return m2.to_mat(xp, d_x), m2.to_mat(xp, c_x), m2.to_vec(xp, g_x)
 
 
 def joint_acceleration(xp: Any, q: Any, qdot: Any, tau: Any, p: Params) -> Any:
     """qddot = D^-1 (tau - C qdot - G) [rad/s^2] for joint torques ``tau`` [N m], shape (2,)."""
-    d, c, gv = joint_dynamics(xp, q, qdot, p)
-    return inv2(xp, d) @ (tau - c @ qdot - gv)
+    return m2.to_vec(xp, solve_dynamics(arm_terms(xp, q, qdot, p), m2.vec(xp, qdot), m2.vec(xp, tau)))

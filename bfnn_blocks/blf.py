@@ -22,6 +22,7 @@ import numpy as np
 
 from blocks import Block, LocalContext, positive
 
+from . import _m2 as m2
 from ._xp import scalar_ns
 from .checks import diagonal_positive, reject_unknown
 
@@ -124,28 +125,40 @@ class BLFVirtualControl(Block):
             return mu * mu - z * z
         return guard
 
-    def calc_z1(self, ctx: LocalContext) -> Any:
-        return ctx.u["x"] - ctx.u["x_r"]
+    @staticmethod
+    def _z1(ctx: LocalContext) -> tuple:
+        return m2.vsub(m2.vec(ctx.xp, ctx.u["x"]), m2.vec(ctx.xp, ctx.u["x_r"]))
 
-    def _per_axis(self, ctx: LocalContext, fn) -> Any:
-        z1 = ctx.u["x"] - ctx.u["x_r"]
-        mu = ctx.p["mu"]
-        return ctx.xp.stack([fn(ctx.xp, z1[0], mu[0]), fn(ctx.xp, z1[1], mu[1])])
+    def _phi(self, ctx: LocalContext, z1: tuple) -> tuple:
+        mu = m2.vec(ctx.xp, ctx.p["mu"])
+        return (blf_phi(ctx.xp, z1[0], mu[0]), blf_phi(ctx.xp, z1[1], mu[1]))
+
+    def _alpha1(self, ctx: LocalContext) -> tuple:
+        xp = ctx.xp
+        return m2.vsub(m2.vec(xp, ctx.u["xdot_r"]), m2.mv(m2.mat(xp, ctx.p["K1"]), self._phi(ctx, self._z1(ctx))))
+
+    def calc_z1(self, ctx: LocalContext) -> Any:
+        return m2.to_vec(ctx.xp, self._z1(ctx))
 
     def calc_phi(self, ctx: LocalContext) -> Any:
-        return self._per_axis(ctx, blf_phi)
+        return m2.to_vec(ctx.xp, self._phi(ctx, self._z1(ctx)))
 
     def calc_rho(self, ctx: LocalContext) -> Any:
-        return self._per_axis(ctx, blf_rho)
+        z1 = self._z1(ctx)
+        mu = m2.vec(ctx.xp, ctx.p["mu"])
+        return ctx.xp.stack([blf_rho(ctx.xp, z1[0], mu[0]), blf_rho(ctx.xp, z1[1], mu[1])])
 
     def calc_alpha1(self, ctx: LocalContext) -> Any:
-        return ctx.u["xdot_r"] - ctx.p["K1"] @ self.calc_phi(ctx)
+        return m2.to_vec(ctx.xp, self._alpha1(ctx))
 
     def calc_z2(self, ctx: LocalContext) -> Any:
-        return ctx.u["xdot"] - self.calc_alpha1(ctx)
+        return m2.to_vec(ctx.xp, m2.vsub(m2.vec(ctx.xp, ctx.u["xdot"]), self._alpha1(ctx)))
 
     def calc_alpha1dot(self, ctx: LocalContext) -> Any:
+        """``xddot_r - K1 diag(dphi/dz1) (xdot - xdot_r)``."""
         xp = ctx.xp
-        dphi = self._per_axis(ctx, blf_phi_derivative)
-        z1dot = ctx.u["xdot"] - ctx.u["xdot_r"]
-        return ctx.u["xddot_r"] - ctx.p["K1"] @ xp.stack([dphi[0] * z1dot[0], dphi[1] * z1dot[1]])
+        z1 = self._z1(ctx)
+        mu = m2.vec(xp, ctx.p["mu"])
+        z1dot = m2.vsub(m2.vec(xp, ctx.u["xdot"]), m2.vec(xp, ctx.u["xdot_r"]))
+        rate = (blf_phi_derivative(xp, z1[0], mu[0]) * z1dot[0], blf_phi_derivative(xp, z1[1], mu[1]) * z1dot[1])
+        return m2.to_vec(xp, m2.vsub(m2.vec(xp, ctx.u["xddot_r"]), m2.mv(m2.mat(xp, ctx.p["K1"]), rate)))

@@ -9,7 +9,9 @@ import numpy as np
 from blocks import Block, LocalContext, nonnegative, positive, positive_definite
 from blocks.errors import ParameterError
 
+from . import _m2 as m2
 from . import arm_model
+from ._xp import scalar_ns
 from .arm_model import TABLE_I
 from .checks import diagonal_positive
 
@@ -82,21 +84,27 @@ class ControlLaw(Block):
             self.declare_input("qdot", 2)
         self.declare_output("tau_x", 2, self.calc_tau_x)
 
-    def switching(self, ctx: LocalContext) -> Any:
-        """``sgn(z2)`` or ``tanh(z2/eps)``."""
-        z2 = ctx.u["z2"]
+    def switching(self, ctx: LocalContext) -> tuple:
+        """``sgn(z2)`` or ``tanh(z2/eps)`` (a 2-tuple)."""
+        S = scalar_ns(ctx.xp)
+        z2 = m2.vec(ctx.xp, ctx.u["z2"])
         if self.sign == "sgn":
-            return ctx.xp.sign(z2)
-        return ctx.xp.tanh(z2 / ctx.p["eps"])
+            return (S.sign(z2[0]), S.sign(z2[1]))
+        eps = ctx.p["eps"]
+        return (S.tanh(z2[0] / eps), S.tanh(z2[1] / eps))
 
-    def model_terms(self, ctx: LocalContext) -> tuple[Any, Any, Any]:
-        """``(D, C, G)``: the estimates, or the exact (2)-(4) with ``model="true"``."""
+    def model_terms(self, ctx: LocalContext) -> tuple[tuple, tuple, tuple]:
+        """``(D, C, G)`` as tuples: the estimates, or the exact (2)-(4) with ``model="true"``."""
+        xp = ctx.xp
         if self.model == "bfnn":
-            return ctx.u["D_hat"], ctx.u["C_hat"], ctx.u["G_hat"]
-        return arm_model.cartesian_dynamics(ctx.xp, ctx.u["q"], ctx.u["qdot"], ctx.p)
+            return m2.mat(xp, ctx.u["D_hat"]), m2.mat(xp, ctx.u["C_hat"]), m2.vec(xp, ctx.u["G_hat"])
+        return arm_model.cartesian_terms(arm_model.arm_terms(xp, ctx.u["q"], ctx.u["qdot"], ctx.p))
 
     def calc_tau_x(self, ctx: LocalContext) -> Any:
-        u, p = ctx.u, ctx.p
+        xp, u, p = ctx.xp, ctx.u, ctx.p
         d, c, g = self.model_terms(ctx)
-        return (-u["rho"] + d @ u["alpha1dot"] + c @ u["alpha1"] + g - p["Kp"] @ u["z2"]
-                - p["Kr"] @ self.switching(ctx) + u["tau_e"])
+        z2 = m2.vec(xp, u["z2"])
+        ff = m2.vadd(m2.vadd(m2.mv(d, m2.vec(xp, u["alpha1dot"])), m2.mv(c, m2.vec(xp, u["alpha1"]))), g)
+        fb = m2.vadd(m2.mv(m2.mat(xp, p["Kp"]), z2), m2.mv(m2.mat(xp, p["Kr"]), self.switching(ctx)))
+        tau = m2.vadd(m2.vsub(m2.vsub(ff, m2.vec(xp, u["rho"])), fb), m2.vec(xp, u["tau_e"]))
+        return m2.to_vec(xp, tau)

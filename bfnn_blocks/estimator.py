@@ -171,11 +171,29 @@ class BFNNEstimator(Block):
         self._memo = (key, value)
         return value
 
+    def _numeric_regressor(self, ctx: LocalContext) -> tuple[int, np.ndarray]:
+        """``(k, vartheta[:k])`` on numpy, remembered for the last (input, centres, eta).
+
+        The output and the adaptive law of one evaluation need the same
+        regressor. The key holds the bytes of everything it depends on (the
+        input, the active centres, eta), so a hit is exact.
+        """
+        lay = self.layout
+        xi = self.network_input(ctx)
+        k = int(ctx.z[lay.N * (lay.n + lay.m + 1)])
+        key = (xi.tobytes(), ctx.z[0:k * lay.n].tobytes(), ctx.p["eta"])
+        memo = getattr(self, "_num_memo", None)
+        if memo is not None and memo[0] == key:
+            return memo[1]
+        value = bfnn.active_regressor(lay, ctx.z, xi, ctx.p["eta"])
+        self._num_memo = (key, value)
+        return value
+
     # ------------------------------------------------------------------ outputs
     def calc_estimate(self, ctx: LocalContext) -> Any:
         if not ctx.xp.symbolic:
             lay = self.layout
-            k, th = bfnn.active_regressor(lay, ctx.z, self.network_input(ctx), ctx.p["eta"])
+            k, th = self._numeric_regressor(ctx)
             a = lay.N * (lay.n + 1)
             w = (ctx.x[0:k * lay.m] + ctx.z[a:a + k * lay.m]).reshape(k, lay.m)
             return (th @ w).reshape(self.output_shape)
@@ -209,7 +227,7 @@ class BFNNEstimator(Block):
         """Adaptive law (26): ``d/dt W_j = -Gamma (vartheta_j vec(z2 a^T) + delta W_j)`` on active slots."""
         xp, lay, p = ctx.xp, self.layout, ctx.p
         if not xp.symbolic:  # same law on the k active slots only (inactive slots have zero rate)
-            k, th = bfnn.active_regressor(lay, ctx.z, self.network_input(ctx), p["eta"])
+            k, th = self._numeric_regressor(ctx)
             a = lay.N * (lay.n + 1)
             w = ctx.x[0:k * lay.m] + ctx.z[a:a + k * lay.m]
             out = np.zeros(lay.N * lay.m)

@@ -8,7 +8,7 @@ import numpy as np
 
 from blocks import Block, LocalContext, finite, positive_definite
 
-from ._xp import inv2
+from . import _m2 as m2
 from .checks import reject_unknown, symmetric_psd
 
 __all__ = ["ImpedanceReference"]
@@ -87,9 +87,16 @@ class ImpedanceReference(Block):
 
     def calc_xddot_r(self, ctx: LocalContext) -> Any:
         """``xddot_r = xddot_d - D_m^-1 (f_e + C_m (xdot_r - xdot_d) + G_m (x_r - x_d))``."""
-        u, p = ctx.u, ctx.p
-        rhs = u["f_e"] + p["C_m"] @ (ctx.x[2:4] - u["xdot_d"]) + p["G_m"] @ (ctx.x[0:2] - u["x_d"])
-        return u["xddot_d"] - inv2(ctx.xp, p["D_m"]) @ rhs
+        return m2.to_vec(ctx.xp, self._xddot_r(ctx))
+
+    def _xddot_r(self, ctx: LocalContext) -> tuple:
+        xp, u, p = ctx.xp, ctx.u, ctx.p
+        x = m2.vec(xp, ctx.x[0:2]) + m2.vec(xp, ctx.x[2:4])
+        e = m2.vsub(x[0:2], m2.vec(xp, u["x_d"]))
+        ed = m2.vsub(x[2:4], m2.vec(xp, u["xdot_d"]))
+        rhs = m2.vadd(m2.vadd(m2.vec(xp, u["f_e"]), m2.mv(m2.mat(xp, p["C_m"]), ed)), m2.mv(m2.mat(xp, p["G_m"]), e))
+        return m2.vsub(m2.vec(xp, u["xddot_d"]), m2.mv(m2.minv(m2.mat(xp, p["D_m"])), rhs))
 
     def derivatives(self, ctx: LocalContext) -> Any:
-        return ctx.xp.concat([ctx.x[2:4], self.calc_xddot_r(ctx)])
+        a = self._xddot_r(ctx)
+        return ctx.xp.stack([ctx.x[2], ctx.x[3], a[0], a[1]])

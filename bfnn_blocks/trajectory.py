@@ -6,6 +6,7 @@ from typing import Any, Sequence
 
 from blocks import Block, LocalContext, finite, nonnegative
 
+from ._xp import scalar_ns
 from .checks import reject_unknown
 
 __all__ = ["DesiredTrajectory", "FixedTarget"]
@@ -42,20 +43,23 @@ class DesiredTrajectory(Block):
 
     def calc_x_d(self, ctx: LocalContext) -> Any:
         xp, p = ctx.xp, ctx.p
+        S = scalar_ns(xp)
         wt = p["omega"] * ctx.t
-        return xp.stack([p["center"][0] - p["radius"] * xp.cos(wt), p["center"][1] + p["radius"] * xp.sin(wt)])
+        return xp.stack([p["center"][0] - p["radius"] * S.cos(wt), p["center"][1] + p["radius"] * S.sin(wt)])
 
     def calc_xdot_d(self, ctx: LocalContext) -> Any:
         xp, p = ctx.xp, ctx.p
+        S = scalar_ns(xp)
         wt = p["omega"] * ctx.t
         rw = p["radius"] * p["omega"]
-        return xp.stack([rw * xp.sin(wt), rw * xp.cos(wt)])
+        return xp.stack([rw * S.sin(wt), rw * S.cos(wt)])
 
     def calc_xddot_d(self, ctx: LocalContext) -> Any:
         xp, p = ctx.xp, ctx.p
+        S = scalar_ns(xp)
         wt = p["omega"] * ctx.t
         rw2 = p["radius"] * p["omega"] * p["omega"]
-        return xp.stack([rw2 * xp.cos(wt), -rw2 * xp.sin(wt)])
+        return xp.stack([rw2 * S.cos(wt), -rw2 * S.sin(wt)])
 
 
 class FixedTarget(Block):

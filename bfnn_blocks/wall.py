@@ -6,6 +6,7 @@ from typing import Any
 
 from blocks import Block, LocalContext, finite, nonnegative
 
+from ._xp import scalar_ns
 from .checks import reject_unknown
 
 __all__ = ["Wall"]
@@ -51,7 +52,7 @@ class Wall(Block):
 
     def calc_f(self, ctx: LocalContext) -> Any:
         xp = ctx.xp
-        pen = xp.maximum(ctx.u["x"][0] - ctx.p["x_w"], 0.0)
+        pen = scalar_ns(xp).maximum(ctx.u["x"][0] - ctx.p["x_w"], 0.0)
         return xp.stack([ctx.p["k_w"] * pen, 0.0 * pen])
 
     def contact_guard(self, ctx: LocalContext) -> Any:
