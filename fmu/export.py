@@ -15,7 +15,7 @@ from typing import Any, Literal, Sequence
 
 from blocks.errors import suggest
 
-from .errors import CompilationError, CompilerNotFoundError, InvalidModelError
+from .errors import CompilationError, CompilerNotFoundError, FMUExportError, InvalidModelError
 from .export_c import C_DIR, casadi_source, model_data_header, model_token
 from .export_layout import build_layout
 from .export_xml import build_description, model_description
@@ -41,13 +41,13 @@ def binary_platform(fmi_version: int) -> tuple[str, str]:
     if system == "Linux" and arch:
         if fmi_version == 2:
             if arch != "x86_64":
-                raise InvalidModelError("FMI 2.0 defines no binary folder for Linux on aarch64; export "
+                raise FMUExportError("FMI 2.0 defines no binary folder for Linux on aarch64; export "
                                         "with fmi_version=3 (aarch64-linux).")
             return "linux64", ".so"
         return f"{arch}-linux", ".so"
     if system == "Darwin" and arch:
         return ("darwin64" if fmi_version == 2 else f"{arch}-darwin"), ".dylib"
-    raise InvalidModelError(f"Building FMU binaries on {system}/{machine} is not supported by export_fmu; "
+    raise FMUExportError(f"Building FMU binaries on {system}/{machine} is not supported by export_fmu; "
                             f"the sources/ folder of an FMU built elsewhere can be compiled there with "
                             f"fmpy.build.build_platform_binary.")
 

@@ -368,10 +368,12 @@ int bfnn_do_step(BfnnInstance *inst, double t_comm, double h_comm) {
     inst->s.last_successful_time = t_end;
     inst->s.cache_valid = 0;
     return bfnn_update_cache(inst);
+#if MODEL_METHOD == 0
 eval_failed:
     bfnn_log(inst, BFNN_ERROR, "logStatusError", "Evaluating the model derivatives failed near t=%.17g.", r[0]);
     inst->s.mode = BFNN_ERROR_STATE;
     return BFNN_ERROR;
+#endif
 }
 
 /* Serialized layout: magic, layout hash of the model, size of BfnnState, then the BfnnState bytes. */

@@ -168,6 +168,12 @@ def test_fmpy_rebuilds_binary_from_sources(exported_fmus, key, tmp_path):
     from fmpy.build import build_platform_binary
 
     path, unzip = exported_fmus[key]
+    if key == "fmi3":
+        import xmlschema
+        from fmpy import __file__ as fmpy_init
+
+        xsd = Path(fmpy_init).parent / "schema" / "fmi3" / "fmi3BuildDescription.xsd"
+        assert list(xmlschema.XMLSchema(str(xsd)).iter_errors(str(unzip / "sources" / "buildDescription.xml"))) == []
     rebuilt = tmp_path / "rebuilt"
     shutil.copytree(unzip, rebuilt, ignore=shutil.ignore_patterns("binaries"))
     build_dir = tmp_path / "build"
@@ -278,3 +284,15 @@ def test_runs_in_a_python_free_c_importer(exported_fmus, key, tmp_path):
     err = np.max(np.abs(x - ref[-1]))
     print(f"{key}: Python-free C importer vs numpy RK4 at t=1: {err:.1e}")
     assert err <= 1e-8
+
+
+@pytest.mark.parametrize("key", KEYS)
+def test_wrapper_sources_compile_without_warnings(exported_fmus, key):
+    """The project's own C (core and FMI wrapper) is clean under -Wall -Wextra -Wpedantic -std=c99."""
+    _, unzip = exported_fmus[key]
+    src = unzip / "sources"
+    for name in ("bfnn_core.c", f"bfnn_fmi{key[3]}.c"):
+        proc = subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", "-fPIC",
+                               "-I", str(src), "-c", str(src / name), "-o", "/dev/null"],
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr
