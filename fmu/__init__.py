@@ -6,6 +6,7 @@ Export::
     model = fmu.SymbolicModel(name="pendulum", f=f, g=g, states=[...], inputs=[...], outputs=[...],
                               parameters=[...])
     fmu.export_fmu(model, "pendulum.fmu", fmi_version=3, step=1e-3)
+    fmu.export_fmu(diagram, "loop.fmu")    # a diagram of symbolic-capable blocks, via fuse()
 """
 
 from .model import Parameter, SymbolicModel, Variable, to_structured_name

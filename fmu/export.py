@@ -52,6 +52,14 @@ def binary_platform(fmi_version: int) -> tuple[str, str]:
                             f"fmpy.build.build_platform_binary.")
 
 
+def _is_diagram(obj: Any) -> bool:
+    try:
+        from blocks import Diagram
+    except ImportError:  # pragma: no cover - blocks is part of this distribution
+        return False
+    return isinstance(obj, Diagram)
+
+
 def _compiler() -> list[str]:
     cc = os.environ.get("CC", "").strip() or "cc"
     command = shlex.split(cc)
@@ -78,8 +86,9 @@ def _compile(sources: Sequence[Path], include: Path, output: Path) -> None:
 def _check_options(model: SymbolicModel, fmi_version: int, step: float, method: str, rtol: float,
                    atol: float, default_experiment: Sequence[float] | None) -> tuple[float, float, float]:
     if not isinstance(model, SymbolicModel):
-        raise InvalidModelError(f"export_fmu needs a fmu.SymbolicModel, got {type(model).__name__}; build one "
-                                f"with fmu.SymbolicModel(...) or fmu.SymbolicModel.from_fused(fuse(diagram)).")
+        raise InvalidModelError(f"export_fmu needs a fmu.SymbolicModel or a blocks.Diagram, got "
+                                f"{type(model).__name__}; build one with fmu.SymbolicModel(...) or "
+                                f"fmu.SymbolicModel.from_diagram(diagram).")
     if fmi_version not in (2, 3):
         raise InvalidModelError(f"fmi_version must be 2 or 3, got {fmi_version!r}.", block=model.name)
     if method not in ("rk4", "rk45"):
@@ -101,7 +110,7 @@ def _check_options(model: SymbolicModel, fmi_version: int, step: float, method: 
     return start, stop, dt
 
 
-def export_fmu(model: SymbolicModel, path: str | os.PathLike, *, fmi_version: Literal[2, 3] = 2,
+def export_fmu(model: Any, path: str | os.PathLike, *, fmi_version: Literal[2, 3] = 2,
                step: float = 1e-3, method: Literal["rk4", "rk45"] = "rk4", rtol: float = 1e-8,
                atol: float = 1e-10, description: str | None = None,
                default_experiment: Sequence[float] | None = None,
@@ -119,8 +128,9 @@ def export_fmu(model: SymbolicModel, path: str | os.PathLike, *, fmi_version: Li
 
     Parameters
     ----------
-    model : SymbolicModel
-        The model (names, start values, units, f and g).
+    model : SymbolicModel or blocks.Diagram
+        The model (names, start values, units, f and g); a diagram of symbolic-capable blocks is
+        converted with :meth:`SymbolicModel.from_diagram` (FMU named after the diagram).
     path : str or os.PathLike
         Output ``.fmu`` file; its folder must exist.
     fmi_version : {2, 3}
@@ -158,6 +168,8 @@ def export_fmu(model: SymbolicModel, path: str | os.PathLike, *, fmi_version: Li
         bad = sorted(unknown)
         raise InvalidModelError(f"export_fmu: unknown keyword argument(s) {', '.join(map(repr, bad))}."
                                 f"{suggest(bad[0], accepted)}")
+    if _is_diagram(model):
+        model = SymbolicModel.from_diagram(model)
     start, stop, dt = _check_options(model, fmi_version, step, method, rtol, atol, default_experiment)
     out = Path(path)
     if not out.parent.is_dir():

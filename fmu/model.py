@@ -310,6 +310,59 @@ class SymbolicModel:
                                         f"{fun.get_free()}; make them parameters.", block=self.name)
 
     @classmethod
+    def from_diagram(cls, diagram: Any, name: str | None = None, *, context: Any = None,
+                     description: str = "", units: dict[str, str] | None = None,
+                     descriptions: dict[str, str] | None = None, fixed: Iterable[str] = (),
+                     drop_unused_parameters: bool = True) -> "SymbolicModel":
+        """Build a model from a diagram of symbolic-capable blocks (via ``blocks.symbolic.fuse``).
+
+        Parameter descriptions and units default to the blocks' parameter docs: ``"length of link 1
+        [m]"`` gives the description and the unit ``m``.
+
+        Parameters
+        ----------
+        diagram : blocks.Diagram
+            Its exported inputs and outputs become the FMU's inputs and outputs.
+        name : str, optional
+            Model identifier; default: the diagram's name (non-identifier characters become ``_``).
+        context : blocks.Context, optional
+            Source of the start values (default: the diagram's defaults).
+        description, units, descriptions, fixed, drop_unused_parameters
+            As in :meth:`from_fused`; explicit ``units``/``descriptions`` win over the docs.
+
+        Raises
+        ------
+        blocks.errors.SymbolicUnsupportedError
+            A block is not symbolic-capable (raised by ``fuse``).
+        InvalidModelError
+            As in :meth:`from_fused`.
+        """
+        from blocks.symbolic import fuse
+
+        fz = fuse(diagram, context)
+        doc_units: dict[str, str] = {}
+        doc_text: dict[str, str] = {}
+        leaves = getattr(getattr(diagram, "flat", None), "leaves", {}) or {}
+        for path, block in leaves.items():
+            for pname, spec in getattr(block, "parameters", {}).items():
+                doc = str(getattr(spec, "doc", "") or "")
+                if not doc:
+                    continue
+                unit = re.findall(r"\[([A-Za-z0-9/.^* -]+)\]\s*$", doc)
+                for element in (n for n in fz.param_names if n == f"{path}.{pname}"
+                                or n.startswith(f"{path}.{pname}[")):
+                    doc_text[element] = doc
+                    if unit:
+                        doc_units[element] = unit[0].strip()
+        if name is None:
+            name = re.sub(r"[^A-Za-z0-9_]", "_", str(getattr(diagram, "name", "") or "model"))
+            if not (name[:1].isalpha() or name[:1] == "_"):
+                name = "m_" + name
+        return cls.from_fused(fz, name, description=description, units={**doc_units, **(units or {})},
+                              descriptions={**doc_text, **(descriptions or {})}, fixed=fixed,
+                              drop_unused_parameters=drop_unused_parameters)
+
+    @classmethod
     def from_fused(cls, fz: Any, name: str, *, description: str = "",
                    units: dict[str, str] | None = None, descriptions: dict[str, str] | None = None,
                    fixed: Iterable[str] = (), drop_unused_parameters: bool = True) -> "SymbolicModel":

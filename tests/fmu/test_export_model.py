@@ -140,10 +140,10 @@ def test_fused_diagram_exports_and_matches_native_simulation(tmp_path):
     from _models import Slave
 
     d = M.pendulum_diagram()
-    fz = fuse(d)
-    model = fmu.SymbolicModel.from_fused(fz, "rig", units={"pend.l": "m"})
-    assert [v.name for v in model.states] == ["pend.x[0]", "pend.x[1]"]
-    path = fmu.export_fmu(model, tmp_path / "rig.fmu", fmi_version=2, step=1e-3)
+    model = fmu.SymbolicModel.from_diagram(d, units={"pend.l": "m"})
+    assert model.name == "rig" and [v.name for v in model.states] == ["pend.x[0]", "pend.x[1]"]
+    assert [v.name for v in model.parameters] == [v.name for v in fmu.SymbolicModel.from_fused(fuse(d), "r").parameters]
+    path = fmu.export_fmu(d, tmp_path / "rig.fmu", fmi_version=2, step=1e-3)  # a diagram directly
     from fmpy import extract, read_model_description
     md = read_model_description(path)
     deps = {v.variable.name: sorted(d.name for d in v.dependencies) for v in md.outputs}
@@ -212,6 +212,8 @@ def test_two_link_arm_diagram_fmu_equals_native_block_simulation(tmp_path):
     d = b.build()
     model = fmu.SymbolicModel.from_fused(fuse(d), "armrig")
     names = [v.name for v in model.parameters]
+    documented = {v.name: v for v in fmu.SymbolicModel.from_diagram(d).parameters}
+    assert documented["arm.l1"].unit == "m" and documented["arm.l1"].description == "length of link 1 [m]"
     assert "arm.m1" in names and not any(n.startswith(("arm.q0", "arm.qdot0")) for n in names)
     path = fmu.export_fmu(model, tmp_path / "armrig.fmu", fmi_version=3, step=1e-3)
     md = read_model_description(path)
