@@ -116,6 +116,10 @@ int bfnn_update_cache(BfnnInstance *inst) {
 int bfnn_get_real(BfnnInstance *inst, const unsigned int vr[], size_t nvr, double value[]) {
     size_t i;
     int status;
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        bfnn_log(inst, BFNN_ERROR, "logStatusError", "Getting variables: NULL value-reference or value array.");
+        return BFNN_ERROR;
+    }
     for (i = 0; i < nvr; i++) {
         if (vr[i] >= MODEL_NR) {
             bfnn_log(inst, BFNN_ERROR, "logStatusError", "Unknown value reference %u of a Float64/Real variable.", vr[i]);
@@ -149,6 +153,10 @@ static int settable(unsigned mode, int kind) {
 
 int bfnn_set_real(BfnnInstance *inst, const unsigned int vr[], size_t nvr, const double value[]) {
     size_t i;
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        bfnn_log(inst, BFNN_ERROR, "logStatusError", "Setting variables: NULL value-reference or value array.");
+        return BFNN_ERROR;
+    }
     /* Check everything first so that a rejected call changes nothing. */
     for (i = 0; i < nvr; i++) {
         int kind;

@@ -144,7 +144,6 @@ fmi2Status fmi2Reset(fmi2Component c) {
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     INSTANCE(c, "fmi2GetReal", MASK_GET);
-    if (nvr > 0 && (vr == NULL || value == NULL)) return fmi2Error;
     return (fmi2Status)bfnn_get_real(&w->core, vr, nvr, value);
 }
 
@@ -177,7 +176,6 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
     INSTANCE(c, "fmi2SetReal", MASK_SET);
-    if (nvr > 0 && (vr == NULL || value == NULL)) return fmi2Error;
     return (fmi2Status)bfnn_set_real(&w->core, vr, nvr, value);
 }
 
