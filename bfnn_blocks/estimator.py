@@ -28,7 +28,7 @@ from blocks import Block, LocalContext, finite, nonnegative, positive
 from blocks.errors import ParameterError
 
 from . import bfnn
-from ._xp import to_vector
+from ._xp import to_matrix, to_vector
 from .errors import NodeCapacityError
 
 from .checks import reject_unknown
@@ -150,7 +150,6 @@ class BFNNEstimator(Block):
 
     def _shape_output(self, xp: Any, f: Any) -> Any:
         if len(self.output_shape) == 2:
-            from ._xp import to_matrix
             return to_matrix(xp, f, *self.output_shape)
         return f
 

@@ -97,3 +97,15 @@ def test_options_reach_the_blocks():
     assert ctx.get_parameter("est_C.Gamma") == 2.0 and ctx.get_parameter("est_G.delta") == 2.0
     assert ctx.get_parameter("est_D.Theta") == 0.3 and np.array_equal(ctx.get_parameter("blf.K1"), np.diag([40, 60]))
     assert "est_D" not in paper_diagram(model="true").flat.leaves
+
+
+def test_exact_linearization_contains_the_target_impedance_poles():
+    """In free space the impedance reference is linear and driven by nothing: its poles are the roots
+    of D_m s^2 + C_m s + G_m (per axis), whatever the arm does. The symbolic path must find them."""
+    d = paper_diagram(model="true", sign="tanh", eps=0.05, x_w=5.0, D_m=0.1, C_m=20.0, G_m=(100.0, 60.0))
+    sys = blocks.linearize(d)
+    eig = np.linalg.eigvals(sys.A)
+    for gm in (100.0, 60.0):
+        for root in np.roots([0.1, 20.0, gm]):
+            assert np.min(np.abs(eig - root)) < 1e-9 * abs(root)
+    assert sys.nstates == 8
