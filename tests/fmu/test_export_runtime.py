@@ -225,6 +225,20 @@ def test_non_finite_state_gives_discard_with_log_message(exported_fmus, key):
         assert 0.0 <= last.value < t + H_COMM
         with pytest.raises(FMICallException):
             s.step(t, H_COMM)  # no stepping after a discard
+    else:
+        # FMPy raises on Discard before returning the out arguments: repeat the failing step raw
+        s.close()
+        s = M.Slave(path, unzip)
+        s.init(values={"damping": -1e6})
+        do_step = s.fmu.dll.fmi3DoStep
+        do_step.restype = ctypes.c_int
+        do_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_bool] + \
+            [ctypes.POINTER(ctypes.c_bool)] * 3 + [ctypes.POINTER(ctypes.c_double)]
+        ev, term, early, last = ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double()
+        status = do_step(s.fmu.component, 0.0, H_COMM, True, ctypes.byref(ev), ctypes.byref(term),
+                         ctypes.byref(early), ctypes.byref(last))
+        assert status == 2 and term.value and 0.0 <= last.value < H_COMM  # fmi3Discard
+        assert np.all(np.isfinite(s.get(M.STATE_NAMES)))
     s.fmu.terminate()
     s.close()
 
