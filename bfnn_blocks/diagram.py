@@ -78,6 +78,11 @@ def paper_diagram(**overrides: Any) -> blocks.Diagram:
         ``target`` (a fixed x_d instead of the circle), and the link
         parameters ``m1, m2, l1, l2, I1, I2, g``.
 
+    The impedance reference starts on the trajectory (``imp.x_r0 = x_d(0)``,
+    ``imp.xdot_r0 = xdot_d(0)``), computed here from ``center``, ``radius``,
+    ``omega`` or ``target``; if you later change ``traj.*`` parameters in a
+    context, set ``imp.x_r0`` and ``imp.xdot_r0`` to match.
+
     Returns
     -------
     blocks.Diagram
