@@ -21,10 +21,15 @@ const char *bfnn_variable_name(unsigned int vr) {
     return vr < MODEL_NR ? bfnn_names[vr] : "?";
 }
 
-int bfnn_dependencies(unsigned int vr, const unsigned int **list, size_t *n) {
+int bfnn_dependencies(unsigned int vr, unsigned mode, const unsigned int **list, size_t *n) {
     if (vr >= MODEL_NR || (bfnn_kind[vr] != BFNN_KIND_OUTPUT && bfnn_kind[vr] != BFNN_KIND_DERIVATIVE)) return -1;
-    *list = bfnn_dep_vr + bfnn_dep_offset[vr];
-    *n = (size_t)(bfnn_dep_offset[vr + 1] - bfnn_dep_offset[vr]);
+    if (mode == BFNN_INITIALIZATION) {
+        *list = bfnn_init_dep_vr + bfnn_init_dep_offset[vr];
+        *n = (size_t)(bfnn_init_dep_offset[vr + 1] - bfnn_init_dep_offset[vr]);
+    } else {
+        *list = bfnn_dep_vr + bfnn_dep_offset[vr];
+        *n = (size_t)(bfnn_dep_offset[vr + 1] - bfnn_dep_offset[vr]);
+    }
     return 0;
 }
 

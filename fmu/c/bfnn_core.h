@@ -93,7 +93,8 @@ size_t bfnn_serialized_size(void);
 void bfnn_serialize(const BfnnState *state, unsigned char *buffer);
 int bfnn_deserialize(BfnnInstance *inst, const unsigned char *buffer, size_t size, BfnnState *state);
 const char *bfnn_variable_name(unsigned int vr);
-/* Value references an output or derivative depends on in Step Mode (inputs and states). */
-int bfnn_dependencies(unsigned int vr, const unsigned int **list, size_t *n);
+/* Value references an output or derivative depends on: in Initialization Mode the InitialUnknown
+   dependencies (inputs, states, parameters, time), otherwise the Step Mode ones (inputs, states, time). */
+int bfnn_dependencies(unsigned int vr, unsigned mode, const unsigned int **list, size_t *n);
 
 #endif

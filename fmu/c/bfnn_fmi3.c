@@ -263,7 +263,7 @@ fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueR
                                                size_t *nDependencies) {
     const unsigned int *list;
     INSTANCE(instance, "fmi3GetNumberOfVariableDependencies", MASK_GET);
-    if (nDependencies == NULL || bfnn_dependencies(valueReference, &list, nDependencies) != 0) {
+    if (nDependencies == NULL || bfnn_dependencies(valueReference, w->core.s.mode, &list, nDependencies) != 0) {
         bfnn_log(&w->core, BFNN_ERROR, "logStatusError",
                  "fmi3GetNumberOfVariableDependencies: %u is not the value reference of an output or derivative.",
                  valueReference);
@@ -279,7 +279,7 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
     const unsigned int *list;
     size_t n, i;
     INSTANCE(instance, "fmi3GetVariableDependencies", MASK_GET);
-    if (bfnn_dependencies(dependent, &list, &n) != 0 || n != nDependencies) {
+    if (bfnn_dependencies(dependent, w->core.s.mode, &list, &n) != 0 || n != nDependencies) {
         bfnn_log(&w->core, BFNN_ERROR, "logStatusError",
                  "fmi3GetVariableDependencies: %u is not an output or derivative, or nDependencies is wrong.",
                  dependent);

@@ -182,17 +182,23 @@ def test_fmi3_variable_dependencies_match_model_structure(exported_fmus):
 
     path, unzip = exported_fmus["fmi3"]
     md = read_model_description(path)
+
+    def check(s, unknowns):
+        for unknown in unknowns:
+            vr = unknown.variable.valueReference
+            n = ctypes.c_size_t()
+            s.fmu.fmi3GetNumberOfVariableDependencies(s.fmu.component, vr, ctypes.byref(n))
+            ind = (ctypes.c_uint32 * n.value)()
+            ei, ej = (ctypes.c_size_t * n.value)(), (ctypes.c_size_t * n.value)()
+            kinds = (ctypes.c_int * n.value)()
+            s.fmu.fmi3GetVariableDependencies(s.fmu.component, vr, ei, ind, ej, kinds, n.value)
+            assert sorted(ind) == sorted(d.valueReference for d in unknown.dependencies)
+
     s = M.Slave(path, unzip)
-    s.init()
-    for unknown in md.outputs:
-        vr = unknown.variable.valueReference
-        n = ctypes.c_size_t()
-        s.fmu.fmi3GetNumberOfVariableDependencies(s.fmu.component, vr, ctypes.byref(n))
-        ind = (ctypes.c_uint32 * n.value)()
-        ei, ej = (ctypes.c_size_t * n.value)(), (ctypes.c_size_t * n.value)()
-        kinds = (ctypes.c_int * n.value)()
-        s.fmu.fmi3GetVariableDependencies(s.fmu.component, vr, ei, ind, ej, kinds, n.value)
-        assert sorted(ind) == sorted(d.valueReference for d in unknown.dependencies)
+    s.enter_init()
+    check(s, md.initialUnknowns)  # with the parameters
+    s.fmu.exitInitializationMode()
+    check(s, md.outputs + md.derivatives)
     s.close()
 
 
