@@ -1,0 +1,418 @@
+"""The batch path: many parameter sets of one symbolic diagram through one compiled C kernel.
+
+:func:`batch_simulate` runs the fixed-step loop of the fused path
+(:mod:`blocks.fused`: discrete updates due at a step's start, then one RK4 or
+Euler step) for a batch of parameter sets. The step of the fused closed loop,
+reduced to the recorded signals and the event guards, is generated as C by
+CasADi (after common-subexpression elimination, which changes no value), and
+a small C loop over runs and steps is compiled with it into one shared
+library, cached on disk under a hash of the source like the fused path. The
+runs of the batch are split into blocks evaluated by one call each, blocks in
+parallel on threads (the call releases the GIL); buffers are numpy arrays
+passed by pointer, so nothing is copied per step or per run.
+
+Why not ``Function.map`` of the fused chunk function: measured on the
+arm-wall-pd benchmark (20 s, RK4 h = 1 ms, 256 runs), the mapped
+``mapaccum`` chunk evaluated through CasADi's Python interface took 11-28 s,
+dominated by numpy <-> DM conversion of the trajectories and by the nested
+accumulation; this kernel computes the same values in about 1 s.
+
+Semantics equal those of ``blocks.simulate(..., fused=True)`` (same step
+expression, same sample grid, same stopping rules): a run whose state becomes
+non-finite ends at its last finite sample with a :class:`NonFiniteError`; a
+terminal event ends it at the first sample after the crossing. Results agree
+with the fused path to rounding (the tests check 1e-12 relative; observed
+bit-identical) and with the interpreted path to the fused path's 1e-12.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import math
+import os
+import shutil
+import subprocess
+import tempfile
+import time as _time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import casadi as ca
+import numpy as np
+
+from .context import Context
+from .errors import BlocksError, NonFiniteError, SolverConfigError, SymbolicUnsupportedError, TerminalEventError
+from .fused import _step_function, cache_dir
+from .recorder import resolve_signals
+from .result import EventRecord, Result
+from .solver_config import SolverConfig
+from .symbolic import _flat_inputs, _flat_params, fuse
+
+__all__ = ["batch_simulate", "BatchKernel", "batch_kernel"]
+
+_DRIVER = r"""
+#include <stdlib.h>
+#include <string.h>
+
+static int bfnn_crossed(double a, double b, int code) {
+  /* code: 1 falling, 2 either, 3 rising (direction + 2) */
+  int rise = (a < 0) && (b >= 0) && (a != b);
+  int fall = (a > 0) && (b <= 0) && (a != b);
+  return code == 3 ? rise : code == 1 ? fall : (rise || fall);
+}
+
+CASADI_SYMBOL_EXPORT int bfnn_batch(long long r0, long long r1, long long n_cols,
+    long long nx, long long nz, long long nu, long long np_, long long nup, long long nrow, long long ng,
+    const double* times, const double* hs, const double* flags, const int* term,
+    const double* X0, const double* Z0, const double* U, const double* P,
+    double* S, double* XS, double* ZS, double* x_last, double* z_last, double* x_bad,
+    long long* n_done, long long* first_bad) {
+  casadi_int sz_arg, sz_res, sz_iw, sz_w;
+  bstep_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  const casadi_real** arg = malloc(sizeof(casadi_real*) * (sz_arg > 7 ? sz_arg : 7));
+  casadi_real** res = malloc(sizeof(casadi_real*) * (sz_res > 3 ? sz_res : 3));
+  casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw > 1 ? sz_iw : 1));
+  casadi_real* w = malloc(sizeof(casadi_real) * (sz_w > 1 ? sz_w : 1));
+  double* x = malloc(sizeof(double) * (2 * nx + 2 * nz + 2));
+  double* xn = x + nx; double* z = xn + nx; double* zn = z + nz;
+  for (long long r = r0; r < r1; ++r) {
+    memcpy(x, X0 + r * nx, sizeof(double) * nx);
+    memcpy(z, Z0 + r * nz, sizeof(double) * nz);
+    double* Sr = S + r * n_cols * nrow;
+    long long n = 0, bad = -1;
+    for (long long k = 0; k < n_cols; ++k) {
+      double* col = Sr + k * nrow;
+      arg[0] = x; arg[1] = z; arg[2] = times + k; arg[3] = hs + k; arg[4] = flags + k * nup;
+      arg[5] = U + r * nu; arg[6] = P + r * np_;
+      res[0] = xn; res[1] = zn; res[2] = col;
+      bstep(arg, res, iw, w, 0);
+      if (XS) memcpy(XS + (r * n_cols + k) * nx, x, sizeof(double) * nx);
+      if (ZS) memcpy(ZS + (r * n_cols + k) * nz, zn, sizeof(double) * nz);
+      memcpy(x_last + r * nx, x, sizeof(double) * nx);
+      memcpy(z_last + r * nz, zn, sizeof(double) * nz);
+      n = k + 1;
+      int stop = 0;
+      if (k > 0) {
+        for (long long g = 0; g < ng; ++g) {
+          long long i = nrow - ng + g;
+          if (term[g] && bfnn_crossed(col[i - nrow], col[i], term[g])) stop = 1;
+        }
+      }
+      if (stop || k == n_cols - 1) break;
+      for (long long i = 0; i < nx; ++i) {
+        if (!(xn[i] - xn[i] == 0.0)) { bad = k + 1; break; }  /* NaN or inf */
+      }
+      if (bad >= 0) { memcpy(x_bad + r * nx, xn, sizeof(double) * nx); break; }
+      memcpy(x, xn, sizeof(double) * nx);
+      memcpy(z, zn, sizeof(double) * nz);
+    }
+    n_done[r] = n;
+    first_bad[r] = bad;
+  }
+  free(arg); free(res); free(iw); free(w); free(x);
+  return 0;
+}
+"""
+
+@dataclass
+class BatchKernel:
+    """A compiled batch kernel of one diagram, method and set of recorded signals.
+
+    Attributes
+    ----------
+    fs : FusedSystem
+        The fused closed loop the kernel was generated from.
+    signals : dict of str to (slice, shape)
+        Rows of each recorded signal in a sample column, and its port shape.
+    n_rows : int
+        Rows per sample column: recorded signals, then one per event guard.
+    library : str
+        Path of the shared library; ``compile_s`` is 0 when it came from the cache.
+    """
+
+    fs: Any
+    signals: dict[str, tuple[slice, tuple[int, ...]]]
+    n_rows: int
+    library: str
+    compile_s: float
+    cached: bool
+    fn: Any = None
+
+
+def batch_kernel(diagram: Any, method: str = "rk4", record: Sequence[str] | None = None) -> BatchKernel:
+    """Compile (or load from the disk cache) the batch kernel; kept on the diagram for reuse.
+
+    Raises
+    ------
+    SymbolicUnsupportedError
+        For a numeric-only block or an event with a reset map (as the fused path).
+    """
+    chosen = resolve_signals(diagram, record)
+    key = (method, tuple((name, ref) for name, ref in chosen.items()))
+    cache = diagram.__dict__.setdefault("_batch_kernels", {})
+    if key in cache:
+        k = cache[key]
+        return BatchKernel(k.fs, k.signals, k.n_rows, k.library, 0.0, True, k.fn)
+    fs = fuse(diagram)
+    for path, ev, _ in fs.guards:
+        if ev.reset is not None:
+            raise SymbolicUnsupportedError(
+                f"event '{ev.name}' of block '{path}' has a reset map, which the batch path does not support; "
+                f"sweep with an interpreted executor (executor=None or 'processes')", block=path)
+    rows: list[int] = []
+    signals: dict[str, tuple[slice, tuple[int, ...]]] = {}
+    for name, (leaf, port) in chosen.items():
+        sl = fs.signal_slices[f"{leaf}.{port}"]
+        signals[name] = (slice(len(rows), len(rows) + sl.stop - sl.start),
+                         tuple(diagram.flat.leaves[leaf].output_ports[port].shape))
+        rows += list(range(sl.start, sl.stop))
+    n_sig = sum(e.numel() for e in fs.signals.values())
+    rows += [n_sig + g for g in range(len(fs.guards))]
+    step = _step_function(fs, method)
+    ins = [ca.SX.sym(f"i{i}", step.sparsity_in(i)) for i in range(step.n_in())]
+    xn, zn, out = step(*ins)
+    sel = out[rows] if rows else ca.SX(0, 1)
+    xn, zn, sel = ca.cse([xn, zn, sel])
+    fn = ca.Function("bstep", ins, [xn, zn, sel])
+    # -O1 for large functions, as the fused path: gcc -O2 takes minutes on those for no faster code
+    lib, compile_s, cached = _compile(fn, ("-O1",) if fn.n_instructions() > 5000 else ("-O2",))
+    k = BatchKernel(fs, signals, len(rows), lib, compile_s, cached, _load(lib))
+    cache[key] = k
+    return k
+
+
+def _compile(fn: Any, flags: tuple[str, ...]) -> tuple[str, float, bool]:
+    with tempfile.TemporaryDirectory() as tmp:
+        cg = ca.CodeGenerator("bstep.c", {"with_header": False})
+        cg.add(fn)
+        cwd = os.getcwd()
+        os.chdir(tmp)
+        try:
+            cg.generate()
+        finally:
+            os.chdir(cwd)
+        src = Path(tmp, "bstep.c").read_bytes() + _DRIVER.encode()
+    cc = os.environ.get("CC", "cc")
+    key = hashlib.sha256(src + " ".join((cc,) + flags).encode() + ca.__version__.encode()).hexdigest()[:20]
+    lib = cache_dir() / f"batch_{key}.so"
+    if lib.exists():
+        return str(lib), 0.0, True
+    if shutil.which(cc) is None:
+        raise BlocksError(f"no C compiler '{cc}' found for the batch path; install one (gcc) or set CC")
+    t0 = _time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        c_file = Path(tmp, "batch.c")
+        c_file.write_bytes(src)
+        out = Path(tmp, "lib.so")
+        proc = subprocess.run([cc, *flags, "-fPIC", "-shared", str(c_file), "-o", str(out), "-lm"],
+                              capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise BlocksError(f"compiling the batch kernel failed ({cc}):\n{proc.stderr[-4000:]}")
+        tmp_lib = lib.with_suffix(f".{os.getpid()}.tmp")
+        shutil.copyfile(out, tmp_lib)
+        os.replace(tmp_lib, lib)  # atomic: a concurrent process never loads a half-written library
+    return str(lib), _time.perf_counter() - t0, False
+
+
+def _load(lib: str) -> Any:
+    f = ctypes.CDLL(lib).bfnn_batch
+    i64, ptr = ctypes.c_longlong, ctypes.c_void_p
+    f.argtypes = [i64] * 10 + [ptr] * 4 + [ptr] * 4 + [ptr] * 8
+    f.restype = ctypes.c_int
+    return f
+
+
+def _ptr(a: np.ndarray | None) -> int | None:
+    return None if a is None else a.ctypes.data
+
+
+def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final: float, *, solver: str = "rk4",
+                   dt: float | None = None, record: Sequence[str] | None = None, record_states: bool = False,
+                   inputs: dict[str, Any] | None = None, threads: int | None = None,
+                   runs_per_call: int = 8, progress: bool = False) -> list[Result | BlocksError]:
+    """Simulate ``diagram`` once per parameter set through one compiled kernel.
+
+    Parameters
+    ----------
+    diagram : Diagram
+        A diagram whose blocks are all symbolic-capable.
+    params_list : sequence of dict
+        Parameter overrides per run (``{"wall.k_w": 500.0}``), as ``params`` of :func:`blocks.simulate`.
+    t_final : float
+        End time [s] (every run starts at t = 0 from its default context).
+    solver : {"rk4", "euler"}
+        Fixed-step method.
+    dt : float, optional
+        Step [s] (default 1e-3).
+    record : list of str, optional
+        Output ports to keep; default every output (memory: runs x samples x rows x 8 bytes).
+    record_states : bool
+        Also keep ``result.x`` and ``result.z``.
+    inputs : dict, optional
+        Constant values of top-level diagram inputs.
+    threads : int, optional
+        Threads evaluating blocks of runs (default: the CPU count).
+    runs_per_call : int
+        Runs per call of the kernel (progress granularity).
+    progress : bool
+        Show a progress bar over runs (tqdm).
+
+    Returns
+    -------
+    list of Result or BlocksError
+        One entry per parameter set, in order: the result (as ``blocks.simulate(..., fused=True)``
+        would return it; its signals are views into one shared buffer), or the error that run
+        raised (:class:`ParameterError`, :class:`NonFiniteError`, :class:`TerminalEventError`,
+        with ``.result`` holding the samples up to the stop where the run started).
+    """
+    cfg = SolverConfig(solver=solver, dt=dt, fused=True)
+    t_final = float(t_final)
+    if not (t_final >= 0.0 and math.isfinite(t_final)):
+        raise SolverConfigError(f"t_final must be a finite time >= 0 s, got {t_final}", parameter="t_final")
+    if inputs:
+        bad = [k for k, v in inputs.items() if callable(v)]
+        if bad:
+            raise SymbolicUnsupportedError(f"diagram input '{bad[0]}' is a function of time; the batch path takes "
+                                           f"constant inputs (use a source block inside the diagram)", port=bad[0])
+    started = _time.perf_counter()
+    kernel = batch_kernel(diagram, cfg.solver, record)
+    fs = kernel.fs
+    out: list[Result | BlocksError | None] = [None] * len(params_list)
+    ctxs: list[Context] = []
+    index: list[int] = []
+    for i, params in enumerate(params_list):
+        try:
+            ctx = Context.default(diagram)
+            for path, value in (params or {}).items():
+                ctx.set_parameter(path, value)
+            if params:
+                ctx.check_parameters()
+            if inputs:
+                ctx.inputs.update({k: np.asarray(v, dtype=float) for k, v in inputs.items()})
+        except BlocksError as e:
+            out[i] = e
+            continue
+        ctxs.append(ctx)
+        index.append(i)
+    times, hs, flags = _grid(fs, t_final, cfg.dt)
+    n_cols = len(times)
+    n = len(ctxs)
+    nx, nz, nu, npar = fs.x.numel(), fs.z.numel(), fs.u.numel(), fs.p.numel()
+    nup, ng, nrow = len(fs.updates), len(fs.guards), kernel.n_rows
+    X0 = np.array([c.x for c in ctxs], dtype=float).reshape(n, nx)
+    Z0 = np.array([c.z for c in ctxs], dtype=float).reshape(n, nz)
+    U = np.array([_flat_inputs(diagram, c) for c in ctxs], dtype=float).reshape(n, nu)
+    P = np.array([_flat_params(diagram, c) for c in ctxs], dtype=float).reshape(n, npar)
+    S = np.empty((n, n_cols, nrow))
+    XS = np.empty((n, n_cols, nx)) if record_states else None
+    ZS = np.empty((n, n_cols, nz)) if record_states else None
+    x_last, z_last, x_bad = np.empty((n, nx)), np.empty((n, nz)), np.empty((n, nx))
+    n_done, first_bad = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+    term = np.array([(ev.direction + 2) if ev.terminal else 0 for _, ev, _ in fs.guards] or [0], dtype=np.intc)
+    flags_c = np.ascontiguousarray(flags.T) if nup else np.zeros(1)  # one column of flags per sample
+    keep = (times, hs, flags_c, term, X0, Z0, U, P)
+    fixed = [ctypes.c_longlong(v) for v in (n_cols, nx, nz, nu, npar, nup, nrow, ng)]
+    ptrs = [_ptr(a) for a in keep] + [_ptr(S), _ptr(XS), _ptr(ZS), _ptr(x_last), _ptr(z_last), _ptr(x_bad),
+                                      _ptr(n_done), _ptr(first_bad)]
+
+    def call(r0: int, r1: int) -> int:
+        kernel.fn(r0, r1, *fixed, *ptrs)
+        return r1 - r0
+
+    t_run = _time.perf_counter()
+    blocks_of_runs = [(a, min(a + runs_per_call, n)) for a in range(0, n, max(1, runs_per_call))]
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=n, unit="run")
+    workers = max(1, min(threads or os.cpu_count() or 1, len(blocks_of_runs) or 1))
+    with ThreadPoolExecutor(workers) as pool:
+        for done in pool.map(lambda ab: call(*ab), blocks_of_runs):
+            if bar is not None:
+                bar.update(done)
+    if bar is not None:
+        bar.close()
+    del keep
+    run_s = _time.perf_counter() - t_run
+    info = {"compile_s": kernel.compile_s, "cached": kernel.cached, "run_s": run_s, "batch_runs": n,
+            "setup_s": t_run - started}
+    for j, i in enumerate(index):
+        out[i] = _assemble(kernel, cfg, ctxs[j], times, flags, S[j], None if XS is None else XS[j],
+                           None if ZS is None else ZS[j], x_last[j], z_last[j], x_bad[j], int(n_done[j]),
+                           int(first_bad[j]),
+                           info, started)
+    return out  # type: ignore[return-value]
+
+
+def _grid(fs: Any, t_final: float, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Sample times, step lengths (0 after the last sample) and update flags, as in the fused path."""
+    n_steps = int(math.floor(t_final / h + 1e-9))
+    rest = t_final - n_steps * h
+    times = h * np.arange(n_steps + 1)
+    hs = np.full(n_steps, h)
+    if rest > 1e-12 * max(1.0, abs(t_final)):
+        times = np.append(times, t_final)
+        hs = np.append(hs, rest)
+    hs = np.append(hs, 0.0)
+    flags = np.zeros((len(fs.updates), len(times)))
+    for k, (period, offset, path, _) in enumerate(fs.updates):
+        m = (times - offset) / period
+        flags[k] = (np.abs(m - np.round(m)) * period <= 1e-9 * max(1.0, h)) & (m >= -1e-9)
+        hits = offset + period * np.arange(0, int((t_final - offset) / period) + 1)
+        if not np.all(np.abs(hits / h - np.round(hits / h)) <= 1e-6):
+            raise SymbolicUnsupportedError(f"the batch path needs update periods on the step grid; block "
+                                           f"'{path}' samples every {period} s with dt = {h} s", block=path)
+    return times, hs, flags
+
+
+def _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, n, first_bad, info, started):
+    """One run's Result from its sample columns (the rules of ``blocks.fused._assemble``)."""
+    fs = kernel.fs
+    t = times[:n]
+    G = S[:n, kernel.n_rows - len(fs.guards):]
+    events: list[EventRecord] = []
+    stop_ev = None
+    for k, (path, ev, _) in enumerate(fs.guards):
+        a, b = G[:-1, k], G[1:, k]
+        for i in np.flatnonzero(((a < 0) & (b >= 0) & (a != b)) | ((a > 0) & (b <= 0) & (a != b))):
+            d = 1 if b[i] > a[i] else -1
+            if ev.direction not in (0, d):
+                continue
+            te = t[i] + (t[i + 1] - t[i]) * a[i] / (a[i] - b[i])
+            events.append(EventRecord(float(te), path, ev.name, d))
+            if ev.terminal and i + 1 == n - 1 and first_bad < 0 and stop_ev is None:
+                stop_ev = (events[-1], ev)
+    events.sort(key=lambda e: e.time)
+    if stop_ev is not None:
+        events = [e for e in events if e.time <= stop_ev[0].time]
+    signals = {name: S[:n, sl].reshape((n,) + shape) for name, (sl, shape) in kernel.signals.items()}
+    ctx = ctx.copy()
+    ctx.t = float(t[-1])
+    ctx.x[:] = x_last
+    ctx.z[:] = z_last
+    stats = {"steps": n - 1, "wall_time_s": _time.perf_counter() - started, "path": "batch", **info}
+    solver = dict(cfg.to_dict(), batch=True)
+    res = Result(t.copy(), signals, events, ctx.parameter_dict(), solver, ctx, "ok", "", stats)
+    if XS is not None:
+        res.x, res.z = XS[:n], ZS[:n]
+    if len(fs.updates) and np.any(flags[:, n - 1] > 0.5):
+        res.context.updates_done_at = float(t[-1])
+    if first_bad >= 0:
+        from .fused import _bad_block
+        block = _bad_block(ctx.diagram, x_bad)
+        res.status, res.message = "error", "non-finite state"
+        return NonFiniteError(f"non-finite state in block '{block}' at t = {times[first_bad]:.9g} s (batch path); "
+                              f"the result up to the last finite state is attached as err.result",
+                              time=float(times[first_bad]), result=res, block=block)
+    if stop_ev is not None:
+        rec, spec = stop_ev
+        if spec.error:
+            res.status, res.message = "error", spec.error
+            return TerminalEventError(f"{spec.error} (event '{rec.name}' of block '{rec.block}' at "
+                                      f"t = {rec.time:.9g} s, batch path)", time=rec.time, result=res,
+                                      block=rec.block)
+        res.status, res.message = "terminated", f"terminal event '{rec.block}.{rec.name}'"
+    return res
