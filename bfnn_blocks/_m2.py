@@ -21,7 +21,10 @@ def vec(xp: Any, v: Any) -> V2:
     """``(v0, v1)`` from a numpy ``(2,)`` array or a CasADi ``(2, 1)`` column."""
     if xp.symbolic:
         return (v[0], v[1])
-    return tuple(v.tolist()) if hasattr(v, "tolist") else (v[0], v[1])
+    try:
+        return tuple(v.tolist())
+    except AttributeError:  # a list or tuple
+        return (v[0], v[1])
 
 
 def mat(xp: Any, a: Any) -> M2:

@@ -202,7 +202,10 @@ class BFNNEstimator(Block):
     def calc_vartheta(self, ctx: LocalContext) -> Any:
         if ctx.xp.symbolic:
             return self._symbolic_network(ctx)[1]
-        return bfnn.regressor(ctx.xp, self.layout, ctx.z, self.network_input(ctx), ctx.p["eta"])
+        k, th = self._numeric_regressor(ctx)
+        out = np.zeros(self.layout.N)
+        out[:k] = th
+        return out
 
     def calc_nodes(self, ctx: LocalContext) -> Any:
         return self.layout.count(ctx.z)
