@@ -13,7 +13,7 @@ from . import _m2 as m2
 from . import arm_model
 from ._xp import scalar_ns
 from .arm_model import TABLE_I
-from .checks import diagonal_positive
+from .checks import diagonal_positive, reject_unknown
 
 __all__ = ["ControlLaw"]
 
@@ -40,6 +40,10 @@ class ControlLaw(Block):
         are computed from inputs ``q, qdot`` with the link parameters
         ``m1 .. g`` (parameters of this block, Table I defaults).
     name : str, optional
+    **link : float
+        ``m1, m2, l1, l2, I1, I2, g`` of the model used with ``model="true"``
+        (see :class:`~bfnn_blocks.arm.TwoLinkArm`); any other keyword is a
+        :class:`~blocks.errors.DeclarationError`.
 
     Ports
     -----
@@ -58,12 +62,10 @@ class ControlLaw(Block):
         if model not in ("bfnn", "true"):
             raise ParameterError(f"block '{self.name}': model must be 'bfnn' or 'true', got {model!r}",
                                  block=self.name, parameter="model")
-        unknown = set(link) - set(TABLE_I)
-        if unknown or (link and model != "true"):
-            bad = sorted(unknown)[0] if unknown else sorted(link)[0]
-            from blocks.errors import suggest
-            raise ParameterError(f"block '{self.name}': unexpected keyword '{bad}'" + suggest(bad, TABLE_I)
-                                 + (" (link parameters are used only with model='true')" if not unknown else ""),
+        reject_unknown(self, {k: v for k, v in link.items() if k not in TABLE_I})
+        if link and model != "true":
+            bad = sorted(link)[0]
+            raise ParameterError(f"block '{self.name}': '{bad}' is a link parameter, used only with model='true'",
                                  block=self.name, parameter=bad)
         self.sign = sign
         self.model = model

@@ -59,12 +59,18 @@ def test_true_model_gives_the_error_dynamics_23():
                                      ({"Kr": np.diag([20.0, 0.0])}, "Kr"),
                                      ({"Kr": np.array([[20.0, 1.0], [1.0, 20.0]])}, "Kr"),
                                      ({"eps": 0.0}, "eps"), ({"sign": "sat"}, "sign"), ({"model": "exact"}, "model"),
-                                     ({"model": "true", "m1": -2.0}, "m1"), ({"model": "true", "mass": 2.0}, "mass"),
-                                     ({"m1": 2.0}, "m1")])
+                                     ({"model": "true", "m1": -2.0}, "m1"), ({"m1": 2.0}, "m1")])
 def test_bad_control_parameters_are_named(kw, name):
     with pytest.raises(ParameterError) as err:
         ControlLaw(**kw)
     assert err.value.parameter == name
+
+
+def test_unknown_keyword_is_a_declaration_error_with_a_suggestion():
+    from blocks.errors import DeclarationError
+    with pytest.raises(DeclarationError) as err:
+        ControlLaw(model="true", Kpp=3.0)
+    assert err.value.parameter == "Kpp" and "Did you mean 'Kp'" in str(err.value)
 
 
 def test_ports_of_both_models():
