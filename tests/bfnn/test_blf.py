@@ -105,19 +105,19 @@ def test_barrier_guard_and_terminal_event():
     ctx = num_ctx(blf, u={**_signals(0.0), "x": np.array([1.0, 1.0]), "x_r": np.array([0.6, 1.1])})
     assert ev["barrier_x"].guard(ctx) == pytest.approx(0.25 - 0.16)
     assert ev["barrier_y"].guard(ctx) == pytest.approx(0.04 - 0.01)
-    # in a run: x moves away from x_r at 0.1 m/s, so |z1_x| reaches mu_x = 0.5 at t = 5 s
+    # in a run: x moves away from x_r at 1 m/s, so |z1_x| reaches mu_x = 0.5 at t = 0.5 s
     from blocks import library as L
     b = blocks.DiagramBuilder()
-    b.add(L.FromFunction(lambda t, xp: xp.stack([0.1 * t, 0.0 * t]), shape=2, name="xs"))
+    b.add(L.FromFunction(lambda t, xp: xp.stack([1.0 * t, 0.0 * t]), shape=2, name="xs"))
     b.add(L.Constant(np.zeros(2), name="zero"))
     b.add(BLFVirtualControl(name="blf"))
     b.connect("xs.y", "blf.x")
     for port in ("xdot", "x_r", "xdot_r", "xddot_r"):
         b.connect("zero.y", f"blf.{port}")
     with pytest.raises(TerminalEventError) as err:
-        blocks.simulate(b.build(), 10.0, solver="rk4", dt=0.01, record=["blf.z1"])
+        blocks.simulate(b.build(), 2.0, solver="rk4", dt=0.01, record=["blf.z1"])
     assert "barrier constraint reached: |z1_x| = mu_x" in str(err.value)
-    assert err.value.time == pytest.approx(5.0, abs=1e-9)
+    assert err.value.time == pytest.approx(0.5, abs=1e-9)
 
 
 @pytest.mark.parametrize("kw,name", [({"mu": (0.0, 0.5)}, "mu"), ({"mu": (0.5, -1.0)}, "mu"),
