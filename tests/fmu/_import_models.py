@@ -26,7 +26,7 @@ FMPY_HEADERS = Path(__import__("fmpy").__file__).parent / "c-code"
 
 C_SOURCE = r"""/* A small hand-written FMI 2.0 model-exchange FMU (test model of the FMU importer).
  * MODEL_BB: bouncing ball, h' = v, v' = -g; event indicator h; at h <= 0 with v < 0: v = -e v.
- * MODEL_SQ: x' = -k x + s + u, y = x + d u; s toggles 0/1 at t = T, 2T, ... (time events).
+ * MODEL_SQ: x' = -k x + s + u, y = x + d u; s toggles 0/1 at t = t0 + T, t0 + 2T, ... (time events).
  * Parameter checks at exitInitializationMode return fmi2Error with a log message (g <= 0, k < 0). */
 #include <float.h>
 #include <math.h>
@@ -50,6 +50,7 @@ typedef struct {
     double r[NR];
     double time;
     double s;          /* discrete state of MODEL_SQ */
+    double next;       /* its next time event */
     int n_events;
     int initialized;
 } State;
@@ -113,6 +114,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component cc) {
     if (c->st.r[4] < 0) { logmsg(c, fmi2Error, "parameter k must be >= 0"); return fmi2Error; }
     c->st.r[0] = c->st.r[7];
     c->st.s = 0.0;
+    c->st.next = c->st.time + c->st.r[6];
 #endif
     c->st.initialized = 1;
     compute(c);
@@ -194,15 +196,15 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component cc, fmi2EventInfo *info) {
         info->valuesOfContinuousStatesChanged = fmi2True;
     }
 #else
-    {
-        /* the square wave: s = floor(t / T) mod 2, with the next toggle as a time event */
-        double T = r[6];
-        double k = floor(c->st.time / T + 1e-9);
-        double s = fmod(k, 2.0);
-        if (s != c->st.s) { c->st.s = s; c->st.n_events++; }
-        info->nextEventTimeDefined = fmi2True;
-        info->nextEventTime = (k + 1.0) * T;
+    /* the square wave toggles at each time event; s and the next event time are internal discrete
+       states (restored only through the FMU state) */
+    if (c->st.time >= c->st.next - 1e-9) {
+        c->st.s = 1.0 - c->st.s;
+        c->st.next += r[6];
+        c->st.n_events++;
     }
+    info->nextEventTimeDefined = fmi2True;
+    info->nextEventTime = c->st.next;
 #endif
     compute(c);
     return fmi2OK;
