@@ -93,9 +93,9 @@ class NetworkLayout:
 
 
 def _sq_distances(xp: Any, centres: Any, xi: Any) -> Any:
-    # |c|^2 - 2 c.xi + |xi|^2 is one matrix product on both backends; clip the rounding below 0.
-    cn = xp.sum(centres * centres, axis=1)
-    return xp.maximum(cn - 2.0 * (centres @ xi) + xp.dot(xi, xi), 0.0)
+    # (c - xi) by an outer product: CasADi has no broadcasting; same arithmetic as the numpy fast path
+    diff = centres - xp.outer(xp.ones((centres.shape[0],)), xi)
+    return xp.sum(diff * diff, axis=1)
 
 
 def nearest_sq_distance(xp: Any, lay: NetworkLayout, z: Any, xi: Any) -> Any:
