@@ -10,6 +10,7 @@ carrying the function, the status and those messages. Between runs the instance 
 from __future__ import annotations
 
 import collections
+import os
 from typing import Any, Callable
 
 from .import_archive import FMUArchive
@@ -84,10 +85,12 @@ class FMUInstance:
         cls = {(2, "cs"): FMU2Slave, (2, "me"): FMU2Model, (3, "cs"): FMU3Slave, (3, "me"): FMU3Model}[
             (arch.fmi_major, self.kind)]
         unzip = arch.extract()
+        cwd = os.getcwd()
         try:
             fmu = cls(guid=arch.md.guid, unzipDirectory=unzip, modelIdentifier=arch.model_identifier(self.kind),
                       instanceName=self.block)
         except Exception as exc:
+            os.chdir(cwd)  # FMPy changes into binaries/<platform>/ and does not change back when loading fails
             raise FMUCallError(f"block '{self.block}': the shared library of '{arch.path}' cannot be loaded: {exc}. "
                                f"An FMU must export every FMI {arch.fmi_major} function; a Python-backed FMU "
                                f"(pythonfmu) also needs a compatible Python.",

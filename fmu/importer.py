@@ -192,11 +192,12 @@ class FMUBlock(Block):
 
     def _unknown(self, name: str, candidates: list[str], what: str) -> UnknownVariableError:
         other = self._by_name.get(name)
-        why = (f" ('{name}' exists but has causality '{other.causality}', variability '{other.variability}' "
-               f"and type {other.type})") if other is not None else suggest(name, candidates)
-        listed = ", ".join(sorted(set(candidates))[:12]) or "none"
-        return UnknownVariableError(f"block '{self.name}': '{self.archive.path}' has no {what} named '{name}'"
-                                    f"{why}. Available: {listed}.", name=name, path=self.archive.path,
+        candidates = sorted(set(candidates))
+        why = (f" '{name}' exists but has causality '{other.causality}', variability '{other.variability}', "
+               f"initial '{other.initial}' and type {other.type}.") if other is not None else suggest(name, candidates)
+        listed = ", ".join(candidates[:12]) + (", ..." if len(candidates) > 12 else "") if candidates else "none"
+        return UnknownVariableError(f"block '{self.name}': '{self.archive.path}' has no {what} named '{name}'."
+                                    f"{why} Available: {listed}.", name=name, path=self.archive.path,
                                     block=self.name)
 
     def _check_start_values(self, values: Mapping[str, Any]) -> list[tuple[Accessor, np.ndarray]]:
@@ -314,7 +315,8 @@ class FMUBlock(Block):
         finally:
             inst.call("freeFMUState" if three else "freeFMUstate", st)
         guid = (self.archive.md.guid or "").encode()
-        head = _STATE_MAGIC + self.kind.encode() + struct.pack("<dI", self._clock(), len(guid)) + guid
+        head = (_STATE_MAGIC + self.kind.encode() + struct.pack("<BdI", self.fmi_major, self._clock(), len(guid))
+                + guid)
         return head + bytes(data)
 
     def set_state(self, state: bytes) -> None:
@@ -330,21 +332,23 @@ class FMUBlock(Block):
         self._state_capable()
         data = bytes(state)
         n0 = len(_STATE_MAGIC) + 2
-        if not data.startswith(_STATE_MAGIC) or len(data) < n0 + 12:
+        m = struct.calcsize("<BdI")
+        if not data.startswith(_STATE_MAGIC) or len(data) < n0 + m:
             raise FMUStateError(f"block '{self.name}': the bytes are not a state saved by FMUBlock.get_state().",
                                 path=self.archive.path, block=self.name)
         kind = data[len(_STATE_MAGIC):n0].decode(errors="replace")
-        clock, n = struct.unpack("<dI", data[n0:n0 + 12])
-        guid = data[n0 + 12:n0 + 12 + n].decode(errors="replace")
-        if kind != self.kind or guid != (self.archive.md.guid or ""):
+        major, clock, n = struct.unpack("<BdI", data[n0:n0 + m])
+        guid = data[n0 + m:n0 + m + n].decode(errors="replace")
+        if kind != self.kind or major != self.fmi_major or guid != (self.archive.md.guid or ""):
             raise FMUStateError(f"block '{self.name}': the state was saved from another FMU or interface "
-                                f"(guid {guid!r}, kind {kind!r}; this block: {self.archive.md.guid!r}, "
-                                f"{self.kind!r}).", path=self.archive.path, block=self.name)
+                                f"(FMI {major}, guid {guid!r}, kind {kind!r}; this block: FMI {self.fmi_major}, "
+                                f"{self.archive.md.guid!r}, {self.kind!r}).", path=self.archive.path,
+                                block=self.name)
         inst = self._inst
         if inst.fmu is None:
             self._initialize({}, 0.0)
         three = self.fmi_major == 3
-        st = inst.call("deserializeFMUState" if three else "deSerializeFMUstate", data[n0 + 12 + n:])
+        st = inst.call("deserializeFMUState" if three else "deSerializeFMUstate", data[n0 + m + n:])
         try:
             inst.call("setFMUState" if three else "setFMUstate", st)
         finally:
