@@ -53,6 +53,7 @@ class Saturation(Block):
             self.declare_parameter(k, v, doc=f"{k} limit")
         self.check_parameters(vals)
         self._has_lower, self._has_upper = "lower" in vals, "upper" in vals
+        self._scalar = shp == ()
         self.declare_input("u", shp)
         self.declare_output("y", shp, self.calc_y)
         for label, idx in element_indices(shp):
@@ -72,6 +73,13 @@ class Saturation(Block):
 
     def calc_y(self, ctx: LocalContext) -> Any:
         xp, p, y = ctx.xp, ctx.p, ctx.u["u"]
+        if self._scalar and not xp.symbolic:
+            # builtin max/min on floats are ~10x cheaper than the numpy ufuncs (and keep NaN: max(nan, a) is nan)
+            if self._has_lower:
+                y = max(y, p["lower"])
+            if self._has_upper:
+                y = min(y, p["upper"])
+            return y
         if self._has_lower:
             y = xp.maximum(y, p["lower"])
         if self._has_upper:

@@ -85,7 +85,10 @@ class Step(Block):
 
     def calc_y(self, ctx: LocalContext) -> Any:
         p, xp = ctx.p, ctx.xp
-        return xp.where(ctx.t >= p["step_time"], lift(xp, p["final"]), lift(xp, p["initial"]))
+        if xp.symbolic:
+            return xp.where(ctx.t >= p["step_time"], lift(xp, p["final"]), lift(xp, p["initial"]))
+        # numeric time is a float: a plain branch is several times cheaper than np.where
+        return p["final"] if ctx.t >= p["step_time"] else p["initial"]
 
     def step_guard(self, ctx: LocalContext) -> Any:
         return ctx.t - ctx.p["step_time"]

@@ -70,3 +70,10 @@ def test_saturation_errors():
         L.Saturation([0.0, 1.0], 2.0, shape=3)
     with pytest.raises(DeclarationError, match="unknown keyword argument 'upper_limit'"):
         L.Saturation(0.0, upper_limit=1.0)
+
+
+def test_saturation_propagates_nan_on_numpy_so_the_simulator_can_report_it():
+    from .harness import contexts
+    for s in (L.Saturation(-1.0, 1.0), L.Saturation([-1.0, -1.0], 1.0)):
+        num, _, _ = contexts(s, u={"u": np.full(s.input_ports["u"].shape, np.nan)})
+        assert np.all(np.isnan(s.output_ports["y"].calc(num)))
