@@ -26,7 +26,9 @@ import math
 import os
 import pickle
 import time as _time
+import sys
 import traceback
+import types
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -137,8 +139,12 @@ class SweepTable:
             table.rows.append(row)
         return table
 
-    def plot(self, x: str, metrics: Sequence[str] | None = None, *, logx: bool | None = None, fig=None):
-        """One panel per metric against parameter ``x`` (failed runs marked on the axis); returns the figure."""
+    def plot(self, x: str, metrics: Sequence[str] | None = None, *, group: str | None = None,
+             logx: bool | None = None, fig=None):
+        """One panel per metric against parameter ``x``; one line per value of ``group``; returns the figure.
+
+        Failed runs are marked with a red x at the bottom of each panel.
+        """
         import matplotlib.pyplot as plt
         names = list(metrics or self.metric_names)
         xs = self.column(x)
@@ -149,13 +155,20 @@ class SweepTable:
         if logx is None:
             pos = xs[np.isfinite(xs)]
             logx = bool(pos.size and np.all(pos > 0) and pos.max() / pos.min() > 50)
+        keys = [r.get(group) for r in self.rows] if group else [None] * len(self.rows)
+        levels = list(dict.fromkeys(keys))
         for ax, name in zip(axes, names):
             ys = self.column(name)
-            order = np.argsort(xs, kind="stable")
-            ax.plot(xs[order], ys[order], "o-", ms=3, lw=1)
+            for level in levels:
+                sel = np.array([k == level for k in keys])
+                order = np.argsort(np.where(sel, xs, np.inf), kind="stable")[:int(sel.sum())]
+                ax.plot(xs[order], ys[order], "o-", ms=3, lw=1,
+                        label=None if group is None else f"{group} = {level:g}" if isinstance(level, float)
+                        else f"{group} = {level}")
             if failed.any():
                 ax.plot(xs[failed], np.full(failed.sum(), np.nanmin(ys) if np.isfinite(ys).any() else 0.0),
                         "rx", label="failed run")
+            if failed.any() or group:
                 ax.legend(loc="best", fontsize="small")
             ax.set_ylabel(name)
             ax.grid(True, alpha=0.3)
@@ -534,3 +547,13 @@ def _plain(v: Any) -> Any:
     if isinstance(v, np.ndarray):
         return v.tolist()
     return v
+
+
+class _CallableModule(types.ModuleType):
+    """``blocks.sweep(...)`` calls :func:`sweep` even after ``import blocks.sweep`` made the module the attribute."""
+
+    def __call__(self, *args: Any, **kwargs: Any) -> SweepTable:
+        return sweep(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule

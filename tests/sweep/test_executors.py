@@ -32,17 +32,6 @@ def serial():
     return sweep(M.arm_factory, ARM_GRID, **ARM_KW)
 
 
-@pytest.fixture(scope="module")
-def dask_client():
-    distributed = pytest.importorskip("distributed")
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                       dashboard_address=None)
-    client = distributed.Client(cluster)
-    yield client
-    client.close()
-    cluster.close()
-
-
 def test_serial_metrics_are_physical(serial):
     assert [r["status"] for r in serial.rows] == ["ok"] * 4
     force, pen = serial.column("peak_force_N"), serial.column("max_penetration_m")
