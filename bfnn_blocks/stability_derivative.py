@@ -227,9 +227,9 @@ def bound_checks(model: LyapunovModel, out: dict[str, np.ndarray], const: Consta
     Kr = np.asarray(out["Kr_diag"], dtype=float).reshape(V.size, -1)
     ok = np.all(Kr >= E, axis=1)
     name_c = "bound_28_corrected" if gamma_override is None else "bound_28_gamma_override"
-    claim_c = ("corrected (28): dV1/dt <= -gamma V1 + nu, gamma = min(k1i, 2 lambda_min(Kp)/lambda_max(D_x)"
-               + (", delta_j Gamma_j), nu = sum delta_j/2 |W*_j|^2, where Kr_ii >= |E_x,i|" if model.mode == "bfnn"
-                  else "), nu = 0"))
+    claim_c = ("corrected (28): dV1/dt <= -gamma V1 + nu with gamma = min(k1i, 2 lambda_min(Kp)/lambda_max(D_x), "
+               "delta_j Gamma_j), nu = sum delta_j/2 |W*_j|^2 (true-model mode: no weight terms, nu = 0), "
+               "at the states where Kr_ii >= |E_x,i|")
     if gamma_override is not None:
         claim_c = f"dV1/dt <= -gamma V1 + nu with a given gamma = {g:.4g}"
     res.append(result(name_c, claim_c, "property", -g * V + nu_c - Vd, np.abs(Vd) + g * np.abs(V) + nu_c,

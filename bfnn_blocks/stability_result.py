@@ -50,7 +50,8 @@ class CheckResult:
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
-            raise ValueError(f"kind must be one of {KINDS}, got {self.kind!r}")
+            from blocks.errors import ParameterError
+            raise ParameterError(f"kind must be one of {KINDS}, got {self.kind!r}", parameter="kind")
         self.holds = bool(self.holds)
         self.margin = float(self.margin)
 

@@ -68,7 +68,11 @@ def sample_states(model: Any, q_around: np.ndarray, n: int, *, family: str = "ge
         ``t`` (n, 1), ``x`` (n, nx), ``z`` (n, nz), ``u`` (nu,), ``p`` (np,) and ``Wstar_D`` ... (n, N*m).
     """
     if family not in FAMILIES:
-        raise ValueError(f"family must be one of {FAMILIES}, got {family!r}")
+        from blocks.errors import ParameterError
+        raise ParameterError(f"family must be one of {FAMILIES}, got {family!r}", parameter="family")
+    if family == "weights_only" and model.mode != "bfnn":
+        from blocks.errors import ParameterError
+        raise ParameterError("family 'weights_only' needs a BFNN-mode diagram (model='bfnn')", parameter="family")
     fs, d = model.fs, model.diagram
     rng = np.random.default_rng(seed)
     lay = layout_of(d)

@@ -167,10 +167,11 @@ def trajectory_checks(model: LyapunovModel, result: Any, *, status: str = "ok",
         det = {"gamma": gamma, "nu": nu, "V1_0": float(V[0]), "margin_units": "units of V1: bound - V1",
                "worst_relative_margin": float(np.min(rel)), "relative_to": "V1(0) + nu/gamma", "tolerance": 1e-9,
                "V1_final": float(V[-1]), "bound_final": float(bound[-1])}
-        if model.sign == "sgn":
+        if model.sign == "sgn" and model.mode == "true" and V[-1] > bound[-1]:
             det["note"] = ("with sgn(z2) the fixed-step RK4 solution chatters across z2 = 0 and V1 settles at a "
-                           "floor ~ (Kr dt)^2 / lambda_min(D_x) instead of decaying; the exact (Filippov) solution "
-                           "slides on z2 = 0")
+                           f"floor ({V[-1]:.2g} here, |z2| ~ Kr dt / lambda_min(D_x)) instead of decaying, although "
+                           "(28) holds at every sample; the exact (Filippov) solution slides on z2 = 0. With "
+                           "--sign tanh the integrated bound holds")
         return CheckResult(name, claim, kind, bool(np.min(rel) >= -1e-9), m, _where(out, t, i), det)
 
     # the integrated bound is exact only for a smooth closed loop without node insertions
@@ -192,6 +193,17 @@ def trajectory_checks(model: LyapunovModel, result: Any, *, status: str = "ok",
                               "has the wrong power", kind_c, m >= 0, m, _where(out, t, i),
                               {"bound": ult, "max_abs_z1": float(np.sqrt(2 * hz.max())),
                                "sqrt_bound": float(np.sqrt(2 * ult)), "margin_units": "units of V1"}))
+    # the barrier gives more than (31): V_BLF,i <= V1 <= B keeps |z1_i| <= mu_i sqrt(2/pi arctan(pi B / mu_i^2)) < mu_i
+    mu = np.asarray(result.params["blf.mu"], dtype=float).ravel()
+    z1_bound = mu * np.sqrt(2 / np.pi * np.arctan(np.pi * ult / mu ** 2))
+    z1 = np.abs(np.asarray(out["z1"], dtype=float))
+    marg = (z1_bound[None, :] - z1).min(axis=1)
+    m, i = worst_of(marg)
+    checks.append(CheckResult("bound_31_barrier",
+                              "the BLF form of (31): V_BLF,i <= V1(0) + nu/gamma = B gives |z1_i| <= mu_i sqrt(2/pi "
+                              "arctan(pi B/mu_i^2)) < mu_i (corrected constants)", kind_c, m >= 0, m,
+                              _where(out, t, i), {"B": ult, "z1_bound": z1_bound.tolist(), "mu": mu.tolist(),
+                                                  "max_abs_z1": z1.max(axis=0).tolist(), "margin_units": "m"}))
     info["Vdot_over_V"] = {"min": float(np.min(out["Vdot"] / np.maximum(V, 1e-300))),
                            "max": float(np.max(out["Vdot"] / np.maximum(V, 1e-300)))}
     info["V1"] = {"initial": float(V[0]), "final": float(V[-1]), "max": float(V.max())}
