@@ -80,7 +80,7 @@ class TwoLinkArm(Block):
             self.declare_parameter(pname, value, check=check, doc=doc)
         self.declare_parameter("q0", q0, shape=(2,), check=finite, doc="initial joint angles [rad]")
         self.declare_parameter("qdot0", qdot0, shape=(2,), check=finite, doc="initial joint velocities [rad/s]")
-        self.declare_state(4, initial=lambda p: np.concatenate([p["q0"], p["qdot0"]]))
+        self.declare_state(4, initial=self._initial_state)
         self._force_port = "tau_x" if input == "cartesian" else "tau_q"
         self.declare_input(self._force_port, 2)
         self.declare_input("f_e", 2, default=np.zeros(2))
@@ -89,6 +89,10 @@ class TwoLinkArm(Block):
         self.declare_output("x", 2, self.calc_x, feedthrough=())
         self.declare_output("xdot", 2, self.calc_xdot, feedthrough=())
         self.check_parameters({k: s.default for k, s in self.parameters.items()})
+
+    @staticmethod
+    def _initial_state(p: dict[str, np.ndarray]) -> np.ndarray:
+        return np.concatenate([p["q0"], p["qdot0"]])
 
     def check_parameters(self, p: dict[str, np.ndarray]) -> None:
         """A Cartesian-driven arm must not start at a kinematic singularity (det J = l1 l2 sin q2)."""

@@ -16,6 +16,7 @@ Per component ``i`` with barrier ``mu_i`` (``|z1_i| < mu_i``) and
 
 from __future__ import annotations
 
+import functools
 from typing import Any, Sequence
 
 import numpy as np
@@ -113,17 +114,16 @@ class BLFVirtualControl(Block):
         self.declare_output("alpha1dot", 2, self.calc_alpha1dot)
         for i, axis in enumerate("xy"):
             self.declare_event(
-                f"barrier_{axis}", self._barrier_guard(i), direction=-1,
+                f"barrier_{axis}", functools.partial(self.barrier_guard, i), direction=-1,
                 error=(f"barrier constraint reached: |z1_{axis}| = mu_{axis} (the tracking error of eq. (15) hit "
                        f"the barrier of the BLF (18)); increase mu or the gains K1, Kp, or start closer to x_r"))
 
     @staticmethod
-    def _barrier_guard(i: int):
-        def guard(ctx: LocalContext) -> Any:
-            z = ctx.u["x"][i] - ctx.u["x_r"][i]
-            mu = ctx.p["mu"][i]
-            return mu * mu - z * z
-        return guard
+    def barrier_guard(i: int, ctx: LocalContext) -> Any:
+        """Guard of ``barrier_x`` (i = 0) / ``barrier_y`` (i = 1): ``mu_i^2 - z1_i^2``."""
+        z = ctx.u["x"][i] - ctx.u["x_r"][i]
+        mu = ctx.p["mu"][i]
+        return mu * mu - z * z
 
     @staticmethod
     def _z1(ctx: LocalContext) -> tuple:

@@ -121,8 +121,8 @@ class BFNNEstimator(Block):
         self.declare_parameter("w0", np.zeros(m) if w0 is None else w0, shape=(m,), check=finite,
                                doc="weight of the initial node (row-major)")
         lay = self.layout
-        self.declare_state(lay.N * m, initial=lambda p: np.concatenate([p["w0"], np.zeros((lay.N - 1) * m)]))
-        self.declare_discrete_state(lay.z_size, initial=lambda p: lay.initial_z(p["c0"]))
+        self.declare_state(lay.N * m, initial=self._initial_weights)
+        self.declare_discrete_state(lay.z_size, initial=self._initial_nodes)
         for port, size in self.in_ports:
             self.declare_input(port, size)
         self.declare_input("z2", rows)
@@ -137,9 +137,26 @@ class BFNNEstimator(Block):
         self.declare_periodic_update(period, self.grow_nodes)
         if capacity_policy == "error":
             self.declare_event(
-                "capacity", lambda ctx: 0.5 - lay.saturated(ctx.z), direction=-1,
+                "capacity", self.capacity_guard, direction=-1,
                 error=f"BFNN '{self.name}' needed a new node but all N_max={lay.N} slots are used; "
                       f"raise N_max or Theta, or use capacity_policy='saturate'")
+
+    def _initial_weights(self, p: dict[str, np.ndarray]) -> np.ndarray:
+        return np.concatenate([p["w0"], np.zeros((self.layout.N - 1) * self.layout.m)])
+
+    def _initial_nodes(self, p: dict[str, np.ndarray]) -> np.ndarray:
+        return self.layout.initial_z(p["c0"])
+
+    def capacity_guard(self, ctx: LocalContext) -> Any:
+        """Guard of the ``capacity`` event: 0.5 while growth was never refused, -0.5 after."""
+        return 0.5 - self.layout.saturated(ctx.z)
+
+    def __getstate__(self) -> dict[str, Any]:
+        # the regressor memos are caches, not values: never pickle or copy them (processes, deepcopy)
+        state = self.__dict__.copy()
+        state.pop("_memo", None)
+        state.pop("_num_memo", None)
+        return state
 
     # ------------------------------------------------------------------ helpers
     def network_input(self, ctx: LocalContext) -> Any:

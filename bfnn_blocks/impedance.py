@@ -72,12 +72,16 @@ class ImpedanceReference(Block):
         self.declare_parameter("G_m", G_m, shape=(2, 2), check=symmetric_psd, doc="target stiffness [N/m]")
         self.declare_parameter("x_r0", x_r0, shape=(2,), check=finite, doc="initial reference [m]")
         self.declare_parameter("xdot_r0", xdot_r0, shape=(2,), check=finite, doc="initial reference velocity [m/s]")
-        self.declare_state(4, initial=lambda p: np.concatenate([p["x_r0"], p["xdot_r0"]]))
+        self.declare_state(4, initial=self._initial_state)
         for port in ("f_e", "x_d", "xdot_d", "xddot_d"):
             self.declare_input(port, 2)
         self.declare_output("x_r", 2, self.calc_x_r, feedthrough=())
         self.declare_output("xdot_r", 2, self.calc_xdot_r, feedthrough=())
         self.declare_output("xddot_r", 2, self.calc_xddot_r)
+
+    @staticmethod
+    def _initial_state(p: dict[str, np.ndarray]) -> np.ndarray:
+        return np.concatenate([p["x_r0"], p["xdot_r0"]])
 
     def calc_x_r(self, ctx: LocalContext) -> Any:
         return ctx.x[0:2]

@@ -126,3 +126,16 @@ def test_capacity_overflow_in_a_run_is_a_typed_error_on_both_paths():
     res = blocks.simulate(paper_diagram(N_max=2, capacity_policy="saturate"), 0.5, solver="rk4", dt=1e-3,
                           record=["est_C.nodes", "est_C.saturated"])
     assert res["est_C.nodes"][-1] == 2 and res["est_C.saturated"][-1] == 1.0
+
+
+def test_diagram_pickles_and_runs_the_same():
+    """Blocks hold no values and no unpicklable closures: a pickled diagram (process pools) runs identically."""
+    import pickle
+    d = paper_diagram()
+    r1 = blocks.simulate(d, 0.05, solver="rk4", dt=1e-3, record=["arm.x", "est_C.nodes"])
+    d2 = pickle.loads(pickle.dumps(d))
+    r2 = blocks.simulate(d2, 0.05, solver="rk4", dt=1e-3, record=["arm.x", "est_C.nodes"])
+    assert np.array_equal(r1["arm.x"], r2["arm.x"]) and np.array_equal(r1["est_C.nodes"], r2["est_C.nodes"])
+    blocks.symbolic.fuse(d)
+    for block in d.flat.leaves.values():       # the symbolic memo of the estimators is not pickled
+        pickle.dumps(block)
