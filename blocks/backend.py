@@ -132,9 +132,9 @@ def _ca_norm(x):
 
 
 def _ca_reshape(x, shape):
-    # CasADi reshapes column-major; transpose around it for numpy's row-major order.
+    # CasADi reshapes column-major; reading the transpose column-major is reading x row-major.
     r, c = _ca_shape(shape)
-    return ca.transpose(ca.reshape(ca.transpose(x), c, r)) if c > 1 else ca.reshape(x, r, c)
+    return ca.transpose(ca.reshape(ca.transpose(x), c, r))
 
 
 def _ca_concat(items):

@@ -101,6 +101,12 @@ class Recorder:
             self.z[k] = self.ev.Z
         self.n = k + 1
 
+    def replace_last(self, t: float, X: np.ndarray | None = None) -> None:
+        """Re-take the last sample if it was at ``t`` (after updates changed the values there)."""
+        if self.n and abs(self.t[self.n - 1] - t) <= 1e-12 * max(1.0, abs(t)):
+            self.n -= 1
+        self.sample(t, X)
+
     def signals(self) -> dict[str, np.ndarray]:
         n = self.n
         return {name: buf[:n].copy() for name, buf in zip(self.names, self.bufs)}

@@ -562,6 +562,9 @@ class _Adaptive(_Run):
                 self.eval_all(t, X, D)
                 if self.do_updates(t):
                     self.eval_all(t, X, D)
+                    # samples are taken after the updates of their instant, as in the fixed-step driver
+                    if self.rec.n and abs(self.rec.t[self.rec.n - 1] - t) <= self.tol:
+                        self.rec.replace_last(t, X)
             if self.progress is not None:
                 self.progress.update(round(t_end - getattr(self, "_bar_t", t0), 6))
                 self._bar_t = t_end

@@ -53,8 +53,8 @@ class Mux(Block):
     def calc_y(self, ctx: LocalContext) -> Any:
         u, xp = ctx.u, ctx.xp
         if xp.symbolic:
-            # a CasADi column vertcats as is; a matrix is flattened row-major via its transpose
-            return xp.concat([u[n] if len(s) < 2 else xp.reshape(u[n].T, (_size(s),)) for n, s in self._parts])
+            # a CasADi column vertcats as is; xp.reshape flattens a matrix row-major on both backends
+            return xp.concat([u[n] if len(s) < 2 else xp.reshape(u[n], (_size(s),)) for n, s in self._parts])
         if self._all_vectors:
             return np.concatenate([u[n] for n, _ in self._parts])
         return np.concatenate([np.ravel(u[n]) for n, _ in self._parts])

@@ -80,8 +80,6 @@ def test_discrete_transfer_function_equals_forced_response_exactly():
     np.testing.assert_allclose(res["d.y"], _forced_response_on_grid(tf, res.t, dt), rtol=0, atol=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason="engine: the adaptive driver records the sample at a sample hit before "
-                                       "the periodic updates of that instant (the fixed-step driver records after)")
 def test_discrete_state_space_adaptive_driver_records_after_updates():
     dt = 0.1
     sysd = ct.c2d(ct.ss([[0.0, 1.0], [-2.0, -0.5]], [[0.0], [1.0]], [[1.0, 0.0]], [[0.2]]), dt)
