@@ -6,6 +6,7 @@ says how to fix it, before FMPy or the shared library is touched.
 
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import tempfile
@@ -141,6 +142,13 @@ def open_archive(path: str | os.PathLike, *, validate: bool = True) -> FMUArchiv
 
 
 def _read_model_description(p: str, validate: bool) -> Any:
+    st = os.stat(p)
+    return _read_cached(p, st.st_mtime_ns, st.st_size, validate)
+
+
+@functools.lru_cache(maxsize=32)
+def _read_cached(p: str, mtime_ns: int, size: int, validate: bool) -> Any:
+    """Parse (and schema-validate) once per file version: blocks only read the result."""
     from fmpy import read_model_description
     from fmpy.model_description import ValidationError
     try:

@@ -56,28 +56,41 @@ class FMUInstance:
     def fresh(self) -> Any:
         """Return the FMPy object in the *instantiated* state: reset if it was used, created if absent."""
         if self.fmu is None:
-            self._create()
+            self._load()
+        if not self.fmu.component:
+            self._instantiate()
         elif self.used:
             try:
                 self.fmu.reset()
             except Exception:  # an FMU that cannot reset is freed and instantiated again
-                self.free()
-                self._create()
+                self.free_instance()
+                self._instantiate()
         self.used = True
         self.log.clear()
         return self.fmu
 
-    def free(self) -> None:
-        """Free the instance and unload the shared library (idempotent)."""
-        fmu, self.fmu = self.fmu, None
+    def free_instance(self) -> None:
+        """Free the FMU instance but keep the library loaded (the next :meth:`fresh` instantiates again)."""
+        fmu = self.fmu
         self.used = False
-        if fmu is not None and getattr(fmu, "component", None):
+        if fmu is not None and fmu.component:
             try:
-                fmu.freeInstance()
+                getattr(fmu, f"fmi{self.archive.fmi_major}FreeInstance")(fmu.component)
             except Exception:  # freeing must not raise during cleanup
                 pass
+            fmu.component = None
 
-    def _create(self) -> None:
+    def free(self) -> None:
+        """Free the instance and unload the shared library (idempotent)."""
+        self.free_instance()
+        fmu, self.fmu = self.fmu, None
+        if fmu is not None:
+            try:
+                fmu.freeLibrary()
+            except Exception:
+                pass
+
+    def _load(self) -> None:
         from fmpy.fmi2 import FMU2Model, FMU2Slave
         from fmpy.fmi3 import FMU3Model, FMU3Slave
 
@@ -87,16 +100,19 @@ class FMUInstance:
         unzip = arch.extract()
         cwd = os.getcwd()
         try:
-            fmu = cls(guid=arch.md.guid, unzipDirectory=unzip, modelIdentifier=arch.model_identifier(self.kind),
-                      instanceName=self.block)
+            self.fmu = cls(guid=arch.md.guid, unzipDirectory=unzip, modelIdentifier=arch.model_identifier(self.kind),
+                           instanceName=self.block)
         except Exception as exc:
             os.chdir(cwd)  # FMPy changes into binaries/<platform>/ and does not change back when loading fails
             raise FMUCallError(f"block '{self.block}': the shared library of '{arch.path}' cannot be loaded: {exc}. "
                                f"An FMU must export every FMI {arch.fmi_major} function; a Python-backed FMU "
                                f"(pythonfmu) also needs a compatible Python.",
                                function="load library", status=-1, path=arch.path, block=self.block) from None
+
+    def _instantiate(self) -> None:
+        fmu = self.fmu
         try:
-            if arch.fmi_major == 2:
+            if self.archive.fmi_major == 2:
                 fmu.instantiate(visible=False, callbacks=self._fmi2_callbacks(), loggingOn=self.logging_on)
             elif self.kind == "cs":
                 fmu.instantiate(visible=False, loggingOn=self.logging_on, eventModeUsed=False,
@@ -104,12 +120,8 @@ class FMUInstance:
             else:
                 fmu.instantiate(visible=False, loggingOn=self.logging_on, logMessage=self._log3)
         except Exception as exc:
-            try:
-                fmu.freeLibrary()
-            except Exception:
-                pass
+            fmu.component = None
             raise self.error(exc, "instantiate") from None
-        self.fmu = fmu
         self.used = False
         self.instantiations += 1
 

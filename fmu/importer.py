@@ -363,6 +363,15 @@ class FMUBlock(Block):
         pass
 
     # ------------------------------------------------------------------ cleanup
+    def free_instance(self) -> None:
+        """Free the FMU instance (``freeInstance``) and keep the library loaded.
+
+        Releases what the FMU allocated between batches of runs; the next run or context
+        creation instantiates it again. A pending :meth:`set_state` is dropped.
+        """
+        self._inst.free_instance()
+        self._resume = False
+
     def close(self) -> None:
         """Free the FMU instance, unload its library and delete the extracted files (idempotent).
 
