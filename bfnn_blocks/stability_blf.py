@@ -5,8 +5,8 @@ Per component, with ``u = pi z^2 / (2 mu^2)``: ``V = mu^2/pi tan(u)`` (18).
 * :func:`check_blf_quadratic_limit` (19): ``V -> z^2/2`` as ``mu -> inf``.
   Symbolically: with ``s = 1/mu^2``, ``pi s V = tan(pi z^2 s / 2)``; CasADi's
   Taylor expansion in ``s`` at 0 gives ``pi s V = pi z^2 s/2 + pi^3 z^6 s^3/24 + O(s^5)``,
-  so ``V = z^2/2 + pi^2 z^6/(24 mu^4) + O(mu^-8)``. Numerically: ``V - z^2/2``
-  at increasing ``mu`` decreases and ``(V - z^2/2) mu^4`` tends to ``pi^2 z^6/24``.
+  so ``V = z^2/2 + pi^2 z^6/(24 mu^4) + O(mu^-8)``. Numerically, on the function
+  under test: ``V - z^2/2`` at increasing ``mu`` follows that ``mu^-4`` tail.
 * :func:`check_blf_rho_phi`: ``rho_i phi_i = V_i`` with ``phi`` of (20) and
   ``rho`` of (21) (the library's singularity-free forms and the literal printed
   formulas), and ``rho = dV/dz`` (CasADi derivative), which is what makes
@@ -32,8 +32,6 @@ from . import blf
 from .stability_result import CheckResult, worst_of
 
 __all__ = ["check_blf_quadratic_limit", "check_blf_rho_phi", "check_blf_barrier", "blf_checks"]
-
-IDENTITY_TOL = 1e-12
 
 
 def _v_numeric(value: Callable[..., Any], z: np.ndarray, mu: float) -> np.ndarray:
@@ -143,8 +141,11 @@ def check_blf_barrier(value: Callable[..., Any] = blf.blf_value, *, mus: tuple[f
         Vb = _v_numeric(value, zz, mu)
         asym = Vb * (1 - (zz / mu) ** 2) / (2 * mu * mu / np.pi ** 2)
         rel = abs(asym[-1] - 1.0)
-        m = min(1e-6 - rel, 0.0 if mono > 0 else mono, 0.0 if Vb[-1] > 1e6 * mu * mu else -1.0)
-        if m == 0.0:
+        if not mono > 0:  # not increasing: the negative increment is the margin
+            m = mono
+        elif not Vb[-1] > 1e6 * mu * mu:  # bounded near the barrier
+            m = -1.0
+        else:
             m = 1e-6 - rel
         rows.append({"mu": mu, "gaps": list(gaps), "V": Vb.tolist(), "V_times_gap_over_limit": asym.tolist(),
                      "min_increment": mono})

@@ -145,10 +145,9 @@ def constants(model: LyapunovModel, out: dict[str, np.ndarray], lam_max_Dx: floa
 
     ``lam_max_Dx`` default: the largest ``lambda_max(D_x)`` over the points of ``out``.
     """
-    from blocks.lyapunov import evaluate_at as _ev
     fs = model.fs
     i = 0 if index is None else index
-    c = _ev([fs.p], [fs.p0], {k: v for k, v in model.constants.items()})
+    c = evaluate_at([fs.p], [fs.p0], {k: v for k, v in model.constants.items()})
     k1 = tuple(float(v) for v in np.ravel(c["k1"]))
     lam_Kp = float(np.ravel(out["lam_min_Kp"])[i])
     lam = float(np.max(out["lam_max_Dx"])) if lam_max_Dx is None else float(lam_max_Dx)
@@ -171,8 +170,7 @@ def constants(model: LyapunovModel, out: dict[str, np.ndarray], lam_max_Dx: floa
 def _nu_per_point(model: LyapunovModel, out: dict[str, np.ndarray], paper: bool) -> np.ndarray:
     """nu at every point (the ideal weights may differ between points)."""
     fs = model.fs
-    from blocks.lyapunov import evaluate_at as _ev
-    c = _ev([fs.p], [fs.p0], {k: v for k, v in model.constants.items()})
+    c = evaluate_at([fs.p], [fs.p0], {k: v for k, v in model.constants.items()})
     n = np.asarray(out["V"]).size
     nu = np.zeros(n)
     for k in NETWORKS:

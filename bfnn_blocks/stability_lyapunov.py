@@ -44,14 +44,11 @@ are reported.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
-
-import numpy as np
+from typing import Any, Callable
 
 import casadi as ca
 
 from blocks.backend import CASADI
-from blocks.context import layout_of
 from blocks.lyapunov import time_derivative
 
 from . import arm_model, blf
@@ -63,10 +60,9 @@ NETWORKS = ("D", "C", "G")
 """The estimated quantities of (22), blocks ``est_D``, ``est_C``, ``est_G``."""
 
 TANH_CONSTANT = 0.2785
-"""``max_z (|z| - z tanh(z/eps)) / eps`` (= W(1/e)... numerically 0.27846): the tanh boundary layer costs
-``0.2785 eps K_r,ii`` per axis in the ultimate bound."""
-
-_MULTIPLIER = {"D": "alpha1dot", "C": "alpha1", "G": None}
+"""``max_z (|z| - z tanh(z/eps)) / eps = max_u (u - u tanh u) = 0.27846``: with ``tanh(z2/eps)`` in
+place of ``sgn(z2)`` the robust term is ``-Kr_ii |z2_i| + 0.2785 eps Kr_ii`` at worst per axis,
+which adds ``0.2785 eps sum_i Kr_ii`` to nu."""
 
 
 @dataclass
@@ -120,7 +116,7 @@ def _eig2(M: Any) -> tuple[Any, Any]:
     return m - r, m + r
 
 
-def build_lyapunov(diagram: Any) -> LyapunovModel:
+def build_lyapunov(diagram: Any, *, cartesian: Callable[..., Any] | None = None) -> LyapunovModel:
     """Build V1 (24) and the terms of (25)-(27) on ``diagram`` (a :func:`paper_diagram`).
 
     Parameters
@@ -128,6 +124,10 @@ def build_lyapunov(diagram: Any) -> LyapunovModel:
     diagram : blocks.Diagram
         Needs blocks ``arm``, ``imp``, ``blf``, ``ctrl`` and in BFNN mode ``est_D``, ``est_C``, ``est_G``
         wired as by :func:`bfnn_blocks.paper_diagram`.
+    cartesian : callable, optional
+        ``cartesian(xp, q, qdot, p) -> (D_x, C_x, G_x)``, the model that V1 and the hand-derived
+        terms use (default :func:`bfnn_blocks.arm_model.cartesian_dynamics`, the plant's own);
+        pass a deliberately wrong one to see the checks fail.
 
     Returns
     -------
@@ -147,7 +147,8 @@ def build_lyapunov(diagram: Any) -> LyapunovModel:
     xs = fs.state("arm")
     q, qd = xs[0:2], xs[2:4]
     link = {k: fs.param(f"arm.{k}") for k in TABLE_I}
-    Dx, Cx, Gx = (ca.SX(v) for v in arm_model.cartesian_dynamics(CASADI, q, qd, link))
+    cart = arm_model.cartesian_dynamics if cartesian is None else cartesian
+    Dx, Cx, Gx = (ca.SX(v) for v in cart(CASADI, q, qd, link))
 
     z1, z2 = fs.signal("blf.z1"), fs.signal("blf.z2")
     alpha1, alpha1dot = fs.signal("blf.alpha1"), fs.signal("blf.alpha1dot")

@@ -84,3 +84,21 @@ def test_bfnn_weight_error_decays_at_delta_gamma_not_at_the_papers_rate(bfnn_pap
     assert res["bound_28_corrected"].holds and res["bound_28_explicit"].holds
     assert not res["bound_28_paper"].holds
     assert not _by_name(bound_checks(L, out, c, gamma_override=2.0 * c.gamma))["bound_28_gamma_override"].holds
+
+
+def test_flipped_sign_in_C_breaks_the_skew_step_of_the_derivation():
+    """V1 and the hand-derived terms with C_x from a C of flipped sign: Dx_dot - 2 C_x is no longer
+    skew, so the step from the CasADi derivative to (25) fails; the BLF part does not involve C."""
+    from bfnn_blocks.stability_model import ARM
+
+    def flipped(xp, q, qd, p):
+        return -arm_model.coriolis_matrix(xp, q, qd, p)
+    L = build_lyapunov(paper_diagram(model="true"), cartesian=ARM.derived(coriolis=flipped).cartesian)
+    out = evaluate_points(L, sample_states(L, Q_AROUND, 40, seed=8))
+    res = _by_name(check_identities(L, out))
+    assert res["blf_part"].holds
+    assert not res["skew_term"].holds and res["skew_term"].details["max_relative_error"] > 1e-3
+    # with the library's model the same points pass
+    L0 = build_lyapunov(paper_diagram(model="true"))
+    assert _by_name(check_identities(L0, evaluate_points(L0, sample_states(L0, Q_AROUND, 40, seed=8))))[
+        "skew_term"].holds
