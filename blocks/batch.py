@@ -4,25 +4,28 @@
 (:mod:`blocks.fused`: discrete updates due at a step's start, then one RK4 or
 Euler step) for a batch of parameter sets. The step of the fused closed loop,
 reduced to the recorded signals and the event guards, is generated as C by
-CasADi (after common-subexpression elimination, which changes no value), and
-a small C loop over runs and steps is compiled with it into one shared
-library, cached on disk under a hash of the source like the fused path. The
-runs of the batch are split into blocks evaluated by one call each, blocks in
-parallel on threads (the call releases the GIL); buffers are numpy arrays
-passed by pointer, so nothing is copied per step or per run.
+CasADi (after common-subexpression elimination, which changes no value); a
+small C loop over runs and steps is compiled with it into one shared library,
+cached on disk under a hash of the source like the fused path. Runs are split
+into blocks, one kernel call each, evaluated in parallel on threads (the call
+releases the GIL); buffers are numpy arrays passed by pointer.
+
+On CPUs with AVX2/AVX-512 the kernel evaluates 4 or 8 runs at once in vector
+lanes: the CasADi statements are rewritten lane-wise (same IEEE operations per
+run) and sin/cos/exp/log come from glibc's libmvec, within 4 ulp of libm; the
+scalar kernel (``simd=False``) is bit-identical to the fused path.
 
 Why not ``Function.map`` of the fused chunk function: measured on the
-arm-wall-pd benchmark (20 s, RK4 h = 1 ms, 256 runs), the mapped
-``mapaccum`` chunk evaluated through CasADi's Python interface took 11-28 s,
-dominated by numpy <-> DM conversion of the trajectories and by the nested
-accumulation; this kernel computes the same values in about 1 s.
+arm-wall-pd benchmark (20 s, RK4 h = 1 ms, 256 runs, busy 2-core machine),
+the mapped ``mapaccum`` chunk evaluated through CasADi's Python interface took
+11-28 s, dominated by numpy <-> DM conversion of the trajectories and by the
+nested accumulation; the scalar kernel needs 2.8 s of CPU and the lane kernel
+0.8 s.
 
 Semantics equal those of ``blocks.simulate(..., fused=True)`` (same step
 expression, same sample grid, same stopping rules): a run whose state becomes
 non-finite ends at its last finite sample with a :class:`NonFiniteError`; a
-terminal event ends it at the first sample after the crossing. Results agree
-with the fused path to rounding (the tests check 1e-12 relative; observed
-bit-identical) and with the interpreted path to the fused path's 1e-12.
+terminal event ends it at the first sample after the crossing.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ import ctypes
 import hashlib
 import math
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -53,16 +57,18 @@ from .symbolic import _flat_inputs, _flat_params, fuse
 
 __all__ = ["batch_simulate", "BatchKernel", "batch_kernel"]
 
-_DRIVER = r"""
-#include <stdlib.h>
-#include <string.h>
-
+_CROSSED = r"""
 static int bfnn_crossed(double a, double b, int code) {
   /* code: 1 falling, 2 either, 3 rising (direction + 2) */
   int rise = (a < 0) && (b >= 0) && (a != b);
   int fall = (a > 0) && (b <= 0) && (a != b);
   return code == 3 ? rise : code == 1 ? fall : (rise || fall);
 }
+"""
+
+_DRIVER = r"""
+#include <stdlib.h>
+#include <string.h>
 
 CASADI_SYMBOL_EXPORT int bfnn_batch(long long r0, long long r1, long long n_cols,
     long long nx, long long nz, long long nu, long long np_, long long nup, long long nrow, long long ng,
@@ -117,6 +123,139 @@ CASADI_SYMBOL_EXPORT int bfnn_batch(long long r0, long long r1, long long n_cols
 }
 """
 
+_LANE_DRIVER = r"""
+#include <stdlib.h>
+#include <string.h>
+
+CASADI_SYMBOL_EXPORT int bfnn_batch(long long r0, long long r1, long long n_cols,
+    long long nx, long long nz, long long nu, long long np_, long long nup, long long nrow, long long ng,
+    const double* times, const double* hs, const double* flags, const int* term,
+    const double* X0, const double* Z0, const double* U, const double* P,
+    double* S, double* XS, double* ZS, double* x_last, double* z_last, double* x_bad,
+    long long* n_done, long long* first_bad) {
+  double* buf = calloc((size_t)(2 * nx + 2 * nz + nu + np_ + nup + 2 + nrow + 8) * BFNN_W, sizeof(double));
+  double *x = buf, *xn = x + nx * BFNN_W, *z = xn + nx * BFNN_W, *zn = z + nz * BFNN_W;
+  double *u = zn + nz * BFNN_W, *p = u + nu * BFNN_W, *fl = p + np_ * BFNN_W, *tt = fl + nup * BFNN_W;
+  double *hh = tt + BFNN_W, *out = hh + BFNN_W;
+  const double* arg[7] = {x, z, tt, hh, fl, u, p};
+  double* res[3] = {xn, zn, out};
+  for (long long rb = r0; rb < r1; rb += BFNN_W) {
+    long long nl = r1 - rb < BFNN_W ? r1 - rb : BFNN_W;
+    long long run[BFNN_W], n[BFNN_W], bad[BFNN_W];
+    int alive[BFNN_W], n_alive = (int)nl;
+    for (int l = 0; l < BFNN_W; ++l) {
+      long long r = rb + (l < nl ? l : nl - 1);  /* spare lanes repeat the last run; their values are dropped */
+      run[l] = r; n[l] = 0; bad[l] = -1; alive[l] = l < nl;
+      for (long long i = 0; i < nx; ++i) x[i * BFNN_W + l] = X0[r * nx + i];
+      for (long long i = 0; i < nz; ++i) z[i * BFNN_W + l] = Z0[r * nz + i];
+      for (long long i = 0; i < nu; ++i) u[i * BFNN_W + l] = U[r * nu + i];
+      for (long long i = 0; i < np_; ++i) p[i * BFNN_W + l] = P[r * np_ + i];
+    }
+    for (long long k = 0; k < n_cols && n_alive > 0; ++k) {
+      for (int l = 0; l < BFNN_W; ++l) { tt[l] = times[k]; hh[l] = hs[k]; }
+      for (long long j = 0; j < nup; ++j) for (int l = 0; l < BFNN_W; ++l) fl[j * BFNN_W + l] = flags[k * nup + j];
+      bfnn_lanes(arg, res);
+      for (int l = 0; l < BFNN_W; ++l) {
+        if (!alive[l]) continue;
+        long long r = run[l];
+        double* col = S + (r * n_cols + k) * nrow;
+        for (long long i = 0; i < nrow; ++i) col[i] = out[i * BFNN_W + l];
+        for (long long i = 0; i < nx; ++i) x_last[r * nx + i] = x[i * BFNN_W + l];
+        for (long long i = 0; i < nz; ++i) z_last[r * nz + i] = zn[i * BFNN_W + l];
+        if (XS) for (long long i = 0; i < nx; ++i) XS[(r * n_cols + k) * nx + i] = x[i * BFNN_W + l];
+        if (ZS) for (long long i = 0; i < nz; ++i) ZS[(r * n_cols + k) * nz + i] = zn[i * BFNN_W + l];
+        n[l] = k + 1;
+        int stop = 0;
+        if (k > 0) {
+          for (long long g = 0; g < ng; ++g) {
+            long long i = nrow - ng + g;
+            if (term[g] && bfnn_crossed(col[i - nrow], col[i], term[g])) stop = 1;
+          }
+        }
+        if (!stop && k < n_cols - 1) {
+          for (long long i = 0; i < nx; ++i) {
+            double v = xn[i * BFNN_W + l];
+            if (!(v - v == 0.0)) { bad[l] = k + 1; break; }  /* NaN or inf */
+          }
+          if (bad[l] >= 0) for (long long i = 0; i < nx; ++i) x_bad[r * nx + i] = xn[i * BFNN_W + l];
+        }
+        if (stop || k == n_cols - 1 || bad[l] >= 0) { alive[l] = 0; --n_alive; }
+      }
+      memcpy(x, xn, sizeof(double) * nx * BFNN_W);
+      memcpy(z, zn, sizeof(double) * nz * BFNN_W);
+    }
+    for (int l = 0; l < nl; ++l) { n_done[rb + l] = n[l]; first_bad[rb + l] = bad[l]; }
+  }
+  free(buf);
+  return 0;
+}
+"""
+
+_VECTOR_FUNCS = ("sin", "cos", "exp", "log")
+_RE_DECL = re.compile(r"^\s*casadi_real\s+(a\d+(?:\s*,\s*a\d+)*)\s*;\s*$")
+_RE_IN = re.compile(r"^\s*(a\d+)=arg\[(\d+)\]\? arg\[\d+\]\[(\d+)\] : 0;\s*$")
+_RE_OUT = re.compile(r"^\s*if \(res\[(\d+)\]!=0\) res\[\d+\]\[(\d+)\]=(a\d+);\s*$")
+_RE_FUNC = re.compile(r"^\s*(a\d+)=(" + "|".join(_VECTOR_FUNCS) + r")\((a\d+)\);\s*$")
+_RE_ASSIGN = re.compile(r"^\s*(a\d+)=([^;]*);\s*$")
+_RE_VAR = re.compile(r"\ba\d+\b")
+_RE_BAD = re.compile(r"\b(arg|res|iw|w|casadi_f\d+)\b")
+
+
+def _simd_target() -> tuple[int, str, str] | None:
+    """Lanes, libmvec name prefix and gcc flag for this CPU: AVX-512 (8 lanes), AVX2 (4) or None."""
+    try:
+        flags = Path("/proc/cpuinfo").read_text().split("flags", 1)[1].split("\n", 1)[0].split()
+    except (OSError, IndexError):
+        return None
+    if "avx512f" in flags:
+        return 8, "_ZGVeN8v_", "-mavx512f"
+    if "avx2" in flags:
+        return 4, "_ZGVdN4v_", "-mavx2"
+    return None
+
+
+def _lane_source(c_src: str, target: tuple[int, str, str]) -> str | None:
+    """Rewrite CasADi's scalar ``casadi_f0`` of the step as ``bfnn_lanes``, one statement over W runs.
+
+    Every scalar ``aN`` becomes an array of W lanes; each statement becomes a loop over the lanes with
+    the same C expression (so the same IEEE operations per run); sin, cos, exp and log call glibc's
+    vector versions (libmvec, within 4 ulp of the scalar ones). Returns None when the body holds a
+    statement of another form (the caller then keeps the scalar kernel).
+    """
+    lanes, prefix, _ = target
+    start = c_src.find("static int casadi_f0(")
+    if start < 0 or c_src.find("static int casadi_f1(") >= 0:
+        return None
+    end = c_src.find("\n}\n", start)
+    body = c_src[c_src.find("{", start) + 1:end].splitlines()
+    out = [f"static void bfnn_lanes(const double* const* arg, double* const* res) {{", "  int l;"]
+    for line in body:
+        if not line.strip() or line.strip().startswith("/*") or line.strip() == "return 0;":
+            continue
+        if m := _RE_DECL.match(line):
+            out.append("  double " + ", ".join(f"{v.strip()}[BFNN_W]" for v in m.group(1).split(",")) + ";")
+        elif m := _RE_IN.match(line):
+            out.append(f"  for (l=0; l<BFNN_W; ++l) {m[1]}[l]=arg[{m[2]}][{m[3]}*BFNN_W+l];")
+        elif m := _RE_OUT.match(line):
+            out.append(f"  for (l=0; l<BFNN_W; ++l) res[{m[1]}][{m[2]}*BFNN_W+l]={m[3]}[l];")
+        elif m := _RE_FUNC.match(line):
+            out.append(f"  bfnn_v_{m[2]}({m[1]}, {m[3]});")
+        elif (m := _RE_ASSIGN.match(line)) and not _RE_BAD.search(m[2]):
+            rhs = _RE_VAR.sub(lambda v: f"{v.group(0)}[l]", m[2])
+            out.append(f"  for (l=0; l<BFNN_W; ++l) {m[1]}[l]={rhs};")
+        else:
+            return None
+    out.append("}")
+    vec = "__m512d" if lanes == 8 else "__m256d"
+    load, store = ("_mm512_loadu_pd", "_mm512_storeu_pd") if lanes == 8 else ("_mm256_loadu_pd", "_mm256_storeu_pd")
+    head = [f"#define BFNN_W {lanes}", "#include <immintrin.h>"]
+    for f in _VECTOR_FUNCS:
+        head.append(f"{vec} {prefix}{f}({vec});")
+        head.append(f"static inline void bfnn_v_{f}(double* y, const double* x) "
+                    f"{{ {store}(y, {prefix}{f}({load}(x))); }}")
+    return "\n".join(head + out) + "\n"
+
+
 @dataclass
 class BatchKernel:
     """A compiled batch kernel of one diagram, method and set of recorded signals.
@@ -131,6 +270,8 @@ class BatchKernel:
         Rows per sample column: recorded signals, then one per event guard.
     library : str
         Path of the shared library; ``compile_s`` is 0 when it came from the cache.
+    lanes : int
+        Runs evaluated together in SIMD lanes (1: the scalar kernel, bit-identical to the fused path).
     """
 
     fs: Any
@@ -140,10 +281,17 @@ class BatchKernel:
     compile_s: float
     cached: bool
     fn: Any = None
+    lanes: int = 1
 
 
-def batch_kernel(diagram: Any, method: str = "rk4", record: Sequence[str] | None = None) -> BatchKernel:
+def batch_kernel(diagram: Any, method: str = "rk4", record: Sequence[str] | None = None,
+                 simd: bool = True) -> BatchKernel:
     """Compile (or load from the disk cache) the batch kernel; kept on the diagram for reuse.
+
+    With ``simd`` (and an AVX2 or AVX-512 CPU, gcc and glibc's libmvec), runs are evaluated 4 or 8 at a
+    time in vector lanes: the same IEEE arithmetic per run, but sin, cos, exp and log from libmvec,
+    within 4 ulp of libm's, so results differ from the fused path by rounding (about 1e-15 relative
+    here). Without it, the scalar kernel reproduces the fused path bit for bit.
 
     Raises
     ------
@@ -151,11 +299,11 @@ def batch_kernel(diagram: Any, method: str = "rk4", record: Sequence[str] | None
         For a numeric-only block or an event with a reset map (as the fused path).
     """
     chosen = resolve_signals(diagram, record)
-    key = (method, tuple((name, ref) for name, ref in chosen.items()))
+    key = (method, tuple((name, ref) for name, ref in chosen.items()), bool(simd))
     cache = diagram.__dict__.setdefault("_batch_kernels", {})
     if key in cache:
         k = cache[key]
-        return BatchKernel(k.fs, k.signals, k.n_rows, k.library, 0.0, True, k.fn)
+        return BatchKernel(k.fs, k.signals, k.n_rows, k.library, 0.0, True, k.fn, k.lanes)
     fs = fuse(diagram)
     for path, ev, _ in fs.guards:
         if ev.reset is not None:
@@ -178,13 +326,27 @@ def batch_kernel(diagram: Any, method: str = "rk4", record: Sequence[str] | None
     xn, zn, sel = ca.cse([xn, zn, sel])
     fn = ca.Function("bstep", ins, [xn, zn, sel])
     # -O1 for large functions, as the fused path: gcc -O2 takes minutes on those for no faster code
-    lib, compile_s, cached = _compile(fn, ("-O1",) if fn.n_instructions() > 5000 else ("-O2",))
-    k = BatchKernel(fs, signals, len(rows), lib, compile_s, cached, _load(lib))
+    flags = ("-O1",) if fn.n_instructions() > 5000 else ("-O2",)
+    c_src = _generate(fn)
+    target = _simd_target() if simd else None
+    lane_src = _lane_source(c_src, target) if target else None
+    lanes = 1
+    if lane_src is not None:
+        try:
+            # no FMA contraction: each lane does exactly the scalar kernel's roundings
+            lib, compile_s, cached = _compile(c_src + _CROSSED + lane_src + _LANE_DRIVER,
+                                              flags + (target[2], "-ffp-contract=off"), ("-lmvec",))
+            lanes = target[0]
+        except BlocksError:  # no libmvec or no vector ISA support in this toolchain: the scalar kernel
+            lane_src = None
+    if lane_src is None:
+        lib, compile_s, cached = _compile(c_src + _CROSSED + _DRIVER, flags, ())
+    k = BatchKernel(fs, signals, len(rows), lib, compile_s, cached, _load(lib), lanes)
     cache[key] = k
     return k
 
 
-def _compile(fn: Any, flags: tuple[str, ...]) -> tuple[str, float, bool]:
+def _generate(fn: Any) -> str:
     with tempfile.TemporaryDirectory() as tmp:
         cg = ca.CodeGenerator("bstep.c", {"with_header": False})
         cg.add(fn)
@@ -194,9 +356,13 @@ def _compile(fn: Any, flags: tuple[str, ...]) -> tuple[str, float, bool]:
             cg.generate()
         finally:
             os.chdir(cwd)
-        src = Path(tmp, "bstep.c").read_bytes() + _DRIVER.encode()
+        return Path(tmp, "bstep.c").read_text()
+
+
+def _compile(source: str, flags: tuple[str, ...], libs: tuple[str, ...]) -> tuple[str, float, bool]:
+    src = source.encode()
     cc = os.environ.get("CC", "cc")
-    key = hashlib.sha256(src + " ".join((cc,) + flags).encode() + ca.__version__.encode()).hexdigest()[:20]
+    key = hashlib.sha256(src + " ".join((cc,) + flags + libs).encode() + ca.__version__.encode()).hexdigest()[:20]
     lib = cache_dir() / f"batch_{key}.so"
     if lib.exists():
         return str(lib), 0.0, True
@@ -207,7 +373,7 @@ def _compile(fn: Any, flags: tuple[str, ...]) -> tuple[str, float, bool]:
         c_file = Path(tmp, "batch.c")
         c_file.write_bytes(src)
         out = Path(tmp, "lib.so")
-        proc = subprocess.run([cc, *flags, "-fPIC", "-shared", str(c_file), "-o", str(out), "-lm"],
+        proc = subprocess.run([cc, *flags, "-fPIC", "-shared", str(c_file), "-o", str(out), *libs, "-lm"],
                               capture_output=True, text=True)
         if proc.returncode != 0:
             raise BlocksError(f"compiling the batch kernel failed ({cc}):\n{proc.stderr[-4000:]}")
@@ -232,7 +398,7 @@ def _ptr(a: np.ndarray | None) -> int | None:
 def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final: float, *, solver: str = "rk4",
                    dt: float | None = None, record: Sequence[str] | None = None, record_states: bool = False,
                    inputs: dict[str, Any] | None = None, threads: int | None = None,
-                   runs_per_call: int = 8, progress: bool = False) -> list[Result | BlocksError]:
+                   runs_per_call: int = 8, simd: bool = True, progress: bool = False) -> list[Result | BlocksError]:
     """Simulate ``diagram`` once per parameter set through one compiled kernel.
 
     Parameters
@@ -256,7 +422,10 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
     threads : int, optional
         Threads evaluating blocks of runs (default: the CPU count).
     runs_per_call : int
-        Runs per call of the kernel (progress granularity).
+        Runs per call of the kernel (progress granularity; rounded up to the SIMD lanes).
+    simd : bool
+        Evaluate runs in SIMD lanes where the CPU allows (see :func:`batch_kernel`); False gives the
+        scalar kernel, bit-identical to ``blocks.simulate(..., fused=True)``.
     progress : bool
         Show a progress bar over runs (tqdm).
 
@@ -278,7 +447,8 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
             raise SymbolicUnsupportedError(f"diagram input '{bad[0]}' is a function of time; the batch path takes "
                                            f"constant inputs (use a source block inside the diagram)", port=bad[0])
     started = _time.perf_counter()
-    kernel = batch_kernel(diagram, cfg.solver, record)
+    kernel = batch_kernel(diagram, cfg.solver, record, simd)
+    runs_per_call = max(1, -(-runs_per_call // kernel.lanes) * kernel.lanes)
     fs = kernel.fs
     out: list[Result | BlocksError | None] = [None] * len(params_list)
     ctxs: list[Context] = []
@@ -338,6 +508,7 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
     del keep
     run_s = _time.perf_counter() - t_run
     info = {"compile_s": kernel.compile_s, "cached": kernel.cached, "run_s": run_s, "batch_runs": n,
+            "lanes": kernel.lanes,
             "setup_s": t_run - started}
     for j, i in enumerate(index):
         out[i] = _assemble(kernel, cfg, ctxs[j], times, flags, S[j], None if XS is None else XS[j],

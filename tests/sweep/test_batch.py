@@ -1,4 +1,7 @@
-"""blocks.batch: the batch kernel reproduces blocks.simulate(..., fused=True) run by run, bit for bit.
+"""blocks.batch: the batch kernel reproduces blocks.simulate(..., fused=True) run by run.
+
+The scalar kernel (simd=False) bit for bit; the SIMD kernel (runs in vector lanes) bit for bit where the
+step uses no sin/cos/exp/log, and to rounding (libmvec, within 4 ulp) where it does.
 
 Checked on diagrams that exercise each rule of the fused path: periodic updates on the step grid,
 a terminal event (with and without an error) ending some runs of the batch at different times,
@@ -36,7 +39,8 @@ def test_arm_batch_is_bit_identical_to_the_fused_path():
     d = M.arm_factory()
     ks = [150.0, 2500.0, 9000.0]
     out = batch_simulate(d, [{"wall.k_w": k} for k in ks], 1.5, dt=1e-3, record=["arm.x", "wall.f"],
-                         record_states=True, threads=2, runs_per_call=1)
+                         record_states=True, threads=2, runs_per_call=1, simd=False)
+    assert out[0].stats["lanes"] == 1
     for k, res in zip(ks, out):
         ref = blocks.simulate(d, 1.5, dt=1e-3, fused=True, params={"wall.k_w": k}, record=["arm.x", "wall.f"],
                               record_states=True)
@@ -47,14 +51,28 @@ def test_arm_batch_is_bit_identical_to_the_fused_path():
         np.testing.assert_allclose(res["arm.x"], eng["arm.x"], rtol=0, atol=1e-12)
 
 
+def test_simd_lanes_agree_with_the_scalar_kernel_to_rounding():
+    d = M.arm_factory()
+    runs = [{"wall.k_w": k} for k in np.geomspace(100.0, 1e4, 11)]  # 11: a last, partly filled lane block
+    scalar = batch_simulate(d, runs, 2.5, dt=1e-3, record=["arm.x", "wall.f"], simd=False)
+    lanes = batch_simulate(d, runs, 2.5, dt=1e-3, record=["arm.x", "wall.f"], runs_per_call=3)
+    if lanes[0].stats["lanes"] == 1:
+        pytest.skip("no AVX2/AVX-512 with libmvec here: the SIMD kernel fell back to the scalar one")
+    for a, b in zip(scalar, lanes):
+        assert len(a.t) == len(b.t) and a.params == b.params
+        np.testing.assert_allclose(b["arm.x"], a["arm.x"], rtol=0, atol=1e-13)
+        np.testing.assert_allclose(b["wall.f"], a["wall.f"], rtol=1e-12, atol=1e-10)
+
+
+@pytest.mark.parametrize("simd", [False, True])
 @pytest.mark.parametrize("error", [None, "threshold crossed"])
-def test_updates_terminal_events_and_off_grid_end(error):
+def test_updates_terminal_events_and_off_grid_end(error, simd):
     d = M.sampled_diagram(error)
     # c = 10 is never reached; c = 0.9, 0.6 are reached at different times: those runs stop early
     runs = [{"lag.a": 1.0, "lag.c": 10.0}, {"lag.a": 1.0, "lag.c": 0.9}, {"lag.a": 2.0, "lag.c": 0.3},
             {"lag.a": -2.0}, {"lag.a": 0.5, "lag.c": 0.6}]
     t_final = 3.0037  # not a multiple of dt: a last short step, as in the fused path
-    out = batch_simulate(d, runs, t_final, dt=1e-2, record=["lag.y", "lag.ys"])
+    out = batch_simulate(d, runs, t_final, dt=1e-2, record=["lag.y", "lag.ys"], simd=simd)
     assert isinstance(out[3], ParameterError)
     for params, res in zip(runs, out):
         if "lag.c" not in params:
@@ -79,6 +97,7 @@ def test_updates_terminal_events_and_off_grid_end(error):
 
 def test_diverging_run_ends_at_its_last_finite_sample():
     d = M.lag_diagram()
+    # lanes: the lag's step has no transcendental function, so SIMD lanes are bit-identical too
     out = batch_simulate(d, [{"lag.a": 1e5}, {"lag.a": 1.0}], 1.0, dt=1e-2, record=["lag.y"])
     assert isinstance(out[0], NonFiniteError) and out[0].block == "lag"
     with pytest.raises(NonFiniteError) as info:
