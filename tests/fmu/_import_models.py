@@ -6,8 +6,9 @@
 * :func:`build_pythonfmu_cs2` -- a Python-backed FMI 2.0 co-simulation FMU from pythonfmu
   (exact exponential step of a first-order lag).
 * :func:`build_casadi_me3` -- a native FMI 3.0 model-exchange FMU from ``casadi.DaeBuilder``.
-* :func:`lag_model` -- a :class:`fmu.SymbolicModel` for the project's own exporter (FMI 2/3 CS).
-* :func:`broken_fmus` -- zip files with one defect each (for the typed errors).
+* :func:`build_c_cs3` -- a hand-written FMI 3.0 co-simulation FMU with array variables
+  (``<Dimension>``), compiled with gcc.
+* :func:`build_exported_arm` -- the export tests' two-link arm through :func:`fmu.export_fmu` (FMI 2/3 CS).
 """
 
 from __future__ import annotations
@@ -409,6 +410,174 @@ def build_casadi_me3(out_dir: Path) -> Path:
     return _zip_dir(root, out_dir / "lagme.fmu")
 
 
+C3_SOURCE = r"""/* A small hand-written FMI 3.0 co-simulation FMU with array variables (test model of the FMU importer).
+ * x' = -a .* x + b u (u held over a step; each doStep is exact), y = x; u, y, a, x0 have <Dimension start="3"/>. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include "fmi3Functions.h"
+
+#define N 3
+typedef struct { double u[N], x[N], a[N], x0[N], b, time; } State;
+typedef struct { State st; fmi3LogMessageCallback log; fmi3InstanceEnvironment env; } Comp;
+static const State S0 = {{0, 0, 0}, {0, 0, 0}, {1, 2, 3}, {0.5, -0.5, 1}, 1.0, 0.0};
+
+static double *var(Comp *c, fmi3ValueReference vr, size_t *n) {
+    *n = N;
+    switch (vr) {
+    case 1: return c->st.u;
+    case 2: return c->st.x;
+    case 3: return c->st.a;
+    case 4: return c->st.x0;
+    case 5: *n = 1; return &c->st.b;
+    case 0: *n = 1; return &c->st.time;
+    default: return NULL;
+    }
+}
+
+const char *fmi3GetVersion(void) { return fmi3Version; }
+fmi3Status fmi3SetDebugLogging(fmi3Instance i, fmi3Boolean on, size_t n, const fmi3String c[]) { return fmi3OK; }
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3String res, fmi3Boolean visible,
+    fmi3Boolean logging, fmi3Boolean eventMode, fmi3Boolean early, const fmi3ValueReference req[], size_t nreq,
+    fmi3InstanceEnvironment env, fmi3LogMessageCallback log, fmi3IntermediateUpdateCallback upd) {
+    Comp *c = (Comp *)calloc(1, sizeof(Comp));
+    if (!c) return NULL;
+    c->st = S0;
+    c->log = log;
+    c->env = env;
+    return c;
+}
+void fmi3FreeInstance(fmi3Instance i) { free(i); }
+fmi3Status fmi3EnterInitializationMode(fmi3Instance i, fmi3Boolean tolDef, fmi3Float64 tol, fmi3Float64 t0,
+                                       fmi3Boolean stopDef, fmi3Float64 t1) {
+    ((Comp *)i)->st.time = t0;
+    return fmi3OK;
+}
+fmi3Status fmi3ExitInitializationMode(fmi3Instance i) {
+    Comp *c = (Comp *)i;
+    for (int k = 0; k < N; k++) {
+        if (!(c->st.a[k] > 0)) {
+            if (c->log) c->log(c->env, fmi3Error, "logStatusError", "every element of a must be > 0");
+            return fmi3Error;
+        }
+    }
+    memcpy(c->st.x, c->st.x0, sizeof(c->st.x));
+    return fmi3OK;
+}
+fmi3Status fmi3Terminate(fmi3Instance i) { return fmi3OK; }
+fmi3Status fmi3Reset(fmi3Instance i) { ((Comp *)i)->st = S0; return fmi3OK; }
+fmi3Status fmi3GetFloat64(fmi3Instance i, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 v[], size_t nv) {
+    size_t k = 0, n;
+    for (size_t j = 0; j < nvr; j++) {
+        double *p = var((Comp *)i, vr[j], &n);
+        if (!p || k + n > nv) return fmi3Error;
+        memcpy(v + k, p, n * sizeof(double));
+        k += n;
+    }
+    return fmi3OK;
+}
+fmi3Status fmi3SetFloat64(fmi3Instance i, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 v[], size_t nv) {
+    size_t k = 0, n;
+    for (size_t j = 0; j < nvr; j++) {
+        double *p = var((Comp *)i, vr[j], &n);
+        if (!p || vr[j] == 0 || k + n > nv) return fmi3Error;
+        memcpy(p, v + k, n * sizeof(double));
+        k += n;
+    }
+    return fmi3OK;
+}
+fmi3Status fmi3DoStep(fmi3Instance i, fmi3Float64 t, fmi3Float64 h, fmi3Boolean noSet, fmi3Boolean *event,
+                      fmi3Boolean *term, fmi3Boolean *early, fmi3Float64 *last) {
+    State *s = &((Comp *)i)->st;
+    for (int k = 0; k < N; k++) {
+        double e = exp(-s->a[k] * h);
+        s->x[k] = e * s->x[k] + (1.0 - e) * s->b * s->u[k] / s->a[k];
+    }
+    s->time = t + h;
+    *event = fmi3False;
+    *term = fmi3False;
+    *early = fmi3False;
+    *last = t + h;
+    return fmi3OK;
+}
+fmi3Status fmi3GetFMUState(fmi3Instance i, fmi3FMUState *st) {
+    State *p = (State *)malloc(sizeof(State));
+    if (!p) return fmi3Error;
+    *p = ((Comp *)i)->st;
+    *st = p;
+    return fmi3OK;
+}
+fmi3Status fmi3SetFMUState(fmi3Instance i, fmi3FMUState st) { ((Comp *)i)->st = *(State *)st; return fmi3OK; }
+fmi3Status fmi3FreeFMUState(fmi3Instance i, fmi3FMUState *st) { free(*st); *st = NULL; return fmi3OK; }
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance i, fmi3FMUState st, size_t *size) { *size = sizeof(State); return fmi3OK; }
+fmi3Status fmi3SerializeFMUState(fmi3Instance i, fmi3FMUState st, fmi3Byte b[], size_t size) {
+    if (size != sizeof(State)) return fmi3Error;
+    memcpy(b, st, size);
+    return fmi3OK;
+}
+fmi3Status fmi3DeserializeFMUState(fmi3Instance i, const fmi3Byte b[], size_t size, fmi3FMUState *st) {
+    if (size != sizeof(State)) return fmi3Error;
+    State *p = (State *)malloc(sizeof(State));
+    if (!p) return fmi3Error;
+    memcpy(p, b, size);
+    *st = p;
+    return fmi3OK;
+}
+"""
+
+_C3_DONE = {"fmi3GetVersion", "fmi3SetDebugLogging", "fmi3InstantiateCoSimulation", "fmi3FreeInstance",
+            "fmi3EnterInitializationMode", "fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset",
+            "fmi3GetFloat64", "fmi3SetFloat64", "fmi3DoStep", "fmi3GetFMUState", "fmi3SetFMUState",
+            "fmi3FreeFMUState", "fmi3SerializedFMUStateSize", "fmi3SerializeFMUState", "fmi3DeserializeFMUState"}
+
+_VEC3_XML = """<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="vec3" instantiationToken="{vec3-test-token}"
+    generationTool="bfnn-cosim tests" variableNamingConvention="structured">
+  <CoSimulation modelIdentifier="vec3" canGetAndSetFMUState="true" canSerializeFMUState="true"
+      canHandleVariableCommunicationStepSize="true"/>
+  <DefaultExperiment startTime="0" stopTime="1" stepSize="0.05"/>
+  <ModelVariables>
+    <Float64 name="time" valueReference="0" causality="independent" variability="continuous"/>
+    <Float64 name="u" valueReference="1" causality="input" variability="continuous" start="0 0 0"><Dimension start="3"/></Float64>
+    <Float64 name="y" valueReference="2" causality="output" variability="continuous" initial="calculated"><Dimension start="3"/></Float64>
+    <Float64 name="a" valueReference="3" causality="parameter" variability="tunable" start="1 2 3"><Dimension start="3"/></Float64>
+    <Float64 name="x0" valueReference="4" causality="parameter" variability="fixed" start="0.5 -0.5 1"><Dimension start="3"/></Float64>
+    <Float64 name="b" valueReference="5" causality="parameter" variability="tunable" start="1"/>
+  </ModelVariables>
+  <ModelStructure>
+    <Output valueReference="2" dependencies=""/>
+    <InitialUnknown valueReference="2" dependencies="4"/>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def build_c_cs3(out_dir: Path) -> Path:
+    """Compile the hand-written FMI 3.0 CS model with array variables into ``out_dir/vec3.fmu``.
+
+    FMPy loads every ``fmi3*`` function, so the ones the model does not support are generated
+    from FMPy's ``fmi3FunctionTypes.h`` as stubs returning ``fmi3Error`` (or no instance).
+    """
+    import re
+
+    out_dir = Path(out_dir)
+    root = out_dir / "vec3_src"
+    (root / "binaries" / "x86_64-linux").mkdir(parents=True, exist_ok=True)
+    (root / "sources").mkdir(exist_ok=True)
+    (root / "modelDescription.xml").write_text(_VEC3_XML)
+    names = re.findall(r"typedef [A-Za-z0-9_ *]*?(fmi3[A-Za-z0-9]*)TYPE", (FMPY_HEADERS / "fmi3FunctionTypes.h").read_text())
+    stubs = ["/* FMI 3 functions this test FMU does not support */"]
+    for n in names:
+        if n not in _C3_DONE:
+            stubs.append(f"void *{n}() {{ return 0; }}" if n.startswith("fmi3Instantiate") else f"int {n}() {{ return 3; }}")
+    (root / "sources" / "vec3.c").write_text(C3_SOURCE)
+    (root / "sources" / "stubs.c").write_text("\n".join(stubs) + "\n")
+    cmd = ["gcc", "-O2", "-fPIC", "-shared", "-I", str(FMPY_HEADERS), str(root / "sources" / "vec3.c"),
+           str(root / "sources" / "stubs.c"), "-o", str(root / "binaries" / "x86_64-linux" / "vec3.so"), "-lm"]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    return _zip_dir(root, out_dir / "vec3.fmu")
+
+
 def build_exported_arm(out_dir: Path, fmi_version: int) -> Path:
     """The two-link arm test model of the export tests, exported by :func:`fmu.export_fmu` (RK4, step 1e-3)."""
     import _models
@@ -426,6 +595,7 @@ _BUILDERS = {
     "lagme3": build_casadi_me3,
     "arm2": lambda d: build_exported_arm(d, 2),
     "arm3": lambda d: build_exported_arm(d, 3),
+    "vec3": build_c_cs3,
 }
 _CACHE: dict[str, Path] = {}
 
@@ -446,6 +616,6 @@ class FMUFactory:
 
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory) -> FMUFactory:
-    """Test FMUs by key ("bb", "sq", "pylag", "lagme3", "arm2", "arm3"), each built once per session
+    """Test FMUs by key ("bb", "sq", "pylag", "lagme3", "arm2", "arm3", "vec3"), each built once per session
     (import this fixture into a test module: ``from _import_models import fmus``)."""
     return FMUFactory(tmp_path_factory.mktemp("import_fmus"))

@@ -166,3 +166,53 @@ def test_output_selection_and_start_values(fmus):
     ctx = d.create_context()
     # initial outputs are read after initialization: with q = (0, -0.2), tip.x = l1 + l2 cos(-0.2)
     assert abs(ctx.discrete_state("arm")[0] - (0.5 + 0.4 * np.cos(-0.2))) <= 1e-14
+
+
+def test_fmi3_array_variables_become_shaped_ports_and_parameters(fmus):
+    """FMI 3 <Dimension> arrays: u, y of shape (3,), parameter a of shape (3,); == simulate_fmu and exact steps."""
+    v = FMUBlock(fmus["vec3"], name="v")
+    assert v.fmi_major == 3 and v.step == 0.05
+    assert v.input_ports["u"].shape == (3,) and v.output_ports["y"].shape == (3,)
+    assert v.parameters["a"].shape == (3,) and np.array_equal(v.parameters["a"].default, [1.0, 2.0, 3.0])
+    assert np.array_equal(v.parameters["x0"].default, [0.5, -0.5, 1.0])
+    b = blocks.DiagramBuilder(name="d")
+    b.add(v)
+    b.export_input("v.u", name="u")
+    d = b.build()
+    f = lambda t: np.array([np.sin(t), 1.0, np.cos(2 * t)])  # noqa: E731
+    a = np.array([0.5, 4.0, 1.5])
+    res = blocks.simulate(d, 1.0, dt=0.05, inputs={"u": f}, record=["v.y"], params={"v.b": 2.0, "v.a": a})
+    ts = np.arange(21) * 0.05
+    inp = np.zeros(len(ts), dtype=[("time", float), ("u", float, (3,))])
+    inp["time"], inp["u"] = ts, [f(t) for t in ts]
+    ref = simulate_fmu(fmus["vec3"], stop_time=1.0, output_interval=0.05, input=inp,
+                       start_values={"b": 2.0, "a": a})
+    assert res["v.y"].shape == (21, 3)
+    assert np.max(np.abs(res["v.y"][:-1] - ref["y"][1:])) <= 1e-12
+    x, h = np.array([0.5, -0.5, 1.0]), 0.05
+    for k in range(21):
+        x = np.exp(-a * h) * x + (1 - np.exp(-a * h)) * 2.0 * f(k * h) / a
+        assert np.max(np.abs(res["v.y"][k] - x)) <= 1e-13
+
+
+def test_fmi3_state_save_restore_and_logged_error(fmus):
+    """FMI 3 FMU state continues a run; a rejected parameter shows the FMU's own log line."""
+    from fmu.import_errors import FMUCallError
+
+    v = FMUBlock(fmus["vec3"], name="v")
+    b = blocks.DiagramBuilder(name="d")
+    b.add(v)
+    b.add(L.Constant(np.array([1.0, -1.0, 0.5]), name="c"))
+    b.connect("c.y", "v.u")
+    d = b.build()
+    full = blocks.simulate(d, 1.0, dt=0.05, record=["v.y"])
+    part = blocks.simulate(d, 0.5, dt=0.05, record=["v.y"])
+    saved = v.get_state()
+    blocks.simulate(d, 0.3, dt=0.05)
+    v.set_state(saved)
+    cont = blocks.simulate(d, 1.0, dt=0.05, record=["v.y"], context=part.context)
+    assert np.max(np.abs(cont["v.y"] - full["v.y"][10:])) <= 1e-15
+    with pytest.raises(FMUCallError) as info:
+        blocks.simulate(d, 1.0, dt=0.05, params={"v.a": [1.0, 0.0, 2.0]})
+    assert info.value.function == "fmi3ExitInitializationMode"
+    assert any("every element of a must be > 0" in line for line in info.value.log)
