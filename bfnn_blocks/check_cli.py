@@ -1,7 +1,8 @@
 """``bfnn check``: the stability claims of Section III checked symbolically and along trajectories.
 
 Prints a readable report (each claim HOLDS / FAILS with its kind, worst
-margin and where) and writes ``DIR/stability.json``. The exit code is 1 only
+margin and where) and writes ``DIR/stability.json`` and a Markdown table
+``DIR/stability_summary.md``. The exit code is 1 only
 if a ``property`` fails (a property that must hold for a correct model and
 implementation); a claim of the paper that fails is reported, not an error.
 Without ``--K1/--Kp/--Kr`` two gain sets are checked: the paper's and the
@@ -38,7 +39,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the checks, print the report, write ``stability.json``; 1 if a property fails, else 0."""
+    """Run the checks, print the report, write ``stability.json`` and ``stability_summary.md``.
+
+    Returns 1 if a ``property`` fails, 2 on bad options, else 0.
+    """
     for name in ("t_final", "dt"):
         v = getattr(args, name)
         if not v > 0:
@@ -59,5 +63,7 @@ def run(args: argparse.Namespace) -> int:
                                   n_points=args.points, seed=args.seed, progress=progress)
     print(report.format())
     path = report.write_json(Path(args.out) / "stability.json")
-    print(f"wrote {path} ({time.perf_counter() - t0:.1f} s)")
+    md = Path(args.out) / "stability_summary.md"
+    md.write_text(report.markdown_summary() + "\n")
+    print(f"wrote {path} and {md} ({time.perf_counter() - t0:.1f} s)")
     return report.exit_code

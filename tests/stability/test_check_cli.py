@@ -31,6 +31,8 @@ def test_check_true_model_custom_gains(tmp_path, capsys):
     assert case["constants"]["paper"]["gamma"] == pytest.approx(80.0)
     failing = {c["name"] for c in case["checks"] if not c["holds"]}
     assert "bound_28_paper" in failing and "bound_28_corrected" not in failing
+    md = (tmp_path / "stability_summary.md").read_text()
+    assert "| custom (Kp = 1000) | true | 80 / 40 |" in md and "0 failed properties" in md
 
 
 def test_exit_code_is_one_when_a_property_fails(tmp_path, monkeypatch, capsys):
