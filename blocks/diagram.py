@@ -80,6 +80,13 @@ class Diagram:
             ft = tuple(flat.exported_feedthrough(n))
             self._outputs[n] = OutputPort(self, n, port.shape, None, ft)  # type: ignore[arg-type]
 
+    def __getstate__(self) -> dict:
+        # compiled and symbolic caches hold CasADi objects; they are rebuilt on demand after unpickling
+        state = dict(self.__dict__)
+        for key in ("_fused_cache", "_compiled"):
+            state.pop(key, None)
+        return state
+
     # -- block-like interface --------------------------------------------------
     @property
     def input_ports(self) -> dict[str, InputPort]:

@@ -50,7 +50,8 @@ class Evaluator:
         The latest value of every output port, indexed as :attr:`port_index`.
     """
 
-    def __init__(self, diagram: Any, context: Context, inputs: dict[str, Any] | None = None) -> None:
+    def __init__(self, diagram: Any, context: Context, inputs: dict[str, Any] | None = None,
+                 record: set[tuple[str, str]] | None = None) -> None:
         self.diagram = diagram
         flat = diagram.flat
         lay = layout_of(diagram)
@@ -112,6 +113,26 @@ class Evaluator:
                 if src is not None:
                     stack.append(src)
         self.needed = needed
+        # a full evaluation (recording, guards, updates) adds what is recorded and what events and
+        # updates read; outputs nobody reads are never computed
+        if record is None:
+            self.observed = set(flat.order)
+        else:
+            seeds = list(record)
+            for path, block in flat.leaves.items():
+                if block.events or block.periodic_updates:
+                    seeds += [flat.sources[(path, n)] for n in block.input_ports if (path, n) in flat.sources]
+            observed = set(needed)
+            while seeds:
+                ref = seeds.pop()
+                if ref in observed:
+                    continue
+                observed.add(ref)
+                for name in flat.leaves[ref[0]].input_ports:
+                    src = flat.sources.get((ref[0], name))
+                    if src is not None:
+                        seeds.append(src)
+            self.observed = observed
 
         self._ext_inputs = []
         for name in diagram.input_ports:
@@ -160,7 +181,7 @@ class Evaluator:
         consumers: dict[tuple[str, str], list[tuple[str, str]]] = {}
         for dst, src in flat.sources.items():
             consumers.setdefault(src, []).append(dst)
-        outs = [r for r in flat.order if all_outputs or r in self.needed]
+        outs = [r for r in flat.order if (r in self.observed if all_outputs else r in self.needed)]
         for kind, path, name in plan_calls(flat, outs, list(lay.x_slots), all_blocks=all_outputs):
             block = flat.leaves[path]
             cname = names[path]
@@ -217,16 +238,24 @@ class Evaluator:
                 due.append(k)
         return due
 
-    def apply_updates(self, indices: list[int]) -> None:
-        """Compute every due update from the present values, then write them all (Drake semantics)."""
+    def apply_updates(self, indices: list[int]) -> bool:
+        """Compute every due update from the present values, then write them all (Drake semantics).
+
+        Returns True if the discrete state changed (outputs must then be recomputed).
+        """
         new = []
         for k in indices:
             path, up = self.update_list[k]
             new.append((path, up.update(self.ctxs[path])))
         lay = self.layout
+        changed = False
         for path, value in new:
             s = lay.z_slots[path]
-            self.Z[s.start:s.stop] = np.asarray(value, dtype=float).ravel()
+            value = np.asarray(value, dtype=float).ravel()
+            if not changed and not np.array_equal(self.Z[s.start:s.stop], value):
+                changed = True
+            self.Z[s.start:s.stop] = value
+        return changed
 
     def apply_reset(self, k: int) -> None:
         """Apply the reset map of event ``k`` to the buffers."""

@@ -138,8 +138,8 @@ class _Run:
         self.t0 = float(ctx.t)
         self.t_final = t_final
         self.cfg = cfg
-        self.ev = Evaluator(diagram, ctx, inputs)
         self.signals = resolve_signals(diagram, record)
+        self.ev = Evaluator(diagram, ctx, inputs, record=set(self.signals.values()))
         span = t_final - self.t0
         if cfg.fixed_step:
             step = cfg.record_dt or cfg.dt
@@ -171,7 +171,7 @@ class _Run:
         return best
 
     def do_updates(self, t: float) -> bool:
-        """Apply the updates due at ``t`` (outputs must be current); True if any ran."""
+        """Apply the updates due at ``t`` (outputs must be current); True if the discrete state changed."""
         if abs(t - self.ctx.updates_done_at) <= self.tol:  # a continued run: z already holds them
             for k, (_, up) in enumerate(self.ev.update_list):
                 self.hit_counters[k] = int(math.floor((t - up.offset) / up.period + 1e-9)) + 1
@@ -189,9 +189,10 @@ class _Run:
                     due.append(k)
                     self.hit_counters[k] += 1
         if due:
-            self.ev.apply_updates(due)
+            changed = self.ev.apply_updates(due)
             self.updates_done_at = t
-        return bool(due)
+            return changed
+        return False
 
     def fire(self, t: float, k: int, direction: int) -> None:
         """Record event ``k`` at ``t``; apply its reset; raise _Stop if terminal."""
