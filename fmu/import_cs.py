@@ -132,9 +132,12 @@ class CoSimulationFMUBlock(FMUBlock):
         if fresh and abs(self._t_fmu - t_next) <= tol:
             return np.array(ctx.z, dtype=float, copy=True)  # this step was taken at the end of the previous run
         if abs(self._t_fmu - t) > tol:
+            why = ("a co-simulation FMU cannot go back in time: restore an earlier state with set_state()"
+                   if self._t_fmu > t else
+                   f"the run started off the communication grid: start at a multiple of h = {h:g} s")
             raise FMUImportError(f"block '{self.name}': the FMU is at t = {self._t_fmu:.9g} s but the diagram "
-                                 f"asks for a step from t = {t:.9g} s; a co-simulation FMU cannot go back in "
-                                 f"time without set_state().", path=self.archive.path, block=self.name)
+                                 f"asks for a step from t = {t:.9g} s; {why}.", path=self.archive.path,
+                                 block=self.name)
         inst = self._inst
         fmu = inst.fmu
         for name in self._input_names:

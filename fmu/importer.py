@@ -98,6 +98,16 @@ class FMUBlock(Block):
         A typed subclass for every defect of the file (see :mod:`fmu.import_errors`).
     UnknownVariableError
         A name in ``parameters``, ``outputs`` or ``start_values`` is not in the FMU.
+
+    Examples
+    --------
+    >>> plant = fmu.FMUBlock("arm.fmu", name="arm", step=1e-3)       # doctest: +SKIP
+    >>> b = blocks.DiagramBuilder(name="loop")                        # doctest: +SKIP
+    >>> b.add(plant); b.add(controller)                               # doctest: +SKIP
+    >>> b.connect("ctrl.tau", "arm.tau"); b.connect("arm.q", "ctrl.q")  # doctest: +SKIP
+    >>> res = blocks.simulate(b.build(), 2.0, dt=1e-3, params={"arm.m1": 1.5})  # doctest: +SKIP
+    >>> s = plant.get_state(); ctx = res.context                      # doctest: +SKIP
+    >>> plant.set_state(s); blocks.simulate(d, 4.0, context=ctx)      # doctest: +SKIP  (continues)
     """
 
     symbolic = False

@@ -146,7 +146,13 @@ fmi2Status fmi2SetReal(fmi2Component cc, const fmi2ValueReference vr[], size_t n
     }
     return fmi2OK;
 }
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) { return n ? fmi2Error : fmi2OK; }
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
+    for (size_t i = 0; i < n; i++) {  /* Integer 0: the number of events so far */
+        if (vr[i] != 0) return fmi2Error;
+        v[i] = ((Comp *)c)->st.n_events;
+    }
+    return fmi2OK;
+}
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) { return n ? fmi2Error : fmi2OK; }
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) { return n ? fmi2Error : fmi2OK; }
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) { return n ? fmi2Error : fmi2OK; }
@@ -271,11 +277,12 @@ _BB_XML = """<?xml version="1.0" encoding="UTF-8"?>
     <ScalarVariable name="g" valueReference="4" causality="parameter" variability="fixed" initial="exact"><Real start="9.81"/></ScalarVariable>
     <ScalarVariable name="e" valueReference="5" causality="parameter" variability="tunable" initial="exact"><Real start="0.8"/></ScalarVariable>
     <ScalarVariable name="h0" valueReference="6" causality="parameter" variability="fixed" initial="exact"><Real start="1"/></ScalarVariable>
+    <ScalarVariable name="bounces" valueReference="0" causality="output" variability="discrete" initial="calculated"><Integer/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
-    <Outputs><Unknown index="1" dependencies="1"/><Unknown index="3" dependencies="3"/></Outputs>
+    <Outputs><Unknown index="1" dependencies="1"/><Unknown index="3" dependencies="3"/><Unknown index="8" dependencies=""/></Outputs>
     <Derivatives><Unknown index="2" dependencies="3"/><Unknown index="4" dependencies=""/></Derivatives>
-    <InitialUnknowns><Unknown index="1" dependencies="7"/><Unknown index="2" dependencies=""/><Unknown index="4" dependencies="5"/></InitialUnknowns>
+    <InitialUnknowns><Unknown index="1" dependencies="7"/><Unknown index="2" dependencies=""/><Unknown index="4" dependencies="5"/><Unknown index="8" dependencies=""/></InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>
 """

@@ -45,10 +45,12 @@ def test_bouncing_ball_impact_times(fmus, solver):
     """Impacts at 0.45152, 1.17396, 1.75191 s (analytic, e = 0.8) with adaptive and fixed-step solvers."""
     ball, d = _ball_diagram(fmus)
     assert isinstance(ball, ModelExchangeFMUBlock) and ball.state_shape == (2,)
-    assert {n: p.feedthrough for n, p in ball.output_ports.items()} == {"h": (), "v": ()}
-    res = blocks.simulate(d, 2.0, record=["ball.h", "ball.v"], **solver)
+    assert {n: p.feedthrough for n, p in ball.output_ports.items()} == {"h": (), "v": (), "bounces": ()}
+    res = blocks.simulate(d, 2.0, record=["ball.h", "ball.v", "ball.bounces"], **solver)
     hits = np.array([e.time for e in res.events if e.name == "indicator0" and e.direction == -1])
     assert np.max(np.abs(hits - _impacts())) <= 1e-9
+    # an Integer output (fmi2GetInteger) counts the bounces the FMU itself handled
+    assert res["ball.bounces"][0] == 0 and res["ball.bounces"][-1] == 3
     assert abs(hits[0] - 0.45152) < 1e-5 and abs(hits[1] - 1.17396) < 1e-5
     # the ball never goes (measurably) below the floor, and bounces with e |v|
     assert res["ball.h"].min() > -1e-9
@@ -237,3 +239,21 @@ def test_state_save_restore_continues_with_internal_discrete_state(fmus):
     ctx3.t, ctx3.x[:], ctx3.z[:] = part.context.t, part.context.x, part.context.z
     wrong = blocks.simulate(d3, 1.0, record=["sq.y"], record_dt=0.05, context=ctx3, **TIGHT)
     assert np.max(np.abs(wrong["sq.y"] - np.interp(wrong.t, full.t, full["sq.y"]))) > 1e-2
+
+
+def test_input_defaults_and_numeric_only(fmus):
+    """input_defaults=True lets an input stay unconnected (FMU start value); symbolic paths refuse the block."""
+    from blocks.errors import SymbolicUnsupportedError, UnconnectedInputError
+
+    b = blocks.DiagramBuilder(name="d")
+    b.add(FMUBlock(fmus["sq"], name="sq"))
+    with pytest.raises(UnconnectedInputError, match="sq.u"):
+        b.build()
+    b = blocks.DiagramBuilder(name="d")
+    sq = b.add(FMUBlock(fmus["sq"], name="sq", input_defaults=True))
+    d = b.build()
+    assert sq.input_ports["u"].default == 0.0
+    res = blocks.simulate(d, 0.9, record=["sq.y"], **TIGHT)
+    assert np.max(np.abs(res["sq.y"] - _square_response(res.t))) <= 1e-10
+    with pytest.raises(SymbolicUnsupportedError, match="numeric-only"):
+        blocks.linearize(d)
