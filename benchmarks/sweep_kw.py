@@ -66,7 +66,18 @@ def main(n_runs: int = 256, n_subset: int = 4, dask: bool = True) -> dict:
     sim = {"dt": H, "record": RECORD}
     common = dict(metrics=metrics, t_final=T_FINAL, progress=False)
     d = factory()
-    compile_s, k = _timed(lambda: batch_kernel(d, "rk4", RECORD))
+    # the one-time compile, measured into an empty cache folder (the sweep below loads the usual cache)
+    import tempfile
+    saved = os.environ.get("BFNN_CACHE")
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["BFNN_CACHE"] = tmp
+        try:
+            compile_s, k = _timed(lambda: batch_kernel(d, "rk4", RECORD))
+        finally:
+            if saved is None:
+                os.environ.pop("BFNN_CACHE", None)
+            else:
+                os.environ["BFNN_CACHE"] = saved
     batch_s, batch_cpu, table = _timed_cpu(lambda: sweep(factory, grid, executor="batch", simulate_kwargs=sim,
                                                          **common))
     assert all(r["status"] == "ok" for r in table.rows), table.failed[:1]
@@ -103,7 +114,7 @@ def main(n_runs: int = 256, n_subset: int = 4, dask: bool = True) -> dict:
     figures = {
         "runs": n_runs, "batch_total_s": batch_best, "batch_first_s": batch_s, "batch_runs_per_s": n_runs / batch_best,
         "batch_cpu_s": batch_cpu, "load_average_1min": load,
-        "batch_compile_s": compile_s, "batch_compile_cached": k.cached,
+        "batch_compile_s": compile_s, "batch_kernel_compile_s": k.compile_s, "batch_lanes": k.lanes,
         "subset_runs": n_subset,
         "serial_interpreted_runs_per_s": n_subset / serial_s, "serial_fused_runs_per_s": n_subset / fused_s,
         "processes_runs_per_s": n_subset / proc_s, "processes_equal_serial_exactly": same_proc,
@@ -114,7 +125,8 @@ def main(n_runs: int = 256, n_subset: int = 4, dask: bool = True) -> dict:
     print(f"sweep_kw: {n_runs} k_w values of arm_wall_pd, 20 s, RK4 h = 1 ms, {os.cpu_count()} cores")
     print(f"  batch path (compiled kernel) : {batch_best:7.3f} s total   {n_runs / batch_best:8.1f} runs/s"
           f"   (first call {batch_s:.3f} s; CPU {batch_cpu:.3f} s over all threads, load average {load:.1f})")
-    print(f"    one-time compile           : {compile_s:7.3f} s         (cached: {k.cached})")
+    print(f"    one-time compile           : {compile_s:7.3f} s         (fusion + C generation + gcc "
+          f"{k.compile_s:.2f} s; {k.lanes} runs per SIMD lane block)")
     print(f"  serial, interpreted          : {n_subset / serial_s:8.2f} runs/s   ({n_subset} runs in {serial_s:.2f} s)")
     print(f"  serial, fused path           : {n_subset / fused_s:8.2f} runs/s   ({n_subset} runs in {fused_s:.2f} s)")
     print(f"  processes (2), interpreted   : {n_subset / proc_s:8.2f} runs/s   ({n_subset} runs in {proc_s:.2f} s,"

@@ -13,6 +13,19 @@ Executors give identical metrics for the same grid: serial, ``"processes"``
 and a Dask client run the same code on the same inputs (bit-identical);
 ``"batch"`` runs the fused-path arithmetic (:mod:`blocks.batch`), which agrees
 with the interpreted path to rounding (the tests check 1e-9 relative).
+
+Example (an existing Dask scheduler; its workers need bfnn-cosim installed and
+the factory and metrics importable, i.e. module-level functions of an installed
+module)::
+
+    from distributed import Client
+    import blocks, mymodels
+    client = Client("tcp://scheduler-host:8786")
+    table = blocks.sweep(mymodels.build, {"wall.k_w": [200.0, 1000.0, 5000.0]},
+                         metrics=mymodels.metrics, t_final=20.0, executor=client,
+                         simulate_kwargs={"dt": 1e-3, "record": ["arm.x", "wall.f"]},
+                         out="sweep.csv")
+    table.rows[0]   # {"run": 0, "wall.k_w": 200.0, "status": "ok", "error": "", "runtime_s": ..., ...}
 """
 
 from __future__ import annotations
@@ -22,7 +35,6 @@ import inspect
 import io
 import itertools
 import json
-import math
 import os
 import pickle
 import time as _time
@@ -475,7 +487,6 @@ def _run_futures(kind, executor, tasks, results, workers, bar) -> None:
 
 def _run_batch(tasks, results, workers, batch_size, bar) -> None:
     from .batch import batch_simulate
-    from .fused import CHUNK  # noqa: F401 - the batch path shares the fused path's semantics
     if not tasks:
         return
     factory, _, links, metrics, t_final, sim_kw = tasks[0]
