@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import collections
 import os
-from typing import Any, Callable
+from typing import Any
 
 from .import_archive import FMUArchive
 from .import_errors import FMUCallError

@@ -26,7 +26,7 @@ from blocks.library._common import reject_unknown
 from .import_archive import FMUArchive, open_archive
 from .import_errors import FMUImportError, FMUStateError, UnknownVariableError, UnsupportedFMUError
 from .import_instance import FMUInstance
-from .import_variables import Accessor, VariableGroup, group_variables, identifier, is_numeric
+from .import_variables import Accessor, group_variables, identifier, is_numeric
 
 __all__ = ["FMUBlock"]
 

@@ -20,7 +20,6 @@ import sys
 import zipfile
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 FMPY_HEADERS = Path(__import__("fmpy").__file__).parent / "c-code"
