@@ -216,3 +216,63 @@ def test_fmi3_state_save_restore_and_logged_error(fmus):
         blocks.simulate(d, 1.0, dt=0.05, params={"v.a": [1.0, 0.0, 2.0]})
     assert info.value.function == "fmi3ExitInitializationMode"
     assert any("every element of a must be > 0" in line for line in info.value.log)
+
+
+class _NativeArm(blocks.Block):
+    """The arm of the export tests written in numpy (``_models.arm_rhs``) as a continuous block."""
+
+    symbolic = False
+
+    def __init__(self, name="arm"):
+        import _models
+
+        super().__init__(name)
+        self._m = _models
+        self.declare_input("tau", (2,))
+        self.declare_state((4,), initial=_models.X0)
+        self.declare_output("tip_x", (), lambda ctx: self._tip(ctx)[0], feedthrough=())
+        self.declare_output("tip_y", (), lambda ctx: self._tip(ctx)[1], feedthrough=())
+
+    def _tip(self, ctx):
+        return self._m.arm_outputs(ctx.x, np.zeros(2), self._m.P0)[:2]
+
+    def derivatives(self, ctx):
+        return self._m.arm_rhs(ctx.x, ctx.u["tau"], self._m.P0)
+
+
+def _tip_controller():
+    # a tip-position P controller with gravity bias (numeric, direct feedthrough)
+    return L.Function(lambda tx, ty: np.array([4.0 * (0.6 - tx) + 9.0, 3.0 * (0.3 - ty) + 2.0]),
+                      input_shapes=[(), ()], output_shape=(2,), name="ctrl")
+
+
+@pytest.mark.parametrize("key", ["arm2", "arm3"])
+def test_closed_loop_fmu_equals_native_sampled_data_loop(fmus, key):
+    """Controller around the arm FMU == the same controller around the native arm behind a ZOH(h).
+
+    Same sampled-data scheme: tau_k = C(tip(t_k)) held on [t_k, t_{k+1}), RK4 at 1 ms inside
+    both plants. The FMU block shows tip(t_{k+1}) at t_k, the native plant tip(t_k).
+    """
+    def loop(plant, zoh):
+        b = blocks.DiagramBuilder(name="loop")
+        b.add(plant)
+        b.add(_tip_controller())
+        b.connect("arm.tip_x", "ctrl.u0")
+        b.connect("arm.tip_y", "ctrl.u1")
+        if zoh:
+            b.add(L.ZeroOrderHold(0.01, shape=(2,), name="zoh"))
+            b.connect("ctrl.y", "zoh.u")
+            b.connect("zoh.y", "arm.tau")
+        else:
+            b.connect("ctrl.y", "arm.tau")
+        return b.build()
+
+    res_fmu = blocks.simulate(loop(FMUBlock(fmus[key], name="arm"), False), 1.5, dt=0.01,
+                              record=["arm.tip_x", "arm.tip_y"])
+    res_nat = blocks.simulate(loop(_NativeArm(), True), 1.5, solver="rk4", dt=1e-3, record_dt=0.01,
+                              record=["arm.tip_x", "arm.tip_y"])
+    assert res_nat.t.shape == res_fmu.t.shape == (151,)
+    for s in ("arm.tip_x", "arm.tip_y"):
+        assert np.max(np.abs(res_fmu[s][:-1] - res_nat[s][1:])) <= 1e-12
+    # the loop does something: the tip moves by centimetres
+    assert np.ptp(res_nat["arm.tip_x"]) > 0.01
