@@ -257,3 +257,26 @@ def test_input_defaults_and_numeric_only(fmus):
     assert np.max(np.abs(res["sq.y"] - _square_response(res.t))) <= 1e-10
     with pytest.raises(SymbolicUnsupportedError, match="numeric-only"):
         blocks.linearize(d)
+
+
+def test_missing_dependencies_attribute_means_all_inputs(fmus, tmp_path):
+    """FMI: an output without a 'dependencies' attribute depends on everything, so it is feedthrough."""
+    import zipfile
+
+    src = fmus["lagme3"]
+    dst = tmp_path / "nodeps.fmu"
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = data.replace(b'<Output dependencies="3" valueReference="7"/>', b'<Output valueReference="7"/>')
+            zout.writestr(item.filename, data)
+    lag = FMUBlock(dst, name="lag")
+    assert lag.output_ports["ys"].feedthrough == ("u",)
+    b = blocks.DiagramBuilder(name="d")
+    b.add(lag)
+    b.add(L.Gain(-1.0, name="k"))
+    b.connect("lag.ys", "k.u")
+    b.connect("k.y", "lag.u")
+    with pytest.raises(AlgebraicLoopError):
+        b.build()
