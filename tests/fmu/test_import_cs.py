@@ -77,6 +77,9 @@ def test_pythonfmu_matches_simulate_fmu_and_exact_solution(fmus):
         x = np.exp(-a * h) * x + (1 - np.exp(-a * h)) * bb / a * u(k * h)
         exact.append(x)
     assert np.max(np.abs(res["lag.y"] - np.array(exact))) <= 1e-12
+    # the Python-backed FMU is reused too: reset() between runs, identical second run
+    again = blocks.simulate(d, 2.0, dt=0.1, inputs={"u": u}, params={"lag.a": 1.5}, record=["lag.y"])
+    assert np.array_equal(again["lag.y"], res["lag.y"]) and lag.instantiations == 1
 
 
 def test_closed_loop_with_native_controller_is_the_jacobi_recursion(fmus):
