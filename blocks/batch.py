@@ -199,6 +199,10 @@ _RE_FUNC = re.compile(r"^\s*(a\d+)=(" + "|".join(_VECTOR_FUNCS) + r")\((a\d+)\);
 _RE_ASSIGN = re.compile(r"^\s*(a\d+)=([^;]*);\s*$")
 _RE_VAR = re.compile(r"\ba\d+\b")
 _RE_BAD = re.compile(r"\b(arg|res|iw|w|casadi_f\d+)\b")
+_RE_SQ = re.compile(r"^\s*(a\d+)=casadi_sq\((a\d+)\);\s*$")
+_NUM = r"-?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_RE_CONST = re.compile(r"^\s*(a\d+)=(" + _NUM + r");\s*$")
+_RE_ARITH = re.compile(r"^(?:\s|a\d+|" + _NUM + r"|[-+*/()])*$")
 
 
 def _simd_target() -> tuple[int, str, str] | None:
@@ -215,12 +219,14 @@ def _simd_target() -> tuple[int, str, str] | None:
 
 
 def _lane_source(c_src: str, target: tuple[int, str, str]) -> str | None:
-    """Rewrite CasADi's scalar ``casadi_f0`` of the step as ``bfnn_lanes``, one statement over W runs.
+    """Rewrite CasADi's scalar ``casadi_f0`` of the step as ``bfnn_lanes`` on W runs at once.
 
-    Every scalar ``aN`` becomes an array of W lanes; each statement becomes a loop over the lanes with
-    the same C expression (so the same IEEE operations per run); sin, cos, exp and log call glibc's
-    vector versions (libmvec, within 4 ulp of the scalar ones). Returns None when the body holds a
-    statement of another form (the caller then keeps the scalar kernel).
+    Every scalar ``aN`` becomes a GCC vector of W doubles. Statements of plain arithmetic (+ - * / on
+    variables and constants) stay as they are, now on vectors; sin, cos, exp and log call glibc's vector
+    versions (libmvec, within 4 ulp of the scalar ones); any other statement (fmax, comparisons,
+    if_else, other functions) runs lane by lane with the scalar expression. Each lane thus does the
+    scalar kernel's IEEE operations. Returns None for a body with a statement of another form (the
+    caller then keeps the scalar kernel).
     """
     lanes, prefix, _ = target
     start = c_src.find("static int casadi_f0(")
@@ -228,31 +234,34 @@ def _lane_source(c_src: str, target: tuple[int, str, str]) -> str | None:
         return None
     end = c_src.find("\n}\n", start)
     body = c_src[c_src.find("{", start) + 1:end].splitlines()
-    out = [f"static void bfnn_lanes(const double* const* arg, double* const* res) {{", "  int l;"]
+    vec = "__m512d" if lanes == 8 else "__m256d"
+    out = ["static void bfnn_lanes(const double* const* arg, double* const* res) {", "  int l;"]
     for line in body:
         if not line.strip() or line.strip().startswith("/*") or line.strip() == "return 0;":
             continue
         if m := _RE_DECL.match(line):
-            out.append("  double " + ", ".join(f"{v.strip()}[BFNN_W]" for v in m.group(1).split(",")) + ";")
+            out.append("  bfnn_vd " + ", ".join(v.strip() for v in m.group(1).split(",")) + ";")
         elif m := _RE_IN.match(line):
-            out.append(f"  for (l=0; l<BFNN_W; ++l) {m[1]}[l]=arg[{m[2]}][{m[3]}*BFNN_W+l];")
+            out.append(f"  memcpy(&{m[1]}, arg[{m[2]}] + {m[3]} * BFNN_W, sizeof(bfnn_vd));")
         elif m := _RE_OUT.match(line):
-            out.append(f"  for (l=0; l<BFNN_W; ++l) res[{m[1]}][{m[2]}*BFNN_W+l]={m[3]}[l];")
+            out.append(f"  memcpy(res[{m[1]}] + {m[2]} * BFNN_W, &{m[3]}, sizeof(bfnn_vd));")
         elif m := _RE_FUNC.match(line):
-            out.append(f"  bfnn_v_{m[2]}({m[1]}, {m[3]});")
+            out.append(f"  {m[1]}=(bfnn_vd){prefix}{m[2]}(({vec}){m[3]});")
+        elif (m := _RE_SQ.match(line)):
+            out.append(f"  {m[1]}=({m[2]}*{m[2]});")
+        elif (m := _RE_CONST.match(line)):
+            out.append(f"  {m[1]}=(bfnn_vd){{" + ", ".join([m[2]] * lanes) + "};")
+        elif (m := _RE_ASSIGN.match(line)) and _RE_ARITH.match(m[2]) and _RE_VAR.search(m[2]):
+            out.append(f"  {m[1]}={m[2]};")
         elif (m := _RE_ASSIGN.match(line)) and not _RE_BAD.search(m[2]):
             rhs = _RE_VAR.sub(lambda v: f"{v.group(0)}[l]", m[2])
             out.append(f"  for (l=0; l<BFNN_W; ++l) {m[1]}[l]={rhs};")
         else:
             return None
     out.append("}")
-    vec = "__m512d" if lanes == 8 else "__m256d"
-    load, store = ("_mm512_loadu_pd", "_mm512_storeu_pd") if lanes == 8 else ("_mm256_loadu_pd", "_mm256_storeu_pd")
-    head = [f"#define BFNN_W {lanes}", "#include <immintrin.h>"]
-    for f in _VECTOR_FUNCS:
-        head.append(f"{vec} {prefix}{f}({vec});")
-        head.append(f"static inline void bfnn_v_{f}(double* y, const double* x) "
-                    f"{{ {store}(y, {prefix}{f}({load}(x))); }}")
+    head = [f"#define BFNN_W {lanes}", "#include <immintrin.h>", "#include <string.h>",
+            f"typedef double bfnn_vd __attribute__((vector_size({8 * lanes})));"]
+    head += [f"{vec} {prefix}{f}({vec});" for f in _VECTOR_FUNCS]
     return "\n".join(head + out) + "\n"
 
 
