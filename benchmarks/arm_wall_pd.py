@@ -15,6 +15,7 @@ tau = J^T (Kp (x_d - x) + Kd (xdot_d - J qdot)) + G(q), Kp = 400, Kd = 40.
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 
@@ -181,18 +182,24 @@ def monolithic(t_final=T_FINAL, h=H, k_w=1000.0):
 
 
 def best_of(fn, repeat):
+    """Best CPU time of ``repeat`` calls: CPU time is what the run costs, wall time also counts the other
+    processes of a shared machine."""
     best, value = math.inf, None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         value = fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     return best, value
 
 
 def main(repeat: int = 3) -> dict:
     d = diagram()
-    t_mono, ref = best_of(monolithic, repeat)
-    t_eng, res = best_of(lambda: blocks.simulate(d, T_FINAL, solver="rk4", dt=H, record=["arm.q"]), repeat)
+    engine = lambda: blocks.simulate(d, T_FINAL, solver="rk4", dt=H, record=["arm.q"])  # noqa: E731
+    t_mono, t_eng = math.inf, math.inf
+    for _ in range(repeat):  # interleaved, so a burst of load hits both alike
+        tm, ref = best_of(monolithic, 1)
+        te, res = best_of(engine, 1)
+        t_mono, t_eng = min(t_mono, tm), min(t_eng, te)
     c0 = time.perf_counter()
     first = blocks.simulate(d, T_FINAL, solver="rk4", dt=H, record=["arm.q"], fused=True)
     t_first = time.perf_counter() - c0
@@ -210,7 +217,7 @@ def main(repeat: int = 3) -> dict:
         "fused_over_numpy": t_fused / t_mono,
         "max_abs_diff_engine_vs_numpy": float(err_eng), "max_abs_diff_fused_vs_numpy": float(err_fused),
     }
-    print("arm_wall_pd: 20 s, RK4 h = 1 ms, 4 blocks")
+    print(f"arm_wall_pd: 20 s, RK4 h = 1 ms, 4 blocks (best CPU time of {repeat}; load {os.getloadavg()[0]:.1f})")
     print(f"  monolithic numpy RK4 loop : {t_mono * 1e3:9.1f} ms   (baseline)")
     print(f"  interpreted engine        : {t_eng * 1e3:9.1f} ms   ratio {t_eng / t_mono:5.2f} x baseline"
           f"   ({per_block_us:+.2f} us per block evaluation beyond the blocks' math)")

@@ -129,7 +129,9 @@ def _step_function(fs: FusedSystem, method: str) -> Any:
                                                           else ca.SX(0, 1))])
     out = sig(t, x, z_after, u, p)
     del lay_z
-    return ca.Function("step", [x, z, t, h, flags, u, p], [x_next, z_after, out])
+    # the signals and the first RK4 stage are evaluated at the same point: merge what they share
+    outs = ca.cse([x_next, z_after, out]) if hasattr(ca, "cse") else [x_next, z_after, out]
+    return ca.Function("step", [x, z, t, h, flags, u, p], outs)
 
 
 def compiled_stepper(diagram: Any, method: str = "rk4", chunk: int = CHUNK, context: Any = None):
@@ -200,47 +202,68 @@ def simulate_fused(diagram, ctx, t_final, cfg, record, record_states, inputs, pr
                                            block=fs.updates[k][2])
     if n_up and abs(ctx.updates_done_at - t0) <= 1e-12 * max(1.0, abs(t0)):
         flags[:, 0] = 0.0  # continued run: z already holds the updates of the start instant
-    x = ca.DM(ctx.x)
-    z = ca.DM(ctx.z)
-    u = ca.DM(fs.u0)
-    p = ca.DM(fs.p0)
-    X_parts, Z_parts, S_parts = [], [], []
+    # evaluate into preallocated numpy memory (CasADi's buffer API): converting DM results costs more
+    # than the compiled loop itself. A C-order (steps, n) array is CasADi's column-major (n, steps).
+    nx, nz = fs.x.numel(), fs.z.numel()
+    n_sig = sum(e.numel() for e in fs.signals.values()) + len(fs.guards)
     n_chunks = int(math.ceil(n_total / CHUNK)) if n_total else 0
+    rows = n_chunks * CHUNK
+    X_all, Z_all, S_all = np.zeros((rows, nx)), np.zeros((rows, nz)), np.zeros((rows, n_sig))
+    x_acc, z_acc = np.zeros((CHUNK, nx)), np.zeros((CHUNK, nz))
+    x_in, z_in = np.array(ctx.x, dtype=float), np.array(ctx.z, dtype=float)
+    tt, hh, ff = np.zeros(CHUNK), np.zeros(CHUNK), np.zeros((CHUNK, n_up))
+    # the map takes u and p once per step of the chunk
+    u_in = np.tile(np.asarray(fs.u0, dtype=float), (CHUNK, 1))
+    p_in = np.tile(np.asarray(fs.p0, dtype=float), (CHUNK, 1))
+    buf, trigger = fn.buffer()
+    for i, arr in enumerate((x_in, z_in, tt, hh, ff, u_in, p_in)):
+        buf.set_arg(i, memoryview(arr))
+    buf.set_res(0, memoryview(x_acc))
+    buf.set_res(1, memoryview(z_acc))
     bar = None
     if progress:
         from tqdm.auto import tqdm
         bar = tqdm(total=n_chunks, unit="chunk")
     t_run = _time.perf_counter()
+    n_done_steps = 0
     for c in range(n_chunks):
         a = c * CHUNK
         b = min(a + CHUNK, n_total)
         n = b - a
-        tt = np.zeros(CHUNK); hh = np.zeros(CHUNK); ff = np.zeros((n_up, CHUNK))
-        tt[:n] = times[a:b]; hh[:n] = steps_h[a:b]; ff[:, :n] = flags[:, a:b]
+        tt[:n] = times[a:b]; hh[:n] = steps_h[a:b]; ff[:n] = flags[:, a:b].T
         if n < CHUNK:  # pad with zero-length steps that change nothing
             tt[n:] = times[b] if b < len(times) else times[-1]
-        x_end, z_end, Xc, Zc, Sc = fn(x, z, tt.reshape(1, -1), hh.reshape(1, -1), ff, u, p)
-        Xc = np.array(Xc)[:, :n]; Zc = np.array(Zc)[:, :n]; Sc = np.array(Sc)[:, :n]
-        X_parts.append(Xc); Z_parts.append(Zc); S_parts.append(Sc)
-        x, z = x_end[:, -1], z_end[:, -1]  # accumulated outputs come stacked over the chunk
-        xe = np.array(x).ravel()
-        if not np.all(np.isfinite(xe)) or not np.all(np.isfinite(Xc)):
+            hh[n:] = 0.0
+            ff[n:] = 0.0
+        buf.set_res(2, memoryview(X_all[a:a + CHUNK]))
+        buf.set_res(3, memoryview(Z_all[a:a + CHUNK]))
+        buf.set_res(4, memoryview(S_all[a:a + CHUNK]))
+        trigger()
+        x_in[:] = x_acc[-1]  # accumulated outputs come stacked over the chunk
+        z_in[:] = z_acc[-1]
+        n_done_steps = b
+        Xc = X_all[a:b]
+        if not np.all(np.isfinite(x_in)) or not np.all(np.isfinite(Xc)):
             break
-        if fs.guards and _terminal_crossed(fs, Sc):
+        if fs.guards and _terminal_crossed(fs, S_all[a:b].T):
             break
         if bar is not None:
             bar.update(1)
     if bar is not None:
         bar.close()
+    x, z = x_in, z_in
+    X_parts = [X_all[:n_done_steps].T]
+    Z_parts = [Z_all[:n_done_steps].T]
+    S_parts = [S_all[:n_done_steps].T]
     run_s = _time.perf_counter() - t_run
     # final sample: signals at t_final after the updates due there
-    X = np.hstack(X_parts + [np.array(x)]) if X_parts else np.array(x)
+    X = np.hstack(X_parts + [x.reshape(-1, 1)])
     n_done = X.shape[1]
     t_rec = times[:n_done]
     fin_flags = flags[:, n_done - 1:n_done] if n_up else np.zeros((0, 1))
-    _, z_fin, S_fin = _step_once(fs, np.array(x).ravel(), np.array(z).ravel(), t_rec[-1], fin_flags.ravel())
-    Z = np.hstack(Z_parts + [z_fin.reshape(-1, 1)]) if Z_parts else z_fin.reshape(-1, 1)
-    S = np.hstack(S_parts + [S_fin.reshape(-1, 1)]) if S_parts else S_fin.reshape(-1, 1)
+    _, z_fin, S_fin = _step_once(fs, x, z, t_rec[-1], fin_flags.ravel())
+    Z = np.hstack(Z_parts + [z_fin.reshape(-1, 1)])
+    S = np.hstack(S_parts + [S_fin.reshape(-1, 1)])
     res = _assemble(diagram, ctx, fs, cfg, record, record_states, t_rec, X, Z, S, info, wall_compile, run_s,
                     started)
     n_last = len(res.t) - 1

@@ -194,9 +194,21 @@ class _Run:
             return changed
         return False
 
+    MAX_EVENTS_PER_INSTANT = 100
+
     def fire(self, t: float, k: int, direction: int) -> None:
         """Record event ``k`` at ``t``; apply its reset; raise _Stop if terminal."""
         path, spec = self.ev.event_list[k]
+        # a reset that keeps re-triggering at one instant (Zeno behaviour) would hang the run
+        if abs(t - getattr(self, "_burst_t", -math.inf)) <= 1e-12 * max(1.0, abs(t)):
+            self._burst_n += 1
+            if self._burst_n > self.MAX_EVENTS_PER_INSTANT:
+                raise SimulationError(
+                    f"more than {self.MAX_EVENTS_PER_INSTANT} events at t = {t:.12g} s (event '{spec.name}' of "
+                    f"block '{path}' keeps firing): Zeno behaviour; stop the run before it (t_final) or add a "
+                    f"terminal event", time=t, result=self.result("error", "Zeno"), block=path)
+        else:
+            self._burst_t, self._burst_n = t, 1
         rec = EventRecord(float(t), path, spec.name, int(direction))
         self.events.append(rec)
         if spec.reset is not None:

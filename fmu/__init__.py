@@ -7,8 +7,18 @@ Export::
                               parameters=[...])
     fmu.export_fmu(model, "pendulum.fmu", fmi_version=3, step=1e-3)
     fmu.export_fmu(diagram, "loop.fmu")    # a diagram of symbolic-capable blocks, via fuse()
+
+Import::
+
+    plant = builder.add(fmu.FMUBlock("arm.fmu", name="arm"))   # co-simulation or model exchange
 """
 
 from .model import Parameter, SymbolicModel, Variable, to_structured_name
 from .export import export_fmu
 from .errors import CompilationError, CompilerNotFoundError, FMUExportError, InvalidModelError
+from .importer import FMUBlock
+from .import_cs import CoSimulationFMUBlock
+from .import_me import ModelExchangeFMUBlock
+from .import_errors import (FMUCallError, FMUImportError, FMUStateError, FMUTerminatedError, InvalidModelDescriptionError,
+                            MissingModelDescriptionError, NoBinaryError, NotAnFMUError, UnknownVariableError,
+                            UnsupportedFMIVersionError, UnsupportedFMUError)

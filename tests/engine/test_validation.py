@@ -258,3 +258,14 @@ def test_diagram_input_needs_a_value():
     assert "inputs={'u'" in str(ei.value)
     res = blocks.simulate(d, 1.0, inputs={"u": lambda t: np.array([np.sin(t)])}, solver="rk45", rtol=1e-10)
     assert res.t[-1] == 1.0
+
+
+def test_zeno_events_stop_with_a_typed_error():
+    # restitution 0.5: impacts accumulate at t = sqrt(2/g) (1 + 2 e / (1 - e)) = 1.354 s
+    b = blocks.DiagramBuilder()
+    b.add(BouncingBall(name="ball"))
+    d = b.build()
+    with pytest.raises(E.SimulationError) as ei:
+        blocks.simulate(d, 2.0, solver="rk45", rtol=1e-10, atol=1e-12, params={"ball.e": 0.5})
+    assert ei.value.block == "ball" and "Zeno" in str(ei.value)
+    assert 1.3 < ei.value.time < 1.36 and ei.value.result is not None
