@@ -146,6 +146,7 @@ def run_paper(out: str | Path, *, t_final: float = 20.0, solver: str = "rk4", dt
     runtime = time.perf_counter() - t0
     metrics = paper_metrics(res, params)
     metrics["runtime_s"] = runtime
+    metrics["compile_s"] = float(res.stats.get("compile_s", 0.0))  # one-time, part of runtime_s
     metrics["engine"] = "fused" if fused else "interpreted"
     metrics["status"] = res.status
     metrics["events"] = [e.to_dict() for e in res.events]
