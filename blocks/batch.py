@@ -218,6 +218,33 @@ def _simd_target() -> tuple[int, str, str] | None:
     return None
 
 
+_RE_IFZ = re.compile(r"^\((a\d+)\?(a\d+):0\)$")
+_RE_NOT = re.compile(r"^\(!(a\d+)\)$")
+_RE_CMP = re.compile(r"^\((a\d+)(==|!=|<=|<)(a\d+)\)$")
+_RE_MINMAX = re.compile(r"^casadi_(fmax|fmin)\((a\d+),(a\d+)\)$")
+_RE_FABS = re.compile(r"^casadi_fabs\((a\d+)\)$")
+
+
+def _vector_op(rhs: str) -> str | None:
+    """Vector form, with the scalar C semantics lane by lane, of CasADi's selection and comparison statements.
+
+    ``c?x:0`` keeps x where c != 0 (NaN counts as true, as in C) and +0 elsewhere; comparisons give 1.0/0.0;
+    fmax/fmin follow glibc's x86-64 fmax/fmin (maxsd/minsd, the other operand when one is NaN).
+    """
+    if m := _RE_IFZ.match(rhs):
+        return f"BFNN_SEL({m[1]} != 0.0, {m[2]}, (bfnn_vd){{0}})"
+    if m := _RE_NOT.match(rhs):
+        return f"BFNN_BOOL({m[1]} == 0.0)"
+    if m := _RE_CMP.match(rhs):
+        return f"BFNN_BOOL({m[1]} {m[2]} {m[3]})"
+    if m := _RE_MINMAX.match(rhs):
+        op = ">" if m[1] == "fmax" else "<"
+        return f"BFNN_SEL(({m[2]} {op} {m[3]}) | ({m[3]} != {m[3]}), {m[2]}, {m[3]})"
+    if m := _RE_FABS.match(rhs):
+        return f"((bfnn_vd)((bfnn_vi){m[1]} & 0x7fffffffffffffffLL))"
+    return None
+
+
 def _lane_source(c_src: str, target: tuple[int, str, str]) -> str | None:
     """Rewrite CasADi's scalar ``casadi_f0`` of the step as ``bfnn_lanes`` on W runs at once.
 
@@ -253,6 +280,8 @@ def _lane_source(c_src: str, target: tuple[int, str, str]) -> str | None:
             out.append(f"  {m[1]}=(bfnn_vd){{" + ", ".join([m[2]] * lanes) + "};")
         elif (m := _RE_ASSIGN.match(line)) and _RE_ARITH.match(m[2]) and _RE_VAR.search(m[2]):
             out.append(f"  {m[1]}={m[2]};")
+        elif (m := _RE_ASSIGN.match(line)) and (v := _vector_op(m[2])) is not None:
+            out.append(f"  {m[1]}={v};")
         elif (m := _RE_ASSIGN.match(line)) and not _RE_BAD.search(m[2]):
             rhs = _RE_VAR.sub(lambda v: f"{v.group(0)}[l]", m[2])
             out.append(f"  for (l=0; l<BFNN_W; ++l) {m[1]}[l]={rhs};")
@@ -260,7 +289,10 @@ def _lane_source(c_src: str, target: tuple[int, str, str]) -> str | None:
             return None
     out.append("}")
     head = [f"#define BFNN_W {lanes}", "#include <immintrin.h>", "#include <string.h>",
-            f"typedef double bfnn_vd __attribute__((vector_size({8 * lanes})));"]
+            f"typedef double bfnn_vd __attribute__((vector_size({8 * lanes})));",
+            f"typedef long long bfnn_vi __attribute__((vector_size({8 * lanes})));",
+            "#define BFNN_SEL(m, x, y) ((bfnn_vd)((((bfnn_vi)(x)) & (m)) | (((bfnn_vi)(y)) & ~(m))))",
+            "#define BFNN_BOOL(m) (__builtin_convertvector(-(m), bfnn_vd))"]
     head += [f"{vec} {prefix}{f}({vec});" for f in _VECTOR_FUNCS]
     return "\n".join(head + out) + "\n"
 

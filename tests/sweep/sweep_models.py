@@ -92,3 +92,28 @@ def sampled_diagram(error: str | None = None) -> blocks.Diagram:
     b = blocks.DiagramBuilder("sampled")
     b.add(SampledLag(error))
     return b.build()
+
+
+class Switching(Block):
+    """A state-dependent switch, clamp and absolute value: exercises if_else, comparisons, fmin/fmax, fabs."""
+
+    def __init__(self, name: str = "sw") -> None:
+        super().__init__(name)
+        self.declare_parameter("a", 3.0)
+        self.declare_parameter("b", 0.4)
+        self.declare_parameter("c", 0.5)
+        self.declare_state((2,), [0.0, 1.0])
+        self.declare_output("x", (2,), lambda c: c.x, feedthrough=())
+
+    def derivatives(self, c):
+        xp, x, p = c.xp, c.x, c.p
+        clamp = xp.minimum(p["b"], xp.maximum(-p["b"], 1.0 - x[0]))
+        v0 = xp.where(x[0] > p["c"], -p["a"] * xp.abs(x[0] - x[1]), clamp)
+        v1 = xp.where(x[1] <= x[0], 0.5 * x[0], -x[1]) + xp.where(x[1] == 1.0, 1.0, 0.0)
+        return xp.stack([v0, v1])
+
+
+def switching_diagram() -> blocks.Diagram:
+    b = blocks.DiagramBuilder("switching")
+    b.add(Switching())
+    return b.build()

@@ -115,3 +115,15 @@ def test_kernel_is_compiled_once_and_cached():
     # a new diagram of the same structure loads the same library from the disk cache
     k3 = batch_kernel(M.lag_diagram(), "rk4", ["lag.y"])
     assert k3.cached and k3.library == k1.library
+
+
+def test_simd_selection_and_comparison_ops_are_bit_identical_lane_by_lane():
+    d = M.switching_diagram()
+    runs = [{"sw.a": a, "sw.b": b} for a in (0.5, 3.0, 7.0) for b in (0.1, 0.4, 2.0)]  # 9 runs: 2 lane blocks
+    scalar = batch_simulate(d, runs, 3.0, dt=1e-2, record=["sw.x"], simd=False)
+    lanes = batch_simulate(d, runs, 3.0, dt=1e-2, record=["sw.x"])
+    for a, b in zip(scalar, lanes):
+        np.testing.assert_array_equal(b["sw.x"], a["sw.x"])
+    ref = blocks.simulate(d, 3.0, dt=1e-2, fused=True, params=runs[4], record=["sw.x"])
+    np.testing.assert_array_equal(lanes[4]["sw.x"], ref["sw.x"])
+    assert len({float(r["sw.x"][-1, 0]) for r in lanes}) > 3  # the runs differ: the switches matter
