@@ -43,7 +43,9 @@ def native_true_5ms():
 @pytest.mark.parametrize("version", [2, 3])
 def test_cosim_loop_equals_native_sampled_loop(arm_fmus, native_true_5ms, version):
     """h = 5 ms, exact model in the control law, 3 s (the tip enters the wall at x_w = 1.1 m)."""
-    res = _run(cosim_diagram(arm_fmus[version], 0.005, model="true"), 3.0)
+    d = cosim_diagram(arm_fmus[version], 0.005, model="true")
+    assert isinstance(d.children["arm"], fmu.FMUBlock) and d.children["arm"].fmi_major == version
+    res = _run(d, 3.0)
     diff = _max_diff(res, native_true_5ms)
     print(f"FMI {version}, h = 5 ms, model=true, 3 s: max |FMU loop - native loop| = "
           + ", ".join(f"{k} {v:.1e}" for k, v in diff.items()))
@@ -73,8 +75,11 @@ def test_comparison_resolves_model_and_coupling_differences(arm_fmus, native_tru
     n = len(res.t)
     err_mass = np.max(np.abs(res["arm.x"] - native_true_5ms["arm.x"][:n]))
     cont = _run(paper_diagram(model="true"), 3.0)
-    err_cont = np.max(np.abs(cont["arm.x"] - native_true_5ms["arm.x"]))
-    print(f"m2 + 1 %: {err_mass:.1e} m after 1 s; continuous loop vs sampled (h = 5 ms): {err_cont:.1e} m")
+    # the sampled arm shows x(t_{k+1}) from t_k on: compare with the continuous loop at t_{k+1}
+    k = np.arange(0, len(cont.t) - 5, 5)
+    err_cont = np.max(np.abs(cont["arm.x"][k + 5] - native_true_5ms["arm.x"][k]))
+    print(f"m2 + 1 %: {err_mass:.1e} m after 1 s; continuous loop vs sampled (h = 5 ms) at communication "
+          f"points: {err_cont:.1e} m")
     assert err_mass > 1e-5
     assert 1e-5 < err_cont < 1e-2
 
