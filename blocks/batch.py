@@ -439,7 +439,7 @@ def _ptr(a: np.ndarray | None) -> int | None:
 def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final: float, *, solver: str = "rk4",
                    dt: float | None = None, record: Sequence[str] | None = None, record_states: bool = False,
                    inputs: dict[str, Any] | None = None, threads: int | None = None,
-                   runs_per_call: int = 8, simd: bool = True, progress: bool = False) -> list[Result | BlocksError]:
+                   runs_per_call: int = 8, simd: bool = True, progress: Any = False) -> list[Result | BlocksError]:
     """Simulate ``diagram`` once per parameter set through one compiled kernel.
 
     Parameters
@@ -467,8 +467,8 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
     simd : bool
         Evaluate runs in SIMD lanes where the CPU allows (see :func:`batch_kernel`); False gives the
         scalar kernel, bit-identical to ``blocks.simulate(..., fused=True)``.
-    progress : bool
-        Show a progress bar over runs (tqdm).
+    progress : bool or progress bar
+        Show a progress bar over runs (tqdm), or advance this one (any object with ``update(n)``).
 
     Returns
     -------
@@ -535,16 +535,18 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
 
     t_run = _time.perf_counter()
     blocks_of_runs = [(a, min(a + runs_per_call, n)) for a in range(0, n, max(1, runs_per_call))]
-    bar = None
-    if progress:
+    bar, own_bar = None, False
+    if hasattr(progress, "update"):
+        bar = progress
+    elif progress:
         from tqdm.auto import tqdm
-        bar = tqdm(total=n, unit="run")
+        bar, own_bar = tqdm(total=n, unit="run"), True
     workers = max(1, min(threads or os.cpu_count() or 1, len(blocks_of_runs) or 1))
     with ThreadPoolExecutor(workers) as pool:
         for done in pool.map(lambda ab: call(*ab), blocks_of_runs):
             if bar is not None:
                 bar.update(done)
-    if bar is not None:
+    if own_bar:
         bar.close()
     del keep
     run_s = _time.perf_counter() - t_run

@@ -515,7 +515,8 @@ def _run_batch(tasks, results, workers, batch_size, bar) -> None:
         for a in range(0, len(members), size):
             part = members[a:a + size]
             t0 = _time.perf_counter()
-            outs = batch_simulate(d, [p for _, _, p in part], t_final, threads=workers, **kw)
+            outs = batch_simulate(d, [p for _, _, p in part], t_final, threads=workers,
+                                  progress=bar if bar is not None else False, **kw)
             share = (_time.perf_counter() - t0) / len(part)
             for (i, _, _), res in zip(part, outs):
                 if isinstance(res, BaseException):
@@ -526,7 +527,8 @@ def _run_batch(tasks, results, workers, batch_size, bar) -> None:
                                   "metrics": _check_metrics(metrics(res))}
                 except Exception as e:
                     results[i] = {"status": "error", "error": _error_text(e), "runtime_s": share, "metrics": {}}
-            _tick(bar, len(part))
+            # the kernel advanced the bar for the runs it ran; runs refused before it (bad parameters) here
+            _tick(bar, sum(1 for o in outs if isinstance(o, BlocksError) and getattr(o, "result", None) is None))
 
 
 def _default_batch_size(d, t_final: float, kw: dict) -> int:
