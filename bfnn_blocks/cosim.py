@@ -91,12 +91,20 @@ class OneStepArm(Block):
         self.arm = arm
         for spec in arm.parameters.values():
             self.declare_parameter(spec.name, spec.default, check=spec.check, doc=spec.doc)
-        self.declare_discrete_state(4, initial=arm._initial_state)
+        self.declare_discrete_state(4, initial=self._initial_state)
         for port in arm.input_ports.values():
             self.declare_input(port.name, port.shape, default=port.default)
         for port in arm.output_ports.values():
             self.declare_output(port.name, port.shape, functools.partial(self._output, port.calc), feedthrough=())
         self.declare_periodic_update(self.step, self._update, offset=0.0)
+
+    @staticmethod
+    def _initial_state(p: dict[str, np.ndarray]) -> np.ndarray:
+        return np.concatenate([p["q0"], p["qdot0"]]).astype(float)
+
+    def check_parameters(self, p: dict[str, np.ndarray]) -> None:
+        """The arm's own checks (no start at a kinematic singularity)."""
+        self.arm.check_parameters(p)
 
     def _output(self, calc: Any, ctx: LocalContext) -> Any:
         return calc(LocalContext(self.arm.name, ctx.xp, ctx.t, x=ctx.z, p=ctx.p))
@@ -157,6 +165,10 @@ def replace_arm(diagram: blocks.Diagram, plant: Any) -> blocks.Diagram:
         b.add(plant if name == "arm" else child)
     for c in diagram.connections:
         b.connect(f"{c.src_block}.{c.src}", f"{c.dst_block}.{c.dst}")
+    for name, refs in diagram.exported_inputs.items():
+        b.export_input([f"{blk}.{port}" for blk, port in refs], name=name)
+    for name, (blk, port) in diagram.exported_outputs.items():
+        b.export_output(f"{blk}.{port}", name=name)
     return b.build()
 
 

@@ -114,6 +114,15 @@ def test_one_step_arm_is_the_native_arm_one_step_ahead():
     assert np.ptp(cont["arm.x"][:, 0]) > 0.05
 
 
+def test_replace_arm_keeps_wires_and_exported_ports():
+    d = arm_diagram()
+    r = replace_arm(d, OneStepArm(d.children["arm"], 0.01))
+    assert r.exported_inputs == d.exported_inputs and r.exported_outputs == d.exported_outputs
+    p = paper_diagram(model="true")
+    wires = sorted(map(str, p.connections))
+    assert sorted(map(str, replace_arm(p, OneStepArm(p.children["arm"], 0.01)).connections)) == wires
+
+
 def test_bad_arguments_get_typed_errors(arm_fmus, tmp_path):
     arm = TwoLinkArm(name="arm")
     with pytest.raises(ParameterError, match="step"):
@@ -126,6 +135,9 @@ def test_bad_arguments_get_typed_errors(arm_fmus, tmp_path):
         native_sampled_diagram(0.005, k_ww=10.0)
     with pytest.raises(ParameterError, match="named 'arm'"):
         replace_arm(paper_diagram(model="true"), OneStepArm(arm, 0.01, name="plant"))
+    ctx = native_sampled_diagram(0.005, model="true").create_context()
+    with pytest.raises(ParameterError, match="singularity"):
+        ctx.set_parameter("arm.q0", np.array([1.0, 0.0]))
     joint = fmu.export_fmu(arm_diagram("joint"), tmp_path / "joint.fmu", fmi_version=2, step=DT)
     with pytest.raises(ParameterError, match="tau_x"):
         cosim_diagram(joint, 0.005, model="true")
