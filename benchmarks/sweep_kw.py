@@ -36,12 +36,23 @@ def factory() -> blocks.Diagram:
     return arm_wall_pd.diagram()
 
 
+_REF: dict[tuple, np.ndarray] = {}
+
+
+def _reference(t: np.ndarray) -> np.ndarray:
+    """x_d(t) on the sample grid, computed once per grid (every run of a sweep shares it)."""
+    key = (t.size, float(t[0]), float(t[1]) if t.size > 1 else 0.0, float(t[-1]))
+    if key not in _REF:
+        _REF.clear()
+        _REF[key] = np.stack([1.0 - 0.3 * np.cos(t), 1.0 + 0.3 * np.sin(t)], axis=1)
+    return _REF[key]
+
+
 def metrics(res: blocks.Result) -> dict[str, float]:
     """Peak wall force [N], deepest penetration [m], RMS Cartesian tracking error [m] against x_d(t)."""
     x = res["arm.x"]
     f = res["wall.f"][:, 0]
-    t = res.t
-    xd = np.stack([1.0 - 0.3 * np.cos(t), 1.0 + 0.3 * np.sin(t)], axis=1)
+    xd = _reference(res.t)
     return {"peak_force_N": float(f.max()), "max_penetration_m": float(max(0.0, (x[:, 0] - X_W).max())),
             "rms_error_m": float(np.sqrt(np.mean(np.sum((x - xd) ** 2, axis=1))))}
 
