@@ -12,7 +12,6 @@ from blocks.errors import ParameterError
 
 from . import _m2 as m2
 from . import arm_model
-from ._xp import scalar_ns
 from .arm_model import TABLE_I
 
 from .checks import reject_unknown
@@ -84,6 +83,8 @@ class TwoLinkArm(Block):
         self._force_port = "tau_x" if input == "cartesian" else "tau_q"
         self.declare_input(self._force_port, 2)
         self.declare_input("f_e", 2, default=np.zeros(2))
+        # the model terms (trigonometry, D, C, G, J, x, xdot) shared by the outputs and the derivatives
+        self.declare_cache("terms", self.model_terms)
         self.declare_output("q", 2, self.calc_q, feedthrough=())
         self.declare_output("qdot", 2, self.calc_qdot, feedthrough=())
         self.declare_output("x", 2, self.calc_x, feedthrough=())
@@ -103,10 +104,15 @@ class TwoLinkArm(Block):
                 block=self.name, parameter="q0")
 
     @staticmethod
-    def _terms(ctx: LocalContext) -> tuple[arm_model.ArmTerms, tuple]:
+    def model_terms(ctx: LocalContext) -> tuple[arm_model.ArmTerms, tuple]:
+        """Cache ``terms``: ``(ArmTerms at the state, the state as a 4-tuple of scalars)``."""
         x = ctx.x
         s = (x[0], x[1], x[2], x[3]) if ctx.xp.symbolic else tuple(x.tolist())
         return arm_model.arm_terms(ctx.xp, s[0:2], s[2:4], ctx.p, scalars=True), s
+
+    def _terms(self, ctx: LocalContext) -> tuple[arm_model.ArmTerms, tuple]:
+        # a direct call outside an engine evaluation has no cache: compute, never store
+        return ctx.cache.get("terms") or self.model_terms(ctx)
 
     def calc_q(self, ctx: LocalContext) -> Any:
         return ctx.x[0:2]
@@ -115,15 +121,12 @@ class TwoLinkArm(Block):
         return ctx.x[2:4]
 
     def calc_x(self, ctx: LocalContext) -> Any:
-        return arm_model.forward_kinematics(ctx.xp, ctx.x[0:2], ctx.p)
+        """Forward kinematics ``[l1 cos q1 + l2 cos(q1+q2), l1 sin q1 + l2 sin(q1+q2)]``."""
+        return m2.to_vec(ctx.xp, self._terms(ctx)[0].x)
 
     def calc_xdot(self, ctx: LocalContext) -> Any:
-        xp, x, p = ctx.xp, ctx.x, ctx.p
-        S = scalar_ns(xp)
-        q1, q12 = x[0], x[0] + x[1]
-        w1, w12 = x[2], x[2] + x[3]
-        s1, s12, c1, c12 = S.sin(q1), S.sin(q12), S.cos(q1), S.cos(q12)
-        return xp.stack([-p["l1"] * s1 * w1 - p["l2"] * s12 * w12, p["l1"] * c1 * w1 + p["l2"] * c12 * w12])
+        """``xdot = J qdot``."""
+        return m2.to_vec(ctx.xp, self._terms(ctx)[0].xdot)
 
     def derivatives(self, ctx: LocalContext) -> Any:
         """``[qdot, D^-1 (tau - C qdot - G)]`` with ``tau = J^T (tau_x - f_e)`` or ``tau_q - J^T f_e``."""

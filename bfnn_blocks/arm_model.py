@@ -30,9 +30,7 @@ Vectors are ``(2,)`` on numpy and ``(2, 1)`` on CasADi; matrices ``(2, 2)``.
 
 from __future__ import annotations
 
-from typing import Any, Mapping
-
-from dataclasses import dataclass
+from typing import Any, Mapping, NamedTuple
 
 from . import _m2 as m2
 from ._xp import scalar_ns
@@ -49,13 +47,13 @@ TABLE_I: dict[str, float] = {"m1": 10.0, "m2": 10.0, "l1": 1.0, "l2": 1.0, "I1":
 Params = Mapping[str, Any]
 
 
-@dataclass(frozen=True)
-class ArmTerms:
+class ArmTerms(NamedTuple):
     """All model terms at one ``(q, qdot)`` as tuples of scalars (see :mod:`bfnn_blocks._m2`).
 
     ``D, C, J, Jdot`` are row-major 2x2 tuples, ``G, x, xdot`` 2-tuples.
     Computing them together shares the trigonometry; the public functions
-    below return arrays.
+    below return arrays. (A named tuple: immutable, and built several times
+    faster than a frozen dataclass on the simulation's hot path.)
     """
 
     D: tuple

@@ -43,7 +43,8 @@ import numpy as np
 
 from ._xp import to_matrix, to_vector, vmin
 
-__all__ = ["NetworkLayout", "regressor", "network_output", "grow"]
+__all__ = ["NetworkLayout", "regressor", "network_output", "grow", "nearest_sq_distance",
+           "active_nearest_sq_distance", "active_regressor"]
 
 _FAR = 1e30  # squared distance given to inactive slots when searching the nearest active centre
 
@@ -102,6 +103,13 @@ def nearest_sq_distance(xp: Any, lay: NetworkLayout, z: Any, xi: Any) -> Any:
     """Squared distance (11) from ``xi`` to the nearest active centre."""
     d2 = _sq_distances(xp, lay.centres(xp, z), xi)
     return vmin(xp, d2 + (1.0 - lay.mask(z)) * _FAR)
+
+
+def active_nearest_sq_distance(lay: NetworkLayout, z: np.ndarray, xi: np.ndarray) -> float:
+    """Numpy fast path of :func:`nearest_sq_distance` over the ``count`` active slots only."""
+    k = int(z[lay.N * (lay.n + lay.m + 1)])
+    diff = z[0:k * lay.n].reshape(k, lay.n) - xi
+    return float(np.minimum.reduce(np.add.reduce(diff * diff, axis=1)))
 
 
 def active_regressor(lay: NetworkLayout, z: np.ndarray, xi: np.ndarray, eta: float) -> tuple[int, np.ndarray]:

@@ -17,6 +17,7 @@ Per component ``i`` with barrier ``mu_i`` (``|z1_i| < mu_i``) and
 from __future__ import annotations
 
 import functools
+import math
 from typing import Any, Sequence
 
 import numpy as np
@@ -106,6 +107,7 @@ class BLFVirtualControl(Block):
         self.declare_parameter("mu", mu, shape=(2,), check=positive, doc="barrier widths [m]")
         for port in ("x", "xdot", "x_r", "xdot_r", "xddot_r"):
             self.declare_input(port, 2)
+        self.declare_cache("terms", self.barrier_terms, depends_on=("x", "x_r"))
         self.declare_output("z1", 2, self.calc_z1, feedthrough=("x", "x_r"))
         self.declare_output("phi", 2, self.calc_phi, feedthrough=("x", "x_r"))
         self.declare_output("rho", 2, self.calc_rho, feedthrough=("x", "x_r"))
@@ -129,36 +131,67 @@ class BLFVirtualControl(Block):
     def _z1(ctx: LocalContext) -> tuple:
         return m2.vsub(m2.vec(ctx.xp, ctx.u["x"]), m2.vec(ctx.xp, ctx.u["x_r"]))
 
-    def _phi(self, ctx: LocalContext, z1: tuple) -> tuple:
-        mu = m2.vec(ctx.xp, ctx.p["mu"])
-        return (blf_phi(ctx.xp, z1[0], mu[0]), blf_phi(ctx.xp, z1[1], mu[1]))
+    def barrier_terms(self, ctx: LocalContext) -> tuple:
+        """Cache ``terms``: ``(z1, phi, dphi/dz1, rho, K1)`` as 2-tuples (K1 a row-major 4-tuple).
 
-    def _alpha1(self, ctx: LocalContext) -> tuple:
+        Computed once per evaluation (it depends on ``x`` and ``x_r`` only, so
+        every output can read it): each output used to redo the trigonometry.
+        """
         xp = ctx.xp
-        return m2.vsub(m2.vec(xp, ctx.u["xdot_r"]), m2.mv(m2.mat(xp, ctx.p["K1"]), self._phi(ctx, self._z1(ctx))))
+        z1 = self._z1(ctx)
+        mu = m2.vec(xp, ctx.p["mu"])
+        a0 = _barrier_axis(xp, z1[0], mu[0])
+        a1 = _barrier_axis(xp, z1[1], mu[1])
+        return z1, (a0[0], a1[0]), (a0[1], a1[1]), (a0[2], a1[2]), m2.mat(xp, ctx.p["K1"])
+
+    def _terms(self, ctx: LocalContext) -> tuple:
+        # outside an engine evaluation (a direct call) there is no cache: compute, never store
+        return ctx.cache.get("terms") or self.barrier_terms(ctx)
+
+    def _alpha1(self, ctx: LocalContext, terms: tuple) -> tuple:
+        return m2.vsub(m2.vec(ctx.xp, ctx.u["xdot_r"]), m2.mv(terms[4], terms[1]))
 
     def calc_z1(self, ctx: LocalContext) -> Any:
-        return m2.to_vec(ctx.xp, self._z1(ctx))
+        return m2.to_vec(ctx.xp, self._terms(ctx)[0])
 
     def calc_phi(self, ctx: LocalContext) -> Any:
-        return m2.to_vec(ctx.xp, self._phi(ctx, self._z1(ctx)))
+        return m2.to_vec(ctx.xp, self._terms(ctx)[1])
 
     def calc_rho(self, ctx: LocalContext) -> Any:
-        z1 = self._z1(ctx)
-        mu = m2.vec(ctx.xp, ctx.p["mu"])
-        return ctx.xp.stack([blf_rho(ctx.xp, z1[0], mu[0]), blf_rho(ctx.xp, z1[1], mu[1])])
+        return m2.to_vec(ctx.xp, self._terms(ctx)[3])
 
     def calc_alpha1(self, ctx: LocalContext) -> Any:
-        return m2.to_vec(ctx.xp, self._alpha1(ctx))
+        return m2.to_vec(ctx.xp, self._alpha1(ctx, self._terms(ctx)))
 
     def calc_z2(self, ctx: LocalContext) -> Any:
-        return m2.to_vec(ctx.xp, m2.vsub(m2.vec(ctx.xp, ctx.u["xdot"]), self._alpha1(ctx)))
+        return m2.to_vec(ctx.xp, m2.vsub(m2.vec(ctx.xp, ctx.u["xdot"]), self._alpha1(ctx, self._terms(ctx))))
 
     def calc_alpha1dot(self, ctx: LocalContext) -> Any:
         """``xddot_r - K1 diag(dphi/dz1) (xdot - xdot_r)``."""
         xp = ctx.xp
-        z1 = self._z1(ctx)
-        mu = m2.vec(xp, ctx.p["mu"])
+        terms = self._terms(ctx)
+        dphi = terms[2]
         z1dot = m2.vsub(m2.vec(xp, ctx.u["xdot"]), m2.vec(xp, ctx.u["xdot_r"]))
-        rate = (blf_phi_derivative(xp, z1[0], mu[0]) * z1dot[0], blf_phi_derivative(xp, z1[1], mu[1]) * z1dot[1])
-        return m2.to_vec(xp, m2.vsub(m2.vec(xp, ctx.u["xddot_r"]), m2.mv(m2.mat(xp, ctx.p["K1"]), rate)))
+        rate = (dphi[0] * z1dot[0], dphi[1] * z1dot[1])
+        return m2.to_vec(xp, m2.vsub(m2.vec(xp, ctx.u["xddot_r"]), m2.mv(terms[4], rate)))
+
+
+def _barrier_axis(xp: Any, z: Any, mu: Any) -> tuple:
+    """``(phi, dphi/dz, rho)`` of one component, with ``u`` and ``sinc(u)`` computed once.
+
+    The same arithmetic as :func:`blf_phi`, :func:`blf_phi_derivative` and
+    :func:`blf_rho` (so the values are identical); on numpy the series/direct
+    branch of :func:`sinc` is taken instead of evaluating both.
+    """
+    s = scalar_ns(xp)
+    mu2 = mu * mu
+    u = s.pi * z * z / mu2
+    if xp.symbolic:
+        sc = sinc(xp, u)
+    elif abs(u) < _SERIES_LIMIT:
+        u2 = u * u
+        sc = 1.0 - u2 / 6.0 * (1.0 - u2 / 20.0 * (1.0 - u2 / 42.0 * (1.0 - u2 / 72.0)))
+    else:
+        sc = math.sin(u) / u
+    c = s.cos(s.pi * z * z / (2.0 * mu2))
+    return 0.5 * z * sc, s.cos(u) - 0.5 * sc, z / (c * c)

@@ -33,6 +33,9 @@ from .errors import NodeCapacityError
 
 from .checks import reject_unknown
 
+# ufuncs called directly: the ndarray.sum/min wrappers cost more than the sums of a few nodes
+_add, _minimum, _exp = np.add, np.minimum, np.exp
+
 __all__ = ["BFNNEstimator", "InertiaEstimator", "CoriolisEstimator", "GravityEstimator"]
 
 _POLICIES = ("error", "saturate")
@@ -129,6 +132,7 @@ class BFNNEstimator(Block):
         if multiplier is not None:
             self.declare_input(multiplier, self.output_shape[1])
         net_in = tuple(p for p, _ in self.in_ports)
+        self.declare_cache("network", self.network, depends_on=net_in)
         self.declare_output("estimate", self.output_shape, self.calc_estimate, feedthrough=net_in)
         self.declare_output("vartheta", lay.N, self.calc_vartheta, feedthrough=net_in)
         self.declare_output("nodes", (), self.calc_nodes, feedthrough=())
@@ -151,13 +155,6 @@ class BFNNEstimator(Block):
         """Guard of the ``capacity`` event: 0.5 while growth was never refused, -0.5 after."""
         return 0.5 - self.layout.saturated(ctx.z)
 
-    def __getstate__(self) -> dict[str, Any]:
-        # the regressor memos are caches, not values: never pickle or copy them (processes, deepcopy)
-        state = self.__dict__.copy()
-        state.pop("_memo", None)
-        state.pop("_num_memo", None)
-        return state
-
     # ------------------------------------------------------------------ helpers
     def network_input(self, ctx: LocalContext) -> Any:
         """The input ``xi`` of the network: the network input ports concatenated."""
@@ -170,56 +167,46 @@ class BFNNEstimator(Block):
             return to_matrix(xp, f, *self.output_shape)
         return f
 
-    def _symbolic_network(self, ctx: LocalContext) -> tuple[Any, Any]:
-        """``(f, vartheta)`` on CasADi, built once per set of symbols.
+    def network(self, ctx: LocalContext) -> tuple[Any, Any, Any, Any]:
+        """Cache ``network``: ``(k, vartheta, W, f)``, shared by the outputs and the adaptive law.
 
-        The output and the adaptive law need the same regressor; building it
-        twice would duplicate every membership in the fused expression. The
-        memo keeps the symbol objects themselves and compares by identity, so
-        a hit is always the same function of the same symbols.
+        On numpy only the ``k`` active slots (nodes are only ever appended, so
+        they are the first ``count``): ``vartheta`` (k,), effective weights
+        ``W`` (k, m), output ``f = W^T vartheta`` (m,); the same arithmetic as
+        :func:`bfnn.active_regressor`. On CasADi over all ``N`` slots (``k`` is
+        None), built once per evaluation so the fused expression holds each
+        membership once.
         """
-        xi = self.network_input(ctx)
-        key = (ctx.x, ctx.z, ctx.p["eta"], *[ctx.u[p] for p, _ in self.in_ports])
-        memo = getattr(self, "_memo", None)
-        if memo is not None and len(memo[0]) == len(key) and all(a is b for a, b in zip(memo[0], key)):
-            return memo[1]
-        value = bfnn.network_output(ctx.xp, self.layout, ctx.x, ctx.z, xi, ctx.p["eta"])
-        self._memo = (key, value)
-        return value
+        xp, lay = ctx.xp, self.layout
+        if xp.symbolic:
+            f, th = bfnn.network_output(xp, lay, ctx.x, ctx.z, self.network_input(ctx), ctx.p["eta"])
+            return None, th, lay.weights(xp, ctx.x, ctx.z), f
+        z, n, m = ctx.z, lay.n, lay.m
+        k = int(z[lay.N * (n + m + 1)])
+        diff = z[0:k * n].reshape(k, n) - self.network_input(ctx)
+        d2 = _add.reduce(diff * diff, axis=1)
+        eta = ctx.p["eta"]
+        s = _exp((_minimum.reduce(d2) - d2) / (eta * eta))
+        th = s / _add.reduce(s)
+        a = lay.N * (n + 1)
+        w = (ctx.x[0:k * m] + z[a:a + k * m]).reshape(k, m)
+        return k, th, w, th @ w
 
-    def _numeric_regressor(self, ctx: LocalContext) -> tuple[int, np.ndarray]:
-        """``(k, vartheta[:k])`` on numpy, remembered for the last (input, centres, eta).
-
-        The output and the adaptive law of one evaluation need the same
-        regressor. The key holds the bytes of everything it depends on (the
-        input, the active centres, eta), so a hit is exact.
-        """
-        lay = self.layout
-        xi = self.network_input(ctx)
-        k = int(ctx.z[lay.N * (lay.n + lay.m + 1)])
-        key = (xi.tobytes(), ctx.z[0:k * lay.n].tobytes(), ctx.p["eta"])
-        memo = getattr(self, "_num_memo", None)
-        if memo is not None and memo[0] == key:
-            return memo[1]
-        value = bfnn.active_regressor(lay, ctx.z, xi, ctx.p["eta"])
-        self._num_memo = (key, value)
-        return value
+    def _network(self, ctx: LocalContext) -> tuple[Any, Any, Any, Any]:
+        # a direct call outside an engine evaluation has no cache: compute, never store
+        return ctx.cache.get("network") or self.network(ctx)
 
     # ------------------------------------------------------------------ outputs
     def calc_estimate(self, ctx: LocalContext) -> Any:
+        f = self._network(ctx)[3]
         if not ctx.xp.symbolic:
-            lay = self.layout
-            k, th = self._numeric_regressor(ctx)
-            a = lay.N * (lay.n + 1)
-            w = (ctx.x[0:k * lay.m] + ctx.z[a:a + k * lay.m]).reshape(k, lay.m)
-            return (th @ w).reshape(self.output_shape)
-        f, _ = self._symbolic_network(ctx)
+            return f.reshape(self.output_shape)
         return self._shape_output(ctx.xp, f)
 
     def calc_vartheta(self, ctx: LocalContext) -> Any:
+        k, th = self._network(ctx)[0:2]
         if ctx.xp.symbolic:
-            return self._symbolic_network(ctx)[1]
-        k, th = self._numeric_regressor(ctx)
+            return th
         out = np.zeros(self.layout.N)
         out[:k] = th
         return out
@@ -239,21 +226,17 @@ class BFNNEstimator(Block):
         if self.multiplier is None:
             return ctx.u["z2"]
         if not ctx.xp.symbolic:
-            return np.outer(ctx.u["z2"], ctx.u[self.multiplier]).ravel()
+            return (ctx.u["z2"][:, None] * ctx.u[self.multiplier]).ravel()
         return to_vector(ctx.xp, ctx.xp.outer(ctx.u["z2"], ctx.u[self.multiplier]))
 
     def derivatives(self, ctx: LocalContext) -> Any:
         """Adaptive law (26): ``d/dt W_j = -Gamma (vartheta_j vec(z2 a^T) + delta W_j)`` on active slots."""
         xp, lay, p = ctx.xp, self.layout, ctx.p
+        k, th, w, _ = self._network(ctx)
         if not xp.symbolic:  # same law on the k active slots only (inactive slots have zero rate)
-            k, th = self._numeric_regressor(ctx)
-            a = lay.N * (lay.n + 1)
-            w = ctx.x[0:k * lay.m] + ctx.z[a:a + k * lay.m]
             out = np.zeros(lay.N * lay.m)
-            out[0:k * lay.m] = -p["Gamma"] * (np.outer(th, self.adaptation_signal(ctx)).ravel() + p["delta"] * w)
+            out[0:k * lay.m] = (-p["Gamma"] * (th[:, None] * self.adaptation_signal(ctx) + p["delta"] * w)).ravel()
             return out
-        th = self._symbolic_network(ctx)[1]
-        w = lay.weights(xp, ctx.x, ctx.z)
         active = xp.outer(lay.mask(ctx.z), xp.ones((lay.m,)))
         dw = -p["Gamma"] * (xp.outer(th, self.adaptation_signal(ctx)) + p["delta"] * w)
         return to_vector(xp, active * dw)
@@ -263,7 +246,7 @@ class BFNNEstimator(Block):
         xp, lay = ctx.xp, self.layout
         xi = self.network_input(ctx)
         if not xp.symbolic:
-            d2 = bfnn.nearest_sq_distance(xp, lay, ctx.z, xi)
+            d2 = bfnn.active_nearest_sq_distance(lay, ctx.z, xi)
             if not d2 > ctx.p["Theta"] ** 2:
                 return ctx.z
             if lay.count(ctx.z) >= lay.N and self.capacity_policy == "error":

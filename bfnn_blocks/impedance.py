@@ -77,6 +77,8 @@ class ImpedanceReference(Block):
             self.declare_input(port, 2)
         self.declare_output("x_r", 2, self.calc_x_r, feedthrough=())
         self.declare_output("xdot_r", 2, self.calc_xdot_r, feedthrough=())
+        # the acceleration is needed by the output and the derivatives: computed once per evaluation
+        self.declare_cache("xddot_r", self._xddot_r, depends_on=("f_e", "x_d", "xdot_d", "xddot_d"))
         self.declare_output("xddot_r", 2, self.calc_xddot_r)
 
     @staticmethod
@@ -91,7 +93,7 @@ class ImpedanceReference(Block):
 
     def calc_xddot_r(self, ctx: LocalContext) -> Any:
         """``xddot_r = xddot_d - D_m^-1 (f_e + C_m (xdot_r - xdot_d) + G_m (x_r - x_d))``."""
-        return m2.to_vec(ctx.xp, self._xddot_r(ctx))
+        return m2.to_vec(ctx.xp, ctx.cache.get("xddot_r") or self._xddot_r(ctx))
 
     def _xddot_r(self, ctx: LocalContext) -> tuple:
         xp, u, p = ctx.xp, ctx.u, ctx.p
@@ -102,5 +104,5 @@ class ImpedanceReference(Block):
         return m2.vsub(m2.vec(xp, u["xddot_d"]), m2.mv(m2.minv(m2.mat(xp, p["D_m"])), rhs))
 
     def derivatives(self, ctx: LocalContext) -> Any:
-        a = self._xddot_r(ctx)
+        a = ctx.cache.get("xddot_r") or self._xddot_r(ctx)
         return ctx.xp.stack([ctx.x[2], ctx.x[3], a[0], a[1]])

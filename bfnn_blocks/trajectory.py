@@ -37,29 +37,38 @@ class DesiredTrajectory(Block):
         self.declare_parameter("center", center, shape=(2,), check=finite, doc="circle centre [m]")
         self.declare_parameter("radius", radius, check=nonnegative, doc="circle radius [m]")
         self.declare_parameter("omega", omega, check=finite, doc="angular rate [rad/s]")
+        self.declare_cache("phase", self.phase)   # cos and sin of omega t, shared by the three outputs
         self.declare_output("x_d", 2, self.calc_x_d, feedthrough=())
         self.declare_output("xdot_d", 2, self.calc_xdot_d, feedthrough=())
         self.declare_output("xddot_d", 2, self.calc_xddot_d, feedthrough=())
 
+    @staticmethod
+    def phase(ctx: LocalContext) -> tuple:
+        """Cache ``phase``: ``(cos(omega t), sin(omega t))``."""
+        S = scalar_ns(ctx.xp)
+        wt = ctx.p["omega"] * ctx.t
+        return S.cos(wt), S.sin(wt)
+
+    def _phase(self, ctx: LocalContext) -> tuple:
+        # a direct call outside an engine evaluation has no cache: compute, never store
+        return ctx.cache.get("phase") or self.phase(ctx)
+
     def calc_x_d(self, ctx: LocalContext) -> Any:
-        xp, p = ctx.xp, ctx.p
-        S = scalar_ns(xp)
-        wt = p["omega"] * ctx.t
-        return xp.stack([p["center"][0] - p["radius"] * S.cos(wt), p["center"][1] + p["radius"] * S.sin(wt)])
+        p = ctx.p
+        c, s = self._phase(ctx)
+        return ctx.xp.stack([p["center"][0] - p["radius"] * c, p["center"][1] + p["radius"] * s])
 
     def calc_xdot_d(self, ctx: LocalContext) -> Any:
-        xp, p = ctx.xp, ctx.p
-        S = scalar_ns(xp)
-        wt = p["omega"] * ctx.t
+        p = ctx.p
+        c, s = self._phase(ctx)
         rw = p["radius"] * p["omega"]
-        return xp.stack([rw * S.sin(wt), rw * S.cos(wt)])
+        return ctx.xp.stack([rw * s, rw * c])
 
     def calc_xddot_d(self, ctx: LocalContext) -> Any:
-        xp, p = ctx.xp, ctx.p
-        S = scalar_ns(xp)
-        wt = p["omega"] * ctx.t
+        p = ctx.p
+        c, s = self._phase(ctx)
         rw2 = p["radius"] * p["omega"] * p["omega"]
-        return xp.stack([rw2 * S.cos(wt), -rw2 * S.sin(wt)])
+        return ctx.xp.stack([rw2 * c, -rw2 * s])
 
 
 class FixedTarget(Block):
