@@ -2,6 +2,7 @@ r"""The adaptive impedance control law (21)."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -104,9 +105,42 @@ class ControlLaw(Block):
 
     def calc_tau_x(self, ctx: LocalContext) -> Any:
         xp, u, p = ctx.xp, ctx.u, ctx.p
+        if not xp.symbolic and self.model == "bfnn":
+            try:
+                return self._tau_x_numeric(u, p)
+            except AttributeError:  # inputs given as lists or tuples (a direct call): the general path
+                pass
         d, c, g = self.model_terms(ctx)
         z2 = m2.vec(xp, u["z2"])
         ff = m2.vadd(m2.vadd(m2.mv(d, m2.vec(xp, u["alpha1dot"])), m2.mv(c, m2.vec(xp, u["alpha1"]))), g)
         fb = m2.vadd(m2.mv(m2.mat(xp, p["Kp"]), z2), m2.mv(m2.mat(xp, p["Kr"]), self.switching(ctx)))
         tau = m2.vadd(m2.vsub(m2.vsub(ff, m2.vec(xp, u["rho"])), fb), m2.vec(xp, u["tau_e"]))
         return m2.to_vec(xp, tau)
+
+    def _tau_x_numeric(self, u: dict, p: dict) -> np.ndarray:
+        """(21) on floats in the BFNN mode, for numpy array inputs.
+
+        The arithmetic of the general path term by term (identical values)
+        without the tuple helpers: this runs four times per RK4 step.
+        """
+        d0, d1, d2, d3 = u["D_hat"].ravel().tolist()
+        c0, c1, c2, c3 = u["C_hat"].ravel().tolist()
+        g0, g1 = u["G_hat"].tolist()
+        a0, a1 = u["alpha1dot"].tolist()
+        b0, b1 = u["alpha1"].tolist()
+        z0, z1 = u["z2"].tolist()
+        r0, r1 = u["rho"].tolist()
+        e0, e1 = u["tau_e"].tolist()
+        k0, k1, k2, k3 = p["Kp"].ravel().tolist()
+        s0, s1, s2, s3 = p["Kr"].ravel().tolist()
+        if self.sign == "sgn":
+            w0 = 1.0 if z0 > 0 else (-1.0 if z0 < 0 else 0.0)
+            w1 = 1.0 if z1 > 0 else (-1.0 if z1 < 0 else 0.0)
+        else:
+            eps = p["eps"]
+            w0, w1 = math.tanh(z0 / eps), math.tanh(z1 / eps)
+        f0 = (d0 * a0 + d1 * a1) + (c0 * b0 + c1 * b1) + g0
+        f1 = (d2 * a0 + d3 * a1) + (c2 * b0 + c3 * b1) + g1
+        h0 = (k0 * z0 + k1 * z1) + (s0 * w0 + s1 * w1)
+        h1 = (k2 * z0 + k3 * z1) + (s2 * w0 + s3 * w1)
+        return np.array([((f0 - r0) - h0) + e0, ((f1 - r1) - h1) + e1])

@@ -97,7 +97,7 @@ class ImpedanceReference(Block):
 
     def _xddot_r(self, ctx: LocalContext) -> tuple:
         xp, u, p = ctx.xp, ctx.u, ctx.p
-        x = m2.vec(xp, ctx.x[0:2]) + m2.vec(xp, ctx.x[2:4])
+        x = (ctx.x[0], ctx.x[1], ctx.x[2], ctx.x[3]) if xp.symbolic else tuple(ctx.x.tolist())
         e = m2.vsub(x[0:2], m2.vec(xp, u["x_d"]))
         ed = m2.vsub(x[2:4], m2.vec(xp, u["xdot_d"]))
         rhs = m2.vadd(m2.vadd(m2.vec(xp, u["f_e"]), m2.mv(m2.mat(xp, p["C_m"]), ed)), m2.mv(m2.mat(xp, p["G_m"]), e))
