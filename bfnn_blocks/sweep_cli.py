@@ -163,7 +163,8 @@ def run(args: argparse.Namespace) -> int:
         plot = None
     if args.record:
         record = [s.strip() for s in args.record.split(",") if s.strip()]
-    probe = factory()
+    from blocks.sweep import _diagram
+    probe = _diagram(factory, {})  # the diagram the sweep itself reuses in this process
     grid: dict[str, list[float]] = {}
     links: dict[str, list[str]] = {}
     if args.kw is not None:
