@@ -11,8 +11,10 @@ such as ``"wall.k_w"`` builds one diagram per worker.
 
 Executors give identical metrics for the same grid: serial, ``"processes"``
 and a Dask client run the same code on the same inputs (bit-identical);
-``"batch"`` runs the fused-path arithmetic (:mod:`blocks.batch`), which agrees
-with the interpreted path to rounding (the tests check 1e-9 relative).
+``"batch"`` runs the fused-path arithmetic compiled to C (:mod:`blocks.batch`,
+SIMD lanes where the CPU has them), which agrees with the interpreted path to
+rounding: "identical" there means equal to 1e-9 relative, which the tests check
+(observed: 2e-14 on the arm-wall-pd metrics).
 
 Example (an existing Dask scheduler; its workers need bfnn-cosim installed and
 the factory and metrics importable, i.e. module-level functions of an installed
