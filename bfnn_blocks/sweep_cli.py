@@ -115,6 +115,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="local worker processes (threads for the batch path); default: CPU count")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="a running Dask scheduler; its workers need bfnn-cosim installed")
+    p.add_argument("--connect-timeout", type=float, default=15.0,
+                   help="seconds to wait for --scheduler (default 15)")
     p.add_argument("--fused", action="store_true", help="serial/processes/dask runs use the compiled fused path")
     p.add_argument("--diagram", default="paper", metavar="paper|MODULE:FACTORY",
                    help="the diagram factory (default: bfnn_blocks.paper_diagram)")
@@ -182,7 +184,7 @@ def run(args: argparse.Namespace) -> int:
         import distributed
         if args.scheduler:
             try:
-                client = distributed.Client(args.scheduler, timeout="15s")
+                client = distributed.Client(args.scheduler, timeout=f"{args.connect_timeout}s")
             except (OSError, TimeoutError) as e:
                 print(f"bfnn sweep: cannot reach the Dask scheduler {args.scheduler}: {e}", file=sys.stderr)
                 return 2

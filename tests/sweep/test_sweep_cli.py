@@ -89,5 +89,6 @@ def test_usage_errors(tmp_path):
     with pytest.raises(ParameterError, match="no parameter 'wall.k_w'"):
         run(_args("--diagram", "sweep_models:lag_diagram", "--metrics", "sweep_models:lag_metrics", "--kw", "1",
                   "--out", str(tmp_path)))
-    code = run(_args("--kw", "1", "--scheduler", "tcp://127.0.0.1:9", "--t-final", "0.01", "--out", str(tmp_path)))
+    code = run(_args("--kw", "1", "--scheduler", "tcp://127.0.0.1:9", "--connect-timeout", "1", "--t-final", "0.01",
+                     "--out", str(tmp_path)))
     assert code == 2  # nothing listens on port 9: a clear message, not a traceback
