@@ -12,15 +12,15 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
 import blocks
-from blocks.backend import NUMPY
 from blocks.result import atomic_write
 
-from .arm_model import TABLE_I, jacobian
+from .arm_model import TABLE_I, arm_terms
 from .diagram import PAPER_DEFAULTS, paper_diagram
 
 __all__ = ["run_paper", "paper_metrics", "contact_phases", "RECORD"]
@@ -36,12 +36,17 @@ def contact_phases(t: np.ndarray, in_contact: np.ndarray) -> list[tuple[int, int
     return list(zip(starts.tolist(), stops.tolist()))
 
 
+# element-wise numpy math for the model's scalar formulas, applied to whole time series at once
+_SERIES = SimpleNamespace(symbolic=True, sin=np.sin, cos=np.cos, tan=np.tan, tanh=np.tanh, exp=np.exp,
+                          sqrt=np.sqrt, abs=np.abs, where=np.where, sign=np.sign, maximum=np.maximum,
+                          minimum=np.minimum, pi=np.pi)
+
+
 def joint_torques(q: np.ndarray, tau_x: np.ndarray, link: dict[str, float]) -> np.ndarray:
     """Joint torques ``J(q)^T tau_x`` of the Cartesian control force [N m], shape (n, 2)."""
-    out = np.empty_like(tau_x)
-    for k in range(len(q)):
-        out[k] = jacobian(NUMPY, q[k], link).T @ tau_x[k]
-    return out
+    zero = np.zeros(len(q))
+    j11, j12, j21, j22 = arm_terms(_SERIES, (q[:, 0], q[:, 1]), (zero, zero), link, scalars=True).J
+    return np.column_stack([j11 * tau_x[:, 0] + j21 * tau_x[:, 1], j12 * tau_x[:, 0] + j22 * tau_x[:, 1]])
 
 
 def paper_metrics(res: blocks.Result, params: dict[str, Any], settle: float = 2.0) -> dict[str, Any]:

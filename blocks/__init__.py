@@ -20,14 +20,14 @@ from .solver_config import SolverConfig
 
 
 from .symbolic import fuse, lie_derivative, linearize
+from .sweep import SweepTable, sweep
+from .batch import batch_simulate
 
 
 def __getattr__(name):  # parts that import heavier dependencies load on first use
     import importlib
     if name == "library":
         return importlib.import_module(".library", __name__)
-    if name == "sweep":
-        return importlib.import_module(".sweep", __name__).sweep
     raise AttributeError(f"module 'blocks' has no attribute '{name}'")
 
 
@@ -35,5 +35,5 @@ __all__ = [
     "backend", "errors", "ALL", "Block", "EventSpec", "InputPort", "LocalContext", "OutputPort",
     "ParameterSpec", "PeriodicUpdateSpec", "finite", "nonnegative", "positive", "positive_definite",
     "Context", "Connection", "Diagram", "DiagramBuilder", "EventRecord", "Result", "simulate", "SolverConfig",
-    "library", "linearize", "fuse", "lie_derivative", "sweep",
+    "library", "linearize", "fuse", "lie_derivative", "sweep", "SweepTable", "batch_simulate",
 ]

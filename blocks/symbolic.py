@@ -275,7 +275,10 @@ def fuse(diagram: Any, context: Context | None = None) -> FusedSystem:
         for up in block.periodic_updates:
             s = lay.z_slots[path]
             new = flatten_symbolic(up.update(ctxs[path]), s.shape, f"update of block '{path}'")
-            znew = ca.vertcat(z[:s.start], new, z[s.stop:])
+            # element by element: slicing a 1x1 SX with z[:0] gives a 1x0 matrix and vertcat would grow
+            pieces = [z[i] for i in range(lay.nz)]
+            pieces[s.start:s.stop] = [new[i] for i in range(s.stop - s.start)]
+            znew = ca.vertcat(*pieces)
             updates.append((up.period, up.offset, path, znew))
     guards = []
     for path, block in flat.leaves.items():

@@ -124,3 +124,16 @@ def test_context_parameters_and_states():
     assert np.allclose(res.x[0, :2], [0.1, 0.2]) and res.params["pend.b"] == 0.5
     with pytest.raises(E.UnknownNameError):
         ctx.state("pendulum")
+
+
+def test_fused_scalar_discrete_state():
+    # one discrete element only: the fused update must still write it
+    b = blocks.DiagramBuilder()
+    b.add(Source(1.0, 3.0, name="src"))
+    b.add(Hold(1, 0.1, name="h"))
+    b.connect("src.y", "h.u")
+    d = b.build()
+    a = blocks.simulate(d, 1.0, dt=1e-2)
+    f = blocks.simulate(d, 1.0, dt=1e-2, fused=True)
+    assert np.abs(a["h.y"] - f["h.y"]).max() <= 1e-15
+    assert np.allclose(a["h.y"][10:20, 0], np.sin(3.0 * 0.1))  # held from the sample at t = 0.1 s

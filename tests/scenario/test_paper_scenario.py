@@ -70,3 +70,13 @@ def test_cli_rejects_bad_input_with_a_typed_message(tmp_path, capsys):
     assert rc == 2
     err = capsys.readouterr().err
     assert "k_w" in err and "ParameterError" in err
+
+
+def test_joint_torques_are_jacobian_transpose_times_force():
+    from blocks.backend import NUMPY
+    from bfnn_blocks.arm_model import TABLE_I, jacobian
+    from bfnn_blocks.scenario import joint_torques
+    rng = np.random.default_rng(3)
+    q, f = rng.uniform(-3, 3, (40, 2)), rng.normal(size=(40, 2))
+    ref = np.array([jacobian(NUMPY, q[k], TABLE_I).T @ f[k] for k in range(40)])
+    assert np.abs(joint_torques(q, f, TABLE_I) - ref).max() < 1e-13
