@@ -129,13 +129,26 @@ class TwoLinkArm(Block):
         return m2.to_vec(ctx.xp, self._terms(ctx)[0].xdot)
 
     def derivatives(self, ctx: LocalContext) -> Any:
-        """``[qdot, D^-1 (tau - C qdot - G)]`` with ``tau = J^T (tau_x - f_e)`` or ``tau_q - J^T f_e``."""
+        """``[qdot, D^-1 (tau - C qdot - G)]`` with ``tau = J^T (tau_x - f_e)`` or ``tau_q - J^T f_e``.
+
+        Written out on scalars (the arithmetic of :func:`arm_model.solve_dynamics`
+        and :func:`_m2.mtv`): it runs four times per RK4 step.
+        """
         xp = ctx.xp
         t, s = self._terms(ctx)
-        fe = m2.vec(xp, ctx.u["f_e"])
+        f0, f1 = m2.vec(xp, ctx.u["f_e"])
+        j = t.J
         if self.input_kind == "cartesian":
-            tau = m2.mtv(t.J, m2.vsub(m2.vec(xp, ctx.u["tau_x"]), fe))
+            u0, u1 = m2.vec(xp, ctx.u["tau_x"])
+            e0, e1 = u0 - f0, u1 - f1
+            tau0, tau1 = j[0] * e0 + j[2] * e1, j[1] * e0 + j[3] * e1
         else:
-            tau = m2.vsub(m2.vec(xp, ctx.u["tau_q"]), m2.mtv(t.J, fe))
-        qdd = arm_model.solve_dynamics(t, s[2:4], tau)
-        return xp.stack([s[2], s[3], qdd[0], qdd[1]])
+            u0, u1 = m2.vec(xp, ctx.u["tau_q"])
+            tau0, tau1 = u0 - (j[0] * f0 + j[2] * f1), u1 - (j[1] * f0 + j[3] * f1)
+        w0, w1 = s[2], s[3]
+        c, g, d = t.C, t.G, t.D
+        r0 = (tau0 - (c[0] * w0 + c[1] * w1)) - g[0]
+        r1 = (tau1 - (c[2] * w0 + c[3] * w1)) - g[1]
+        det = d[0] * d[3] - d[1] * d[2]
+        i0, i1, i2, i3 = d[3] / det, -d[1] / det, -d[2] / det, d[0] / det
+        return xp.stack([w0, w1, i0 * r0 + i1 * r1, i2 * r0 + i3 * r1])

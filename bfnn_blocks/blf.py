@@ -129,8 +129,12 @@ class BLFVirtualControl(Block):
 
     @staticmethod
     def _z1(ctx: LocalContext) -> tuple:
-        return m2.vsub(m2.vec(ctx.xp, ctx.u["x"]), m2.vec(ctx.xp, ctx.u["x_r"]))
+        x0, x1 = m2.vec(ctx.xp, ctx.u["x"])
+        r0, r1 = m2.vec(ctx.xp, ctx.u["x_r"])
+        return (x0 - r0, x1 - r1)
 
+    # The functions below write the 2x2 arithmetic out on scalars (floats on numpy, SX on CasADi):
+    # they run four times per RK4 step, and the tuple helpers cost more calls than the math.
     def barrier_terms(self, ctx: LocalContext) -> tuple:
         """Cache ``terms``: ``(z1, phi, dphi/dz1, rho, K1)`` as 2-tuples (K1 a row-major 4-tuple).
 
@@ -139,41 +143,50 @@ class BLFVirtualControl(Block):
         """
         xp = ctx.xp
         z1 = self._z1(ctx)
-        mu = m2.vec(xp, ctx.p["mu"])
-        a0 = _barrier_axis(xp, z1[0], mu[0])
-        a1 = _barrier_axis(xp, z1[1], mu[1])
-        return z1, (a0[0], a1[0]), (a0[1], a1[1]), (a0[2], a1[2]), m2.mat(xp, ctx.p["K1"])
+        mu0, mu1 = m2.vec(xp, ctx.p["mu"])
+        p0, d0, h0 = _barrier_axis(xp, z1[0], mu0)
+        p1, d1, h1 = _barrier_axis(xp, z1[1], mu1)
+        return z1, (p0, p1), (d0, d1), (h0, h1), m2.mat(xp, ctx.p["K1"])
 
     def _terms(self, ctx: LocalContext) -> tuple:
         # outside an engine evaluation (a direct call) there is no cache: compute, never store
         return ctx.cache.get("terms") or self.barrier_terms(ctx)
 
     def _alpha1(self, ctx: LocalContext, terms: tuple) -> tuple:
-        return m2.vsub(m2.vec(ctx.xp, ctx.u["xdot_r"]), m2.mv(terms[4], terms[1]))
+        """``xdot_r - K1 phi`` (20)."""
+        v0, v1 = m2.vec(ctx.xp, ctx.u["xdot_r"])
+        k, (f0, f1) = terms[4], terms[1]
+        return (v0 - (k[0] * f0 + k[1] * f1), v1 - (k[2] * f0 + k[3] * f1))
 
     def calc_z1(self, ctx: LocalContext) -> Any:
-        return m2.to_vec(ctx.xp, self._terms(ctx)[0])
+        return ctx.xp.stack(self._terms(ctx)[0])
 
     def calc_phi(self, ctx: LocalContext) -> Any:
-        return m2.to_vec(ctx.xp, self._terms(ctx)[1])
+        return ctx.xp.stack(self._terms(ctx)[1])
 
     def calc_rho(self, ctx: LocalContext) -> Any:
-        return m2.to_vec(ctx.xp, self._terms(ctx)[3])
+        return ctx.xp.stack(self._terms(ctx)[3])
 
     def calc_alpha1(self, ctx: LocalContext) -> Any:
-        return m2.to_vec(ctx.xp, self._alpha1(ctx, self._terms(ctx)))
+        return ctx.xp.stack(self._alpha1(ctx, self._terms(ctx)))
 
     def calc_z2(self, ctx: LocalContext) -> Any:
-        return m2.to_vec(ctx.xp, m2.vsub(m2.vec(ctx.xp, ctx.u["xdot"]), self._alpha1(ctx, self._terms(ctx))))
+        """``z2 = xdot - alpha1`` (16)."""
+        a0, a1 = self._alpha1(ctx, self._terms(ctx))
+        v0, v1 = m2.vec(ctx.xp, ctx.u["xdot"])
+        return ctx.xp.stack((v0 - a0, v1 - a1))
 
     def calc_alpha1dot(self, ctx: LocalContext) -> Any:
         """``xddot_r - K1 diag(dphi/dz1) (xdot - xdot_r)``."""
-        xp = ctx.xp
+        xp, u = ctx.xp, ctx.u
         terms = self._terms(ctx)
-        dphi = terms[2]
-        z1dot = m2.vsub(m2.vec(xp, ctx.u["xdot"]), m2.vec(xp, ctx.u["xdot_r"]))
-        rate = (dphi[0] * z1dot[0], dphi[1] * z1dot[1])
-        return m2.to_vec(xp, m2.vsub(m2.vec(xp, ctx.u["xddot_r"]), m2.mv(terms[4], rate)))
+        d0, d1 = terms[2]
+        k = terms[4]
+        v0, v1 = m2.vec(xp, u["xdot"])
+        w0, w1 = m2.vec(xp, u["xdot_r"])
+        a0, a1 = m2.vec(xp, u["xddot_r"])
+        e0, e1 = d0 * (v0 - w0), d1 * (v1 - w1)
+        return xp.stack((a0 - (k[0] * e0 + k[1] * e1), a1 - (k[2] * e0 + k[3] * e1)))
 
 
 def _barrier_axis(xp: Any, z: Any, mu: Any) -> tuple:

@@ -226,7 +226,12 @@ class BFNNEstimator(Block):
         if self.multiplier is None:
             return ctx.u["z2"]
         if not ctx.xp.symbolic:
-            return (ctx.u["z2"][:, None] * ctx.u[self.multiplier]).ravel()
+            z2, a = ctx.u["z2"], ctx.u[self.multiplier]
+            if self.output_shape == (2, 2):  # on floats: cheaper than an outer product of two 2-vectors
+                z0, z1 = z2.tolist()
+                a0, a1 = a.tolist()
+                return np.array((z0 * a0, z0 * a1, z1 * a0, z1 * a1))
+            return (z2[:, None] * a).ravel()
         return to_vector(ctx.xp, ctx.xp.outer(ctx.u["z2"], ctx.u[self.multiplier]))
 
     def derivatives(self, ctx: LocalContext) -> Any:
@@ -234,8 +239,11 @@ class BFNNEstimator(Block):
         xp, lay, p = ctx.xp, self.layout, ctx.p
         k, th, w, _ = self._network(ctx)
         if not xp.symbolic:  # same law on the k active slots only (inactive slots have zero rate)
+            rate = th[:, None] * self.adaptation_signal(ctx)
+            rate += p["delta"] * w
+            rate *= -p["Gamma"]
             out = np.zeros(lay.N * lay.m)
-            out[0:k * lay.m] = (-p["Gamma"] * (th[:, None] * self.adaptation_signal(ctx) + p["delta"] * w)).ravel()
+            out[0:k * lay.m] = rate.ravel()
             return out
         active = xp.outer(lay.mask(ctx.z), xp.ones((lay.m,)))
         dw = -p["Gamma"] * (xp.outer(th, self.adaptation_signal(ctx)) + p["delta"] * w)

@@ -96,12 +96,22 @@ class ImpedanceReference(Block):
         return m2.to_vec(ctx.xp, ctx.cache.get("xddot_r") or self._xddot_r(ctx))
 
     def _xddot_r(self, ctx: LocalContext) -> tuple:
+        # the arithmetic of the _m2 helpers (mv, minv, vadd, vsub) written out on scalars: this runs
+        # four times per RK4 step and the helper calls cost more than the math
         xp, u, p = ctx.xp, ctx.u, ctx.p
-        x = (ctx.x[0], ctx.x[1], ctx.x[2], ctx.x[3]) if xp.symbolic else tuple(ctx.x.tolist())
-        e = m2.vsub(x[0:2], m2.vec(xp, u["x_d"]))
-        ed = m2.vsub(x[2:4], m2.vec(xp, u["xdot_d"]))
-        rhs = m2.vadd(m2.vadd(m2.vec(xp, u["f_e"]), m2.mv(m2.mat(xp, p["C_m"]), ed)), m2.mv(m2.mat(xp, p["G_m"]), e))
-        return m2.vsub(m2.vec(xp, u["xddot_d"]), m2.mv(m2.minv(m2.mat(xp, p["D_m"])), rhs))
+        x0, x1, v0, v1 = (ctx.x[0], ctx.x[1], ctx.x[2], ctx.x[3]) if xp.symbolic else ctx.x.tolist()
+        d0, d1 = m2.vec(xp, u["x_d"])
+        e0, e1 = x0 - d0, x1 - d1
+        d0, d1 = m2.vec(xp, u["xdot_d"])
+        g0, g1 = v0 - d0, v1 - d1
+        c, k, m = m2.mat(xp, p["C_m"]), m2.mat(xp, p["G_m"]), m2.mat(xp, p["D_m"])
+        f0, f1 = m2.vec(xp, u["f_e"])
+        r0 = (f0 + (c[0] * g0 + c[1] * g1)) + (k[0] * e0 + k[1] * e1)
+        r1 = (f1 + (c[2] * g0 + c[3] * g1)) + (k[2] * e0 + k[3] * e1)
+        det = m[0] * m[3] - m[1] * m[2]
+        i0, i1, i2, i3 = m[3] / det, -m[1] / det, -m[2] / det, m[0] / det
+        a0, a1 = m2.vec(xp, u["xddot_d"])
+        return (a0 - (i0 * r0 + i1 * r1), a1 - (i2 * r0 + i3 * r1))
 
     def derivatives(self, ctx: LocalContext) -> Any:
         a = ctx.cache.get("xddot_r") or self._xddot_r(ctx)
