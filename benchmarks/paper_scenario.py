@@ -269,18 +269,15 @@ RECORD = ["arm.q", "arm.qdot", "arm.x", "est_D.nodes", "est_C.nodes", "est_G.nod
 
 def engine_trajectory(res: Any, diagram: Any) -> dict[str, Any]:
     """The engine's recorded signals and final effective weights, in :func:`monolithic`'s layout."""
+    from blocks.backend import NUMPY
     from blocks.context import layout_of
     lay = layout_of(diagram)
     weights = {}
-    for key, m in (("D", 4), ("C", 4), ("G", 2)):
+    for key in "DCG":
         path = f"est_{key}"
         xs, zs = lay.x_slots[path], lay.z_slots[path]
-        X = res.context.x[xs.start:xs.stop].reshape(-1, m)
-        z = res.context.z[zs.start:zs.stop]
-        n_max = X.shape[0]
-        n_in = 4 if key == "C" else 2
-        a = n_max * (n_in + 1)                    # the offsets follow the centres and the mask
-        weights[key] = X + z[a:a + n_max * m].reshape(n_max, m)
+        net = diagram.flat.leaves[path].layout              # how the block stores centres and offsets in z
+        weights[key] = net.weights(NUMPY, res.context.x[xs.start:xs.stop], res.context.z[zs.start:zs.stop])
     nodes = np.stack([res["est_D.nodes"], res["est_C.nodes"], res["est_G.nodes"]], axis=1)
     return {"t": res.t, "q": res["arm.q"], "qdot": res["arm.qdot"], "x": res["arm.x"], "nodes": nodes,
             "weights": weights}
@@ -300,16 +297,20 @@ def compare(eng: dict[str, Any], mono: dict[str, Any], upto: float | None = None
     return out
 
 
-def _best_of(fn, repeat: int) -> tuple[float, float, Any]:
-    """(best wall time, best CPU time of this process, last value) over ``repeat`` calls."""
-    best_wall = best_cpu = math.inf
-    value = None
+def _best_of(fns: list, repeat: int) -> list[tuple[float, float, Any]]:
+    """``(best wall time, best CPU time of this process, last value)`` of each function.
+
+    The functions run interleaved, ``repeat`` rounds of one call each, so that a
+    change of the machine's load affects all of them alike (the machine is shared).
+    """
+    best = [[math.inf, math.inf, None] for _ in fns]
     for _ in range(repeat):
-        w0, c0 = time.perf_counter(), time.process_time()
-        value = fn()
-        best_wall = min(best_wall, time.perf_counter() - w0)
-        best_cpu = min(best_cpu, time.process_time() - c0)
-    return best_wall, best_cpu, value
+        for b, fn in zip(best, fns):
+            w0, c0 = time.perf_counter(), time.process_time()
+            b[2] = fn()
+            b[0] = min(b[0], time.perf_counter() - w0)
+            b[1] = min(b[1], time.process_time() - c0)
+    return [tuple(b) for b in best]
 
 
 def main(repeat: int = 3, t_final: float = T_FINAL) -> dict:
@@ -320,12 +321,11 @@ def main(repeat: int = 3, t_final: float = T_FINAL) -> dict:
     load0 = os.getloadavg()
     d = paper_diagram()
     run = lambda **kw: blocks.simulate(d, t_final, solver="rk4", dt=H, record=RECORD, **kw)  # noqa: E731
-    t_mono, c_mono, mono = _best_of(lambda: monolithic(t_final), repeat)
-    t_eng, c_eng, res = _best_of(run, repeat)
     w0 = time.perf_counter()
     first = run(fused=True)
     t_first = time.perf_counter() - w0
-    t_fused, c_fused, fres = _best_of(lambda: run(fused=True), max(repeat, 5))
+    (t_mono, c_mono, mono), (t_eng, c_eng, res) = _best_of([lambda: monolithic(t_final), run], repeat)
+    ((t_fused, c_fused, fres),) = _best_of([lambda: run(fused=True)], max(repeat, 5))
     load1 = os.getloadavg()
 
     eng = engine_trajectory(res, d)
@@ -361,7 +361,7 @@ def main(repeat: int = 3, t_final: float = T_FINAL) -> dict:
     print(f"paper_scenario: Section IV, {t_final:g} s, RK4 h = 1 ms, BFNN mode, sgn, growth every step "
           f"(final nodes D/C/G = {'/'.join(str(v) for v in figures['nodes_final'].values())})")
     print(f"  machine: {os.cpu_count()} CPUs, load average {load0[0]:.2f} before, {load1[0]:.2f} after; "
-          f"best of {repeat} (fused: {max(repeat, 5)}), wall [CPU of this process]")
+          f"best of {repeat} interleaved (fused: {max(repeat, 5)}), wall [CPU of this process]")
     print(f"  monolithic numpy/Python : {t_mono * 1e3:9.1f} ms [{c_mono * 1e3:9.1f}]   (baseline)")
     print(f"  interpreted engine      : {t_eng * 1e3:9.1f} ms [{c_eng * 1e3:9.1f}]   ratio {t_eng / t_mono:5.2f} x "
           f"[{c_eng / c_mono:5.2f}]   target <= 1.2 x: {yes(figures['engine_ratio_met'])}")
