@@ -198,7 +198,8 @@ class Evaluator:
                 env[fname] = block.output_ports[name].calc
                 self._owners[(all_outputs, len(lines) + 1)] = (path, f"output '{name}'")
                 lines.append(f"    v = {fname}({cname})")
-                lines.append(f"    V[{i}] = v")
+                if all_outputs:  # only full evaluations are recorded or read by guards
+                    lines.append(f"    V[{i}] = v")
                 for p, n in consumers.get(ref, []):
                     env[f"u_{names[p]}"] = self.ctxs[p].u
                     lines.append(f"    u_{names[p]}[{n!r}] = v")
