@@ -192,6 +192,43 @@ def best_of(fn, repeat):
     return best, value
 
 
+def machinery_overhead(d, n: int = 20000, repeat: int = 3) -> tuple[float, float]:
+    """CPU time [us] of one engine evaluation and of the same block functions called directly.
+
+    The difference is what the engine adds beyond the blocks' own math (context time, value
+    stores, calls through the generated plan), measured on the derivative evaluation RK4 uses.
+    """
+    from blocks.evaluator import Evaluator
+    ctx = d.create_context()
+    ev = Evaluator(d, ctx, record=set())
+    np.copyto(ev.E, ctx.x)
+    D = np.zeros(ev.layout.nx)
+    c = ev.ctxs
+    leaves = d.flat.leaves
+    ref, arm, wall, ctrl = (leaves[k] for k in ("ref", "arm", "wall", "ctrl"))
+    ca_, cr, cw, cc = c["arm"], c["ref"], c["wall"], c["ctrl"]
+    q_port, x_port = arm.output_ports["q"].calc, arm.output_ports["x"].calc
+    j_port, g_port = arm.output_ports["kin"].calc, arm.output_ports["g"].calc
+
+    def direct(t):
+        ca_.cache["terms"] = arm.calc_terms(ca_)
+        xd = ref.calc(cr)
+        q, x, J, g = q_port(ca_), x_port(ca_), j_port(ca_), g_port(ca_)
+        f = wall.calc(cw)
+        tau = ctrl.calc(cc)
+        return arm.derivatives(ca_), xd, q, x, J, g, f, tau
+
+    def loop(fn):
+        t0 = time.process_time()
+        for k in range(n):
+            fn(1e-3 * k)
+        return (time.process_time() - t0) / n * 1e6
+
+    eng = min(loop(lambda t: ev.eval_deriv(t, D)) for _ in range(repeat))
+    dir_ = min(loop(direct) for _ in range(repeat))
+    return eng, dir_
+
+
 def main(repeat: int = 3) -> dict:
     d = diagram()
     engine = lambda: blocks.simulate(d, T_FINAL, solver="rk4", dt=H, record=["arm.q"])  # noqa: E731
@@ -209,9 +246,13 @@ def main(repeat: int = 3) -> dict:
     err_fused = np.abs(fres["arm.q"] - ref).max()
     n_evals = 4 * int(round(T_FINAL / H))
     per_block_us = (t_eng - t_mono) / n_evals / 4 * 1e6
+    eval_us, direct_us = machinery_overhead(d)
+    machinery_us = (eval_us - direct_us) / 4
     figures = {
         "monolithic_numpy_s": t_mono, "engine_s": t_eng, "engine_over_numpy": t_eng / t_mono,
-        "engine_overhead_per_block_eval_us": per_block_us,
+        "engine_minus_numpy_per_block_eval_us": per_block_us,
+        "engine_eval_us": eval_us, "direct_block_calls_us": direct_us,
+        "engine_machinery_per_block_eval_us": machinery_us,
         "fused_s": t_fused, "fused_run_only_s": fres.stats["run_s"],
         "fused_first_call_s": t_first, "fused_compile_s": first.stats["compile_s"],
         "fused_over_numpy": t_fused / t_mono,
@@ -220,7 +261,9 @@ def main(repeat: int = 3) -> dict:
     print(f"arm_wall_pd: 20 s, RK4 h = 1 ms, 4 blocks (best CPU time of {repeat}; load {os.getloadavg()[0]:.1f})")
     print(f"  monolithic numpy RK4 loop : {t_mono * 1e3:9.1f} ms   (baseline)")
     print(f"  interpreted engine        : {t_eng * 1e3:9.1f} ms   ratio {t_eng / t_mono:5.2f} x baseline"
-          f"   ({per_block_us:+.2f} us per block evaluation beyond the blocks' math)")
+          f"   ({per_block_us:+.2f} us per block evaluation more than the monolithic loop)")
+    print(f"    one evaluation          : {eval_us:9.2f} us  engine, {direct_us:.2f} us the same block functions "
+          f"called directly: the engine adds {machinery_us:.2f} us per block evaluation")
     print(f"  fused compiled path       : {t_fused * 1e3:9.2f} ms   ratio {t_fused / t_mono:7.4f} x baseline"
           f"   (loop only {fres.stats['run_s'] * 1e3:.2f} ms)")
     print(f"    one-time compile        : {first.stats['compile_s']:9.2f} s    (first call {t_first:.2f} s, "
