@@ -220,6 +220,21 @@ class _Run:
         if not math.isfinite(float(np.add.reduce(X))):
             raise _NonFinite(t)
 
+    def _check_recorded_outputs(self) -> None:
+        """A recorded output that became NaN or infinite (without a state doing so) still stops the run."""
+        rec = self.rec
+        for name, buf in zip(rec.names, rec.bufs):
+            flat = buf[: rec.n].reshape(rec.n, -1)
+            bad = ~np.all(np.isfinite(flat), axis=1)
+            if bad.any():
+                k = int(np.argmax(bad))
+                t_bad = float(rec.t[k])
+                block = self.signals[name][0]
+                res = self.result("error", f"output '{name}' is not finite")
+                raise NonFiniteError(f"non-finite value in block '{block}' at t = {t_bad:.9g} s: output "
+                                     f"'{name}' = {flat[k].tolist()}; the result is attached as err.result",
+                                     time=t_bad, result=res, block=block, port=self.signals[name][1])
+
     def result(self, status: str = "ok", message: str = "") -> Result:
         ctx = self.ctx
         ctx.t = float(self.t)
@@ -242,6 +257,7 @@ class _Run:
             self.ev.start(self.ctx)
             try:
                 self._run()
+                self._check_recorded_outputs()
                 status, message = "ok", ""
             except _Stop as stop:
                 self.wall = _time.perf_counter() - started

@@ -269,3 +269,23 @@ def test_zeno_events_stop_with_a_typed_error():
         blocks.simulate(d, 2.0, solver="rk45", rtol=1e-10, atol=1e-12, params={"ball.e": 0.5})
     assert ei.value.block == "ball" and "Zeno" in str(ei.value)
     assert 1.3 < ei.value.time < 1.36 and ei.value.result is not None
+
+
+@pytest.mark.filterwarnings("ignore:invalid value")
+def test_nonfinite_output_without_state_is_reported():
+    from blocks import Block
+
+    class Sqrt(Block):
+        def __init__(self):
+            super().__init__("root")
+            self.declare_input("u", (1,))
+            self.declare_output("y", (1,), lambda c: np.sqrt(c.u["u"]))
+
+    b = blocks.DiagramBuilder()
+    b.add(Source(1.0, 1.0, name="s"))   # sin t turns negative after t = pi
+    b.add(Sqrt())
+    b.connect("s.y", "root.u")
+    with pytest.raises(E.NonFiniteError) as ei:
+        blocks.simulate(b.build(), 4.0, dt=0.01)
+    assert ei.value.block == "root" and ei.value.port == "y"
+    assert ei.value.time == pytest.approx(np.pi, abs=0.011)
