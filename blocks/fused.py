@@ -134,11 +134,15 @@ def _step_function(fs: FusedSystem, method: str) -> Any:
     return ca.Function("step", [x, z, t, h, flags, u, p], outs)
 
 
-def compiled_stepper(diagram: Any, method: str = "rk4", chunk: int = CHUNK, context: Any = None):
-    """Compile (or load) the chunk function of ``diagram``; returns ``(fs, fn, info)``.
+def compiled_stepper(diagram: Any, method: str = "rk4", chunk: int = CHUNK, context: Any = None,
+                     signals: tuple[tuple[str, str], ...] | None = None):
+    """Compile (or load) the chunk function of ``diagram``; returns ``(fs, fn, info, layout)``.
 
-    ``fn(x, z, t_row, h_row, flag_rows, u, p) -> (x_end, z_end, X, Z, S)`` runs ``chunk`` steps;
-    ``X``, ``Z`` and ``S`` hold the state before each step and the signals/guards at its start.
+    ``fn(x, z, t_row, h_row, flag_rows, u, p) -> (X_next, Z_after, S)`` runs ``chunk`` steps:
+    ``X_next`` holds the state after each step, ``Z_after`` the discrete state after the updates at
+    each step's start, and ``S`` the chosen signals (leaf output refs; default all) and the event
+    guards at each step's start. Signals nobody records are not computed. ``layout`` maps each chosen
+    ref to its rows of ``S`` (the guards follow them).
     """
     fs = fuse(diagram, context)
     for path, ev, _ in fs.guards:
@@ -146,23 +150,33 @@ def compiled_stepper(diagram: Any, method: str = "rk4", chunk: int = CHUNK, cont
             raise SymbolicUnsupportedError(
                 f"event '{ev.name}' of block '{path}' has a reset map, which the fused path does not support; "
                 f"run with fused=False", block=path)
+    refs = tuple(diagram.flat.order) if signals is None else tuple(dict.fromkeys(signals))
     cache = getattr(diagram, "_compiled", {})
-    key = (method, chunk)
+    key = (method, chunk, refs)
+    rows: list[int] = []
+    layout: dict[tuple[str, str], slice] = {}
+    for ref in refs:
+        sl = fs.signal_slices[f"{ref[0]}.{ref[1]}"]
+        layout[ref] = slice(len(rows), len(rows) + sl.stop - sl.start)
+        rows += list(range(sl.start, sl.stop))
+    n_sig = sum(e.numel() for e in fs.signals.values())
+    rows += [n_sig + g for g in range(len(fs.guards))]
     if key in cache:
-        return fs, cache[key][0], dict(cache[key][1], cached=True, compile_s=0.0)
+        return fs, cache[key][0], dict(cache[key][1], cached=True, compile_s=0.0), layout
     step = _step_function(fs, method)
-    # keep the state before each step as an output too: mapaccum stacks the non-accumulated outputs
     x, z = ca.SX.sym("x", fs.x.numel()), ca.SX.sym("z", fs.z.numel())
     t, h = ca.SX.sym("t"), ca.SX.sym("h")
     fl = ca.SX.sym("fl", len(fs.updates))
     u, p = ca.SX.sym("u", fs.u.numel()), ca.SX.sym("p", fs.p.numel())
     xn, zn, s = step(x, z, t, h, fl, u, p)
-    wrapped = ca.Function("wstep", [x, z, t, h, fl, u, p], [xn, zn, x, zn, s])
-    acc = wrapped.mapaccum("fused_chunk", chunk, 2)
+    sel = s[rows] if rows else ca.SX(0, 1)
+    xn, zn, sel = ca.cse([xn, zn, sel])
+    wrapped = ca.Function("wstep", [x, z, t, h, fl, u, p], [xn, zn, sel])
+    acc = wrapped.mapaccum("fused_chunk", chunk, 2)  # accumulated x and z come stacked over the chunk
     fn, info = compile_function(acc, ("-O1",) if wrapped.n_instructions() > 5000 else ("-O2",))
     cache[key] = (fn, info)
     diagram._compiled = cache
-    return fs, fn, info
+    return fs, fn, info, layout
 
 
 def simulate_fused(diagram, ctx, t_final, cfg, record, record_states, inputs, progress) -> Result:
@@ -175,7 +189,9 @@ def simulate_fused(diagram, ctx, t_final, cfg, record, record_states, inputs, pr
                                            f"constant inputs (use a source block inside the diagram)", port=bad[0])
         ctx.inputs.update(inputs)
     started = _time.perf_counter()
-    fs, fn, info = compiled_stepper(diagram, cfg.solver, CHUNK, ctx)
+    from .recorder import resolve_signals
+    chosen = resolve_signals(diagram, record)
+    fs, fn, info, layout = compiled_stepper(diagram, cfg.solver, CHUNK, ctx, tuple(chosen.values()))
     wall_compile = _time.perf_counter() - started
     h = cfg.dt
     t0 = ctx.t
@@ -205,7 +221,7 @@ def simulate_fused(diagram, ctx, t_final, cfg, record, record_states, inputs, pr
     # evaluate into preallocated numpy memory (CasADi's buffer API): converting DM results costs more
     # than the compiled loop itself. A C-order (steps, n) array is CasADi's column-major (n, steps).
     nx, nz = fs.x.numel(), fs.z.numel()
-    n_sig = sum(e.numel() for e in fs.signals.values()) + len(fs.guards)
+    n_sig = sum(sl.stop - sl.start for sl in layout.values()) + len(fs.guards)
     n_chunks = int(math.ceil(n_total / CHUNK)) if n_total else 0
     rows = n_chunks * CHUNK
     X_all, Z_all, S_all = np.zeros((rows, nx)), np.zeros((rows, nz)), np.zeros((rows, n_sig))
@@ -235,17 +251,18 @@ def simulate_fused(diagram, ctx, t_final, cfg, record, record_states, inputs, pr
             tt[n:] = times[b] if b < len(times) else times[-1]
             hh[n:] = 0.0
             ff[n:] = 0.0
-        buf.set_res(2, memoryview(X_all[a:a + CHUNK]))
-        buf.set_res(3, memoryview(Z_all[a:a + CHUNK]))
-        buf.set_res(4, memoryview(S_all[a:a + CHUNK]))
+        buf.set_res(2, memoryview(S_all[a:a + CHUNK]))
+        X_all[a] = x_in  # the state before each step: the chunk's start, then the accumulated states
         trigger()
-        x_in[:] = x_acc[-1]  # accumulated outputs come stacked over the chunk
+        X_all[a + 1:a + CHUNK] = x_acc[:-1]
+        Z_all[a:a + CHUNK] = z_acc
+        x_in[:] = x_acc[-1]
         z_in[:] = z_acc[-1]
         n_done_steps = b
         Xc = X_all[a:b]
         if not np.all(np.isfinite(x_in)) or not np.all(np.isfinite(Xc)):
             break
-        if fs.guards and _terminal_crossed(fs, S_all[a:b].T):
+        if fs.guards and _terminal_crossed(fs, S_all[max(a - 1, 0):b].T, n_sig - len(fs.guards)):
             break
         if bar is not None:
             bar.update(1)
@@ -262,10 +279,11 @@ def simulate_fused(diagram, ctx, t_final, cfg, record, record_states, inputs, pr
     t_rec = times[:n_done]
     fin_flags = flags[:, n_done - 1:n_done] if n_up else np.zeros((0, 1))
     _, z_fin, S_fin = _step_once(fs, x, z, t_rec[-1], fin_flags.ravel())
+    S_fin = _select(fs, S_fin, layout)
     Z = np.hstack(Z_parts + [z_fin.reshape(-1, 1)])
     S = np.hstack(S_parts + [S_fin.reshape(-1, 1)])
-    res = _assemble(diagram, ctx, fs, cfg, record, record_states, t_rec, X, Z, S, info, wall_compile, run_s,
-                    started)
+    res = _assemble(diagram, ctx, fs, cfg, chosen, layout, record_states, t_rec, X, Z, S, info, wall_compile,
+                    run_s, started)
     n_last = len(res.t) - 1
     if n_up and np.any(flags[:, n_last] > 0.5):
         res.context.updates_done_at = float(res.t[-1])
@@ -281,8 +299,15 @@ def _step_once(fs, x, z, t, flags):
     return np.array(xn).ravel(), np.array(zn).ravel(), np.array(s).ravel()
 
 
-def _terminal_crossed(fs, S) -> bool:
+def _select(fs, s_all: np.ndarray, layout) -> np.ndarray:
+    """The chosen signals and the guards out of a full signal vector (layout order)."""
+    parts = [s_all[fs.signal_slices[f"{r[0]}.{r[1]}"]] for r in layout]
     n_sig = sum(e.numel() for e in fs.signals.values())
+    parts.append(s_all[n_sig:])
+    return np.concatenate(parts)
+
+
+def _terminal_crossed(fs, S, n_sig: int) -> bool:
     G = S[n_sig:, :]
     for k, (_, ev, _) in enumerate(fs.guards):
         if ev.terminal and _first_crossing(G[k], ev.direction) is not None:
@@ -299,9 +324,9 @@ def _first_crossing(g: np.ndarray, direction: int):
     return int(idx[0]) if idx.size else None
 
 
-def _assemble(diagram, ctx, fs, cfg, record, record_states, t, X, Z, S, info, wall_compile, run_s, started):
-    from .recorder import resolve_signals
-    n_sig = sum(e.numel() for e in fs.signals.values())
+def _assemble(diagram, ctx, fs, cfg, chosen, layout, record_states, t, X, Z, S, info, wall_compile, run_s,
+              started):
+    n_sig = sum(sl.stop - sl.start for sl in layout.values())
     G = S[n_sig:, :]
     events: list[EventRecord] = []
     stop_at, stop_ev = None, None
@@ -325,11 +350,9 @@ def _assemble(diagram, ctx, fs, cfg, record, record_states, t, X, Z, S, info, wa
     if stop_at is not None:
         n = min(n, stop_at + 1)
         events = [e for e in events if e.time <= stop_ev.time]
-    signals = resolve_signals(diagram, record)
-    from .evaluator import Evaluator  # noqa: F401 - shapes come from the leaves
     out: dict[str, np.ndarray] = {}
-    for name, ref in signals.items():
-        sl = fs.signal_slices[f"{ref[0]}.{ref[1]}"]
+    for name, ref in chosen.items():
+        sl = layout[ref]
         shape = diagram.flat.leaves[ref[0]].output_ports[ref[1]].shape
         out[name] = S[sl, :n].T.reshape((n,) + tuple(shape))
     ctx = ctx.copy()
