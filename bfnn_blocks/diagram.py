@@ -10,7 +10,6 @@ on the arm.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np

@@ -8,7 +8,6 @@ vectors is a :class:`Layout`, computed once per diagram.
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass, field
 from typing import Any
 

@@ -10,11 +10,9 @@ names then nest (``robot.wall.f``).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Iterable, Sequence, Union
+from typing import Any, Sequence, Union
 
-import numpy as np
-
-from .block import ALL, Block, InputPort, OutputPort
+from .block import Block, InputPort, OutputPort
 from .errors import (DeclarationError, DoubleWiringError, DuplicateNameError, ShapeMismatchError,
                      UnconnectedInputError, UnknownNameError, WiringError, suggest)
 

@@ -166,15 +166,6 @@ def _order_outputs(flat: FlatDiagram) -> list[Ref]:
 def _loop_error(flat: FlatDiagram, cycle: list[Ref]) -> AlgebraicLoopError:
     # The DFS walks from consumer to source; print the chain in signal-flow order.
     flow = list(reversed(cycle))
-    chain: list[str] = []
-    for src in flow:
-        chain.append(f"{src[0]}.{src[1]}")
-    text: list[str] = []
-    for i, src in enumerate(flow):
-        dst_out = flow[(i + 1) % len(flow)]
-        # the input of dst_out's block wired from src
-        inp = next(n for n in flat.feedthrough_inputs(dst_out) if flat.sources.get((dst_out[0], n)) == src)
-        text.append(f"{src[0]}.{src[1]} -> {dst_out[0]}.{inp}")
     ports: list[str] = []
     for i, src in enumerate(flow):
         dst_out = flow[(i + 1) % len(flow)]

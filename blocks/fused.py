@@ -181,7 +181,6 @@ def compiled_stepper(diagram: Any, method: str = "rk4", chunk: int = CHUNK, cont
 
 def simulate_fused(diagram, ctx, t_final, cfg, record, record_states, inputs, progress) -> Result:
     """Run the fused path (called by :func:`blocks.simulate` with ``fused=True``)."""
-    from .recorder import resolve_signals
     if inputs:
         bad = [k for k, v in inputs.items() if callable(v)]
         if bad:
