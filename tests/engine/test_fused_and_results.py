@@ -137,3 +137,14 @@ def test_fused_scalar_discrete_state():
     f = blocks.simulate(d, 1.0, dt=1e-2, fused=True)
     assert np.abs(a["h.y"] - f["h.y"]).max() <= 1e-15
     assert np.allclose(a["h.y"][10:20, 0], np.sin(3.0 * 0.1))  # held from the sample at t = 0.1 s
+
+
+def test_result_plot_draws_each_recorded_component():
+    import matplotlib
+    matplotlib.use("Agg")
+    d = sampled_pendulum()
+    res = blocks.simulate(d, 0.2, dt=1e-2, record=["pend.y", "k.y"])
+    ax = res.plot()
+    labels = [line.get_label() for line in ax.get_lines()]
+    assert labels == ["pend.y[0]", "pend.y[1]", "k.y"]
+    assert np.array_equal(ax.get_lines()[1].get_ydata(), res["pend.y"][:, 1])
