@@ -29,6 +29,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .context import layout_of
 from .errors import BlocksError, NonFiniteError, SymbolicUnsupportedError, TerminalEventError
 from .result import EventRecord, Result
 from .symbolic import FusedSystem, fuse
@@ -103,14 +104,13 @@ def _step_function(fs: FusedSystem, method: str) -> Any:
     h = ca.SX.sym("h")
     n_up = len(fs.updates)
     flags = ca.SX.sym("flags", n_up)
-    lay_z = z
     # all updates due at t see the values before any of them (Drake semantics)
     z_after = z
     if n_up:
         pieces = [z[i] for i in range(z.numel())]
+        z_slots = layout_of(fs.diagram).z_slots
         for k, (_, _, path, znew) in enumerate(fs.updates):
-            from .context import layout_of
-            s = layout_of(fs.diagram).z_slots[path]
+            s = z_slots[path]
             for i in range(s.start, s.stop):
                 pieces[i] = ca.if_else(flags[k] > 0.5, znew[i], pieces[i])
         z_after = ca.vertcat(*pieces)
@@ -128,7 +128,6 @@ def _step_function(fs: FusedSystem, method: str) -> Any:
                                                           ca.vertcat(*[g for _, _, g in fs.guards]) if fs.guards
                                                           else ca.SX(0, 1))])
     out = sig(t, x, z_after, u, p)
-    del lay_z
     # the signals and the first RK4 stage are evaluated at the same point: merge what they share
     outs = ca.cse([x_next, z_after, out]) if hasattr(ca, "cse") else [x_next, z_after, out]
     return ca.Function("step", [x, z, t, h, flags, u, p], outs)
@@ -382,7 +381,6 @@ def _assemble(diagram, ctx, fs, cfg, chosen, layout, record_states, t, X, Z, S, 
 
 
 def _bad_block(diagram, x):
-    from .context import layout_of
     for path, s in layout_of(diagram).x_slots.items():
         if not np.all(np.isfinite(x[s.start:s.stop])):
             return path
