@@ -49,7 +49,7 @@ import numpy as np
 
 from .context import Context
 from .errors import BlocksError, NonFiniteError, SolverConfigError, SymbolicUnsupportedError, TerminalEventError
-from .fused import _step_function, cache_dir
+from .fused import _step_function, cache_dir, generate_c
 from .recorder import resolve_signals
 from .result import EventRecord, Result
 from .solver_config import SolverConfig
@@ -388,16 +388,7 @@ def batch_kernel(diagram: Any, method: str = "rk4", record: Sequence[str] | None
 
 
 def _generate(fn: Any) -> str:
-    with tempfile.TemporaryDirectory() as tmp:
-        cg = ca.CodeGenerator("bstep.c", {"with_header": False})
-        cg.add(fn)
-        cwd = os.getcwd()
-        os.chdir(tmp)
-        try:
-            cg.generate()
-        finally:
-            os.chdir(cwd)
-        return Path(tmp, "bstep.c").read_text()
+    return generate_c(fn)
 
 
 def _compile(source: str, flags: tuple[str, ...], libs: tuple[str, ...]) -> tuple[str, float, bool]:

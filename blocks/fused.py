@@ -34,7 +34,7 @@ from .errors import BlocksError, NonFiniteError, SymbolicUnsupportedError, Termi
 from .result import EventRecord, Result
 from .symbolic import FusedSystem, fuse
 
-__all__ = ["compiled_stepper", "simulate_fused", "cache_dir", "compile_function"]
+__all__ = ["compiled_stepper", "simulate_fused", "cache_dir", "compile_function", "generate_c"]
 
 CHUNK = 1000
 
@@ -45,6 +45,21 @@ def cache_dir() -> Path:
     p = Path(root)
     p.mkdir(parents=True, exist_ok=True)
     return p
+
+
+def generate_c(fn: Any) -> str:
+    """C source of CasADi Function ``fn`` (CasADi's code generator writes into the working folder)."""
+    name = fn.name()
+    with tempfile.TemporaryDirectory() as tmp:
+        cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+        cg.add(fn)
+        cwd = os.getcwd()
+        os.chdir(tmp)
+        try:
+            cg.generate()
+        finally:
+            os.chdir(cwd)
+        return Path(tmp, f"{name}.c").read_text()
 
 
 def compile_function(fn: Any, flags: tuple[str, ...] | None = None) -> tuple[Any, dict[str, Any]]:
@@ -65,16 +80,7 @@ def compile_function(fn: Any, flags: tuple[str, ...] | None = None) -> tuple[Any
         except RuntimeError:  # a Map or MapAccum: size of the function it repeats
             size = fn.n_nodes() if hasattr(fn, "n_nodes") else 0
         flags = ("-O1",) if size > 5000 else ("-O2",)
-    with tempfile.TemporaryDirectory() as tmp:
-        cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-        cg.add(fn)
-        cwd = os.getcwd()
-        os.chdir(tmp)
-        try:
-            cg.generate()
-        finally:
-            os.chdir(cwd)
-        src = Path(tmp, f"{name}.c").read_bytes()
+    src = generate_c(fn).encode()
     cc = os.environ.get("CC", "cc")
     key = hashlib.sha256(src + " ".join((cc,) + flags).encode() + ca.__version__.encode()).hexdigest()[:20]
     lib = cache_dir() / f"{name}_{key}.so"
