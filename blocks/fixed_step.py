@@ -101,8 +101,9 @@ class FixedStep(Run):
             if abs(target - tf) <= tol:
                 target = tf
             hstep = target - t
-            np.copyto(K1_prev, K1)
-            np.copyto(self.last_good, X)
+            if n_events:  # event location restarts the step from here; nothing else needs the copies
+                np.copyto(K1_prev, K1)
+                np.copyto(self.last_good, X)
             self._step(t, X, hstep, K1, Xn)
             self.check_finite(target, Xn)
             t_prev = t
