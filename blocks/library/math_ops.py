@@ -94,13 +94,7 @@ class Sum(Block):
     def __init__(self, signs: str = "++", shape: Any = (), *, name: str | None = None, **unknown: Any) -> None:
         super().__init__(name)
         reject_unknown(self, unknown)
-        signs = _operator_string(self, signs, "+-", "signs")
-        shp = block_shape(self, shape)
-        names = variadic_names("u", len(signs))
-        for n in names:
-            self.declare_input(n, shp)
-        self._terms = [(n, s == "+") for n, s in zip(names, signs)]
-        self.declare_output("y", shp, self.calc_y)
+        self._terms = _declare_chain(self, _operator_string(self, signs, "+-", "signs"), "+", shape)
 
     def calc_y(self, ctx: LocalContext) -> Any:
         u = ctx.u
@@ -136,13 +130,7 @@ class Product(Block):
     def __init__(self, ops: str = "**", shape: Any = (), *, name: str | None = None, **unknown: Any) -> None:
         super().__init__(name)
         reject_unknown(self, unknown)
-        ops = _operator_string(self, ops, "*/", "ops")
-        shp = block_shape(self, shape)
-        names = variadic_names("u", len(ops))
-        for n in names:
-            self.declare_input(n, shp)
-        self._factors = [(n, o == "*") for n, o in zip(names, ops)]
-        self.declare_output("y", shp, self.calc_y)
+        self._factors = _declare_chain(self, _operator_string(self, ops, "*/", "ops"), "*", shape)
 
     def calc_y(self, ctx: LocalContext) -> Any:
         u = ctx.u
@@ -151,3 +139,13 @@ class Product(Block):
         for n, times in self._factors[1:]:
             y = y * u[n] if times else y / u[n]
         return y
+
+
+def _declare_chain(block: Block, ops: str, positive: str, shape: Any) -> list[tuple[str, bool]]:
+    """Declare inputs ``u0, u1, ...`` and output ``y`` of one shape; ``(port, op is positive)`` per input."""
+    shp = block_shape(block, shape)
+    names = variadic_names("u", len(ops))
+    for n in names:
+        block.declare_input(n, shp)
+    block.declare_output("y", shp, block.calc_y)
+    return [(n, o == positive) for n, o in zip(names, ops)]
