@@ -34,7 +34,8 @@ def arm_terms(xp, q1, q2, qd1, qd2, p):
     m, l, lc, I, g = p["m"], p["l"], p["lc"], p["I"], p["g"]
     c1, s1 = xp.cos(q1), xp.sin(q1)
     c2, s2 = xp.cos(q2), xp.sin(q2)
-    c12, s12 = xp.cos(q1 + q2), xp.sin(q1 + q2)
+    # angle-sum identities: one sine/cosine pair fewer, which is most of the compiled loop's time
+    c12, s12 = c1 * c2 - s1 * s2, s1 * c2 + c1 * s2
     d22 = m * lc * lc + I
     d12 = d22 + m * l * lc * c2
     d11 = d12 + m * l * l + m * lc * lc + I + m * l * lc * c2

@@ -67,6 +67,7 @@ def compile_function(fn: Any, flags: tuple[str, ...] | None = None) -> tuple[Any
 
     ``flags`` default to ``-O2``, and to ``-O1`` for functions of more than 5000
     instructions: on those gcc's -O2 takes minutes and, measured here, gives no faster code.
+    ``-fno-math-errno`` is always added (results are unchanged: only errno, which nothing reads).
 
     Returns
     -------
@@ -80,6 +81,7 @@ def compile_function(fn: Any, flags: tuple[str, ...] | None = None) -> tuple[Any
         except RuntimeError:  # a Map or MapAccum: size of the function it repeats
             size = fn.n_nodes() if hasattr(fn, "n_nodes") else 0
         flags = ("-O1",) if size > 5000 else ("-O2",)
+    flags = flags + ("-fno-math-errno",)  # errno is never read; lets gcc inline sqrt and pair sin/cos
     src = generate_c(fn).encode()
     cc = os.environ.get("CC", "cc")
     key = hashlib.sha256(src + " ".join((cc,) + flags).encode() + ca.__version__.encode()).hexdigest()[:20]
@@ -141,9 +143,10 @@ def _step_function(fs: FusedSystem, method: str) -> Any:
 
 def compiled_stepper(diagram: Any, method: str = "rk4", chunk: int = CHUNK, context: Any = None,
                      signals: tuple[tuple[str, str], ...] | None = None):
-    """Compile (or load) the chunk function of ``diagram``; returns ``(fs, fn, info, layout)``.
+    """Compile (or load) the chunk function of ``diagram``; returns ``(fs, fn, info, layout, constants)``.
 
-    ``fn(x, z, t_row, h_row, flag_rows, u, p) -> (X_next, Z_after, S)`` runs ``chunk`` steps:
+    ``fn(x, z, t_row, h_row, flag_rows, e_rows) -> (X_next, Z_after, S)`` runs ``chunk`` steps, where
+    ``e = constants(u, p)`` are the loop's parameter-only subexpressions (evaluated once per run):
     ``X_next`` holds the state after each step, ``Z_after`` the discrete state after the updates at
     each step's start, and ``S`` the chosen signals (leaf output refs; default all) and the event
     guards at each step's start. Signals nobody records are not computed. ``layout`` maps each chosen
@@ -167,7 +170,8 @@ def compiled_stepper(diagram: Any, method: str = "rk4", chunk: int = CHUNK, cont
     n_sig = sum(e.numel() for e in fs.signals.values())
     rows += [n_sig + g for g in range(len(fs.guards))]
     if key in cache:
-        return fs, cache[key][0], dict(cache[key][1], cached=True, compile_s=0.0), layout
+        fn, info, constants = cache[key]
+        return fs, fn, dict(info, cached=True, compile_s=0.0), layout, constants
     step = _step_function(fs, method)
     x, z = ca.SX.sym("x", fs.x.numel()), ca.SX.sym("z", fs.z.numel())
     t, h = ca.SX.sym("t"), ca.SX.sym("h")
@@ -176,12 +180,18 @@ def compiled_stepper(diagram: Any, method: str = "rk4", chunk: int = CHUNK, cont
     xn, zn, s = step(x, z, t, h, fl, u, p)
     sel = s[rows] if rows else ca.SX(0, 1)
     xn, zn, sel = ca.cse([xn, zn, sel])
-    wrapped = ca.Function("wstep", [x, z, t, h, fl, u, p], [xn, zn, sel])
+    # what depends on parameters and constant inputs only (m l lc, (m1 + m2) g, ...) is computed once
+    # per run, not at every RK4 stage: the compiled step takes those values as its last input
+    (xn, zn, sel), symbols, parametric = ca.extract_parametric([xn, zn, sel], ca.vertcat(u, p),
+                                                               {"extract_trivial": True})
+    e = ca.vertcat(*symbols) if symbols else ca.SX(0, 1)
+    constants = ca.Function("constants", [u, p], [ca.vertcat(*parametric) if parametric else ca.SX(0, 1)])
+    wrapped = ca.Function("wstep", [x, z, t, h, fl, e], [xn, zn, sel])
     acc = wrapped.mapaccum("fused_chunk", chunk, 2)  # accumulated x and z come stacked over the chunk
     fn, info = compile_function(acc, ("-O1",) if wrapped.n_instructions() > 5000 else ("-O2",))
-    cache[key] = (fn, info)
+    cache[key] = (fn, info, constants)
     diagram._compiled = cache
-    return fs, fn, info, layout
+    return fs, fn, info, layout, constants
 
 
 def simulate_fused(diagram, ctx, t_final, cfg, record, record_states, inputs, progress) -> Result:
@@ -195,7 +205,7 @@ def simulate_fused(diagram, ctx, t_final, cfg, record, record_states, inputs, pr
     started = _time.perf_counter()
     from .recorder import resolve_signals
     chosen = resolve_signals(diagram, record)
-    fs, fn, info, layout = compiled_stepper(diagram, cfg.solver, CHUNK, ctx, tuple(chosen.values()))
+    fs, fn, info, layout, constants = compiled_stepper(diagram, cfg.solver, CHUNK, ctx, tuple(chosen.values()))
     wall_compile = _time.perf_counter() - started
     h = cfg.dt
     t0 = ctx.t
@@ -232,11 +242,10 @@ def simulate_fused(diagram, ctx, t_final, cfg, record, record_states, inputs, pr
     x_acc, z_acc = np.zeros((CHUNK, nx)), np.zeros((CHUNK, nz))
     x_in, z_in = np.array(ctx.x, dtype=float), np.array(ctx.z, dtype=float)
     tt, hh, ff = np.zeros(CHUNK), np.zeros(CHUNK), np.zeros((CHUNK, n_up))
-    # the map takes u and p once per step of the chunk
-    u_in = np.tile(np.asarray(fs.u0, dtype=float), (CHUNK, 1))
-    p_in = np.tile(np.asarray(fs.p0, dtype=float), (CHUNK, 1))
+    # the map takes the parameter-only values once per step of the chunk
+    e_in = np.tile(np.array(constants(fs.u0, fs.p0), dtype=float).ravel(), (CHUNK, 1))
     buf, trigger = fn.buffer()
-    for i, arr in enumerate((x_in, z_in, tt, hh, ff, u_in, p_in)):
+    for i, arr in enumerate((x_in, z_in, tt, hh, ff, e_in)):
         buf.set_arg(i, memoryview(arr))
     buf.set_res(0, memoryview(x_acc))
     buf.set_res(1, memoryview(z_acc))
