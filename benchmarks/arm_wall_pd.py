@@ -61,7 +61,15 @@ class Reference(Block):
 
 
 class Arm(Block):
-    """The plant; its kinematics (x, xdot, J, G) are outputs, computed once per evaluation in a cache."""
+    """The plant. Its kinematics come out as two ports, ``x`` (the end-effector position, which the wall
+    reads) and ``kin`` = [J11, J12, J21, J22, G1, G2] (the Jacobian row-major and the gravity torque,
+    which only the controller reads), all computed once per evaluation in a cache entry.
+
+    Why a bundle rather than a (2, 2) port ``J`` and a port ``G``: on the numeric path every port
+    value is one small numpy array, built by the producer and indexed by the consumer; that costs
+    about half a microsecond however few its elements, so signals always read together travel
+    together (as a bus does in Simulink).
+    """
 
     def __init__(self, name="arm"):
         super().__init__(name)
@@ -73,22 +81,21 @@ class Arm(Block):
         self.declare_cache("terms", self.calc_terms)
         self.declare_output("q", (4,), lambda c: c.x, feedthrough=())
         self.declare_output("x", (2,), lambda c: c.cache["terms"][1], feedthrough=())
-        self.declare_output("kin", (2, 2), lambda c: c.cache["terms"][2], feedthrough=())  # the Jacobian J
-        self.declare_output("g", (2,), lambda c: c.cache["terms"][3], feedthrough=())
+        self.declare_output("kin", (6,), lambda c: c.cache["terms"][2], feedthrough=())
 
     def calc_terms(self, c):
         xp, x, l = c.xp, c.x, c.p["l"]
         t = arm_terms(xp, x[0], x[1], x[2], x[3], c.p)
         d11, d12, d22, cq1, cq2, g1, g2, j11, j12, j21, j22, c1, s1, c12, s12 = t
-        pos = xp.stack([l * c1 + l * c12, l * s1 + l * s12])
-        return t, pos, xp.matrix([[j11, j12], [j21, j22]]), xp.stack([g1, g2])
+        return t, xp.stack([l * c1 + l * c12, l * s1 + l * s12]), xp.stack([j11, j12, j21, j22, g1, g2])
 
     def derivatives(self, c):
         xp, x = c.xp, c.x
         d11, d12, d22, cq1, cq2, g1, g2, j11, j12, j21, j22, *_ = c.cache["terms"][0]
         tau, f = c.u["tau"], c.u["f"]
-        r1 = tau[0] - (j11 * f[0] + j21 * f[1]) - cq1 - g1
-        r2 = tau[1] - (j12 * f[0] + j22 * f[1]) - cq2 - g2
+        f1, f2 = f[0], f[1]
+        r1 = tau[0] - (j11 * f1 + j21 * f2) - cq1 - g1
+        r2 = tau[1] - (j12 * f1 + j22 * f2) - cq2 - g2
         det = d11 * d22 - d12 * d12
         return xp.stack([x[2], x[3], (d22 * r1 - d12 * r2) / det, (d11 * r2 - d12 * r1) / det])
 
@@ -111,7 +118,7 @@ class PD(Block):
 
     def __init__(self, name="ctrl"):
         super().__init__(name)
-        for port, shape in (("q", 4), ("x", 2), ("J", (2, 2)), ("g", 2), ("xd", 4)):
+        for port, shape in (("q", 4), ("x", 2), ("kin", 6), ("xd", 4)):
             self.declare_input(port, shape)
         self.declare_parameter("Kp", 400.0)
         self.declare_parameter("Kd", 40.0)
@@ -119,11 +126,12 @@ class PD(Block):
 
     def calc(self, c):
         u, p = c.u, c.p
-        q, x, J, g, xd = u["q"], u["x"], u["J"], u["g"], u["xd"]
-        j11, j12, j21, j22 = J[0, 0], J[0, 1], J[1, 0], J[1, 1]
-        fx = p["Kp"] * (xd[0] - x[0]) + p["Kd"] * (xd[2] - (j11 * q[2] + j12 * q[3]))
-        fy = p["Kp"] * (xd[1] - x[1]) + p["Kd"] * (xd[3] - (j21 * q[2] + j22 * q[3]))
-        return c.xp.stack([j11 * fx + j21 * fy + g[0], j12 * fx + j22 * fy + g[1]])
+        q, x, xd, k = u["q"], u["x"], u["xd"], u["kin"]
+        j11, j12, j21, j22, g1, g2 = k[0], k[1], k[2], k[3], k[4], k[5]
+        Kp, Kd, qd1, qd2 = p["Kp"], p["Kd"], q[2], q[3]
+        fx = Kp * (xd[0] - x[0]) + Kd * (xd[2] - (j11 * qd1 + j12 * qd2))
+        fy = Kp * (xd[1] - x[1]) + Kd * (xd[3] - (j21 * qd1 + j22 * qd2))
+        return c.xp.stack([j11 * fx + j21 * fy + g1, j12 * fx + j22 * fy + g2])
 
 
 def diagram():
@@ -135,8 +143,7 @@ def diagram():
     b.connect("ref.xd", "ctrl.xd")
     b.connect("arm.q", "ctrl.q")
     b.connect("arm.x", "ctrl.x")
-    b.connect("arm.kin", "ctrl.J")
-    b.connect("arm.g", "ctrl.g")
+    b.connect("arm.kin", "ctrl.kin")
     b.connect("arm.x", "wall.x")
     b.connect("wall.f", "arm.f")
     b.connect("ctrl.tau", "arm.tau")
@@ -208,16 +215,15 @@ def machinery_overhead(d, n: int = 20000, repeat: int = 3) -> tuple[float, float
     leaves = d.flat.leaves
     ref, arm, wall, ctrl = (leaves[k] for k in ("ref", "arm", "wall", "ctrl"))
     ca_, cr, cw, cc = c["arm"], c["ref"], c["wall"], c["ctrl"]
-    q_port, x_port = arm.output_ports["q"].calc, arm.output_ports["x"].calc
-    j_port, g_port = arm.output_ports["kin"].calc, arm.output_ports["g"].calc
+    q_port, x_port, k_port = (arm.output_ports[n].calc for n in ("q", "x", "kin"))
 
     def direct(t):
         ca_.cache["terms"] = arm.calc_terms(ca_)
         xd = ref.calc(cr)
-        q, x, J, g = q_port(ca_), x_port(ca_), j_port(ca_), g_port(ca_)
+        q, x, kin = q_port(ca_), x_port(ca_), k_port(ca_)
         f = wall.calc(cw)
         tau = ctrl.calc(cc)
-        return arm.derivatives(ca_), xd, q, x, J, g, f, tau
+        return arm.derivatives(ca_), xd, q, x, kin, f, tau
 
     def loop(fn):
         t0 = time.process_time()

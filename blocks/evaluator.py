@@ -215,10 +215,14 @@ class Evaluator:
         env["_ravel"] = np.ravel
         if len(lines) == 1:
             lines.append("    pass")
-        src = "\n".join(lines)
+        # the names are bound as closure cells of a factory: a cell load is cheaper than a global lookup
+        free = sorted(env)
+        body = "\n".join("    " + line for line in lines)
+        src = f"def _make({', '.join(free)}):\n{body}\n    return _eval"
         code = compile(src, f"<blocks evaluator {'all' if all_outputs else 'deriv'}>", "exec")
-        exec(code, env)
-        fn = env["_eval"]
+        scope: dict[str, Any] = {}
+        exec(code, scope)
+        fn = scope["_make"](**env)
         fn.__source__ = src  # kept for debugging and for the docs
         return fn
 
@@ -291,7 +295,7 @@ class Evaluator:
         while tb is not None:
             code = tb.tb_frame.f_code
             if code.co_filename.startswith("<blocks evaluator"):
-                key = (code.co_filename.endswith("all>"), tb.tb_lineno)
+                key = (code.co_filename.endswith("all>"), tb.tb_lineno - 1)  # line 1 is the factory
                 if key in self._owners:
                     path, what = self._owners[key]
                     found = (path, what, float(tb.tb_frame.f_locals.get("t", float("nan"))))

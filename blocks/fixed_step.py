@@ -17,7 +17,9 @@ class FixedStep(Run):
 
     def _stage_buffers(self):
         n = self.nx
-        self.K = [np.zeros(n) for _ in range(4)]
+        self.Kmat = np.zeros((4, n))  # the stages as rows: the RK4 combination is one matrix product
+        self.K = list(self.Kmat)
+        self._w_h, self._w = None, np.zeros(4)
         self.S = np.zeros(n)   # stage state
         self.Xn = np.zeros(n)  # candidate next state
         self.last_good = self.X.copy()
@@ -39,11 +41,14 @@ class FixedStep(Run):
         np.multiply(K3, h, out=E); E += X
         ev.eval_deriv(t + h, K4)
         self.n_evals += 3
-        np.add(K2, K3, out=out)
-        out *= 2.0
-        out += K1
-        out += K4
-        out *= h / 6.0
+        if h != self._w_h:
+            self._w[:] = (h / 6.0, h / 3.0, h / 3.0, h / 6.0)
+            self._w_h = h
+        if K1 is self.K[0]:
+            np.dot(self._w, self.Kmat, out=out)
+        else:  # event location re-steps from a saved K1
+            np.dot(self._w[1:], self.Kmat[1:], out=out)
+            out += self._w[0] * K1
         out += X
 
     def _locate(self, t: float, X: np.ndarray, h: float, K1: np.ndarray, k: int, g0: float) -> float:
