@@ -236,6 +236,49 @@ def machinery_overhead(d, n: int = 20000, repeat: int = 3) -> tuple[float, float
     return eng, dir_
 
 
+class _Stub(Block):
+    """The ports, state, caches and feedthrough of ``block``, with functions that return preallocated
+    arrays: a diagram of stubs costs the engine's work per evaluation and no block math at all."""
+
+    def __init__(self, block: Block):
+        super().__init__(block.name)
+        for name, port in block.input_ports.items():
+            self.declare_input(name, port.shape)
+        if block._x_shape is not None:
+            self.declare_state(block._x_shape, 0.0)
+            zero_x = np.zeros(block._x_shape)
+            self.derivatives = lambda c: zero_x
+        for name in block._caches:
+            self.declare_cache(name, lambda c: None)
+        for name, port in block.output_ports.items():
+            zero = np.zeros(port.shape)
+            self.declare_output(name, port.shape, lambda c, v=zero: v, feedthrough=port.feedthrough)
+
+
+def engine_floor(d, n: int = 20000, repeat: int = 7) -> float:
+    """CPU time [us] of one derivative evaluation of ``d`` with every block replaced by its stub.
+
+    That is the engine's own cost (the planned calls, value stores and context time) for this
+    port structure; the rest of an evaluation is the blocks' code.
+    """
+    from blocks.evaluator import Evaluator
+    b = blocks.DiagramBuilder("stubs")
+    for block in d.flat.leaves.values():
+        b.add(_Stub(block))
+    for (dst, port), (src, out) in d.flat.sources.items():
+        b.connect(f"{src}.{out}", f"{dst}.{port}")
+    stubs = b.build()
+    ev = Evaluator(stubs, stubs.create_context(), record=set())
+    D = np.zeros(ev.layout.nx)
+    best = math.inf
+    for _ in range(repeat):
+        t0 = time.process_time()
+        for k in range(n):
+            ev.eval_deriv(1e-3 * k, D)
+        best = min(best, (time.process_time() - t0) / n * 1e6)
+    return best
+
+
 def main(repeat: int = 3) -> dict:
     d = diagram()
     engine = lambda: blocks.simulate(d, T_FINAL, solver="rk4", dt=H, record=["arm.q"])  # noqa: E731
@@ -247,20 +290,24 @@ def main(repeat: int = 3) -> dict:
     c0 = time.perf_counter()
     first = blocks.simulate(d, T_FINAL, solver="rk4", dt=H, record=["arm.q"], fused=True)
     t_first = time.perf_counter() - c0
-    t_fused, fres = best_of(lambda: blocks.simulate(d, T_FINAL, solver="rk4", dt=H, record=["arm.q"], fused=True),
-                            max(repeat, 5))
+    fused_runs = [best_of(lambda: blocks.simulate(d, T_FINAL, solver="rk4", dt=H, record=["arm.q"], fused=True), 1)
+                  for _ in range(max(repeat, 5))]
+    t_fused, fres = min(fused_runs, key=lambda r: r[0])
+    loop_fused = min(r.stats["run_s"] for _, r in fused_runs)
     err_eng = np.abs(res["arm.q"] - ref).max()
     err_fused = np.abs(fres["arm.q"] - ref).max()
     n_evals = 4 * int(round(T_FINAL / H))
     per_block_us = (t_eng - t_mono) / n_evals / 4 * 1e6
     eval_us, direct_us = machinery_overhead(d)
     machinery_us = (eval_us - direct_us) / 4
+    floor_us = engine_floor(d)
     figures = {
         "monolithic_numpy_s": t_mono, "engine_s": t_eng, "engine_over_numpy": t_eng / t_mono,
         "engine_minus_numpy_per_block_eval_us": per_block_us,
         "engine_eval_us": eval_us, "direct_block_calls_us": direct_us,
         "engine_machinery_per_block_eval_us": machinery_us,
-        "fused_s": t_fused, "fused_run_only_s": fres.stats["run_s"],
+        "engine_floor_eval_us": floor_us, "engine_floor_per_block_eval_us": floor_us / 4,
+        "fused_s": t_fused, "fused_run_only_s": loop_fused,
         "fused_first_call_s": t_first, "fused_compile_s": first.stats["compile_s"],
         "fused_over_numpy": t_fused / t_mono,
         "max_abs_diff_engine_vs_numpy": float(err_eng), "max_abs_diff_fused_vs_numpy": float(err_fused),
@@ -271,8 +318,10 @@ def main(repeat: int = 3) -> dict:
           f"   ({per_block_us:+.2f} us per block evaluation more than the monolithic loop)")
     print(f"    one evaluation          : {eval_us:9.2f} us  engine, {direct_us:.2f} us the same block functions "
           f"called directly: the engine adds {machinery_us:.2f} us per block evaluation")
+    print(f"    engine alone            : {floor_us:9.2f} us  per evaluation of the same ports with stub blocks "
+          f"({floor_us / 4:.2f} us per block evaluation)")
     print(f"  fused compiled path       : {t_fused * 1e3:9.2f} ms   ratio {t_fused / t_mono:7.4f} x baseline"
-          f"   (loop only {fres.stats['run_s'] * 1e3:.2f} ms)")
+          f"   (loop only {loop_fused * 1e3:.2f} ms)")
     print(f"    one-time compile        : {first.stats['compile_s']:9.2f} s    (first call {t_first:.2f} s, "
           f"cached: {first.stats['cached']})")
     print(f"  max |q - q_numpy|         : engine {err_eng:.2e}, fused {err_fused:.2e}")

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from .result import EventRecord
-from .run import Run, _crossings
+from .run import Run, _NonFinite, _crossings
 
 __all__ = ["FixedStep"]
 
@@ -95,6 +95,10 @@ class FixedStep(Run):
         next_hit = self.next_hit()
         n_grid = int(math.floor((tf - t0) / h + 1e-9))
         bar, bar_every, bar_last = self.progress, max(1, n_grid // 200), t0
+        if cfg.solver == "rk4" and not n_events and next_hit == math.inf and bar is None:
+            grid = self._plain_steps(n_grid - 1, rec_every)
+            t = t0 + grid * h
+            self.t = t
         while t < tf - tol:
             # where this step ends: next grid point, cut at the next sample hit and at t_final
             target = t0 + (grid + 1) * h
@@ -138,6 +142,48 @@ class FixedStep(Run):
                     bar.update(round(t - bar_last, 6)); bar_last = t
         if self.rec.n == 0 or self.rec.t[self.rec.n - 1] < t - tol:
             self.rec.sample(t, X)
+
+    def _plain_steps(self, n: int, rec_every: int) -> int:
+        """The first ``n`` grid steps of a diagram with nothing to locate or apply (no events, no updates).
+
+        The general loop's arithmetic without its per-step decisions (step cuts, sample hits, guards).
+        The last step is left to the general loop, which also ends the run exactly at t_final.
+        Returns the number of steps taken.
+        """
+        if n <= 0:
+            return 0
+        ev, X, rec = self.ev, self.X, self.rec
+        E, Kmat = ev.E, self.Kmat
+        K1, K2, K3, K4 = self.K
+        eval_deriv, eval_all = ev.eval_deriv, ev.eval_all
+        mul, dot, copyto, total, finite = np.multiply, np.dot, np.copyto, np.add.reduce, math.isfinite
+        t0, h = self.t0, self.cfg.dt
+        h2 = 0.5 * h
+        w = np.array([h / 6.0, h / 3.0, h / 3.0, h / 6.0])
+        g = 0
+        try:
+            for g in range(n):
+                t = t0 + g * h
+                self.t = t
+                mul(K1, h2, out=E); E += X
+                eval_deriv(t + h2, K2)
+                mul(K2, h2, out=E); E += X
+                eval_deriv(t + h2, K3)
+                mul(K3, h, out=E); E += X
+                t_next = t0 + (g + 1) * h
+                eval_deriv(t_next, K4)
+                dot(w, Kmat, out=E); E += X
+                if not finite(float(total(E))):
+                    raise _NonFinite(t_next)
+                eval_all(t_next, K1)
+                copyto(X, E)
+                if (g + 1) % rec_every == 0:
+                    rec.sample(t_next, X)
+            g = n
+        finally:
+            self.n_steps += g
+            self.n_evals += 4 * g
+        return n
 
     def _handle_events(self, crossed, t_prev, hstep, K1_prev, g_prev, t_end, on_grid):
         """Locate crossings in the last step; witnesses are recorded, the first acting event splits the step."""
