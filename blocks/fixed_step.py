@@ -174,7 +174,7 @@ class FixedStep(Run):
                 eval_deriv(t_next, K4)
                 dot(w, Kmat, out=E); E += X
                 if not finite(float(total(E))):
-                    raise _NonFinite(t_next)
+                    raise _NonFinite(t_next, E.copy())
                 eval_all(t_next, K1)
                 copyto(X, E)
                 if (g + 1) % rec_every == 0:

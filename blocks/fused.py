@@ -59,7 +59,18 @@ def generate_c(fn: Any) -> str:
             cg.generate()
         finally:
             os.chdir(cwd)
-        return Path(tmp, f"{name}.c").read_text()
+        return _nan_propagating(Path(tmp, f"{name}.c").read_text())
+
+
+def _nan_propagating(src: str) -> str:
+    """C99 fmax/fmin return the other argument for a NaN; numpy's maximum/minimum return NaN.
+
+    The compiled paths must stop on a NaN where the interpreted engine does, so the generated
+    helpers are rewritten to propagate it.
+    """
+    for fn in ("fmax", "fmin"):
+        src = src.replace(f"  return {fn}(x, y);\n", f"  return (x != x || y != y) ? x + y : {fn}(x, y);\n")
+    return src
 
 
 def compile_function(fn: Any, flags: tuple[str, ...] | None = None) -> tuple[Any, dict[str, Any]]:

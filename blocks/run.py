@@ -24,8 +24,11 @@ class _Stop(Exception):
 
 
 class _NonFinite(Exception):
-    def __init__(self, t: float) -> None:
+    """A step produced a non-finite value at ``t``; ``x`` is the offending state vector if known."""
+
+    def __init__(self, t: float, x: np.ndarray | None = None) -> None:
         self.t = t
+        self.x = x
 
 class Run:
     """State shared by both drivers: evaluator, recorder, events, error handling."""
@@ -116,7 +119,18 @@ class Run:
 
     def check_finite(self, t: float, X: np.ndarray) -> None:
         if not math.isfinite(float(np.add.reduce(X))):
-            raise _NonFinite(t)
+            raise _NonFinite(t, X.copy())
+
+    def _nonfinite_state_owner(self, x: np.ndarray, why: str) -> tuple[str | None, str]:
+        """The block owning the first non-finite element of state vector ``x``, and why."""
+        for path, sl in self.ev.layout.x_slots.items():
+            part = x[sl.start:sl.stop]
+            if not np.all(np.isfinite(part)):
+                return path, (f"its continuous state became non-finite ({part.tolist()}) in the step ending "
+                              f"there, though every function is finite at the step's start: the step "
+                              f"left the domain of a function (a square root or logarithm of a negative "
+                              f"value, an overflow)")
+        return None, why
 
     def _check_recorded_outputs(self) -> None:
         """A recorded output that became NaN or infinite (without a state doing so) still stops the run."""
@@ -170,6 +184,9 @@ class Run:
                 self.wall = _time.perf_counter() - started
                 np.copyto(self.ev.E, self.X if np.all(np.isfinite(self.X)) else self.last_good)
                 block, why = self.ev.diagnose(nf.t)
+                if block is None and nf.x is not None:
+                    # every function is finite at the last good state: the step itself left the domain
+                    block, why = self._nonfinite_state_owner(nf.x, why)
                 t_bad = nf.t
                 res = self.result("error", why)
                 where = f"block '{block}'" if block else "the diagram"

@@ -148,3 +148,29 @@ def test_result_plot_draws_each_recorded_component():
     labels = [line.get_label() for line in ax.get_lines()]
     assert labels == ["pend.y[0]", "pend.y[1]", "k.y"]
     assert np.array_equal(ax.get_lines()[1].get_ydata(), res["pend.y"][:, 1])
+
+
+def test_nan_inside_maximum_stops_both_paths():
+    """numpy's maximum propagates a NaN; the compiled C must too, or the fused path would run on silently."""
+    from blocks import Block
+
+    class Root(Block):
+        symbolic = True
+
+        def __init__(self):
+            super().__init__("root")
+            self.declare_state((2,), [1.0, 0.0])
+
+        def derivatives(self, c):
+            xp = c.xp
+            # sqrt(x0) is NaN once x0 < 0 (t > 1 s); maximum(NaN, 0) must stay NaN
+            return xp.stack([-1.0, xp.maximum(xp.sqrt(c.x[0]), 0.0)])
+
+    b = blocks.DiagramBuilder()
+    b.add(Root())
+    d = b.build()
+    for fused in (False, True):
+        with pytest.raises(E.NonFiniteError) as ei, np.errstate(invalid="ignore"):
+            blocks.simulate(d, 2.0, solver="rk4", dt=0.01, fused=fused)
+        assert ei.value.block == "root"
+        assert 0.98 <= ei.value.time <= 1.02
