@@ -229,7 +229,8 @@ def _vector_op(rhs: str) -> str | None:
     """Vector form, with the scalar C semantics lane by lane, of CasADi's selection and comparison statements.
 
     ``c?x:0`` keeps x where c != 0 (NaN counts as true, as in C) and +0 elsewhere; comparisons give 1.0/0.0;
-    fmax/fmin follow glibc's x86-64 fmax/fmin (maxsd/minsd, the other operand when one is NaN).
+    fmax/fmin are those of the generated scalar code (:func:`blocks.fused.generate_c`): NaN if either operand
+    is NaN (as numpy's maximum/minimum), else the larger/smaller operand.
     """
     if m := _RE_IFZ.match(rhs):
         return f"BFNN_SEL({m[1]} != 0.0, {m[2]}, (bfnn_vd){{0}})"
@@ -239,7 +240,9 @@ def _vector_op(rhs: str) -> str | None:
         return f"BFNN_BOOL({m[1]} {m[2]} {m[3]})"
     if m := _RE_MINMAX.match(rhs):
         op = ">" if m[1] == "fmax" else "<"
-        return f"BFNN_SEL(({m[2]} {op} {m[3]}) | ({m[3]} != {m[3]}), {m[2]}, {m[3]})"
+        a, b = m[2], m[3]
+        return (f"BFNN_SEL(({a} != {a}) | ({b} != {b}), {a} + {b}, "
+                f"BFNN_SEL(({a} {op} {b}) | ({b} != {b}), {a}, {b}))")
     if m := _RE_FABS.match(rhs):
         return f"((bfnn_vd)((bfnn_vi){m[1]} & 0x7fffffffffffffffLL))"
     return None

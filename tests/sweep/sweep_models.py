@@ -117,3 +117,23 @@ def switching_diagram() -> blocks.Diagram:
     b = blocks.DiagramBuilder("switching")
     b.add(Switching())
     return b.build()
+
+
+class RootOfFalling(Block):
+    """x0 falls at rate a; x1 integrates max(sqrt(x0), 0), which is NaN once x0 < 0 (t > 1/a)."""
+
+    def __init__(self, name: str = "root") -> None:
+        super().__init__(name)
+        self.declare_parameter("a", 1.0)
+        self.declare_state((2,), [1.0, 0.0])
+        self.declare_output("x", (2,), lambda c: c.x, feedthrough=())
+
+    def derivatives(self, c):
+        xp = c.xp
+        return xp.stack([-c.p["a"] + 0.0 * c.x[0], xp.maximum(xp.sqrt(c.x[0]), 0.0)])
+
+
+def root_diagram() -> blocks.Diagram:
+    b = blocks.DiagramBuilder("root")
+    b.add(RootOfFalling())
+    return b.build()

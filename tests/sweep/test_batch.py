@@ -127,3 +127,20 @@ def test_simd_selection_and_comparison_ops_are_bit_identical_lane_by_lane():
     ref = blocks.simulate(d, 3.0, dt=1e-2, fused=True, params=runs[4], record=["sw.x"])
     np.testing.assert_array_equal(lanes[4]["sw.x"], ref["sw.x"])
     assert len({float(r["sw.x"][-1, 0]) for r in lanes}) > 3  # the runs differ: the switches matter
+
+
+@pytest.mark.parametrize("simd", [False, True])
+def test_nan_through_maximum_ends_the_run_as_in_the_fused_path(simd):
+    """maximum(NaN, 0) is NaN (numpy's rule) in the scalar kernel and lane by lane, so the run stops."""
+    d = M.root_diagram()
+    rates = [0.5, 1.0, 2.0, 4.0, 0.25]  # x0 < 0 after 1/a: within 1.5 s for a >= 1
+    out = batch_simulate(d, [{"root.a": a} for a in rates], 1.5, dt=1e-2, record=["root.x"], simd=simd)
+    for a, res in zip(rates, out):
+        if a < 1.0:
+            assert res.status == "ok" and np.isfinite(res["root.x"]).all()
+            continue
+        assert isinstance(res, NonFiniteError) and res.block == "root"
+        assert 1.0 / a - 0.011 <= res.time <= 1.0 / a + 0.011
+        with pytest.raises(NonFiniteError) as info, np.errstate(invalid="ignore"):
+            blocks.simulate(d, 1.5, dt=1e-2, fused=True, params={"root.a": a}, record=["root.x"])
+        assert res.time == info.value.time
