@@ -34,7 +34,6 @@ import ctypes
 import hashlib
 import math
 import os
-import re
 import shutil
 import subprocess
 import tempfile
@@ -47,258 +46,17 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
+from .batch_driver import CROSSED, DRIVER, LANE_DRIVER
 from .context import Context
 from .errors import BlocksError, NonFiniteError, SolverConfigError, SymbolicUnsupportedError, TerminalEventError
 from .fused import _step_function, cache_dir, generate_c
 from .recorder import resolve_signals
 from .result import EventRecord, Result
+from .simd_lanes import lane_source, simd_target
 from .solver_config import SolverConfig
 from .symbolic import _flat_inputs, _flat_params, fuse
 
 __all__ = ["batch_simulate", "BatchKernel", "batch_kernel"]
-
-_CROSSED = r"""
-static int bfnn_crossed(double a, double b, int code) {
-  /* code: 1 falling, 2 either, 3 rising (direction + 2) */
-  int rise = (a < 0) && (b >= 0) && (a != b);
-  int fall = (a > 0) && (b <= 0) && (a != b);
-  return code == 3 ? rise : code == 1 ? fall : (rise || fall);
-}
-"""
-
-_DRIVER = r"""
-#include <stdlib.h>
-#include <string.h>
-
-CASADI_SYMBOL_EXPORT int bfnn_batch(long long r0, long long r1, long long n_cols,
-    long long nx, long long nz, long long nu, long long np_, long long nup, long long nrow, long long ng,
-    const double* times, const double* hs, const double* flags, const int* term,
-    const double* X0, const double* Z0, const double* U, const double* P,
-    double* S, double* XS, double* ZS, double* x_last, double* z_last, double* x_bad,
-    long long* n_done, long long* first_bad) {
-  casadi_int sz_arg, sz_res, sz_iw, sz_w;
-  bstep_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  const casadi_real** arg = malloc(sizeof(casadi_real*) * (sz_arg > 7 ? sz_arg : 7));
-  casadi_real** res = malloc(sizeof(casadi_real*) * (sz_res > 3 ? sz_res : 3));
-  casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw > 1 ? sz_iw : 1));
-  casadi_real* w = malloc(sizeof(casadi_real) * (sz_w > 1 ? sz_w : 1));
-  double* x = malloc(sizeof(double) * (2 * nx + 2 * nz + 2));
-  double* xn = x + nx; double* z = xn + nx; double* zn = z + nz;
-  for (long long r = r0; r < r1; ++r) {
-    memcpy(x, X0 + r * nx, sizeof(double) * nx);
-    memcpy(z, Z0 + r * nz, sizeof(double) * nz);
-    double* Sr = S + r * n_cols * nrow;
-    long long n = 0, bad = -1;
-    for (long long k = 0; k < n_cols; ++k) {
-      double* col = Sr + k * nrow;
-      arg[0] = x; arg[1] = z; arg[2] = times + k; arg[3] = hs + k; arg[4] = flags + k * nup;
-      arg[5] = U + r * nu; arg[6] = P + r * np_;
-      res[0] = xn; res[1] = zn; res[2] = col;
-      bstep(arg, res, iw, w, 0);
-      if (XS) memcpy(XS + (r * n_cols + k) * nx, x, sizeof(double) * nx);
-      if (ZS) memcpy(ZS + (r * n_cols + k) * nz, zn, sizeof(double) * nz);
-      memcpy(x_last + r * nx, x, sizeof(double) * nx);
-      memcpy(z_last + r * nz, zn, sizeof(double) * nz);
-      n = k + 1;
-      int stop = 0;
-      if (k > 0) {
-        for (long long g = 0; g < ng; ++g) {
-          long long i = nrow - ng + g;
-          if (term[g] && bfnn_crossed(col[i - nrow], col[i], term[g])) stop = 1;
-        }
-      }
-      if (stop || k == n_cols - 1) break;
-      for (long long i = 0; i < nx; ++i) {
-        if (!(xn[i] - xn[i] == 0.0)) { bad = k + 1; break; }  /* NaN or inf */
-      }
-      if (bad >= 0) { memcpy(x_bad + r * nx, xn, sizeof(double) * nx); break; }
-      memcpy(x, xn, sizeof(double) * nx);
-      memcpy(z, zn, sizeof(double) * nz);
-    }
-    n_done[r] = n;
-    first_bad[r] = bad;
-  }
-  free(arg); free(res); free(iw); free(w); free(x);
-  return 0;
-}
-"""
-
-_LANE_DRIVER = r"""
-#include <stdlib.h>
-#include <string.h>
-
-CASADI_SYMBOL_EXPORT int bfnn_batch(long long r0, long long r1, long long n_cols,
-    long long nx, long long nz, long long nu, long long np_, long long nup, long long nrow, long long ng,
-    const double* times, const double* hs, const double* flags, const int* term,
-    const double* X0, const double* Z0, const double* U, const double* P,
-    double* S, double* XS, double* ZS, double* x_last, double* z_last, double* x_bad,
-    long long* n_done, long long* first_bad) {
-  double* buf = calloc((size_t)(2 * nx + 2 * nz + nu + np_ + nup + 2 + nrow + 8) * BFNN_W, sizeof(double));
-  double *x = buf, *xn = x + nx * BFNN_W, *z = xn + nx * BFNN_W, *zn = z + nz * BFNN_W;
-  double *u = zn + nz * BFNN_W, *p = u + nu * BFNN_W, *fl = p + np_ * BFNN_W, *tt = fl + nup * BFNN_W;
-  double *hh = tt + BFNN_W, *out = hh + BFNN_W;
-  const double* arg[7] = {x, z, tt, hh, fl, u, p};
-  double* res[3] = {xn, zn, out};
-  for (long long rb = r0; rb < r1; rb += BFNN_W) {
-    long long nl = r1 - rb < BFNN_W ? r1 - rb : BFNN_W;
-    long long run[BFNN_W], n[BFNN_W], bad[BFNN_W];
-    int alive[BFNN_W], n_alive = (int)nl;
-    for (int l = 0; l < BFNN_W; ++l) {
-      long long r = rb + (l < nl ? l : nl - 1);  /* spare lanes repeat the last run; their values are dropped */
-      run[l] = r; n[l] = 0; bad[l] = -1; alive[l] = l < nl;
-      for (long long i = 0; i < nx; ++i) x[i * BFNN_W + l] = X0[r * nx + i];
-      for (long long i = 0; i < nz; ++i) z[i * BFNN_W + l] = Z0[r * nz + i];
-      for (long long i = 0; i < nu; ++i) u[i * BFNN_W + l] = U[r * nu + i];
-      for (long long i = 0; i < np_; ++i) p[i * BFNN_W + l] = P[r * np_ + i];
-    }
-    for (long long k = 0; k < n_cols && n_alive > 0; ++k) {
-      for (int l = 0; l < BFNN_W; ++l) { tt[l] = times[k]; hh[l] = hs[k]; }
-      for (long long j = 0; j < nup; ++j) for (int l = 0; l < BFNN_W; ++l) fl[j * BFNN_W + l] = flags[k * nup + j];
-      bfnn_lanes(arg, res);
-      for (int l = 0; l < BFNN_W; ++l) {
-        if (!alive[l]) continue;
-        long long r = run[l];
-        double* col = S + (r * n_cols + k) * nrow;
-        for (long long i = 0; i < nrow; ++i) col[i] = out[i * BFNN_W + l];
-        for (long long i = 0; i < nx; ++i) x_last[r * nx + i] = x[i * BFNN_W + l];
-        for (long long i = 0; i < nz; ++i) z_last[r * nz + i] = zn[i * BFNN_W + l];
-        if (XS) for (long long i = 0; i < nx; ++i) XS[(r * n_cols + k) * nx + i] = x[i * BFNN_W + l];
-        if (ZS) for (long long i = 0; i < nz; ++i) ZS[(r * n_cols + k) * nz + i] = zn[i * BFNN_W + l];
-        n[l] = k + 1;
-        int stop = 0;
-        if (k > 0) {
-          for (long long g = 0; g < ng; ++g) {
-            long long i = nrow - ng + g;
-            if (term[g] && bfnn_crossed(col[i - nrow], col[i], term[g])) stop = 1;
-          }
-        }
-        if (!stop && k < n_cols - 1) {
-          for (long long i = 0; i < nx; ++i) {
-            double v = xn[i * BFNN_W + l];
-            if (!(v - v == 0.0)) { bad[l] = k + 1; break; }  /* NaN or inf */
-          }
-          if (bad[l] >= 0) for (long long i = 0; i < nx; ++i) x_bad[r * nx + i] = xn[i * BFNN_W + l];
-        }
-        if (stop || k == n_cols - 1 || bad[l] >= 0) { alive[l] = 0; --n_alive; }
-      }
-      memcpy(x, xn, sizeof(double) * nx * BFNN_W);
-      memcpy(z, zn, sizeof(double) * nz * BFNN_W);
-    }
-    for (int l = 0; l < nl; ++l) { n_done[rb + l] = n[l]; first_bad[rb + l] = bad[l]; }
-  }
-  free(buf);
-  return 0;
-}
-"""
-
-_VECTOR_FUNCS = ("sin", "cos", "exp", "log")
-_RE_DECL = re.compile(r"^\s*casadi_real\s+(a\d+(?:\s*,\s*a\d+)*)\s*;\s*$")
-_RE_IN = re.compile(r"^\s*(a\d+)=arg\[(\d+)\]\? arg\[\d+\]\[(\d+)\] : 0;\s*$")
-_RE_OUT = re.compile(r"^\s*if \(res\[(\d+)\]!=0\) res\[\d+\]\[(\d+)\]=(a\d+);\s*$")
-_RE_FUNC = re.compile(r"^\s*(a\d+)=(" + "|".join(_VECTOR_FUNCS) + r")\((a\d+)\);\s*$")
-_RE_ASSIGN = re.compile(r"^\s*(a\d+)=([^;]*);\s*$")
-_RE_VAR = re.compile(r"\ba\d+\b")
-_RE_BAD = re.compile(r"\b(arg|res|iw|w|casadi_f\d+)\b")
-_RE_SQ = re.compile(r"^\s*(a\d+)=casadi_sq\((a\d+)\);\s*$")
-_NUM = r"-?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
-_RE_CONST = re.compile(r"^\s*(a\d+)=(" + _NUM + r");\s*$")
-_RE_ARITH = re.compile(r"^(?:\s|a\d+|" + _NUM + r"|[-+*/()])*$")
-
-
-def _simd_target() -> tuple[int, str, str] | None:
-    """Lanes, libmvec name prefix and gcc flag for this CPU: AVX-512 (8 lanes), AVX2 (4) or None."""
-    try:
-        flags = Path("/proc/cpuinfo").read_text().split("flags", 1)[1].split("\n", 1)[0].split()
-    except (OSError, IndexError):
-        return None
-    if "avx512f" in flags:
-        return 8, "_ZGVeN8v_", "-mavx512f"
-    if "avx2" in flags:
-        return 4, "_ZGVdN4v_", "-mavx2"
-    return None
-
-
-_RE_IFZ = re.compile(r"^\((a\d+)\?(a\d+):0\)$")
-_RE_NOT = re.compile(r"^\(!(a\d+)\)$")
-_RE_CMP = re.compile(r"^\((a\d+)(==|!=|<=|<)(a\d+)\)$")
-_RE_MINMAX = re.compile(r"^casadi_(fmax|fmin)\((a\d+),(a\d+)\)$")
-_RE_FABS = re.compile(r"^casadi_fabs\((a\d+)\)$")
-
-
-def _vector_op(rhs: str) -> str | None:
-    """Vector form, with the scalar C semantics lane by lane, of CasADi's selection and comparison statements.
-
-    ``c?x:0`` keeps x where c != 0 (NaN counts as true, as in C) and +0 elsewhere; comparisons give 1.0/0.0;
-    fmax/fmin are those of the generated scalar code (:func:`blocks.fused.generate_c`): NaN if either operand
-    is NaN (as numpy's maximum/minimum), else the larger/smaller operand.
-    """
-    if m := _RE_IFZ.match(rhs):
-        return f"BFNN_SEL({m[1]} != 0.0, {m[2]}, (bfnn_vd){{0}})"
-    if m := _RE_NOT.match(rhs):
-        return f"BFNN_BOOL({m[1]} == 0.0)"
-    if m := _RE_CMP.match(rhs):
-        return f"BFNN_BOOL({m[1]} {m[2]} {m[3]})"
-    if m := _RE_MINMAX.match(rhs):
-        op = ">" if m[1] == "fmax" else "<"
-        a, b = m[2], m[3]
-        return (f"BFNN_SEL(({a} != {a}) | ({b} != {b}), {a} + {b}, "
-                f"BFNN_SEL(({a} {op} {b}) | ({b} != {b}), {a}, {b}))")
-    if m := _RE_FABS.match(rhs):
-        return f"((bfnn_vd)((bfnn_vi){m[1]} & 0x7fffffffffffffffLL))"
-    return None
-
-
-def _lane_source(c_src: str, target: tuple[int, str, str]) -> str | None:
-    """Rewrite CasADi's scalar ``casadi_f0`` of the step as ``bfnn_lanes`` on W runs at once.
-
-    Every scalar ``aN`` becomes a GCC vector of W doubles. Statements of plain arithmetic (+ - * / on
-    variables and constants) stay as they are, now on vectors; sin, cos, exp and log call glibc's vector
-    versions (libmvec, within 4 ulp of the scalar ones); any other statement (fmax, comparisons,
-    if_else, other functions) runs lane by lane with the scalar expression. Each lane thus does the
-    scalar kernel's IEEE operations. Returns None for a body with a statement of another form (the
-    caller then keeps the scalar kernel).
-    """
-    lanes, prefix, _ = target
-    start = c_src.find("static int casadi_f0(")
-    if start < 0 or c_src.find("static int casadi_f1(") >= 0:
-        return None
-    end = c_src.find("\n}\n", start)
-    body = c_src[c_src.find("{", start) + 1:end].splitlines()
-    vec = "__m512d" if lanes == 8 else "__m256d"
-    out = ["static void bfnn_lanes(const double* const* arg, double* const* res) {", "  int l;"]
-    for line in body:
-        if not line.strip() or line.strip().startswith("/*") or line.strip() == "return 0;":
-            continue
-        if m := _RE_DECL.match(line):
-            out.append("  bfnn_vd " + ", ".join(v.strip() for v in m.group(1).split(",")) + ";")
-        elif m := _RE_IN.match(line):
-            out.append(f"  memcpy(&{m[1]}, arg[{m[2]}] + {m[3]} * BFNN_W, sizeof(bfnn_vd));")
-        elif m := _RE_OUT.match(line):
-            out.append(f"  memcpy(res[{m[1]}] + {m[2]} * BFNN_W, &{m[3]}, sizeof(bfnn_vd));")
-        elif m := _RE_FUNC.match(line):
-            out.append(f"  {m[1]}=(bfnn_vd){prefix}{m[2]}(({vec}){m[3]});")
-        elif (m := _RE_SQ.match(line)):
-            out.append(f"  {m[1]}=({m[2]}*{m[2]});")
-        elif (m := _RE_CONST.match(line)):
-            out.append(f"  {m[1]}=(bfnn_vd){{" + ", ".join([m[2]] * lanes) + "};")
-        elif (m := _RE_ASSIGN.match(line)) and _RE_ARITH.match(m[2]) and _RE_VAR.search(m[2]):
-            out.append(f"  {m[1]}={m[2]};")
-        elif (m := _RE_ASSIGN.match(line)) and (v := _vector_op(m[2])) is not None:
-            out.append(f"  {m[1]}={v};")
-        elif (m := _RE_ASSIGN.match(line)) and not _RE_BAD.search(m[2]):
-            rhs = _RE_VAR.sub(lambda v: f"{v.group(0)}[l]", m[2])
-            out.append(f"  for (l=0; l<BFNN_W; ++l) {m[1]}[l]={rhs};")
-        else:
-            return None
-    out.append("}")
-    head = [f"#define BFNN_W {lanes}", "#include <immintrin.h>", "#include <string.h>",
-            f"typedef double bfnn_vd __attribute__((vector_size({8 * lanes})));",
-            f"typedef long long bfnn_vi __attribute__((vector_size({8 * lanes})));",
-            "#define BFNN_SEL(m, x, y) ((bfnn_vd)((((bfnn_vi)(x)) & (m)) | (((bfnn_vi)(y)) & ~(m))))",
-            "#define BFNN_BOOL(m) (__builtin_convertvector(-(m), bfnn_vd))"]
-    head += [f"{vec} {prefix}{f}({vec});" for f in _VECTOR_FUNCS]
-    return "\n".join(head + out) + "\n"
-
 
 @dataclass
 class BatchKernel:
@@ -372,19 +130,19 @@ def batch_kernel(diagram: Any, method: str = "rk4", record: Sequence[str] | None
     # -O1 for large functions, as the fused path: gcc -O2 takes minutes on those for no faster code
     flags = ("-O1",) if fn.n_instructions() > 5000 else ("-O2",)
     c_src = _generate(fn)
-    target = _simd_target() if simd else None
-    lane_src = _lane_source(c_src, target) if target else None
+    target = simd_target() if simd else None
+    lane_src = lane_source(c_src, target) if target else None
     lanes = 1
     if lane_src is not None:
         try:
             # no FMA contraction: each lane does exactly the scalar kernel's roundings
-            lib, compile_s, cached = _compile(c_src + _CROSSED + lane_src + _LANE_DRIVER,
+            lib, compile_s, cached = _compile(c_src + CROSSED + lane_src + LANE_DRIVER,
                                               flags + (target[2], "-ffp-contract=off"), ("-lmvec",))
             lanes = target[0]
         except BlocksError:  # no libmvec or no vector ISA support in this toolchain: the scalar kernel
             lane_src = None
     if lane_src is None:
-        lib, compile_s, cached = _compile(c_src + _CROSSED + _DRIVER, flags, ())
+        lib, compile_s, cached = _compile(c_src + CROSSED + DRIVER, flags, ())
     k = BatchKernel(fs, signals, len(rows), lib, compile_s, cached, _load(lib), lanes)
     cache[key] = k
     return k
