@@ -42,12 +42,14 @@ Example
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
+from .checks import finite, nonnegative, positive, positive_definite
 from .errors import DeclarationError, ParameterError, UnknownNameError, suggest
+from .specs import (ALL, CacheSpec, EventSpec, InputPort, LocalContext, OutputPort, ParameterSpec,
+                    PeriodicUpdateSpec, Shape, as_shape)
 
 __all__ = [
     "Block",
@@ -65,154 +67,6 @@ __all__ = [
     "finite",
     "as_shape",
 ]
-
-ALL = "all"
-"""Feedthrough marker: the output depends directly on every input."""
-
-Shape = tuple[int, ...]
-
-
-def as_shape(shape: int | Sequence[int] | None) -> Shape:
-    """Normalise ``3``, ``(3,)``, ``[2, 2]`` or ``()`` to a tuple of ints."""
-    if shape is None:
-        return ()
-    if isinstance(shape, (int, np.integer)):
-        return (int(shape),)
-    out = tuple(int(s) for s in shape)
-    if any(s < 0 for s in out):
-        raise DeclarationError(f"negative dimension in shape {out}")
-    return out
-
-
-# ----------------------------------------------------------------------------- checks
-def positive(value: np.ndarray) -> str | None:
-    """Parameter check: every element > 0."""
-    return None if np.all(np.asarray(value) > 0) else "must be > 0"
-
-
-def nonnegative(value: np.ndarray) -> str | None:
-    """Parameter check: every element >= 0."""
-    return None if np.all(np.asarray(value) >= 0) else "must be >= 0"
-
-
-def finite(value: np.ndarray) -> str | None:
-    """Parameter check: every element finite."""
-    return None if np.all(np.isfinite(np.asarray(value, dtype=float))) else "must be finite"
-
-
-def positive_definite(value: np.ndarray) -> str | None:
-    """Parameter check: a symmetric positive-definite matrix (a vector means its diagonal)."""
-    a = np.asarray(value, dtype=float)
-    if a.ndim <= 1:
-        return None if np.all(a > 0) else "must be positive definite (all diagonal entries > 0)"
-    if a.shape[0] != a.shape[1] or not np.allclose(a, a.T, atol=1e-12 * max(1.0, np.abs(a).max())):
-        return "must be a symmetric square matrix"
-    lo = np.linalg.eigvalsh(a).min()
-    return None if lo > 0 else f"must be positive definite (smallest eigenvalue {lo:.3g})"
-
-
-# ----------------------------------------------------------------------------- specs
-@dataclass(frozen=True)
-class InputPort:
-    """A declared input port. ``default`` (or None) is used when left unconnected."""
-
-    block: "Block"
-    name: str
-    shape: Shape
-    default: np.ndarray | None = None
-
-    @property
-    def path(self) -> str:
-        return f"{self.block.name}.{self.name}"
-
-
-@dataclass(frozen=True)
-class OutputPort:
-    """A declared output port; ``feedthrough`` lists the inputs it depends on directly."""
-
-    block: "Block"
-    name: str
-    shape: Shape
-    calc: Callable[["LocalContext"], Any]
-    feedthrough: tuple[str, ...]
-
-    @property
-    def path(self) -> str:
-        return f"{self.block.name}.{self.name}"
-
-
-@dataclass(frozen=True)
-class ParameterSpec:
-    """A declared parameter: default value (as a float array), shape and optional check."""
-
-    name: str
-    default: np.ndarray
-    shape: Shape
-    check: Callable[[np.ndarray], str | None] | None = None
-    doc: str = ""
-
-
-@dataclass(frozen=True)
-class CacheSpec:
-    """A value computed once per evaluation and shared by a block's outputs and derivatives.
-
-    ``depends_on`` lists the inputs ``calc`` reads (default none: time, state and
-    parameters only). The engine computes the entry just before the block's first
-    function in the evaluation order at which those inputs are available.
-    """
-
-    name: str
-    calc: Callable[["LocalContext"], Any]
-    depends_on: tuple[str, ...] = ()
-
-
-@dataclass(frozen=True)
-class PeriodicUpdateSpec:
-    """A discrete update ``z <- update(ctx)`` at ``t = offset + k * period``."""
-
-    period: float
-    offset: float
-    update: Callable[["LocalContext"], Any]
-
-
-@dataclass(frozen=True)
-class EventSpec:
-    """A zero-crossing event of a block.
-
-    ``guard(ctx)`` is a scalar; the event fires when it crosses zero in
-    ``direction`` (+1 rising, -1 falling, 0 both). ``reset(ctx)`` returns
-    ``(x_new, z_new)`` (either may be None: unchanged). ``terminal`` stops the
-    run; with ``error`` set, stopping raises :class:`~blocks.errors.TerminalEventError`
-    with that text.
-    """
-
-    name: str
-    guard: Callable[["LocalContext"], Any]
-    direction: int = 0
-    reset: Callable[["LocalContext"], Any] | None = None
-    terminal: bool = False
-    error: str | None = None
-
-
-class LocalContext:
-    """The view of the simulator's context that one block function sees."""
-
-    __slots__ = ("t", "x", "z", "u", "p", "xp", "block", "cache")
-
-    def __init__(self, block: str, xp: Any, t: Any = 0.0, x: Any = None, z: Any = None,
-                 u: dict | None = None, p: dict | None = None) -> None:
-        self.block = block
-        self.xp = xp
-        self.t = t
-        self.x = x
-        self.z = z
-        self.u = {} if u is None else u
-        self.p = {} if p is None else p
-        self.cache: dict[str, Any] = {}
-
-    def __repr__(self) -> str:
-        return f"LocalContext(block={self.block!r}, t={self.t!r})"
-
 
 _counter = itertools.count()
 

@@ -22,3 +22,12 @@ from .import_me import ModelExchangeFMUBlock
 from .import_errors import (FMUCallError, FMUImportError, FMUStateError, FMUTerminatedError, InvalidModelDescriptionError,
                             MissingModelDescriptionError, NoBinaryError, NotAnFMUError, UnknownVariableError,
                             UnsupportedFMIVersionError, UnsupportedFMUError)
+
+__all__ = [
+    "Parameter", "SymbolicModel", "Variable", "to_structured_name", "export_fmu",
+    "CompilationError", "CompilerNotFoundError", "FMUExportError", "InvalidModelError",
+    "FMUBlock", "CoSimulationFMUBlock", "ModelExchangeFMUBlock",
+    "FMUCallError", "FMUImportError", "FMUStateError", "FMUTerminatedError", "InvalidModelDescriptionError",
+    "MissingModelDescriptionError", "NoBinaryError", "NotAnFMUError", "UnknownVariableError",
+    "UnsupportedFMIVersionError", "UnsupportedFMUError",
+]
