@@ -27,7 +27,7 @@ import numpy as np
 from blocks import Block, LocalContext, finite, nonnegative, positive
 from blocks.errors import ParameterError
 
-from . import bfnn
+from . import bfnn, bfnn_active
 from ._xp import to_matrix, to_vector
 from .errors import NodeCapacityError
 
@@ -173,14 +173,15 @@ class BFNNEstimator(Block):
         On numpy only the ``k`` active slots (nodes are only ever appended, so
         they are the first ``count``): ``vartheta`` (k,), effective weights
         ``W`` (k, m), output ``f = W^T vartheta`` (m,); the same arithmetic as
-        :func:`bfnn.active_regressor`. On CasADi over all ``N`` slots (``k`` is
-        None), built once per evaluation so the fused expression holds each
-        membership once.
+        :func:`bfnn.active_regressor`. On CasADi ``(None, vartheta (N, 1),
+        None, f)`` from one call node of :mod:`bfnn_blocks.bfnn_active` (a
+        switch on ``count``: generated code evaluates the active slots only),
+        built once per evaluation.
         """
         xp, lay = ctx.xp, self.layout
         if xp.symbolic:
-            f, th = bfnn.network_output(xp, lay, ctx.x, ctx.z, self.network_input(ctx), ctx.p["eta"])
-            return None, th, lay.weights(xp, ctx.x, ctx.z), f
+            f, th = bfnn_active.network_call(lay, ctx.x, ctx.z, self.network_input(ctx), ctx.p["eta"])
+            return None, th, None, f
         z, n, m = ctx.z, lay.n, lay.m
         k = int(z[lay.N * (n + m + 1)])
         diff = z[0:k * n].reshape(k, n) - self.network_input(ctx)
@@ -245,9 +246,7 @@ class BFNNEstimator(Block):
             out = np.zeros(lay.N * lay.m)
             out[0:k * lay.m] = rate.ravel()
             return out
-        active = xp.outer(lay.mask(ctx.z), xp.ones((lay.m,)))
-        dw = -p["Gamma"] * (xp.outer(th, self.adaptation_signal(ctx)) + p["delta"] * w)
-        return to_vector(xp, active * dw)
+        return bfnn_active.rate_call(lay, th, ctx.x, ctx.z, self.adaptation_signal(ctx), p["delta"], p["Gamma"])
 
     def grow_nodes(self, ctx: LocalContext) -> Any:
         """Periodic growth update (11), (12) as documented in :mod:`bfnn_blocks.bfnn`."""
@@ -263,8 +262,9 @@ class BFNNEstimator(Block):
                     f"nearest centre {np.sqrt(d2):.4g} > Theta = {float(ctx.p['Theta']):.4g}) but all "
                     f"N_max = {lay.N} slots are used; raise N_max or Theta, or use capacity_policy='saturate'",
                     block=self.name, parameter="N_max")
-        z_new, _, _ = bfnn.grow(xp, lay, ctx.x, ctx.z, xi, ctx.p["eta"], ctx.p["Theta"])
-        return z_new
+            z_new, _, _ = bfnn.grow(xp, lay, ctx.x, ctx.z, xi, ctx.p["eta"], ctx.p["Theta"])
+            return z_new
+        return bfnn_active.grow_call(lay, ctx.x, ctx.z, xi, ctx.p["eta"], ctx.p["Theta"])
 
 
 class InertiaEstimator(BFNNEstimator):
