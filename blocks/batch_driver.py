@@ -3,16 +3,8 @@ in vector lanes); :mod:`blocks.batch` compiles them with the step and calls them
 
 __all__ = ["CROSSED", "DRIVER", "LANE_DRIVER"]
 
-CROSSED = r"""
-static int bfnn_crossed(double a, double b, int code) {
-  /* code: 1 falling, 2 either, 3 rising (direction + 2) */
-  int rise = (a < 0) && (b >= 0) && (a != b);
-  int fall = (a > 0) && (b <= 0) && (a != b);
-  return code == 3 ? rise : code == 1 ? fall : (rise || fall);
-}
-"""
-
-DRIVER = r"""
+# the entry point both drivers share (blocks.batch calls it through ctypes with these arguments)
+_SIGNATURE = r"""
 #include <stdlib.h>
 #include <string.h>
 
@@ -22,7 +14,18 @@ CASADI_SYMBOL_EXPORT int bfnn_batch(long long r0, long long r1, long long n_cols
     const double* X0, const double* Z0, const double* U, const double* P,
     double* S, double* XS, double* ZS, double* x_last, double* z_last, double* x_bad,
     long long* n_done, long long* first_bad) {
-  casadi_int sz_arg, sz_res, sz_iw, sz_w;
+"""
+
+CROSSED = r"""
+static int bfnn_crossed(double a, double b, int code) {
+  /* code: 1 falling, 2 either, 3 rising (direction + 2) */
+  int rise = (a < 0) && (b >= 0) && (a != b);
+  int fall = (a > 0) && (b <= 0) && (a != b);
+  return code == 3 ? rise : code == 1 ? fall : (rise || fall);
+}
+"""
+
+DRIVER = _SIGNATURE + r"""  casadi_int sz_arg, sz_res, sz_iw, sz_w;
   bstep_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
   const casadi_real** arg = malloc(sizeof(casadi_real*) * (sz_arg > 7 ? sz_arg : 7));
   casadi_real** res = malloc(sizeof(casadi_real*) * (sz_res > 3 ? sz_res : 3));
@@ -69,17 +72,7 @@ CASADI_SYMBOL_EXPORT int bfnn_batch(long long r0, long long r1, long long n_cols
 }
 """
 
-LANE_DRIVER = r"""
-#include <stdlib.h>
-#include <string.h>
-
-CASADI_SYMBOL_EXPORT int bfnn_batch(long long r0, long long r1, long long n_cols,
-    long long nx, long long nz, long long nu, long long np_, long long nup, long long nrow, long long ng,
-    const double* times, const double* hs, const double* flags, const int* term,
-    const double* X0, const double* Z0, const double* U, const double* P,
-    double* S, double* XS, double* ZS, double* x_last, double* z_last, double* x_bad,
-    long long* n_done, long long* first_bad) {
-  double* buf = calloc((size_t)(2 * nx + 2 * nz + nu + np_ + nup + 2 + nrow + 8) * BFNN_W, sizeof(double));
+LANE_DRIVER = _SIGNATURE + r"""  double* buf = calloc((size_t)(2 * nx + 2 * nz + nu + np_ + nup + 2 + nrow + 8) * BFNN_W, sizeof(double));
   double *x = buf, *xn = x + nx * BFNN_W, *z = xn + nx * BFNN_W, *zn = z + nz * BFNN_W;
   double *u = zn + nz * BFNN_W, *p = u + nu * BFNN_W, *fl = p + np_ * BFNN_W, *tt = fl + nup * BFNN_W;
   double *hh = tt + BFNN_W, *out = hh + BFNN_W;
