@@ -174,33 +174,22 @@ def _insert_all(lay: NetworkLayout, X: Any, Z: Any, xi: Any, f: Any, need: Any) 
     return lay.pack(xp, new_centres, lay.mask(Z) + slot, new_offsets, count + add, saturated)
 
 
-def _tie(value: Any, count: Any) -> Any:
-    """``value`` made to depend on ``count`` (same value for every count).
-
-    ``casadi.extract_parametric`` (3.8.2, used by the fused path) returns a
-    wrong, self-referencing expression for a parameter-only argument shared by
-    several call nodes (the RK4 stages call the same networks); an argument
-    that also depends on the state is not parameter-only.
-    """
-    return ca.if_else(count >= 0.0, value, value)
-
-
 def network_call(lay: NetworkLayout, X: Any, Z: Any, xi: Any, eta: Any) -> tuple[Any, Any]:
     """``(f (m, 1), vartheta (N, 1))`` of the network at ``xi`` (SX)."""
     k = lay.count(Z)
-    f, th, _ = network_function(lay)(k, X, Z, xi, _tie(eta, k))
+    f, th, _ = network_function(lay)(k, X, Z, xi, eta)
     return f, th
 
 
 def rate_call(lay: NetworkLayout, th: Any, X: Any, Z: Any, sig: Any, delta: Any, gamma: Any) -> Any:
     """``dX/dt`` (N*m, 1) of the adaptive law (26) (SX)."""
     k = lay.count(Z)
-    return rate_function(lay)(k, th, X, Z, sig, _tie(delta, k), _tie(gamma, k))
+    return rate_function(lay)(k, th, X, Z, sig, delta, gamma)
 
 
 def grow_call(lay: NetworkLayout, X: Any, Z: Any, xi: Any, eta: Any, theta: Any) -> Any:
     """The discrete state after one growth step of :func:`bfnn.grow` (z_size, 1) (SX)."""
     k = lay.count(Z)
-    f, _, d2min = network_function(lay)(k, X, Z, xi, _tie(eta, k))
+    f, _, d2min = network_function(lay)(k, X, Z, xi, eta)
     need = ca.if_else(d2min > theta * theta, 1.0, 0.0)
     return insert_function(lay)(k, X, Z, xi, f, need)

@@ -49,7 +49,7 @@ import numpy as np
 from .batch_driver import CROSSED, DRIVER, LANE_DRIVER
 from .context import Context
 from .errors import BlocksError, NonFiniteError, SolverConfigError, SymbolicUnsupportedError, TerminalEventError
-from .fused import _step_function, cache_dir, generate_c
+from .fused import NEUTRAL_FLAGS, _step_function, cache_dir, generate_c
 from .recorder import resolve_signals
 from .result import EventRecord, Result
 from .simd_lanes import lane_source, simd_target
@@ -128,7 +128,7 @@ def batch_kernel(diagram: Any, method: str = "rk4", record: Sequence[str] | None
     xn, zn, sel = ca.cse([xn, zn, sel])
     fn = ca.Function("bstep", ins, [xn, zn, sel])
     # -O1 for large functions, as the fused path: gcc -O2 takes minutes on those for no faster code
-    flags = ("-O1",) if fn.n_instructions() > 5000 else ("-O2",)
+    flags = (("-O1",) if fn.n_instructions() > 5000 else ("-O2",)) + NEUTRAL_FLAGS
     c_src = _generate(fn)
     target = simd_target() if simd else None
     lane_src = lane_source(c_src, target) if target else None

@@ -39,6 +39,11 @@ __all__ = ["compiled_stepper", "simulate_fused", "cache_dir", "compile_function"
 CHUNK = 1000
 
 
+# Flags that change no result: errno is never read (lets gcc inline sqrt); CasADi's helpers
+# (casadi_sq, ...) are exported, and without -fno-semantic-interposition each call goes through the PLT.
+NEUTRAL_FLAGS = ("-fno-math-errno", "-fno-semantic-interposition")
+
+
 def cache_dir() -> Path:
     """Folder of compiled functions: ``$BFNN_CACHE`` or ``~/.cache/bfnn-cosim``."""
     root = os.environ.get("BFNN_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "bfnn-cosim")
@@ -78,7 +83,7 @@ def compile_function(fn: Any, flags: tuple[str, ...] | None = None) -> tuple[Any
 
     ``flags`` default to ``-O2``, and to ``-O1`` for functions of more than 5000
     instructions: on those gcc's -O2 takes minutes and, measured here, gives no faster code.
-    ``-fno-math-errno`` is always added (results are unchanged: only errno, which nothing reads).
+    ``-fno-math-errno -fno-semantic-interposition`` are always added (neither changes a result).
 
     Returns
     -------
@@ -92,7 +97,7 @@ def compile_function(fn: Any, flags: tuple[str, ...] | None = None) -> tuple[Any
         except RuntimeError:  # a Map or MapAccum: size of the function it repeats
             size = fn.n_nodes() if hasattr(fn, "n_nodes") else 0
         flags = ("-O1",) if size > 5000 else ("-O2",)
-    flags = flags + ("-fno-math-errno",)  # errno is never read; lets gcc inline sqrt and pair sin/cos
+    flags = flags + NEUTRAL_FLAGS
     src = generate_c(fn).encode()
     cc = os.environ.get("CC", "cc")
     key = hashlib.sha256(src + " ".join((cc,) + flags).encode() + ca.__version__.encode()).hexdigest()[:20]
@@ -193,8 +198,7 @@ def compiled_stepper(diagram: Any, method: str = "rk4", chunk: int = CHUNK, cont
     xn, zn, sel = ca.cse([xn, zn, sel])
     # what depends on parameters and constant inputs only (m l lc, (m1 + m2) g, ...) is computed once
     # per run, not at every RK4 stage: the compiled step takes those values as its last input
-    (xn, zn, sel), symbols, parametric = ca.extract_parametric([xn, zn, sel], ca.vertcat(u, p),
-                                                               {"extract_trivial": True})
+    (xn, zn, sel), symbols, parametric = _parametric_parts([xn, zn, sel], ca.vertcat(u, p))
     e = ca.vertcat(*symbols) if symbols else ca.SX(0, 1)
     constants = ca.Function("constants", [u, p], [ca.vertcat(*parametric) if parametric else ca.SX(0, 1)])
     wrapped = ca.Function("wstep", [x, z, t, h, fl, e], [xn, zn, sel])
@@ -203,6 +207,27 @@ def compiled_stepper(diagram: Any, method: str = "rk4", chunk: int = CHUNK, cont
     cache[key] = (fn, info, constants)
     diagram._compiled = cache
     return fs, fn, info, layout, constants
+
+
+def _parametric_parts(exprs: list[Any], par: Any) -> tuple[list[Any], list[Any], list[Any]]:
+    """``casadi.extract_parametric`` with every extracted value written in ``par`` alone.
+
+    CasADi 3.8.2 may return a parametric value in terms of symbols extracted before it (seen when
+    one parameter-only argument feeds several call nodes, as the RK4 stages calling one network
+    function do); substituting forward until none is left gives values of the parameters only.
+    """
+    out, symbols, parametric = ca.extract_parametric(exprs, par, {"extract_trivial": True})
+    if symbols:
+        sym = ca.vertcat(*symbols)
+        vals = ca.vertcat(*parametric)
+        for _ in range(len(symbols)):
+            if not ca.depends_on(vals, sym):
+                break
+            vals = ca.substitute(vals, sym, vals)
+        if ca.depends_on(vals, sym):
+            raise BlocksError("could not separate the parameter-only parts of the fused step")
+        parametric = [vals[i] for i in range(vals.numel())]
+    return out, symbols, parametric
 
 
 def simulate_fused(diagram, ctx, t_final, cfg, record, record_states, inputs, progress) -> Result:
