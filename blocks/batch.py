@@ -31,32 +31,28 @@ terminal event ends it at the first sample after the crossing.
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import math
 import os
-import shutil
-import subprocess
-import tempfile
 import time as _time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Sequence
 
 import casadi as ca
 import numpy as np
 
 from .batch_driver import CROSSED, DRIVER, LANE_DRIVER
-from .context import Context
+from .context import Context, layout_of
 from .errors import BlocksError, NonFiniteError, SolverConfigError, SymbolicUnsupportedError, TerminalEventError
-from .fused import NEUTRAL_FLAGS, _step_function, cache_dir, generate_c
+from .compile import compile_source, generate_c, optimisation_flags
 from .recorder import resolve_signals
 from .result import EventRecord, Result
 from .simd_lanes import lane_source, simd_target
 from .solver_config import SolverConfig
+from .step import parametric_parts, step_function
 from .symbolic import _flat_inputs, _flat_params, fuse
 
-__all__ = ["batch_simulate", "BatchKernel", "batch_kernel"]
+__all__ = ["batch_simulate", "BatchKernel", "batch_kernel", "run_context"]
 
 @dataclass
 class BatchKernel:
@@ -84,6 +80,15 @@ class BatchKernel:
     cached: bool
     fn: Any = None
     lanes: int = 1
+    constants: Any = None
+
+    def run_constants(self, diagram: Any, ctxs: Sequence[Context]) -> np.ndarray:
+        """The step's parameter-only values for each context, (runs, n): computed once per run."""
+        n = self.constants.size1_out(0)
+        out = np.empty((len(ctxs), n))
+        for i, c in enumerate(ctxs):
+            out[i] = np.array(self.constants(_flat_inputs(diagram, c), _flat_params(diagram, c)), dtype=float).ravel()
+        return out
 
 
 def batch_kernel(diagram: Any, method: str = "rk4", record: Sequence[str] | None = None,
@@ -105,13 +110,13 @@ def batch_kernel(diagram: Any, method: str = "rk4", record: Sequence[str] | None
     cache = diagram.__dict__.setdefault("_batch_kernels", {})
     if key in cache:
         k = cache[key]
-        return BatchKernel(k.fs, k.signals, k.n_rows, k.library, 0.0, True, k.fn, k.lanes)
+        return BatchKernel(k.fs, k.signals, k.n_rows, k.library, 0.0, True, k.fn, k.lanes, k.constants)
     fs = fuse(diagram)
     for path, ev, _ in fs.guards:
         if ev.reset is not None:
             raise SymbolicUnsupportedError(
-                f"event '{ev.name}' of block '{path}' has a reset map, which the batch path does not support; "
-                f"sweep with an interpreted executor (executor=None or 'processes')", block=path)
+                f"event '{ev.name}' of block '{path}' has a reset map, which the compiled paths do not support; "
+                f"run interpreted (fused=False, or a sweep with executor=None or 'processes')", block=path)
     rows: list[int] = []
     signals: dict[str, tuple[slice, tuple[int, ...]]] = {}
     for name, (leaf, port) in chosen.items():
@@ -121,14 +126,18 @@ def batch_kernel(diagram: Any, method: str = "rk4", record: Sequence[str] | None
         rows += list(range(sl.start, sl.stop))
     n_sig = sum(e.numel() for e in fs.signals.values())
     rows += [n_sig + g for g in range(len(fs.guards))]
-    step = _step_function(fs, method)
+    step = step_function(fs, method)
     ins = [ca.SX.sym(f"i{i}", step.sparsity_in(i)) for i in range(step.n_in())]
     xn, zn, out = step(*ins)
     sel = out[rows] if rows else ca.SX(0, 1)
     xn, zn, sel = ca.cse([xn, zn, sel])
-    fn = ca.Function("bstep", ins, [xn, zn, sel])
-    # -O1 for large functions, as the fused path: gcc -O2 takes minutes on those for no faster code
-    flags = (("-O1",) if fn.n_instructions() > 5000 else ("-O2",)) + NEUTRAL_FLAGS
+    # what depends on parameters and constant inputs only is computed once per run, not at every stage;
+    # the compiled step takes those values in place of p (and no u)
+    (xn, zn, sel), symbols, parametric = parametric_parts([xn, zn, sel], ca.vertcat(ins[5], ins[6]))
+    e = ca.vertcat(*symbols) if symbols else ca.SX.sym("e", 0)
+    constants = ca.Function("constants", [ins[5], ins[6]], [ca.vertcat(*parametric) if parametric else ca.SX(0, 1)])
+    fn = ca.Function("bstep", ins[:5] + [ca.SX.sym("u", 0), e], [xn, zn, sel])
+    flags = optimisation_flags(fn.n_instructions())
     c_src = _generate(fn)
     target = simd_target() if simd else None
     lane_src = lane_source(c_src, target) if target else None
@@ -136,44 +145,20 @@ def batch_kernel(diagram: Any, method: str = "rk4", record: Sequence[str] | None
     if lane_src is not None:
         try:
             # no FMA contraction: each lane does exactly the scalar kernel's roundings
-            lib, compile_s, cached = _compile(c_src + CROSSED + lane_src + LANE_DRIVER,
-                                              flags + (target[2], "-ffp-contract=off"), ("-lmvec",))
+            lib, compile_s, cached = compile_source(c_src + CROSSED + lane_src + LANE_DRIVER,
+                                                    flags + (target[2], "-ffp-contract=off"), ("-lmvec",), "batch")
             lanes = target[0]
         except BlocksError:  # no libmvec or no vector ISA support in this toolchain: the scalar kernel
             lane_src = None
     if lane_src is None:
-        lib, compile_s, cached = _compile(c_src + CROSSED + DRIVER, flags, ())
-    k = BatchKernel(fs, signals, len(rows), lib, compile_s, cached, _load(lib), lanes)
+        lib, compile_s, cached = compile_source(c_src + CROSSED + DRIVER, flags, (), "batch")
+    k = BatchKernel(fs, signals, len(rows), lib, compile_s, cached, _load(lib), lanes, constants)
     cache[key] = k
     return k
 
 
 def _generate(fn: Any) -> str:
     return generate_c(fn)
-
-
-def _compile(source: str, flags: tuple[str, ...], libs: tuple[str, ...]) -> tuple[str, float, bool]:
-    src = source.encode()
-    cc = os.environ.get("CC", "cc")
-    key = hashlib.sha256(src + " ".join((cc,) + flags + libs).encode() + ca.__version__.encode()).hexdigest()[:20]
-    lib = cache_dir() / f"batch_{key}.so"
-    if lib.exists():
-        return str(lib), 0.0, True
-    if shutil.which(cc) is None:
-        raise BlocksError(f"no C compiler '{cc}' found for the batch path; install one (gcc) or set CC")
-    t0 = _time.perf_counter()
-    with tempfile.TemporaryDirectory() as tmp:
-        c_file = Path(tmp, "batch.c")
-        c_file.write_bytes(src)
-        out = Path(tmp, "lib.so")
-        proc = subprocess.run([cc, *flags, "-fPIC", "-shared", str(c_file), "-o", str(out), *libs, "-lm"],
-                              capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise BlocksError(f"compiling the batch kernel failed ({cc}):\n{proc.stderr[-4000:]}")
-        tmp_lib = lib.with_suffix(f".{os.getpid()}.tmp")
-        shutil.copyfile(out, tmp_lib)
-        os.replace(tmp_lib, lib)  # atomic: a concurrent process never loads a half-written library
-    return str(lib), _time.perf_counter() - t0, False
 
 
 def _load(lib: str) -> Any:
@@ -263,12 +248,13 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
     times, hs, flags = _grid(fs, t_final, cfg.dt)
     n_cols = len(times)
     n = len(ctxs)
-    nx, nz, nu, npar = fs.x.numel(), fs.z.numel(), fs.u.numel(), fs.p.numel()
+    nx, nz = fs.x.numel(), fs.z.numel()
     nup, ng, nrow = len(fs.updates), len(fs.guards), kernel.n_rows
     X0 = np.array([c.x for c in ctxs], dtype=float).reshape(n, nx)
     Z0 = np.array([c.z for c in ctxs], dtype=float).reshape(n, nz)
-    U = np.array([_flat_inputs(diagram, c) for c in ctxs], dtype=float).reshape(n, nu)
-    P = np.array([_flat_params(diagram, c) for c in ctxs], dtype=float).reshape(n, npar)
+    P = kernel.run_constants(diagram, ctxs)  # the compiled step takes these in place of u and p
+    U = np.zeros((n, 0))
+    nu, npar = 0, P.shape[1]
     S = np.empty((n, n_cols, nrow))
     XS = np.empty((n, n_cols, nx)) if record_states else None
     ZS = np.empty((n, n_cols, nz)) if record_states else None
@@ -313,11 +299,11 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
     return out  # type: ignore[return-value]
 
 
-def _grid(fs: Any, t_final: float, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Sample times, step lengths (0 after the last sample) and update flags, as in the fused path."""
-    n_steps = int(math.floor(t_final / h + 1e-9))
-    rest = t_final - n_steps * h
-    times = h * np.arange(n_steps + 1)
+def _grid(fs: Any, t_final: float, h: float, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Sample times from ``t0``, step lengths (0 after the last sample) and update flags, on the step grid."""
+    n_steps = int(math.floor((t_final - t0) / h + 1e-9))
+    rest = (t_final - t0) - n_steps * h
+    times = t0 + h * np.arange(n_steps + 1)
     hs = np.full(n_steps, h)
     if rest > 1e-12 * max(1.0, abs(t_final)):
         times = np.append(times, t_final)
@@ -328,14 +314,96 @@ def _grid(fs: Any, t_final: float, h: float) -> tuple[np.ndarray, np.ndarray, np
         m = (times - offset) / period
         flags[k] = (np.abs(m - np.round(m)) * period <= 1e-9 * max(1.0, h)) & (m >= -1e-9)
         hits = offset + period * np.arange(0, int((t_final - offset) / period) + 1)
-        if not np.all(np.abs(hits / h - np.round(hits / h)) <= 1e-6):
-            raise SymbolicUnsupportedError(f"the batch path needs update periods on the step grid; block "
+        hits = hits[hits >= t0 - 1e-12]
+        if not np.all(np.abs((hits - t0) / h - np.round((hits - t0) / h)) <= 1e-6):
+            raise SymbolicUnsupportedError(f"the compiled paths need update periods on the step grid; block "
                                            f"'{path}' samples every {period} s with dt = {h} s", block=path)
     return times, hs, flags
 
 
-def _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, n, first_bad, info, started):
-    """One run's Result from its sample columns (the rules of ``blocks.fused._assemble``)."""
+def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float, cfg: SolverConfig, *,
+                record_states: bool = False, progress: bool = False) -> Result | BlocksError:
+    """One run of the scalar kernel from ``ctx`` (its time, state and parameters): the fused path.
+
+    A context whose ``updates_done_at`` is its time (a continued run) does not apply the updates of
+    its start instant again. With ``progress`` the grid is run in about 200 calls, each continuing
+    from the last (the updates of a call's first instant were applied by the call before), with the
+    same arithmetic as one call.
+
+    Returns
+    -------
+    Result or BlocksError
+        As an entry of :func:`batch_simulate`.
+    """
+    if kernel.lanes != 1:
+        raise ValueError("run_context needs the scalar kernel (batch_kernel(..., simd=False))")
+    started = _time.perf_counter()
+    fs = kernel.fs
+    t0 = float(ctx.t)
+    times, hs, flags = _grid(fs, float(t_final), cfg.dt, t0)
+    nx, nz, nup, ng, nrow = fs.x.numel(), fs.z.numel(), len(fs.updates), len(fs.guards), kernel.n_rows
+    if nup and abs(ctx.updates_done_at - t0) <= 1e-12 * max(1.0, abs(t0)):
+        flags[:, 0] = 0.0
+    n_cols = len(times)
+    P = kernel.run_constants(diagram, [ctx])
+    U = np.zeros((1, 0))
+    S = np.empty((n_cols, nrow))
+    XS = np.empty((n_cols, nx)) if record_states else None
+    ZS = np.empty((n_cols, nz)) if record_states else None
+    x0 = np.array(ctx.x, dtype=float).ravel()
+    z0 = np.array(ctx.z, dtype=float).ravel()
+    x_last, z_last, x_bad = np.empty(nx), np.empty(nz), np.empty(nx)
+    n_done, first_bad = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)
+    term = np.array([(ev.direction + 2) if ev.terminal else 0 for _, ev, _ in fs.guards] or [0], dtype=np.intc)
+    flags_c = np.ascontiguousarray(flags.T) if nup else np.zeros((n_cols, 1))
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=n_cols - 1, unit="step")
+    edges = np.unique(np.linspace(0, n_cols - 1, min(200, n_cols - 1) + 1 if bar is not None else 2).round()
+                      .astype(int)) if n_cols > 1 else np.array([0, 0])
+    t_run = _time.perf_counter()
+    n, bad = 0, -1
+    for a, b in zip(edges[:-1], edges[1:]):
+        fl = flags_c[a:b + 1]
+        if a > 0 and nup:  # the previous call applied the updates of this call's first instant
+            fl = fl.copy()
+            fl[0] = 0.0
+        args = (times[a:], hs[a:], fl, term, x0, z0, U, P, S[a:], None if XS is None else XS[a:],
+                None if ZS is None else ZS[a:], x_last, z_last, x_bad, n_done, first_bad)
+        kernel.fn(0, 1, b - a + 1, nx, nz, 0, P.shape[1], nup, nrow, ng, *(_ptr(v) for v in args))
+        n = a + int(n_done[0])
+        if first_bad[0] >= 0:
+            bad = a + int(first_bad[0])
+            break
+        if n < b + 1 or (b > a and _terminal_crossed(kernel, S[b - 1], S[b], term)):
+            break  # a terminal event: the call stopped at it, or at its last instant
+        x0, z0 = x_last.copy(), z_last.copy()
+        if bar is not None:
+            bar.update(int(b - a))
+    if bar is not None:
+        bar.close()
+    info = {"compile_s": kernel.compile_s, "cached": kernel.cached, "run_s": _time.perf_counter() - t_run,
+            "setup_s": t_run - started}
+    return _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, n, bad, info, started,
+                     engine="fused")
+
+
+def _terminal_crossed(kernel: BatchKernel, before: np.ndarray, after: np.ndarray, term: np.ndarray) -> bool:
+    """Whether a terminal guard crossed between two sample columns (the C driver's rule)."""
+    ng = len(kernel.fs.guards)
+    for g in range(ng):
+        if term[g]:
+            a, b = before[kernel.n_rows - ng + g], after[kernel.n_rows - ng + g]
+            rise, fall = a < 0 <= b and a != b, a > 0 >= b and a != b
+            if (rise, rise or fall, fall)[3 - int(term[g])]:
+                return True
+    return False
+
+
+def _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, n, first_bad, info, started,
+              engine="batch"):
+    """One run's Result from its sample columns; ``engine`` ("batch", "fused") names the caller."""
     fs = kernel.fs
     t = times[:n]
     G = S[:n, kernel.n_rows - len(fs.guards):]
@@ -359,18 +427,17 @@ def _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, 
     ctx.t = float(t[-1])
     ctx.x[:] = x_last
     ctx.z[:] = z_last
-    stats = {"steps": n - 1, "wall_time_s": _time.perf_counter() - started, "path": "batch", **info}
-    solver = dict(cfg.to_dict(), batch=True)
+    stats = {"steps": int(n - 1), "wall_time_s": _time.perf_counter() - started, "path": engine, **info}
+    solver = dict(cfg.to_dict(), batch=True) if engine == "batch" else cfg.to_dict()
     res = Result(t.copy(), signals, events, ctx.parameter_dict(), solver, ctx, "ok", "", stats)
     if XS is not None:
         res.x, res.z = XS[:n], ZS[:n]
     if len(fs.updates) and np.any(flags[:, n - 1] > 0.5):
         res.context.updates_done_at = float(t[-1])
     if first_bad >= 0:
-        from .fused import _bad_block
         block = _bad_block(ctx.diagram, x_bad)
         res.status, res.message = "error", "non-finite state"
-        return NonFiniteError(f"non-finite state in block '{block}' at t = {times[first_bad]:.9g} s (batch path); "
+        return NonFiniteError(f"non-finite state in block '{block}' at t = {times[first_bad]:.9g} s ({engine} path); "
                               f"the result up to the last finite state is attached as err.result",
                               time=float(times[first_bad]), result=res, block=block)
     if stop_ev is not None:
@@ -378,7 +445,15 @@ def _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, 
         if spec.error:
             res.status, res.message = "error", spec.error
             return TerminalEventError(f"{spec.error} (event '{rec.name}' of block '{rec.block}' at "
-                                      f"t = {rec.time:.9g} s, batch path)", time=rec.time, result=res,
+                                      f"t = {rec.time:.9g} s, {engine} path)", time=rec.time, result=res,
                                       block=rec.block)
         res.status, res.message = "terminated", f"terminal event '{rec.block}.{rec.name}'"
     return res
+
+
+def _bad_block(diagram: Any, x: np.ndarray) -> str | None:
+    """The block owning the first non-finite element of state vector ``x``."""
+    for path, s in layout_of(diagram).x_slots.items():
+        if not np.all(np.isfinite(x[s.start:s.stop])):
+            return path
+    return None

@@ -66,11 +66,7 @@ def arm_metrics(res) -> dict:
 
 
 class SampledLag(Block):
-    """The lag with sampled copies [y, 2 y] of its state (period 0.05 s) and a terminal threshold event at y = c.
-
-    (Two discrete elements: with a single one the fused path of this engine version drops the update,
-    see the sweep report; the batch path reproduces the fused path either way.)
-    """
+    """The lag with sampled copies [y, 2 y] of its state (period 0.05 s) and a terminal threshold event at y = c."""
 
     def __init__(self, error: str | None = None, name: str = "lag") -> None:
         super().__init__(name)

@@ -144,3 +144,22 @@ def test_nan_through_maximum_ends_the_run_as_in_the_fused_path(simd):
         with pytest.raises(NonFiniteError) as info, np.errstate(invalid="ignore"):
             blocks.simulate(d, 1.5, dt=1e-2, fused=True, params={"root.a": a}, record=["root.x"])
         assert res.time == info.value.time
+
+
+@pytest.mark.parametrize("params", [{"lag.c": 10.0}, {"lag.c": 0.9}, {"lag.a": 2.0, "lag.c": 0.3}])
+def test_fused_run_in_progress_chunks_equals_one_call(params):
+    """With a progress bar the fused path runs its grid in ~200 calls, each continuing the last:
+    same samples, events, stop and final context as one call (updates at each call's first
+    instant are not applied twice; a terminal crossing at a call's last instant still stops)."""
+    d = M.sampled_diagram()
+    kw = dict(dt=1e-2, fused=True, params=params, record=["lag.y", "lag.ys"], record_states=True)
+    one = blocks.simulate(d, 3.0037, progress=False, **kw)
+    chunked = blocks.simulate(d, 3.0037, progress=True, **kw)
+    _same(chunked, one)
+    np.testing.assert_array_equal(chunked.x, one.x)
+    np.testing.assert_array_equal(chunked.z, one.z)
+    # and a run continued from the first one's context equals the uninterrupted run
+    if one.status == "ok":
+        half = blocks.simulate(d, 1.5, progress=True, **kw)
+        rest = blocks.simulate(d, 3.0037, context=half.context, **kw)
+        np.testing.assert_array_equal(rest["lag.y"], one["lag.y"][len(half.t) - 1:])
