@@ -1,31 +1,34 @@
-"""The batch path: many parameter sets of one symbolic diagram through one compiled C kernel.
+"""The compiled kernel: many parameter sets of one symbolic diagram, or one run for the fused path.
 
-:func:`batch_simulate` runs the fixed-step loop of the fused path
-(:mod:`blocks.fused`: discrete updates due at a step's start, then one RK4 or
-Euler step) for a batch of parameter sets. The step of the fused closed loop,
-reduced to the recorded signals and the event guards, is generated as C by
-CasADi (after common-subexpression elimination, which changes no value); a
-small C loop over runs and steps is compiled with it into one shared library,
-cached on disk under a hash of the source like the fused path. Runs are split
-into blocks, one kernel call each, evaluated in parallel on threads (the call
-releases the GIL); buffers are numpy arrays passed by pointer.
+:func:`batch_simulate` runs the fixed-step loop of the compiled step
+(:func:`blocks.step.step_function`: discrete updates due at a step's start,
+then one RK4 or Euler step) for a batch of parameter sets; :func:`run_context`
+runs it once from a context, which is what ``blocks.simulate(..., fused=True)``
+does. The step, reduced to the recorded signals and the event guards and with
+its parameter-only parts computed once per run, is generated as C by CasADi
+(after common-subexpression elimination, which changes no value); a small C
+loop over runs and steps is compiled with it into one shared library, cached
+on disk under a hash of the source. Runs are split into blocks, one kernel
+call each, evaluated in parallel on threads (the call releases the GIL);
+buffers are numpy arrays passed by pointer.
 
-On CPUs with AVX2/AVX-512 the kernel evaluates 4 or 8 runs at once in vector
-lanes: the CasADi statements are rewritten lane-wise (same IEEE operations per
-run) and sin/cos/exp/log come from glibc's libmvec, within 4 ulp of libm; the
-scalar kernel (``simd=False``) is bit-identical to the fused path.
+On CPUs with AVX2/AVX-512 the batch kernel evaluates 4 or 8 runs at once in
+vector lanes: the CasADi statements are rewritten lane-wise (same IEEE
+operations per run) and sin/cos/exp/log come from glibc's libmvec, within 4
+ulp of libm; the scalar kernel (``simd=False``) is the fused path's, so its
+results are the fused path's bit for bit.
 
-Why not ``Function.map`` of the fused chunk function: measured on the
+Why not ``Function.map`` of a ``mapaccum`` chunk function: measured on the
 arm-wall-pd benchmark (20 s, RK4 h = 1 ms, 256 runs, busy 2-core machine),
-the mapped ``mapaccum`` chunk evaluated through CasADi's Python interface took
-11-28 s, dominated by numpy <-> DM conversion of the trajectories and by the
-nested accumulation; the scalar kernel needs 2.8 s of CPU and the lane kernel
-0.8 s.
+the mapped chunk evaluated through CasADi's Python interface took 11-28 s,
+dominated by numpy <-> DM conversion of the trajectories and by the nested
+accumulation; the scalar kernel needs 2.8 s of CPU and the lane kernel 0.8 s.
+For one run the plain C loop is also faster than ``mapaccum`` (paper scenario:
+0.28 s against 0.39 s), which stacks the whole state at every step.
 
-Semantics equal those of ``blocks.simulate(..., fused=True)`` (same step
-expression, same sample grid, same stopping rules): a run whose state becomes
-non-finite ends at its last finite sample with a :class:`NonFiniteError`; a
-terminal event ends it at the first sample after the crossing.
+Semantics: a run whose state becomes non-finite ends at its last finite sample
+with a :class:`NonFiniteError`; a terminal event ends it at the first sample
+after the crossing.
 """
 
 from __future__ import annotations
