@@ -325,7 +325,14 @@ def main(repeat: int = 3, t_final: float = T_FINAL) -> dict:
     first = run(fused=True)
     t_first = time.perf_counter() - w0
     (t_mono, c_mono, mono), (t_eng, c_eng, res) = _best_of([lambda: monolithic(t_final), run], repeat)
-    ((t_fused, c_fused, fres),) = _best_of([lambda: run(fused=True)], max(repeat, 5))
+    loops: list[float] = []
+
+    def fused_run():
+        r = run(fused=True)
+        loops.append(r.stats["run_s"])
+        return r
+
+    ((t_fused, c_fused, fres),) = _best_of([fused_run], max(repeat, 5))
     load1 = os.getloadavg()
 
     eng = engine_trajectory(res, d)
@@ -337,7 +344,7 @@ def main(repeat: int = 3, t_final: float = T_FINAL) -> dict:
         "monolithic_s": t_mono, "monolithic_cpu_s": c_mono,
         "engine_s": t_eng, "engine_cpu_s": c_eng,
         "engine_over_monolithic": t_eng / t_mono, "engine_over_monolithic_cpu": c_eng / c_mono,
-        "fused_s": t_fused, "fused_cpu_s": c_fused, "fused_run_only_s": fres.stats["run_s"],
+        "fused_s": t_fused, "fused_cpu_s": c_fused, "fused_run_only_s": min(loops),
         "fused_over_monolithic": t_fused / t_mono,
         "fused_first_call_s": t_first, "fused_compile_s": first.stats["compile_s"],
         "fused_first_call_cached_on_disk": first.stats["cached"],
@@ -366,7 +373,7 @@ def main(repeat: int = 3, t_final: float = T_FINAL) -> dict:
     print(f"  interpreted engine      : {t_eng * 1e3:9.1f} ms [{c_eng * 1e3:9.1f}]   ratio {t_eng / t_mono:5.2f} x "
           f"[{c_eng / c_mono:5.2f}]   target <= 1.2 x: {yes(figures['engine_ratio_met'])}")
     print(f"  fused compiled path     : {t_fused * 1e3:9.2f} ms [{c_fused * 1e3:9.2f}]   ratio "
-          f"{t_fused / t_mono:7.4f} x   (loop only {fres.stats['run_s'] * 1e3:.2f} ms)   target <= 50 ms: "
+          f"{t_fused / t_mono:7.4f} x   (loop only {min(loops) * 1e3:.2f} ms)   target <= 50 ms: "
           f"{yes(figures['fused_target_met'])}")
     print(f"    one-time compile      : {first.stats['compile_s']:9.2f} s    (first call {t_first:.2f} s, "
           f"library already on disk: {first.stats['cached']})")

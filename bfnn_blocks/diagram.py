@@ -107,21 +107,21 @@ def paper_diagram(**overrides: Any) -> blocks.Diagram:
 
     b = blocks.DiagramBuilder(name="paper")
     if p["target"] is None:
-        traj = b.add(DesiredTrajectory(center=p["center"], radius=p["radius"], omega=p["omega"], name="traj"))
+        b.add(DesiredTrajectory(center=p["center"], radius=p["radius"], omega=p["omega"], name="traj"))
         x_d0 = np.array([p["center"][0] - p["radius"], p["center"][1]], dtype=float)
         xdot_d0 = np.array([0.0, p["radius"] * p["omega"]])
     else:
-        traj = b.add(FixedTarget(point=p["target"], name="traj"))
+        b.add(FixedTarget(point=p["target"], name="traj"))
         x_d0 = np.asarray(p["target"], dtype=float)
         xdot_d0 = np.zeros(2)
-    arm = b.add(TwoLinkArm(q0=q0, qdot0=qdot0, name="arm", **link))
-    wall = b.add(Wall(k_w=p["k_w"], x_w=p["x_w"], name="wall"))
-    imp = b.add(ImpedanceReference(D_m=_gain("D_m", p["D_m"]), C_m=_gain("C_m", p["C_m"]),
-                                   G_m=_gain("G_m", p["G_m"]), x_r0=x_d0, xdot_r0=xdot_d0, name="imp"))
-    blf = b.add(BLFVirtualControl(K1=_gain("K1", p["K1"]), mu=p["mu"], name="blf"))
+    b.add(TwoLinkArm(q0=q0, qdot0=qdot0, name="arm", **link))
+    b.add(Wall(k_w=p["k_w"], x_w=p["x_w"], name="wall"))
+    b.add(ImpedanceReference(D_m=_gain("D_m", p["D_m"]), C_m=_gain("C_m", p["C_m"]),
+                             G_m=_gain("G_m", p["G_m"]), x_r0=x_d0, xdot_r0=xdot_d0, name="imp"))
+    b.add(BLFVirtualControl(K1=_gain("K1", p["K1"]), mu=p["mu"], name="blf"))
     model = p["model"]
-    ctrl = b.add(ControlLaw(Kp=_gain("Kp", p["Kp"]), Kr=_gain("Kr", p["Kr"]), eps=p["eps"], sign=p["sign"],
-                            model=model, name="ctrl", **(link if model == "true" else {})))
+    b.add(ControlLaw(Kp=_gain("Kp", p["Kp"]), Kr=_gain("Kr", p["Kr"]), eps=p["eps"], sign=p["sign"],
+                     model=model, name="ctrl", **(link if model == "true" else {})))
 
     # the initial tracking error must lie inside the barrier, or the BLF (18) is undefined
     x0 = forward_kinematics(blocks.backend.NUMPY, q0, link)

@@ -185,7 +185,7 @@ class StabilityReport:
                          f"{k.lam_max_Dx:.4g} kg")
             lines.append(f"  paper:     gamma = min(2 k1i, 2 lmin(Kp)/lmax(D_x)) = {k.gamma_paper:.4g}, "
                          f"nu = 1/2 sum |W*|^2 = {k.nu_paper:.4g}")
-            lines.append(f"  corrected: gamma = min(k1i, 2 lmin(Kp)/lmax(D_x)"
+            lines.append("  corrected: gamma = min(k1i, 2 lmin(Kp)/lmax(D_x)"
                          + (", delta_j Gamma_j" if case.mode == "bfnn" else "") + f") = {k.gamma:.4g}, "
                          + (f"nu = sum delta_j/2 |W*_j|^2 = {k.nu:.4g}" if case.mode == "bfnn" else "nu = 0"))
             vr = case.info.get("Vdot_over_V")

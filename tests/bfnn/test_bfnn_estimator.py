@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from blocks.errors import DeclarationError, ParameterError
-from bfnn_blocks import (BFNNEstimator, CoriolisEstimator, GravityEstimator, InertiaEstimator, NodeCapacityError)
+from bfnn_blocks import CoriolisEstimator, GravityEstimator, InertiaEstimator, NodeCapacityError
 
 from .helpers import casadi_eval, num_ctx, params_of, same
 

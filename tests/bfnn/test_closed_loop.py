@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import blocks
-from blocks.errors import DeclarationError, ParameterError
+from blocks.errors import ParameterError
 from bfnn_blocks import PAPER_DEFAULTS, paper_diagram
 
 

@@ -5,7 +5,7 @@ import pytest
 
 import blocks
 from blocks import errors as E
-from _blocks import LTI, Blowup, BouncingBall, Hold, MatGain, Pendulum, Source, Square
+from _blocks import LTI, Blowup, BouncingBall, MatGain, Pendulum, Source, Square
 
 
 def lti(name, n_in=1, n_out=2, feed=False):
