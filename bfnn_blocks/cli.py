@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
 from typing import Sequence
 
@@ -46,6 +47,9 @@ def _unavailable(e: Exception) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    # the engine says what takes time before a run starts (a first compilation of the fused loop)
+    logging.basicConfig(level=logging.INFO, format="bfnn: %(message)s", stream=sys.stderr)
+    logging.getLogger("distributed").setLevel(logging.WARNING)
     try:
         return int(args._run(args) or 0)
     except BlocksError as e:  # our typed errors: a clear message, no traceback

@@ -149,12 +149,14 @@ def batch_kernel(diagram: Any, method: str = "rk4", record: Sequence[str] | None
         try:
             # no FMA contraction: each lane does exactly the scalar kernel's roundings
             lib, compile_s, cached = compile_source(c_src + CROSSED + lane_src + LANE_DRIVER,
-                                                    flags + (target[2], "-ffp-contract=off"), ("-lmvec",), "batch")
+                                                    flags + (target[2], "-ffp-contract=off"), ("-lmvec",), "batch",
+                                                    f"the SIMD batch kernel of diagram '{diagram.name}'")
             lanes = target[0]
         except BlocksError:  # no libmvec or no vector ISA support in this toolchain: the scalar kernel
             lane_src = None
     if lane_src is None:
-        lib, compile_s, cached = compile_source(c_src + CROSSED + DRIVER, flags, (), "batch")
+        lib, compile_s, cached = compile_source(c_src + CROSSED + DRIVER, flags, (), "batch",
+                                                f"the compiled loop of diagram '{diagram.name}'")
     k = BatchKernel(fs, signals, len(rows), lib, compile_s, cached, _load(lib), lanes, constants)
     cache[key] = k
     return k

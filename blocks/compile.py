@@ -8,6 +8,7 @@ processes share it and a second run only loads it.
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import shutil
 import subprocess
@@ -19,6 +20,8 @@ from typing import Any
 import casadi as ca
 
 from .errors import BlocksError
+
+_log = logging.getLogger("blocks")
 
 __all__ = ["NEUTRAL_FLAGS", "cache_dir", "generate_c", "compile_source", "compile_function", "optimisation_flags"]
 
@@ -67,8 +70,10 @@ def _nan_propagating(src: str) -> str:
 
 
 def compile_source(source: str, flags: tuple[str, ...], libs: tuple[str, ...] = (),
-                   stem: str = "lib") -> tuple[str, float, bool]:
+                   stem: str = "lib", what: str | None = None) -> tuple[str, float, bool]:
     """Compile C ``source`` into a shared library in :func:`cache_dir` (reused when present).
+
+    A compilation (not a cache hit) is logged at INFO level on the ``blocks`` logger, naming ``what``.
 
     Returns
     -------
@@ -83,6 +88,8 @@ def compile_source(source: str, flags: tuple[str, ...], libs: tuple[str, ...] = 
         return str(lib), 0.0, True
     if shutil.which(cc) is None:
         raise BlocksError(f"no C compiler '{cc}' found for the compiled paths; install one (gcc) or set CC")
+    _log.info("compiling %s (%d kB of C, %s %s) once; cached in %s", what or stem, len(src) // 1024, cc,
+              " ".join(flags), lib.parent)
     t0 = _time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         c_file = Path(tmp, f"{stem}.c")
@@ -95,6 +102,7 @@ def compile_source(source: str, flags: tuple[str, ...], libs: tuple[str, ...] = 
         tmp_lib = lib.with_suffix(f".{os.getpid()}.tmp")
         shutil.copyfile(out, tmp_lib)
         os.replace(tmp_lib, lib)  # atomic: a concurrent process never loads a half-written library
+    _log.info("compiled %s in %.1f s", what or stem, _time.perf_counter() - t0)
     return str(lib), _time.perf_counter() - t0, False
 
 
