@@ -156,7 +156,7 @@ def batch_kernel(diagram: Any, method: str = "rk4", record: Sequence[str] | None
             lane_src = None
     if lane_src is None:
         lib, compile_s, cached = compile_source(c_src + CROSSED + DRIVER, flags, (), "batch",
-                                                f"the compiled loop of diagram '{diagram.name}'")
+                                                f"the C loop of diagram '{diagram.name}'")
     k = BatchKernel(fs, signals, len(rows), lib, compile_s, cached, _load(lib), lanes, constants)
     cache[key] = k
     return k
