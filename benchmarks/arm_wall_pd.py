@@ -244,11 +244,11 @@ class _Stub(Block):
         super().__init__(block.name)
         for name, port in block.input_ports.items():
             self.declare_input(name, port.shape)
-        if block._x_shape is not None:
-            self.declare_state(block._x_shape, 0.0)
-            zero_x = np.zeros(block._x_shape)
+        if block.state_shape is not None:
+            self.declare_state(block.state_shape, 0.0)
+            zero_x = np.zeros(block.state_shape)
             self.derivatives = lambda c: zero_x
-        for name in block._caches:
+        for name in block.caches:
             self.declare_cache(name, lambda c: None)
         for name, port in block.output_ports.items():
             zero = np.zeros(port.shape)

@@ -135,13 +135,13 @@ def batch_kernel(diagram: Any, method: str = "rk4", record: Sequence[str] | None
     sel = out[rows] if rows else ca.SX(0, 1)
     xn, zn, sel = ca.cse([xn, zn, sel])
     # what depends on parameters and constant inputs only is computed once per run, not at every stage;
-    # the compiled step takes those values in place of p (and no u)
+    # the compiled step takes those values in place of u and p
     (xn, zn, sel), symbols, parametric = parametric_parts([xn, zn, sel], ca.vertcat(ins[5], ins[6]))
     e = ca.vertcat(*symbols) if symbols else ca.SX.sym("e", 0)
     constants = ca.Function("constants", [ins[5], ins[6]], [ca.vertcat(*parametric) if parametric else ca.SX(0, 1)])
-    fn = ca.Function("bstep", ins[:5] + [ca.SX.sym("u", 0), e], [xn, zn, sel])
+    fn = ca.Function("bstep", ins[:5] + [e], [xn, zn, sel])
     flags = optimisation_flags(fn.n_instructions())
-    c_src = _generate(fn)
+    c_src = generate_c(fn)
     target = simd_target() if simd else None
     lane_src = lane_source(c_src, target) if target else None
     lanes = 1
@@ -162,14 +162,10 @@ def batch_kernel(diagram: Any, method: str = "rk4", record: Sequence[str] | None
     return k
 
 
-def _generate(fn: Any) -> str:
-    return generate_c(fn)
-
-
 def _load(lib: str) -> Any:
     f = ctypes.CDLL(lib).bfnn_batch
     i64, ptr = ctypes.c_longlong, ctypes.c_void_p
-    f.argtypes = [i64] * 10 + [ptr] * 4 + [ptr] * 4 + [ptr] * 8
+    f.argtypes = [i64] * 9 + [ptr] * 4 + [ptr] * 3 + [ptr] * 8
     f.restype = ctypes.c_int
     return f
 
@@ -258,17 +254,15 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
     X0 = np.array([c.x for c in ctxs], dtype=float).reshape(n, nx)
     Z0 = np.array([c.z for c in ctxs], dtype=float).reshape(n, nz)
     P = kernel.run_constants(diagram, ctxs)  # the compiled step takes these in place of u and p
-    U = np.zeros((n, 0))
-    nu, npar = 0, P.shape[1]
     S = np.empty((n, n_cols, nrow))
     XS = np.empty((n, n_cols, nx)) if record_states else None
     ZS = np.empty((n, n_cols, nz)) if record_states else None
     x_last, z_last, x_bad = np.empty((n, nx)), np.empty((n, nz)), np.empty((n, nx))
     n_done, first_bad = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-    term = np.array([(ev.direction + 2) if ev.terminal else 0 for _, ev, _ in fs.guards] or [0], dtype=np.intc)
+    term = _terminal_codes(fs)
     flags_c = np.ascontiguousarray(flags.T) if nup else np.zeros(1)  # one column of flags per sample
-    keep = (times, hs, flags_c, term, X0, Z0, U, P)
-    fixed = [ctypes.c_longlong(v) for v in (n_cols, nx, nz, nu, npar, nup, nrow, ng)]
+    keep = (times, hs, flags_c, term, X0, Z0, P)
+    fixed = [ctypes.c_longlong(v) for v in (n_cols, nx, nz, P.shape[1], nup, nrow, ng)]
     ptrs = [_ptr(a) for a in keep] + [_ptr(S), _ptr(XS), _ptr(ZS), _ptr(x_last), _ptr(z_last), _ptr(x_bad),
                                       _ptr(n_done), _ptr(first_bad)]
 
@@ -351,7 +345,6 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
         flags[:, 0] = 0.0
     n_cols = len(times)
     P = kernel.run_constants(diagram, [ctx])
-    U = np.zeros((1, 0))
     S = np.empty((n_cols, nrow))
     XS = np.empty((n_cols, nx)) if record_states else None
     ZS = np.empty((n_cols, nz)) if record_states else None
@@ -359,7 +352,7 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
     z0 = np.array(ctx.z, dtype=float).ravel()
     x_last, z_last, x_bad = np.empty(nx), np.empty(nz), np.empty(nx)
     n_done, first_bad = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)
-    term = np.array([(ev.direction + 2) if ev.terminal else 0 for _, ev, _ in fs.guards] or [0], dtype=np.intc)
+    term = _terminal_codes(fs)
     flags_c = np.ascontiguousarray(flags.T) if nup else np.zeros((n_cols, 1))
     bar = None
     if progress:
@@ -374,9 +367,9 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
         if a > 0 and nup:  # the previous call applied the updates of this call's first instant
             fl = fl.copy()
             fl[0] = 0.0
-        args = (times[a:], hs[a:], fl, term, x0, z0, U, P, S[a:], None if XS is None else XS[a:],
+        args = (times[a:], hs[a:], fl, term, x0, z0, P, S[a:], None if XS is None else XS[a:],
                 None if ZS is None else ZS[a:], x_last, z_last, x_bad, n_done, first_bad)
-        kernel.fn(0, 1, b - a + 1, nx, nz, 0, P.shape[1], nup, nrow, ng, *(_ptr(v) for v in args))
+        kernel.fn(0, 1, b - a + 1, nx, nz, P.shape[1], nup, nrow, ng, *(_ptr(v) for v in args))
         n = a + int(n_done[0])
         if first_bad[0] >= 0:
             bad = a + int(first_bad[0])
@@ -392,6 +385,11 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
             "setup_s": t_run - started}
     return _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, n, bad, info, started,
                      engine="fused")
+
+
+def _terminal_codes(fs: Any) -> np.ndarray:
+    """Per guard, what the C driver stops on: 0 never (a witness), else direction + 2 (1 falling, 2 either, 3 rising)."""
+    return np.array([(ev.direction + 2) if ev.terminal else 0 for _, ev, _ in fs.guards] or [0], dtype=np.intc)
 
 
 def _terminal_crossed(kernel: BatchKernel, before: np.ndarray, after: np.ndarray, term: np.ndarray) -> bool:
@@ -440,7 +438,7 @@ def _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, 
     if len(fs.updates) and np.any(flags[:, n - 1] > 0.5):
         res.context.updates_done_at = float(t[-1])
     if first_bad >= 0:
-        block = _bad_block(ctx.diagram, x_bad)
+        block = layout_of(ctx.diagram).nonfinite_block(x_bad)
         res.status, res.message = "error", "non-finite state"
         return NonFiniteError(f"non-finite state in block '{block}' at t = {times[first_bad]:.9g} s ({engine} path); "
                               f"the result up to the last finite state is attached as err.result",
@@ -454,11 +452,3 @@ def _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, 
                                       block=rec.block)
         res.status, res.message = "terminated", f"terminal event '{rec.block}.{rec.name}'"
     return res
-
-
-def _bad_block(diagram: Any, x: np.ndarray) -> str | None:
-    """The block owning the first non-finite element of state vector ``x``."""
-    for path, s in layout_of(diagram).x_slots.items():
-        if not np.all(np.isfinite(x[s.start:s.stop])):
-            return path
-    return None

@@ -3,15 +3,16 @@ in vector lanes); :mod:`blocks.batch` compiles them with the step and calls them
 
 __all__ = ["CROSSED", "DRIVER", "LANE_DRIVER"]
 
-# the entry point both drivers share (blocks.batch calls it through ctypes with these arguments)
+# the entry point both drivers share (blocks.batch calls it through ctypes with these arguments);
+# P holds each run's parameter-only values (BatchKernel.constants)
 _SIGNATURE = r"""
 #include <stdlib.h>
 #include <string.h>
 
 CASADI_SYMBOL_EXPORT int bfnn_batch(long long r0, long long r1, long long n_cols,
-    long long nx, long long nz, long long nu, long long np_, long long nup, long long nrow, long long ng,
+    long long nx, long long nz, long long np_, long long nup, long long nrow, long long ng,
     const double* times, const double* hs, const double* flags, const int* term,
-    const double* X0, const double* Z0, const double* U, const double* P,
+    const double* X0, const double* Z0, const double* P,
     double* S, double* XS, double* ZS, double* x_last, double* z_last, double* x_bad,
     long long* n_done, long long* first_bad) {
 """
@@ -27,7 +28,7 @@ static int bfnn_crossed(double a, double b, int code) {
 
 DRIVER = _SIGNATURE + r"""  casadi_int sz_arg, sz_res, sz_iw, sz_w;
   bstep_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  const casadi_real** arg = malloc(sizeof(casadi_real*) * (sz_arg > 7 ? sz_arg : 7));
+  const casadi_real** arg = malloc(sizeof(casadi_real*) * (sz_arg > 6 ? sz_arg : 6));
   casadi_real** res = malloc(sizeof(casadi_real*) * (sz_res > 3 ? sz_res : 3));
   casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw > 1 ? sz_iw : 1));
   casadi_real* w = malloc(sizeof(casadi_real) * (sz_w > 1 ? sz_w : 1));
@@ -41,7 +42,7 @@ DRIVER = _SIGNATURE + r"""  casadi_int sz_arg, sz_res, sz_iw, sz_w;
     for (long long k = 0; k < n_cols; ++k) {
       double* col = Sr + k * nrow;
       arg[0] = x; arg[1] = z; arg[2] = times + k; arg[3] = hs + k; arg[4] = flags + k * nup;
-      arg[5] = U + r * nu; arg[6] = P + r * np_;
+      arg[5] = P + r * np_;
       res[0] = xn; res[1] = zn; res[2] = col;
       bstep(arg, res, iw, w, 0);
       if (XS) memcpy(XS + (r * n_cols + k) * nx, x, sizeof(double) * nx);
@@ -72,11 +73,11 @@ DRIVER = _SIGNATURE + r"""  casadi_int sz_arg, sz_res, sz_iw, sz_w;
 }
 """
 
-LANE_DRIVER = _SIGNATURE + r"""  double* buf = calloc((size_t)(2 * nx + 2 * nz + nu + np_ + nup + 2 + nrow + 8) * BFNN_W, sizeof(double));
+LANE_DRIVER = _SIGNATURE + r"""  double* buf = calloc((size_t)(2 * nx + 2 * nz + np_ + nup + 2 + nrow + 8) * BFNN_W, sizeof(double));
   double *x = buf, *xn = x + nx * BFNN_W, *z = xn + nx * BFNN_W, *zn = z + nz * BFNN_W;
-  double *u = zn + nz * BFNN_W, *p = u + nu * BFNN_W, *fl = p + np_ * BFNN_W, *tt = fl + nup * BFNN_W;
+  double *p = zn + nz * BFNN_W, *fl = p + np_ * BFNN_W, *tt = fl + nup * BFNN_W;
   double *hh = tt + BFNN_W, *out = hh + BFNN_W;
-  const double* arg[7] = {x, z, tt, hh, fl, u, p};
+  const double* arg[6] = {x, z, tt, hh, fl, p};
   double* res[3] = {xn, zn, out};
   for (long long rb = r0; rb < r1; rb += BFNN_W) {
     long long nl = r1 - rb < BFNN_W ? r1 - rb : BFNN_W;
@@ -87,7 +88,6 @@ LANE_DRIVER = _SIGNATURE + r"""  double* buf = calloc((size_t)(2 * nx + 2 * nz +
       run[l] = r; n[l] = 0; bad[l] = -1; alive[l] = l < nl;
       for (long long i = 0; i < nx; ++i) x[i * BFNN_W + l] = X0[r * nx + i];
       for (long long i = 0; i < nz; ++i) z[i * BFNN_W + l] = Z0[r * nz + i];
-      for (long long i = 0; i < nu; ++i) u[i * BFNN_W + l] = U[r * nu + i];
       for (long long i = 0; i < np_; ++i) p[i * BFNN_W + l] = P[r * np_ + i];
     }
     for (long long k = 0; k < n_cols && n_alive > 0; ++k) {

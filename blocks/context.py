@@ -39,6 +39,13 @@ class Layout:
     param_specs: dict[str, dict[str, Any]]
     input_shapes: dict[str, tuple[int, ...]]
 
+    def nonfinite_block(self, x: np.ndarray) -> str | None:
+        """The leaf owning the first non-finite element of continuous state vector ``x`` (None if all finite)."""
+        for path, s in self.x_slots.items():
+            if not np.all(np.isfinite(x[s.start:s.stop])):
+                return path
+        return None
+
     def param_paths(self) -> list[str]:
         """Every parameter as ``"leaf.path.name"``, in layout order."""
         return [f"{b}.{n}" for b, specs in self.param_specs.items() for n in specs]

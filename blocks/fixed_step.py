@@ -20,7 +20,6 @@ class FixedStep(Run):
         self.Kmat = np.zeros((4, n))  # the stages as rows: the RK4 combination is one matrix product
         self.K = list(self.Kmat)
         self._w_h, self._w = None, np.zeros(4)
-        self.S = np.zeros(n)   # stage state
         self.Xn = np.zeros(n)  # candidate next state
         self.last_good = self.X.copy()
 
@@ -146,33 +145,23 @@ class FixedStep(Run):
     def _plain_steps(self, n: int, rec_every: int) -> int:
         """The first ``n`` grid steps of a diagram with nothing to locate or apply (no events, no updates).
 
-        The general loop's arithmetic without its per-step decisions (step cuts, sample hits, guards).
+        The general loop's steps without its per-step decisions (step cuts, sample hits, guards).
         The last step is left to the general loop, which also ends the run exactly at t_final.
         Returns the number of steps taken.
         """
         if n <= 0:
             return 0
-        ev, X, rec = self.ev, self.X, self.rec
-        E, Kmat = ev.E, self.Kmat
-        K1, K2, K3, K4 = self.K
-        eval_deriv, eval_all = ev.eval_deriv, ev.eval_all
-        mul, dot, copyto, total, finite = np.multiply, np.dot, np.copyto, np.add.reduce, math.isfinite
+        X, rec, step, eval_all = self.X, self.rec, self._step, self.ev.eval_all
+        E, K1 = self.ev.E, self.K[0]
+        copyto, total, finite = np.copyto, np.add.reduce, math.isfinite
         t0, h = self.t0, self.cfg.dt
-        h2 = 0.5 * h
-        w = np.array([h / 6.0, h / 3.0, h / 3.0, h / 6.0])
         g = 0
         try:
             for g in range(n):
                 t = t0 + g * h
                 self.t = t
-                mul(K1, h2, out=E); E += X
-                eval_deriv(t + h2, K2)
-                mul(K2, h2, out=E); E += X
-                eval_deriv(t + h2, K3)
-                mul(K3, h, out=E); E += X
+                step(t, X, h, K1, E)  # the stage buffer is free after the last stage: the new state goes there
                 t_next = t0 + (g + 1) * h
-                eval_deriv(t_next, K4)
-                dot(w, Kmat, out=E); E += X
                 if not finite(float(total(E))):
                     raise _NonFinite(t_next, E.copy())
                 eval_all(t_next, K1)
@@ -182,7 +171,7 @@ class FixedStep(Run):
             g = n
         finally:
             self.n_steps += g
-            self.n_evals += 4 * g
+            self.n_evals += g  # the end-of-step evaluations; _step counts its three stages
         return n
 
     def _handle_events(self, crossed, t_prev, hstep, K1_prev, g_prev, t_end, on_grid):

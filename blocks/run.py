@@ -121,17 +121,6 @@ class Run:
         if not math.isfinite(float(np.add.reduce(X))):
             raise _NonFinite(t, X.copy())
 
-    def _nonfinite_state_owner(self, x: np.ndarray, why: str) -> tuple[str | None, str]:
-        """The block owning the first non-finite element of state vector ``x``, and why."""
-        for path, sl in self.ev.layout.x_slots.items():
-            part = x[sl.start:sl.stop]
-            if not np.all(np.isfinite(part)):
-                return path, (f"its continuous state became non-finite ({part.tolist()}) in the step ending "
-                              f"there, though every function is finite at the step's start: the step "
-                              f"left the domain of a function (a square root or logarithm of a negative "
-                              f"value, an overflow)")
-        return None, why
-
     def _check_recorded_outputs(self) -> None:
         """A recorded output that became NaN or infinite (without a state doing so) still stops the run."""
         rec = self.rec
@@ -186,7 +175,13 @@ class Run:
                 block, why = self.ev.diagnose(nf.t)
                 if block is None and nf.x is not None:
                     # every function is finite at the last good state: the step itself left the domain
-                    block, why = self._nonfinite_state_owner(nf.x, why)
+                    block = self.ev.layout.nonfinite_block(nf.x)
+                    if block is not None:
+                        s = self.ev.layout.x_slots[block]
+                        why = (f"its continuous state became non-finite ({nf.x[s.start:s.stop].tolist()}) in the "
+                               f"step ending there, though every function is finite at the step's start: the "
+                               f"step left the domain of a function (a square root or logarithm of a negative "
+                               f"value, an overflow)")
                 t_bad = nf.t
                 res = self.result("error", why)
                 where = f"block '{block}'" if block else "the diagram"
