@@ -206,7 +206,7 @@ def machinery_overhead(d, n: int = 20000, repeat: int = 3) -> tuple[float, float
     The difference is what the engine adds beyond the blocks' own math (context time, value
     stores, calls through the generated plan), measured on the derivative evaluation RK4 uses.
     """
-    from blocks.evaluator import Evaluator
+    from blocks.sim.evaluator import Evaluator
     ctx = d.create_context()
     ev = Evaluator(d, ctx, record=set())
     np.copyto(ev.E, ctx.x)
@@ -261,7 +261,7 @@ def engine_floor(d, n: int = 20000, repeat: int = 7) -> float:
     That is the engine's own cost (the planned calls, value stores and context time) for this
     port structure; the rest of an evaluation is the blocks' code.
     """
-    from blocks.evaluator import Evaluator
+    from blocks.sim.evaluator import Evaluator
     b = blocks.DiagramBuilder("stubs")
     for block in d.flat.leaves.values():
         b.add(_Stub(block))

@@ -19,9 +19,9 @@ from .simulator import simulate
 from .solver_config import SolverConfig
 
 
-from .symbolic import fuse, lie_derivative, linearize
-from .sweep import SweepTable, sweep
-from .batch import batch_simulate
+from .symbolic.fusion import fuse, lie_derivative, linearize
+from .sweeps.run import SweepTable, sweep
+from .compiled.kernel import batch_simulate
 
 
 def __getattr__(name):  # parts that import heavier dependencies load on first use

@@ -103,10 +103,10 @@ def simulate(diagram: Any, t_final: float, *, solver: str = "rk4", dt: float | N
     if not t_final >= ctx.t:
         raise SolverConfigError(f"t_final ({t_final}) is before the start time ({ctx.t})", parameter="t_final")
     if cfg.fused:
-        from .fused import simulate_fused
+        from .compiled.fused import simulate_fused
         return simulate_fused(diagram, ctx, t_final, cfg, record, record_states, inputs, progress)
-    from .adaptive import Adaptive
-    from .fixed_step import FixedStep
+    from .sim.adaptive import Adaptive
+    from .sim.fixed_step import FixedStep
     runner = FixedStep if cfg.fixed_step else Adaptive
     return runner(diagram, ctx, t_final, cfg, record, record_states, inputs, progress).run()
 

@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 
 import blocks  # noqa: E402
 from bfnn_blocks import cli  # noqa: E402
-from bfnn_blocks.cosim import cosim_diagram, native_sampled_diagram  # noqa: E402
+from bfnn_blocks.scenario.cosim import cosim_diagram, native_sampled_diagram  # noqa: E402
 from bfnn_blocks.diagram import PAPER_DEFAULTS, paper_diagram  # noqa: E402
 
 SIGNALS = ["arm.x", "arm.q", "arm.qdot", "arm.xdot", "traj.x_d", "imp.x_r", "ctrl.tau_x", "wall.f"]

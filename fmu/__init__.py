@@ -13,13 +13,13 @@ Import::
     plant = builder.add(fmu.FMUBlock("arm.fmu", name="arm"))   # co-simulation or model exchange
 """
 
-from .model import Parameter, SymbolicModel, Variable, to_structured_name
-from .export import export_fmu
-from .errors import CompilationError, CompilerNotFoundError, FMUExportError, InvalidModelError
-from .importer import FMUBlock
-from .import_cs import CoSimulationFMUBlock
-from .import_me import ModelExchangeFMUBlock
-from .import_errors import (FMUCallError, FMUImportError, FMUStateError, FMUTerminatedError, InvalidModelDescriptionError,
+from .export.model import Parameter, SymbolicModel, Variable, to_structured_name
+from .export.export import export_fmu
+from .export.errors import CompilationError, CompilerNotFoundError, FMUExportError, InvalidModelError
+from .importer.base import FMUBlock
+from .importer.cs import CoSimulationFMUBlock
+from .importer.me import ModelExchangeFMUBlock
+from .importer.errors import (FMUCallError, FMUImportError, FMUStateError, FMUTerminatedError, InvalidModelDescriptionError,
                             MissingModelDescriptionError, NoBinaryError, NotAnFMUError, UnknownVariableError,
                             UnsupportedFMIVersionError, UnsupportedFMUError)
 

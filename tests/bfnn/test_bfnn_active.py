@@ -95,7 +95,7 @@ def test_the_generated_code_gives_the_interpreted_values():
     lay = LAYOUTS[1]
     X, Z, xi, eta, *_ = _symbols(lay)
     fn = ca.Function("net", [X, Z, xi, eta], list(bfnn_active.network_call(lay, X, Z, xi, eta)))
-    from blocks.compile import compile_function
+    from blocks.compiled.compile import compile_function
     compiled, _ = compile_function(fn)
     for k in (1, 2, lay.N):
         p = RNG.uniform(-1, 1, lay.n)

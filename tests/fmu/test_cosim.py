@@ -1,5 +1,5 @@
 """The paper's controller closed around the arm FMU (co-simulation block) against the all-native loop
-with the same one-step coupling (bfnn_blocks.cosim)."""
+with the same one-step coupling (bfnn_blocks.scenario.cosim)."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ import fmu
 from blocks import library as L
 from blocks.errors import BlocksError, ParameterError
 from bfnn_blocks.arm import TwoLinkArm
-from bfnn_blocks.cosim import OneStepArm, arm_fmu_block, cosim_diagram, native_sampled_diagram, replace_arm
+from bfnn_blocks.scenario.cosim import OneStepArm, arm_fmu_block, cosim_diagram, native_sampled_diagram, replace_arm
 from bfnn_blocks.diagram import paper_diagram
-from bfnn_blocks.export_cli import arm_diagram
+from bfnn_blocks.cli.export_fmu import arm_diagram
 
 DT = 1e-3
 SIGNALS = ("arm.q", "arm.qdot", "arm.x", "arm.xdot", "ctrl.tau_x", "imp.x_r", "wall.f")

@@ -10,7 +10,7 @@ import pytest
 
 import fmu
 from blocks.errors import FMUError, ParameterError
-from fmu.errors import CompilationError, CompilerNotFoundError, InvalidModelError
+from fmu.export.errors import CompilationError, CompilerNotFoundError, InvalidModelError
 
 import _models as M
 
@@ -68,7 +68,7 @@ def test_structured_names():
     assert fmu.to_structured_name("ctrl.K[0,1]") == "ctrl.K[0,1]"
     for bad in ("sum 1.y", "9lives", "a-b.c", "der(x)"):
         fixed = fmu.to_structured_name(bad)
-        assert fixed != bad and fmu.model.is_structured_name(fixed), fixed
+        assert fixed != bad and fmu.export.model.is_structured_name(fixed), fixed
 
 
 def test_from_fused_four_argument_namespace():
@@ -134,7 +134,7 @@ def test_compiler_failure_carries_stderr(tmp_path, monkeypatch, arm_model):
 def test_fused_diagram_exports_and_matches_native_simulation(tmp_path):
     """A real blocks diagram -> fuse -> SymbolicModel -> FMU equals blocks.simulate(rk4) at the same step."""
     import blocks
-    from blocks.symbolic import fuse
+    from blocks.symbolic.fusion import fuse
 
     from _models import Slave
 
@@ -194,7 +194,7 @@ def test_two_link_arm_diagram_fmu_equals_native_block_simulation(tmp_path):
     equals blocks.simulate(rk4) of the same diagram at the same internal step."""
     import blocks
     from blocks import library as L
-    from blocks.symbolic import fuse
+    from blocks.symbolic.fusion import fuse
     from bfnn_blocks.arm import TwoLinkArm
     from fmpy import extract, read_model_description
 

@@ -58,7 +58,7 @@ def test_fmutool_check_detects_a_broken_model_structure(exported_fmus, tmp_path)
 
 
 def _header_functions(version):
-    text = (C_DIR / f"fmi{version}Functions.h").read_text()
+    text = (C_DIR / "vendor" / f"fmi{version}" / f"fmi{version}Functions.h").read_text()
     return set(re.findall(rf"FMI{version}_Export\s+fmi{version}\w+TYPE\s+(fmi{version}\w+)\s*;", text))
 
 
@@ -291,7 +291,7 @@ def test_wrapper_sources_compile_without_warnings(exported_fmus, key):
     """The project's own C (core and FMI wrapper) is clean under -Wall -Wextra -Wpedantic -std=c99."""
     _, unzip = exported_fmus[key]
     src = unzip / "sources"
-    for name in ("bfnn_core.c", f"bfnn_fmi{key[3]}.c"):
+    for name in ("core.c", f"fmi{key[3]}.c"):
         proc = subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", "-fPIC",
                                "-I", str(src), "-c", str(src / name), "-o", "/dev/null"],
                               capture_output=True, text=True, timeout=120)

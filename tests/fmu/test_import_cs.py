@@ -14,8 +14,8 @@ import blocks
 from blocks import library as L
 
 from _import_models import fmus  # noqa: F401  (session fixture)
-from fmu.import_cs import CoSimulationFMUBlock
-from fmu.importer import FMUBlock
+from fmu.importer.cs import CoSimulationFMUBlock
+from fmu.importer.base import FMUBlock
 
 
 def _torque(t):
@@ -200,7 +200,7 @@ def test_fmi3_array_variables_become_shaped_ports_and_parameters(fmus):
 
 def test_fmi3_state_save_restore_and_logged_error(fmus):
     """FMI 3 FMU state continues a run; a rejected parameter shows the FMU's own log line."""
-    from fmu.import_errors import FMUCallError
+    from fmu.importer.errors import FMUCallError
 
     v = FMUBlock(fmus["vec3"], name="v")
     b = blocks.DiagramBuilder(name="d")

@@ -15,10 +15,10 @@ import blocks
 from blocks.errors import DeclarationError, FMUError
 
 from _import_models import fmus  # noqa: F401  (session fixture)
-from fmu.import_errors import (FMUCallError, FMUImportError, FMUStateError, InvalidModelDescriptionError,
+from fmu.importer.errors import (FMUCallError, FMUImportError, FMUStateError, InvalidModelDescriptionError,
                                MissingModelDescriptionError, NoBinaryError, NotAnFMUError,
                                UnknownVariableError, UnsupportedFMIVersionError, UnsupportedFMUError)
-from fmu.importer import FMUBlock
+from fmu.importer.base import FMUBlock
 
 
 def _rewrite(src: str, dst: Path, *, drop=(), replace=None, add=None) -> str:

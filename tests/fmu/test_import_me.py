@@ -17,8 +17,8 @@ from blocks import library as L
 from blocks.errors import AlgebraicLoopError
 
 from _import_models import fmus  # noqa: F401  (session fixture)
-from fmu.import_me import ModelExchangeFMUBlock
-from fmu.importer import FMUBlock
+from fmu.importer.me import ModelExchangeFMUBlock
+from fmu.importer.base import FMUBlock
 
 TIGHT = dict(solver="dop853", rtol=1e-11, atol=1e-13)
 

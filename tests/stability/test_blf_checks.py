@@ -3,7 +3,7 @@
 import numpy as np
 
 from bfnn_blocks import blf
-from bfnn_blocks.stability_blf import check_blf_barrier, check_blf_quadratic_limit, check_blf_rho_phi
+from bfnn_blocks.stability.blf import check_blf_barrier, check_blf_quadratic_limit, check_blf_rho_phi
 
 
 def wrong_value(xp, z, mu):  # factor 2 missing in the argument of tan

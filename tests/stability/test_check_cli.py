@@ -5,8 +5,9 @@ import json
 
 import pytest
 
-from bfnn_blocks import check_cli, stability
-from bfnn_blocks.stability_model import ARM, check_skew_joint
+from bfnn_blocks.cli import check as check_cli
+from bfnn_blocks.stability import report as stability
+from bfnn_blocks.stability.model import ARM, check_skew_joint
 
 
 def _args(tmp_path, *extra):
@@ -46,7 +47,7 @@ def test_exit_code_is_one_when_a_property_fails(tmp_path, monkeypatch, capsys):
 
 
 def test_bad_input_gives_a_typed_error(tmp_path, capsys):
-    from bfnn_blocks.cli import main
+    from bfnn_blocks.cli.main import main
     assert main(["check", "--out", str(tmp_path), "--Kp", "-1", "5", "--model", "true"]) == 2
     assert "Kp" in capsys.readouterr().err
     assert check_cli.run(_args(tmp_path, "--t-final", "0")) == 2

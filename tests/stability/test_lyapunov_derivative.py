@@ -5,9 +5,9 @@ import pytest
 
 from blocks.backend import NUMPY
 from bfnn_blocks import PAPER_Q0, arm_model, paper_diagram
-from bfnn_blocks.stability_derivative import bound_checks, check_identities, constants, evaluate_points
-from bfnn_blocks.stability_lyapunov import build_lyapunov
-from bfnn_blocks.stability_samples import sample_states
+from bfnn_blocks.stability.derivative import bound_checks, check_identities, constants, evaluate_points
+from bfnn_blocks.stability.lyapunov import build_lyapunov
+from bfnn_blocks.stability.samples import sample_states
 
 Q_AROUND = np.array([PAPER_Q0, [1.6, -1.3], [1.45, -1.2]])
 
@@ -89,7 +89,7 @@ def test_bfnn_weight_error_decays_at_delta_gamma_not_at_the_papers_rate(bfnn_pap
 def test_flipped_sign_in_C_breaks_the_skew_step_of_the_derivation():
     """V1 and the hand-derived terms with C_x from a C of flipped sign: Dx_dot - 2 C_x is no longer
     skew, so the step from the CasADi derivative to (25) fails; the BLF part does not involve C."""
-    from bfnn_blocks.stability_model import ARM
+    from bfnn_blocks.stability.model import ARM
 
     def flipped(xp, q, qd, p):
         return -arm_model.coriolis_matrix(xp, q, qd, p)

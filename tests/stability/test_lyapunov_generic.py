@@ -1,4 +1,4 @@
-"""blocks.lyapunov: time derivatives and evaluation of symbolic expressions, against analytic results."""
+"""blocks.symbolic.lyapunov: time derivatives and evaluation of symbolic expressions, against analytic results."""
 
 import numpy as np
 import pytest
@@ -8,7 +8,7 @@ import casadi as ca
 import blocks
 from blocks import library as L
 from blocks.errors import DeclarationError, SimulationError
-from blocks.lyapunov import evaluate_along, evaluate_at, time_derivative
+from blocks.symbolic.lyapunov import evaluate_along, evaluate_at, time_derivative
 
 A = np.array([[0.0, 1.0], [-4.0, -0.6]])
 P = np.array([[3.0, 0.5], [0.5, 1.0]])

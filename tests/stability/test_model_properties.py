@@ -4,7 +4,7 @@ import numpy as np
 
 from blocks.backend import NUMPY
 from bfnn_blocks import arm_model
-from bfnn_blocks.stability_model import (ARM, cartesian_misprinted, check_cartesian_equivalence,
+from bfnn_blocks.stability.model import (ARM, cartesian_misprinted, check_cartesian_equivalence,
                                          check_gravity_virtual_work, check_inertia_positive_definite,
                                          check_skew_cartesian, check_skew_joint, model_checks, sample_joint_states)
 

@@ -5,12 +5,12 @@ import pytest
 
 from blocks.backend import NUMPY
 from bfnn_blocks import arm_model, paper_diagram
-from bfnn_blocks.stability_derivative import bound_checks, constants
-from bfnn_blocks.stability_lyapunov import build_lyapunov
-from bfnn_blocks.stability_trajectory import (TRAJECTORY_EXPRS, fit_ideal_weights, simulate_for_checks,
+from bfnn_blocks.stability.derivative import bound_checks, constants
+from bfnn_blocks.stability.lyapunov import build_lyapunov
+from bfnn_blocks.stability.trajectory import (TRAJECTORY_EXPRS, fit_ideal_weights, simulate_for_checks,
                                               trajectory_checks)
 from blocks.context import layout_of
-from blocks.lyapunov import evaluate_along
+from blocks.symbolic.lyapunov import evaluate_along
 
 
 def _by_name(results):

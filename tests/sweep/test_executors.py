@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from blocks.sweep import sweep
+from blocks.sweeps.run import sweep
 
 import sweep_models as M
 

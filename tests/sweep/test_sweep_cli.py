@@ -1,4 +1,4 @@
-"""``bfnn sweep`` (bfnn_blocks.sweep_cli): value lists, the table and plot it writes, Gamma linking, Dask."""
+"""``bfnn sweep`` (bfnn_blocks.cli.sweep): value lists, the table and plot it writes, Gamma linking, Dask."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from blocks.errors import ParameterError
-from blocks.sweep import SweepTable
+from blocks.sweeps.run import SweepTable
 from bfnn_blocks import paper_diagram
-from bfnn_blocks.sweep_cli import _gamma_paths, add_arguments, parse_values, run
+from bfnn_blocks.cli.sweep import _gamma_paths, add_arguments, parse_values, run
 
 
 def _args(*argv):

@@ -1,0 +1,69 @@
+"""``bfnn check``: the stability claims of Section III checked symbolically and along trajectories.
+
+Prints a readable report (each claim HOLDS / FAILS with its kind, worst
+margin and where) and writes ``DIR/stability.json`` and a Markdown table
+``DIR/stability_summary.md``. The exit code is 1 only
+if a ``property`` fails (a property that must hold for a correct model and
+implementation); a claim of the paper that fails is reported, not an error.
+Without ``--K1/--Kp/--Kr`` two gain sets are checked: the paper's and the
+same with Kp = diag(1000, 1000); with any of them, one set (the others at the
+paper's values).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from ..stability.report import GAIN_SETS, run_stability_checks
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``bfnn check``."""
+    parser.add_argument("--out", default="out/check", metavar="DIR", help="output folder (default out/check)")
+    for g, help_text in (("K1", "virtual-control gain diag(a, b) [1/s]"), ("Kp", "feedback gain diag(a, b) [N s/m]"),
+                         ("Kr", "robust gain diag(a, b) [N]")):
+        parser.add_argument(f"--{g}", nargs=2, type=float, metavar=("A", "B"), default=None,
+                            help=f"{help_text}; default: the paper's and a high-gain set")
+    parser.add_argument("--model", choices=("bfnn", "true"), default=None,
+                        help="controller mode to check (default: both)")
+    parser.add_argument("--sign", choices=("sgn", "tanh"), default="sgn", help="switching term of (21) (default sgn)")
+    parser.add_argument("--t-final", type=float, default=3.0, help="simulated time per case [s] (default 3)")
+    parser.add_argument("--dt", type=float, default=1e-3, help="fixed RK4 step [s] (default 1e-3)")
+    parser.add_argument("--points", type=int, default=200, help="random states per family (default 200)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the random states")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the checks, print the report, write ``stability.json`` and ``stability_summary.md``.
+
+    Returns 1 if a ``property`` fails, 2 on bad options, else 0.
+    """
+    for name in ("t_final", "dt"):
+        v = getattr(args, name)
+        if not v > 0:
+            print(f"bfnn check: --{name.replace('_', '-')} must be > 0, got {v}", file=sys.stderr)
+            return 2
+    if args.points < 1:
+        print(f"bfnn check: --points must be >= 1, got {args.points}", file=sys.stderr)
+        return 2
+    custom = {g: tuple(getattr(args, g)) for g in ("K1", "Kp", "Kr") if getattr(args, g) is not None}
+    sets = {"custom": {**GAIN_SETS["paper"], **custom}} if custom else None
+    models = (args.model,) if args.model else ("true", "bfnn")
+    t0 = time.perf_counter()
+
+    def progress(msg: str) -> None:
+        print(f"[{time.perf_counter() - t0:6.1f} s] {msg} ...", file=sys.stderr, flush=True)
+
+    report = run_stability_checks(gain_sets=sets, models=models, sign=args.sign, t_final=args.t_final, dt=args.dt,
+                                  n_points=args.points, seed=args.seed, progress=progress)
+    print(report.format())
+    path = report.write_json(Path(args.out) / "stability.json")
+    md = Path(args.out) / "stability_summary.md"
+    md.write_text(report.markdown_summary() + "\n")
+    print(f"wrote {path} and {md} ({time.perf_counter() - t0:.1f} s)")
+    return report.exit_code

@@ -1,0 +1,122 @@
+"""C code of CasADi functions, compiled with the system C compiler and cached on disk by source hash.
+
+Used by the compiled simulation paths (:mod:`blocks.compiled.kernel`, :mod:`blocks.compiled.fused`). A library is
+keyed by its source, compiler, flags and CasADi version, written atomically, so concurrent
+processes share it and a second run only loads it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import shutil
+import subprocess
+import tempfile
+import time as _time
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+
+from ..errors import BlocksError
+
+_log = logging.getLogger("blocks")
+
+__all__ = ["NEUTRAL_FLAGS", "cache_dir", "generate_c", "compile_source", "compile_function", "optimisation_flags"]
+
+# Flags that change no result: errno is never read (lets gcc inline sqrt); CasADi's helpers
+# (casadi_sq, ...) are exported, and without -fno-semantic-interposition each call goes through the PLT.
+NEUTRAL_FLAGS = ("-fno-math-errno", "-fno-semantic-interposition")
+
+
+def cache_dir() -> Path:
+    """Folder of compiled functions: ``$BFNN_CACHE`` or ``~/.cache/bfnn-cosim``."""
+    root = os.environ.get("BFNN_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "bfnn-cosim")
+    p = Path(root)
+    p.mkdir(parents=True, exist_ok=True)
+    return p
+
+
+def optimisation_flags(n_instructions: int) -> tuple[str, ...]:
+    """``-O2``, or ``-O1`` above 5000 SX instructions: there gcc's -O2 takes minutes for no faster code."""
+    return (("-O1",) if n_instructions > 5000 else ("-O2",)) + NEUTRAL_FLAGS
+
+
+def generate_c(fn: Any) -> str:
+    """C source of CasADi Function ``fn`` (CasADi's code generator writes into the working folder)."""
+    name = fn.name()
+    with tempfile.TemporaryDirectory() as tmp:
+        cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+        cg.add(fn)
+        cwd = os.getcwd()
+        os.chdir(tmp)
+        try:
+            cg.generate()
+        finally:
+            os.chdir(cwd)
+        return _nan_propagating(Path(tmp, f"{name}.c").read_text())
+
+
+def _nan_propagating(src: str) -> str:
+    """C99 fmax/fmin return the other argument for a NaN; numpy's maximum/minimum return NaN.
+
+    The compiled paths must stop on a NaN where the interpreted engine does, so the generated
+    helpers are rewritten to propagate it.
+    """
+    for fn in ("fmax", "fmin"):
+        src = src.replace(f"  return {fn}(x, y);\n", f"  return (x != x || y != y) ? x + y : {fn}(x, y);\n")
+    return src
+
+
+def compile_source(source: str, flags: tuple[str, ...], libs: tuple[str, ...] = (),
+                   stem: str = "lib", what: str | None = None) -> tuple[str, float, bool]:
+    """Compile C ``source`` into a shared library in :func:`cache_dir` (reused when present).
+
+    A compilation (not a cache hit) is logged at INFO level on the ``blocks`` logger, naming ``what``.
+
+    Returns
+    -------
+    (path, compile_s, cached)
+        ``compile_s`` is 0 for a library found in the cache.
+    """
+    src = source.encode()
+    cc = os.environ.get("CC", "cc")
+    key = hashlib.sha256(src + " ".join((cc,) + flags + libs).encode() + ca.__version__.encode()).hexdigest()[:20]
+    lib = cache_dir() / f"{stem}_{key}.so"
+    if lib.exists():
+        return str(lib), 0.0, True
+    if shutil.which(cc) is None:
+        raise BlocksError(f"no C compiler '{cc}' found for the compiled paths; install one (gcc) or set CC")
+    _log.info("compiling %s (%d kB of C, %s %s) once; cached in %s", what or stem, len(src) // 1024, cc,
+              " ".join(flags), lib.parent)
+    t0 = _time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        c_file = Path(tmp, f"{stem}.c")
+        c_file.write_bytes(src)
+        out = Path(tmp, "lib.so")
+        proc = subprocess.run([cc, *flags, "-fPIC", "-shared", str(c_file), "-o", str(out), *libs, "-lm"],
+                              capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise BlocksError(f"compiling {stem} failed ({cc}):\n{proc.stderr[-4000:]}")
+        tmp_lib = lib.with_suffix(f".{os.getpid()}.tmp")
+        shutil.copyfile(out, tmp_lib)
+        os.replace(tmp_lib, lib)  # atomic: a concurrent process never loads a half-written library
+    _log.info("compiled %s in %.1f s", what or stem, _time.perf_counter() - t0)
+    return str(lib), _time.perf_counter() - t0, False
+
+
+def compile_function(fn: Any, flags: tuple[str, ...] | None = None) -> tuple[Any, dict[str, Any]]:
+    """Generate C for CasADi Function ``fn``, compile it (cached) and load it as a CasADi Function.
+
+    ``flags`` default to :func:`optimisation_flags` of the function's size.
+
+    Returns
+    -------
+    (casadi.Function, info)
+        ``info`` holds ``compile_s`` (0 when loaded from the cache), ``cached`` and ``library``.
+    """
+    if flags is None:
+        flags = optimisation_flags(fn.n_instructions())
+    lib, compile_s, cached = compile_source(generate_c(fn), flags, stem=fn.name())
+    return ca.external(fn.name(), lib), {"library": lib, "cached": cached, "compile_s": compile_s}

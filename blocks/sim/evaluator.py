@@ -1,0 +1,356 @@
+"""Numeric evaluation of a flattened diagram, planned once and generated as straight-line code.
+
+At construction the evaluator fixes everything that does not change during a
+run: the buffers (state being evaluated, discrete state), one
+:class:`~blocks.block.LocalContext` per leaf whose ``x`` and ``z`` are views
+into those buffers, the order of the output calls, and where each output
+value goes (the input dicts of its consumers). It then writes that plan as
+Python source without loops or lookups and compiles it, so a right-hand-side
+evaluation is one call per output port and per derivative, and nothing else.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+from ..backend import NUMPY
+from ..block import LocalContext
+from ..context import Context, layout_of
+from ..errors import UnconnectedInputError
+from ..flatten import plan_calls
+
+__all__ = ["Evaluator"]
+
+
+def _param_value(v: np.ndarray) -> Any:
+    return float(v) if v.ndim == 0 else v
+
+
+class Evaluator:
+    """Evaluate outputs, derivatives, guards and updates of a diagram for one parameter set.
+
+    Parameters
+    ----------
+    diagram : Diagram
+    context : Context
+        Supplies parameter values and diagram inputs (copied; later changes to
+        the context do not affect the evaluator).
+    inputs : dict of str to array_like or callable, optional
+        Values of top-level diagram inputs: constants or functions of time.
+
+    Attributes
+    ----------
+    E : ndarray, shape (nx,)
+        The continuous state being evaluated (blocks see views into it).
+    Z : ndarray, shape (nz,)
+        The discrete state (blocks see views into it).
+    V : list
+        The latest value of every output port, indexed as :attr:`port_index`.
+    """
+
+    def __init__(self, diagram: Any, context: Context, inputs: dict[str, Any] | None = None,
+                 record: set[tuple[str, str]] | None = None) -> None:
+        self.diagram = diagram
+        flat = diagram.flat
+        lay = layout_of(diagram)
+        self.layout = lay
+        self.E = np.zeros(lay.nx)
+        self.Z = np.array(context.z, dtype=float, copy=True)
+        self.ctxs: dict[str, LocalContext] = {}
+        for path, block in flat.leaves.items():
+            c = LocalContext(path, NUMPY)
+            if path in lay.x_slots:
+                s = lay.x_slots[path]
+                c.x = self.E[s.start:s.stop].reshape(s.shape)
+            if path in lay.z_slots:
+                s = lay.z_slots[path]
+                c.z = self.Z[s.start:s.stop].reshape(s.shape)
+            c.p = {n: _param_value(v) for n, v in context.params.get(path, {}).items()}
+            for name, port in block.input_ports.items():
+                if port.default is not None:
+                    c.u[name] = _param_value(port.default)
+            self.ctxs[path] = c
+        self.port_index = {ref: i for i, ref in enumerate(flat.order)}
+        self.V: list[Any] = [None] * len(flat.order)
+        self.shapes = [flat.leaves[p].output_ports[n].shape for p, n in flat.order]
+
+        # top-level inputs: constants go into the dicts once, functions of time are called per evaluation
+        given = dict(context.inputs)
+        given.update(inputs or {})
+        for name in diagram.input_ports:
+            if name not in given:
+                raise UnconnectedInputError(
+                    f"diagram input '{name}' has no value: pass inputs={{'{name}': value or function of t}}",
+                    port=name)
+            value = given[name]
+            if not callable(value):
+                arr = np.asarray(value, dtype=float).reshape(lay.input_shapes[name])
+                for (p, n), ext in flat.external.items():
+                    if ext == name:
+                        self.ctxs[p].u[n] = _param_value(arr)
+
+        # which outputs are needed for derivatives (the rest are computed only when recording)
+        needed: set[tuple[str, str]] = set()
+        stack = []
+        for path, block in flat.leaves.items():
+            if path in lay.x_slots:
+                for name in block.input_ports:
+                    src = flat.sources.get((path, name))
+                    if src is not None:
+                        stack.append(src)
+        while stack:
+            ref = stack.pop()
+            if ref in needed:
+                continue
+            needed.add(ref)
+            block = flat.leaves[ref[0]]
+            # an output's calc may read any input of its block (feedthrough bounds only the same-instant
+            # dependency), so every wired input of that block is needed too
+            for name in block.input_ports:
+                src = flat.sources.get((ref[0], name))
+                if src is not None:
+                    stack.append(src)
+        self.needed = needed
+        # a full evaluation (recording, guards, updates) adds what is recorded and what events and
+        # updates read; outputs nobody reads are never computed
+        if record is None:
+            self.observed = set(flat.order)
+        else:
+            seeds = list(record)
+            for path, block in flat.leaves.items():
+                if block.events or block.periodic_updates:
+                    seeds += [flat.sources[(path, n)] for n in block.input_ports if (path, n) in flat.sources]
+            observed = set(needed)
+            while seeds:
+                ref = seeds.pop()
+                if ref in observed:
+                    continue
+                observed.add(ref)
+                for name in flat.leaves[ref[0]].input_ports:
+                    src = flat.sources.get((ref[0], name))
+                    if src is not None:
+                        seeds.append(src)
+            self.observed = observed
+
+        self._ext_inputs = []
+        for name in diagram.input_ports:
+            value = given[name]
+            if callable(value):
+                targets = [(p, n) for (p, n), ext in flat.external.items() if ext == name]
+                self._ext_inputs.append((value, targets, lay.input_shapes[name]))
+
+        self._owners: dict[tuple[bool, int], tuple[str, str]] = {}
+        self.eval_all = self._generate(all_outputs=True)
+        self.eval_deriv = self._generate(all_outputs=False)
+
+        # guards and updates
+        self.event_list: list[tuple[str, Any]] = []
+        for path, block in flat.leaves.items():
+            for ev in block.events:
+                self.event_list.append((path, ev))
+        self.update_list: list[tuple[str, Any]] = []
+        for path, block in flat.leaves.items():
+            for up in block.periodic_updates:
+                self.update_list.append((path, up))
+        self.G = np.zeros(len(self.event_list))
+
+    # ------------------------------------------------------------------ code generation
+    def _generate(self, all_outputs: bool) -> Callable[[float, np.ndarray], None]:
+        flat = self.diagram.flat
+        lay = self.layout
+        env: dict[str, Any] = {"V": self.V}
+        lines = ["def _eval(t, D):"]
+        names = {}
+        for i, path in enumerate(flat.leaves):
+            cname = f"c{i}"
+            names[path] = cname
+            env[cname] = self.ctxs[path]
+            lines.append(f"    {cname}.t = t")
+        for k, (fn, targets, shape) in enumerate(self._ext_inputs):
+            env[f"ext{k}"] = fn
+            env[f"ext_shape{k}"] = shape
+            lines.append(f"    e = _asarray(ext{k}(t), dtype=float).reshape(ext_shape{k})")
+            if shape == ():
+                lines.append("    e = float(e)")
+            for p, n in targets:
+                env[f"u_{names[p]}"] = self.ctxs[p].u
+                lines.append(f"    u_{names[p]}[{n!r}] = e")
+        env["_asarray"] = np.asarray
+        consumers: dict[tuple[str, str], list[tuple[str, str]]] = {}
+        for dst, src in flat.sources.items():
+            consumers.setdefault(src, []).append(dst)
+        outs = [r for r in flat.order if (r in self.observed if all_outputs else r in self.needed)]
+        for kind, path, name in plan_calls(flat, outs, list(lay.x_slots), all_blocks=all_outputs):
+            block = flat.leaves[path]
+            cname = names[path]
+            if kind == "cache":
+                fname = f"k_{cname}_{name}"
+                env[fname] = block.caches[name].calc
+                env[f"cache_{cname}"] = self.ctxs[path].cache
+                self._owners[(all_outputs, len(lines) + 1)] = (path, f"cache '{name}'")
+                lines.append(f"    cache_{cname}[{name!r}] = {fname}({cname})")
+            elif kind == "output":
+                ref = (path, name)
+                i = self.port_index[ref]
+                fname = f"f{i}"
+                env[fname] = block.output_ports[name].calc
+                self._owners[(all_outputs, len(lines) + 1)] = (path, f"output '{name}'")
+                lines.append(f"    v = {fname}({cname})")
+                if all_outputs:  # only full evaluations are recorded or read by guards
+                    lines.append(f"    V[{i}] = v")
+                for p, n in consumers.get(ref, []):
+                    env[f"u_{names[p]}"] = self.ctxs[p].u
+                    lines.append(f"    u_{names[p]}[{n!r}] = v")
+            else:
+                slot = lay.x_slots[path]
+                dname = f"d_{cname}"
+                env[dname] = block.derivatives
+                self._owners[(all_outputs, len(lines) + 1)] = (path, "derivatives()")
+                if len(slot.shape) <= 1:
+                    lines.append(f"    D[{slot.start}:{slot.stop}] = {dname}({cname})")
+                else:
+                    lines.append(f"    D[{slot.start}:{slot.stop}] = _ravel({dname}({cname}))")
+        env["_ravel"] = np.ravel
+        if len(lines) == 1:
+            lines.append("    pass")
+        # the names are bound as closure cells of a factory: a cell load is cheaper than a global lookup
+        free = sorted(env)
+        body = "\n".join("    " + line for line in lines)
+        src = f"def _make({', '.join(free)}):\n{body}\n    return _eval"
+        code = compile(src, f"<blocks evaluator {'all' if all_outputs else 'deriv'}>", "exec")
+        scope: dict[str, Any] = {}
+        exec(code, scope)
+        fn = scope["_make"](**env)
+        fn.__source__ = src  # kept for debugging and for the docs
+        return fn
+
+    # ------------------------------------------------------------------ guards, updates, resets
+    def eval_guards(self) -> np.ndarray:
+        """Evaluate every event guard at the current buffers (call after :meth:`eval_all`)."""
+        G = self.G
+        for k, (path, ev) in enumerate(self.event_list):
+            G[k] = float(ev.guard(self.ctxs[path]))
+        return G
+
+    def due_updates(self, t: float, tol: float) -> list[int]:
+        """Indices of periodic updates with a sample hit at ``t``."""
+        due = []
+        for k, (_, up) in enumerate(self.update_list):
+            m = round((t - up.offset) / up.period)
+            if m >= 0 and abs(up.offset + m * up.period - t) <= tol:
+                due.append(k)
+        return due
+
+    def apply_updates(self, indices: list[int]) -> bool:
+        """Compute every due update from the present values, then write them all (Drake semantics).
+
+        Returns True if the discrete state changed (outputs must then be recomputed).
+        """
+        new = []
+        for k in indices:
+            path, up = self.update_list[k]
+            new.append((path, up.update(self.ctxs[path])))
+        lay = self.layout
+        changed = False
+        for path, value in new:
+            s = lay.z_slots[path]
+            value = np.asarray(value, dtype=float).ravel()
+            if not changed and not np.array_equal(self.Z[s.start:s.stop], value):
+                changed = True
+            self.Z[s.start:s.stop] = value
+        return changed
+
+    def apply_reset(self, k: int) -> None:
+        """Apply the reset map of event ``k`` to the buffers."""
+        path, ev = self.event_list[k]
+        if ev.reset is None:
+            return
+        x_new, z_new = ev.reset(self.ctxs[path])
+        lay = self.layout
+        if x_new is not None:
+            s = lay.x_slots[path]
+            self.E[s.start:s.stop] = np.asarray(x_new, dtype=float).ravel()
+        if z_new is not None:
+            s = lay.z_slots[path]
+            self.Z[s.start:s.stop] = np.asarray(z_new, dtype=float).ravel()
+
+    def start(self, context: Context) -> None:
+        for path, block in self.diagram.flat.leaves.items():
+            block.start(context.params.get(path, {}), context.t)
+
+    def stop(self) -> None:
+        for block in self.diagram.flat.leaves.values():
+            try:
+                block.stop()
+            except Exception:  # a failing cleanup must not hide the run's own error
+                pass
+
+    # ------------------------------------------------------------------ diagnostics
+    def locate_exception(self, exc: BaseException) -> tuple[str, str, float] | None:
+        """(block path, what, time) of the generated call an exception came through, if any."""
+        tb = exc.__traceback__
+        found = None
+        while tb is not None:
+            code = tb.tb_frame.f_code
+            if code.co_filename.startswith("<blocks evaluator"):
+                key = (code.co_filename.endswith("all>"), tb.tb_lineno - 1)  # line 1 is the factory
+                if key in self._owners:
+                    path, what = self._owners[key]
+                    found = (path, what, float(tb.tb_frame.f_locals.get("t", float("nan"))))
+            tb = tb.tb_next
+        return found
+
+    def diagnose(self, t: float, exc: BaseException | None = None) -> tuple[str | None, str]:
+        """Find which block produced an exception or a non-finite value at the present buffers.
+
+        Re-evaluates the plan one call at a time (slow; used only after a failure).
+        """
+        flat = self.diagram.flat
+        consumers: dict[tuple[str, str], list[tuple[str, str]]] = {}
+        for dst, src in flat.sources.items():
+            consumers.setdefault(src, []).append(dst)
+        for c in self.ctxs.values():
+            c.t = t
+        for fn, targets, shape in self._ext_inputs:
+            e = np.asarray(fn(t), dtype=float).reshape(shape)
+            for p, n in targets:
+                self.ctxs[p].u[n] = float(e) if shape == () else e
+        for kind, path, name in plan_calls(flat, list(flat.order), [], all_blocks=True):
+            if kind == "cache":
+                try:
+                    self.ctxs[path].cache[name] = flat.leaves[path].caches[name].calc(self.ctxs[path])
+                except Exception as e:  # noqa: BLE001
+                    return path, f"cache '{name}' raised {type(e).__name__}: {e}"
+                continue
+            ref = (path, name)
+            block = flat.leaves[ref[0]]
+            try:
+                v = block.output_ports[ref[1]].calc(self.ctxs[ref[0]])
+            except KeyError as e:
+                if e.args and e.args[0] in block.input_ports:
+                    return ref[0], (f"output '{ref[1]}' reads input '{e.args[0]}' before it is available: it "
+                                    f"does not declare feedthrough from it; declare "
+                                    f"feedthrough=(..., '{e.args[0]}') or do not read the input there")
+                return ref[0], f"output '{ref[1]}' raised KeyError: {e}"
+            except Exception as e:  # noqa: BLE001 - reported with the block's name
+                return ref[0], f"output '{ref[1]}' raised {type(e).__name__}: {e}"
+            if not np.all(np.isfinite(np.asarray(v, dtype=float))):
+                return ref[0], f"output '{ref[1]}' is not finite ({np.asarray(v).tolist()})"
+            for p, n in consumers.get(ref, []):
+                self.ctxs[p].u[n] = v
+        for path in self.layout.x_slots:
+            block = flat.leaves[path]
+            c = self.ctxs[path]
+            if not np.all(np.isfinite(c.x)):
+                return path, f"continuous state is not finite ({np.asarray(c.x).tolist()})"
+            try:
+                d = block.derivatives(c)
+            except Exception as e:  # noqa: BLE001
+                return path, f"derivatives() raised {type(e).__name__}: {e}"
+            if not np.all(np.isfinite(np.asarray(d, dtype=float))):
+                return path, f"derivative is not finite ({np.asarray(d).tolist()})"
+        if exc is not None:
+            return None, f"{type(exc).__name__}: {exc}"
+        return None, "a value became non-finite"

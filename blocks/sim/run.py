@@ -1,0 +1,246 @@
+"""What the fixed-step and adaptive drivers share: evaluator, recorder, updates, events, error handling."""
+
+from __future__ import annotations
+
+import math
+import time as _time
+
+import numpy as np
+
+from ..errors import (BlockRuntimeError, BlocksError, NonFiniteError, SimulationError, TerminalEventError)
+from .evaluator import Evaluator
+from .recorder import Recorder, resolve_signals
+from ..result import EventRecord, Result
+
+__all__ = ["Run"]
+
+
+class _Stop(Exception):
+    """Internal: a terminal event ended the run."""
+
+    def __init__(self, record: EventRecord, error: str | None) -> None:
+        self.record = record
+        self.error = error
+
+
+class _NonFinite(Exception):
+    """A step produced a non-finite value at ``t``; ``x`` is the offending state vector if known."""
+
+    def __init__(self, t: float, x: np.ndarray | None = None) -> None:
+        self.t = t
+        self.x = x
+
+class Run:
+    """State shared by both drivers: evaluator, recorder, events, error handling."""
+
+    def __init__(self, diagram, ctx, t_final, cfg, record, record_states, inputs, progress):
+        self.diagram = diagram
+        self.ctx = ctx
+        self.t0 = float(ctx.t)
+        self.t_final = t_final
+        self.cfg = cfg
+        self.signals = resolve_signals(diagram, record)
+        self.ev = Evaluator(diagram, ctx, inputs, record=set(self.signals.values()))
+        span = t_final - self.t0
+        if cfg.fixed_step:
+            step = cfg.record_dt or cfg.dt
+            cap = int(span / step + 2.5)
+        else:
+            cap = int(span / cfg.record_dt + 2.5) if cfg.record_dt else 1024
+        self.rec = Recorder(self.ev, self.signals, cap, record_states)
+        self.events: list[EventRecord] = []
+        self.X = np.array(ctx.x, dtype=float, copy=True)
+        self.nx = self.X.size
+        self.D = np.zeros(self.nx)
+        self.n_steps = 0
+        self.n_evals = 0
+        self.progress = _progress_bar(progress, self.t0, t_final)
+        self.wall = 0.0
+        self.hit_counters = [0] * len(self.ev.update_list)
+        self.tol = 1e-12 * max(1.0, abs(t_final))
+
+    # -- helpers ---------------------------------------------------------------
+    def eval_all(self, t: float, X: np.ndarray, D: np.ndarray) -> None:
+        np.copyto(self.ev.E, X)
+        self.ev.eval_all(t, D)
+        self.n_evals += 1
+
+    def next_hit(self) -> float:
+        best = math.inf
+        for k, (_, up) in enumerate(self.ev.update_list):
+            best = min(best, up.offset + self.hit_counters[k] * up.period)
+        return best
+
+    def do_updates(self, t: float) -> bool:
+        """Apply the updates due at ``t`` (outputs must be current); True if the discrete state changed."""
+        if abs(t - self.ctx.updates_done_at) <= self.tol:  # a continued run: z already holds them
+            for k, (_, up) in enumerate(self.ev.update_list):
+                self.hit_counters[k] = int(math.floor((t - up.offset) / up.period + 1e-9)) + 1
+            return False
+        due = []
+        for k, (_, up) in enumerate(self.ev.update_list):
+            hit = up.offset + self.hit_counters[k] * up.period
+            if abs(hit - t) <= self.tol:
+                due.append(k)
+                self.hit_counters[k] += 1
+            elif hit < t - self.tol:  # started in the middle of a schedule: skip past hits
+                self.hit_counters[k] = max(self.hit_counters[k],
+                                           int(math.ceil((t - up.offset) / up.period - 1e-9)))
+                if abs(up.offset + self.hit_counters[k] * up.period - t) <= self.tol:
+                    due.append(k)
+                    self.hit_counters[k] += 1
+        if due:
+            changed = self.ev.apply_updates(due)
+            self.updates_done_at = t
+            return changed
+        return False
+
+    MAX_EVENTS_PER_INSTANT = 100
+
+    def fire(self, t: float, k: int, direction: int) -> None:
+        """Record event ``k`` at ``t``; apply its reset; raise _Stop if terminal."""
+        path, spec = self.ev.event_list[k]
+        # a reset that keeps re-triggering at one instant (Zeno behaviour) would hang the run
+        if abs(t - getattr(self, "_burst_t", -math.inf)) <= 1e-12 * max(1.0, abs(t)):
+            self._burst_n += 1
+            if self._burst_n > self.MAX_EVENTS_PER_INSTANT:
+                raise SimulationError(
+                    f"more than {self.MAX_EVENTS_PER_INSTANT} events at t = {t:.12g} s (event '{spec.name}' of "
+                    f"block '{path}' keeps firing): Zeno behaviour; stop the run before it (t_final) or add a "
+                    f"terminal event", time=t, result=self.result("error", "Zeno"), block=path)
+        else:
+            self._burst_t, self._burst_n = t, 1
+        rec = EventRecord(float(t), path, spec.name, int(direction))
+        self.events.append(rec)
+        if spec.reset is not None:
+            self.ev.apply_reset(k)
+        if spec.terminal:
+            raise _Stop(rec, spec.error)
+
+    def check_finite(self, t: float, X: np.ndarray) -> None:
+        if not math.isfinite(float(np.add.reduce(X))):
+            raise _NonFinite(t, X.copy())
+
+    def _check_recorded_outputs(self) -> None:
+        """A recorded output that became NaN or infinite (without a state doing so) still stops the run."""
+        rec = self.rec
+        for name, buf in zip(rec.names, rec.bufs):
+            flat = buf[: rec.n].reshape(rec.n, -1)
+            bad = ~np.all(np.isfinite(flat), axis=1)
+            if bad.any():
+                k = int(np.argmax(bad))
+                t_bad = float(rec.t[k])
+                block = self.signals[name][0]
+                res = self.result("error", f"output '{name}' is not finite")
+                raise NonFiniteError(f"non-finite value in block '{block}' at t = {t_bad:.9g} s: output "
+                                     f"'{name}' = {flat[k].tolist()}; the result is attached as err.result",
+                                     time=t_bad, result=res, block=block, port=self.signals[name][1])
+
+    def result(self, status: str = "ok", message: str = "") -> Result:
+        ctx = self.ctx
+        ctx.t = float(self.t)
+        ctx.x[:] = self.X
+        ctx.z[:] = self.ev.Z
+        if abs(getattr(self, "updates_done_at", -math.inf) - ctx.t) <= self.tol:
+            ctx.updates_done_at = ctx.t
+        res = Result(self.rec.times(), self.rec.signals(), list(self.events), ctx.parameter_dict(),
+                     self.cfg.to_dict(), ctx, status, message,
+                     {"steps": self.n_steps, "evaluations": self.n_evals, "wall_time_s": self.wall})
+        if self.rec.record_states:
+            res.x = self.rec.x[: self.rec.n].copy()
+            res.z = self.rec.z[: self.rec.n].copy()
+        return res
+
+    def run(self) -> Result:
+        started = _time.perf_counter()
+        self.t = self.t0
+        try:
+            self.ev.start(self.ctx)
+            try:
+                self._run()
+                self._check_recorded_outputs()
+                status, message = "ok", ""
+            except _Stop as stop:
+                self.wall = _time.perf_counter() - started
+                if stop.error is not None:
+                    res = self.result("error", stop.error)
+                    raise TerminalEventError(
+                        f"{stop.error} (event '{stop.record.name}' of block '{stop.record.block}' at "
+                        f"t = {stop.record.time:.9g} s)", time=stop.record.time, result=res,
+                        block=stop.record.block) from None
+                status, message = "terminated", f"terminal event '{stop.record.block}.{stop.record.name}'"
+            except _NonFinite as nf:
+                self.wall = _time.perf_counter() - started
+                np.copyto(self.ev.E, self.X if np.all(np.isfinite(self.X)) else self.last_good)
+                block, why = self.ev.diagnose(nf.t)
+                if block is None and nf.x is not None:
+                    # every function is finite at the last good state: the step itself left the domain
+                    block = self.ev.layout.nonfinite_block(nf.x)
+                    if block is not None:
+                        s = self.ev.layout.x_slots[block]
+                        why = (f"its continuous state became non-finite ({nf.x[s.start:s.stop].tolist()}) in the "
+                               f"step ending there, though every function is finite at the step's start: the "
+                               f"step left the domain of a function (a square root or logarithm of a negative "
+                               f"value, an overflow)")
+                t_bad = nf.t
+                res = self.result("error", why)
+                where = f"block '{block}'" if block else "the diagram"
+                raise NonFiniteError(f"non-finite value in {where} at t = {t_bad:.9g} s: {why}. The result up "
+                                     f"to the last finite state is attached as err.result; check the block's "
+                                     f"parameters, reduce the step, or use a stiff solver.",
+                                     time=t_bad, result=res, block=block) from None
+            except SimulationError:
+                raise
+            except BlocksError as e:
+                self.wall = _time.perf_counter() - started
+                res = self.result("error", str(e))
+                e.time = self.t  # type: ignore[attr-defined]
+                e.result = res  # type: ignore[attr-defined]
+                raise
+            except Exception as e:  # a block function raised: name it
+                self.wall = _time.perf_counter() - started
+                hit = self.ev.locate_exception(e)
+                if hit is not None:
+                    block, what, t_fail = hit
+                    why = f"{what} raised {type(e).__name__}: {e}"
+                    if isinstance(e, KeyError) and e.args and e.args[0] in self.diagram.flat.leaves[block].input_ports:
+                        why = (f"{what} reads input '{e.args[0]}' before it is available: it does not declare "
+                               f"feedthrough from it; declare feedthrough=(..., '{e.args[0]}') or do not read it there")
+                else:
+                    t_fail = self.t
+                    block, why = self.ev.diagnose(self.t, e)
+                res = self.result("error", why)
+                where = f"block '{block}' failed" if block else "the simulation failed"
+                t_fail = t_fail if math.isfinite(t_fail) else self.t
+                raise BlockRuntimeError(f"{where} at t = {t_fail:.9g} s: {why}", time=t_fail, result=res,
+                                        block=block) from e
+        finally:
+            self.ev.stop()
+            if self.progress is not None:
+                self.progress.close()
+        self.wall = _time.perf_counter() - started
+        return self.result(status, message)
+
+def _progress_bar(enabled: bool, t0: float, t1: float):
+    if not enabled:
+        return None
+    from tqdm.auto import tqdm
+    return tqdm(total=round(t1 - t0, 6), unit="s sim", bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]")
+
+
+def _crossings(g_prev: np.ndarray, g: np.ndarray, event_list) -> list[tuple[int, int]]:
+    out = []
+    for k in range(len(g)):
+        a, b = g_prev[k], g[k]
+        if a < 0.0 <= b and b != a:
+            d = 1
+        elif a > 0.0 >= b and b != a:
+            d = -1
+        else:
+            continue
+        want = event_list[k][1].direction
+        if want == 0 or want == d:
+            out.append((k, d))
+    return out
+
+

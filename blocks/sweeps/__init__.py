@@ -1,0 +1,1 @@
+"""Parameter sweeps (:func:`.run.sweep`) and their result table (:class:`.table.SweepTable`)."""

@@ -1,0 +1,450 @@
+"""The symbolic path: a whole diagram as CasADi expressions.
+
+:func:`fuse` evaluates every block function of a diagram once on CasADi SX
+symbols (``ctx.xp`` is :data:`blocks.backend.CASADI`) and returns the closed
+loop as one :class:`FusedSystem`: ``xdot = f(t, x, z, u, p)``, the outputs,
+the discrete updates and the event guards. On top of it:
+
+* :func:`linearize`: the exact Jacobians as a ``control.StateSpace``;
+* :func:`lie_derivative`: ``dV/dt`` of a scalar function of the state along
+  the fused dynamics, and its evaluation along a simulation result;
+* :mod:`blocks.compiled.fused`: the RK4 loop over ``f`` compiled to C.
+
+Flat vectors use numpy's row-major order for matrix-shaped states, ports and
+parameters, so the numeric and symbolic paths agree element by element.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from ..backend import CASADI
+from ..block import LocalContext
+from ..context import Context, layout_of
+from ..errors import DeclarationError, SymbolicUnsupportedError, UnknownNameError, suggest
+from ..flatten import plan_calls
+
+import casadi as ca
+
+__all__ = ["FusedSystem", "fuse", "linearize", "lie_derivative", "to_symbolic", "flatten_symbolic"]
+
+
+def to_symbolic(flat: Any, shape: tuple[int, ...]) -> Any:
+    """View a flat (n, 1) column as the canonical symbolic value of ``shape``.
+
+    ``()`` -> 1x1, ``(n,)`` -> n x 1 column, ``(r, c)`` -> r x c (row-major fill).
+    """
+    if len(shape) == 0:
+        return flat[0]
+    if len(shape) == 1:
+        return flat
+    if len(shape) == 2:
+        r, c = shape
+        return ca.reshape(flat, c, r).T
+    raise DeclarationError(f"symbolic path supports shapes of rank <= 2, got {shape}")
+
+
+def flatten_symbolic(value: Any, shape: tuple[int, ...], what: str) -> Any:
+    """Inverse of :func:`to_symbolic`: a value of ``shape`` as a flat (n, 1) column (row-major)."""
+    if not isinstance(value, (ca.SX, ca.MX, ca.DM)):
+        value = ca.DM(np.asarray(value, dtype=float)) if np.ndim(value) <= 2 else None
+        if value is None:
+            raise DeclarationError(f"{what}: value of rank > 2 on the symbolic path")
+    n = int(np.prod(shape)) if shape else 1
+    if value.numel() != n:
+        raise DeclarationError(f"{what}: expected {n} element(s) for shape {shape}, got {value.shape}")
+    if len(shape) == 2 and value.shape == tuple(shape):
+        return ca.reshape(value.T, n, 1)
+    return ca.reshape(value, n, 1)
+
+
+def _canonical(value: Any, shape: tuple[int, ...], what: str) -> Any:
+    return to_symbolic(flatten_symbolic(value, shape, what), shape)
+
+
+@dataclass
+class FusedSystem:
+    """A diagram as CasADi expressions and Functions.
+
+    Attributes
+    ----------
+    t, x, z, u, p : casadi.SX
+        Symbols: time (1x1), continuous state (nx x 1), discrete state
+        (nz x 1), top-level inputs (nu x 1), parameters (np x 1).
+    xdot : casadi.SX
+        Time derivative of ``x`` (nx x 1).
+    signals : dict of str to casadi.SX
+        Every leaf output port (``"plant.y"``), flattened row-major.
+    outputs : dict of str to casadi.SX
+        The top-level exported outputs, flattened.
+    updates : list of (period, offset, path, casadi.SX)
+        Each periodic update: the full next discrete state.
+    guards : list of (path, EventSpec, casadi.SX)
+    f, g, h : casadi.Function
+        ``f(t, x, z, u, p) -> xdot``; ``g(...) -> exported outputs``;
+        ``h(...) -> all signals`` (concatenated in :attr:`signal_slices` order).
+    state_names, discrete_names, input_names, output_names, param_names : list of str
+        One name per flat element (``"plant.x[1]"``).
+    x0, z0, u0, p0 : ndarray
+        Values from the context the system was fused with.
+    """
+
+    diagram: Any
+    t: Any
+    x: Any
+    z: Any
+    u: Any
+    p: Any
+    xdot: Any
+    signals: dict[str, Any]
+    outputs: dict[str, Any]
+    updates: list[tuple[float, float, str, Any]]
+    guards: list[tuple[str, Any, Any]]
+    state_names: list[str]
+    discrete_names: list[str]
+    input_names: list[str]
+    output_names: list[str]
+    param_names: list[str]
+    param_slices: dict[str, slice]
+    signal_slices: dict[str, slice]
+    x0: np.ndarray
+    z0: np.ndarray
+    u0: np.ndarray
+    p0: np.ndarray
+    f: Any = None
+    g: Any = None
+    h: Any = None
+
+    @property
+    def args(self) -> list[Any]:
+        return [self.t, self.x, self.z, self.u, self.p]
+
+    def signal(self, path: str) -> Any:
+        """Flat expression of output port ``path``."""
+        if path in self.signals:
+            return self.signals[path]
+        if path in self.outputs:
+            return self.outputs[path]
+        raise UnknownNameError(f"no output port '{path}'" + suggest(path, list(self.signals) + list(self.outputs)),
+                               port=path)
+
+    def state(self, path: str) -> Any:
+        """Symbolic continuous state of leaf ``path`` (declared shape)."""
+        lay = layout_of(self.diagram)
+        if path not in lay.x_slots:
+            raise UnknownNameError(f"no block with a continuous state at '{path}'" + suggest(path, lay.x_slots),
+                                   block=path)
+        s = lay.x_slots[path]
+        return to_symbolic(self.x[s.start:s.stop], s.shape)
+
+    def param(self, path: str) -> Any:
+        """Symbolic parameter ``"leaf.name"`` (declared shape)."""
+        if path not in self.param_slices:
+            raise UnknownNameError(f"no parameter '{path}'" + suggest(path, self.param_slices), parameter=path)
+        sl = self.param_slices[path]
+        block, _, name = path.rpartition(".")
+        shape = self.diagram.flat.leaves[block].parameters[name].shape
+        return to_symbolic(self.p[sl], shape)
+
+    def numeric(self, expr: Any) -> Any:
+        """Substitute the fused context's numeric p and u into ``expr`` (leaves t, x, z symbolic)."""
+        return ca.substitute([expr], [self.p, self.u], [ca.DM(self.p0), ca.DM(self.u0)])[0]
+
+
+def _names(prefix: str, shape: tuple[int, ...]) -> list[str]:
+    if len(shape) == 0:
+        return [prefix]
+    return [f"{prefix}[{','.join(map(str, i))}]" for i in np.ndindex(*shape)]
+
+
+def fuse(diagram: Any, context: Context | None = None) -> FusedSystem:
+    """Evaluate ``diagram`` symbolically (see :class:`FusedSystem`).
+
+    Parameters
+    ----------
+    diagram : Diagram
+        A diagram whose leaves are all symbolic-capable.
+    context : Context, optional
+        Source of ``x0, z0, p0`` (and ``u0`` for top-level inputs given as constants).
+
+    Raises
+    ------
+    SymbolicUnsupportedError
+        naming the first numeric-only block.
+    """
+    flat = diagram.flat
+    for path, block in flat.leaves.items():
+        if not getattr(block, "symbolic", True):
+            raise SymbolicUnsupportedError(
+                f"block '{path}' ({type(block).__name__}) is numeric-only and has no symbolic form; the fused, "
+                f"linearization and export paths need every block symbolic (run it with fused=False, or replace "
+                f"it by a symbolic block)", block=path)
+    cached = getattr(diagram, "_fused_cache", None)
+    ctx = context if context is not None else diagram.create_context()
+    if cached is not None:
+        fs = cached
+        fs.x0, fs.z0, fs.p0 = ctx.x.copy(), ctx.z.copy(), _flat_params(diagram, ctx)
+        fs.u0 = _flat_inputs(diagram, ctx)
+        return fs
+    lay = layout_of(diagram)
+    t = ca.SX.sym("t")
+    x = ca.SX.sym("x", lay.nx)
+    z = ca.SX.sym("z", lay.nz)
+    in_shapes = lay.input_shapes
+    nu = sum(int(np.prod(s)) if s else 1 for s in in_shapes.values())
+    u = ca.SX.sym("u", nu)
+    param_slices: dict[str, slice] = {}
+    param_names: list[str] = []
+    k = 0
+    for bpath, specs in lay.param_specs.items():
+        for name, spec in specs.items():
+            n = int(np.prod(spec.shape)) if spec.shape else 1
+            param_slices[f"{bpath}.{name}"] = slice(k, k + n)
+            param_names += _names(f"{bpath}.{name}", spec.shape)
+            k += n
+    p = ca.SX.sym("p", k)
+
+    ctxs: dict[str, LocalContext] = {}
+    for path, block in flat.leaves.items():
+        c = LocalContext(path, CASADI, t)
+        if path in lay.x_slots:
+            s = lay.x_slots[path]
+            c.x = to_symbolic(x[s.start:s.stop], s.shape)
+        if path in lay.z_slots:
+            s = lay.z_slots[path]
+            c.z = to_symbolic(z[s.start:s.stop], s.shape)
+        for name, spec in block.parameters.items():
+            c.p[name] = to_symbolic(p[param_slices[f"{path}.{name}"]], spec.shape)
+        for name, port in block.input_ports.items():
+            if port.default is not None:
+                c.u[name] = _canonical(port.default, port.shape, f"{path}.{name} default")
+        ctxs[path] = c
+    k = 0
+    input_names: list[str] = []
+    for name, shape in in_shapes.items():
+        n = int(np.prod(shape)) if shape else 1
+        val = to_symbolic(u[k:k + n], shape)
+        input_names += _names(name, shape)
+        k += n
+        for (bp, bn), ext in flat.external.items():
+            if ext == name:
+                ctxs[bp].u[bn] = val
+
+    consumers: dict[tuple[str, str], list[tuple[str, str]]] = {}
+    for dst, src in flat.sources.items():
+        consumers.setdefault(src, []).append(dst)
+    signals: dict[str, Any] = {}
+    parts = []
+    for kind, path, name in plan_calls(flat, list(flat.order), list(lay.x_slots), all_blocks=True):
+        block = flat.leaves[path]
+        if kind == "cache":
+            try:
+                ctxs[path].cache[name] = block.caches[name].calc(ctxs[path])
+            except Exception as e:
+                raise SymbolicUnsupportedError(f"cache '{name}' of block '{path}' failed on CasADi symbols: "
+                                               f"{type(e).__name__}: {e}", block=path) from e
+        elif kind == "output":
+            port = block.output_ports[name]
+            what = f"output '{name}' of block '{path}'"
+            try:
+                v = port.calc(ctxs[path])
+            except SymbolicUnsupportedError:
+                raise
+            except Exception as e:  # a block that claims symbolic support but fails on SX
+                raise SymbolicUnsupportedError(f"{what} failed on CasADi symbols: {type(e).__name__}: {e}",
+                                               block=path, port=name) from e
+            v = _canonical(v, port.shape, what)
+            signals[f"{path}.{name}"] = flatten_symbolic(v, port.shape, what)
+            for bp, bn in consumers.get((path, name), []):
+                ctxs[bp].u[bn] = v
+        else:
+            s_ = lay.x_slots[path]
+            try:
+                d = block.derivatives(ctxs[path])
+            except Exception as e:
+                raise SymbolicUnsupportedError(f"derivatives() of block '{path}' failed on CasADi symbols: "
+                                               f"{type(e).__name__}: {e}", block=path) from e
+            parts.append(flatten_symbolic(d, s_.shape, f"derivatives of block '{path}'"))
+    signals = {f"{r[0]}.{r[1]}": signals[f"{r[0]}.{r[1]}"] for r in flat.order}
+    xdot = ca.vertcat(*parts) if parts else ca.SX(0, 1)
+    updates = []
+    for path, block in flat.leaves.items():
+        for up in block.periodic_updates:
+            s = lay.z_slots[path]
+            new = flatten_symbolic(up.update(ctxs[path]), s.shape, f"update of block '{path}'")
+            # element by element: slicing a 1x1 SX with z[:0] gives a 1x0 matrix and vertcat would grow
+            pieces = [z[i] for i in range(lay.nz)]
+            pieces[s.start:s.stop] = [new[i] for i in range(s.stop - s.start)]
+            znew = ca.vertcat(*pieces)
+            updates.append((up.period, up.offset, path, znew))
+    guards = []
+    for path, block in flat.leaves.items():
+        for ev in block.events:
+            guards.append((path, ev, ca.SX(ev.guard(ctxs[path]))))
+    outputs = {name: signals[f"{r[0]}.{r[1]}"] for name, r in flat.outputs.items()}
+    output_names = []
+    for name, r in flat.outputs.items():
+        output_names += _names(name, flat.leaves[r[0]].output_ports[r[1]].shape)
+    state_names = []
+    for path, s in lay.x_slots.items():
+        state_names += _names(f"{path}.x", s.shape)
+    discrete_names = []
+    for path, s in lay.z_slots.items():
+        discrete_names += _names(f"{path}.z", s.shape)
+    sig_slices = {}
+    k = 0
+    for name, e in signals.items():
+        sig_slices[name] = slice(k, k + e.numel())
+        k += e.numel()
+    fs = FusedSystem(diagram, t, x, z, u, p, xdot, signals, outputs, updates, guards, state_names,
+                     discrete_names, input_names, output_names, param_names, param_slices, sig_slices,
+                     ctx.x.copy(), ctx.z.copy(), _flat_inputs(diagram, ctx), _flat_params(diagram, ctx))
+    args = fs.args
+    names = ["t", "x", "z", "u", "p"]
+    fs.f = ca.Function("f", args, [xdot], names, ["xdot"])
+    y = ca.vertcat(*outputs.values()) if outputs else ca.SX(0, 1)
+    fs.g = ca.Function("g", args, [y], names, ["y"])
+    allsig = ca.vertcat(*signals.values()) if signals else ca.SX(0, 1)
+    fs.h = ca.Function("h", args, [allsig], names, ["signals"])
+    diagram._fused_cache = fs
+    return fs
+
+
+def _flat_params(diagram: Any, ctx: Context) -> np.ndarray:
+    lay = layout_of(diagram)
+    vals = [np.asarray(ctx.params[b][n], dtype=float).ravel() for b, specs in lay.param_specs.items() for n in specs]
+    return np.concatenate(vals) if vals else np.zeros(0)
+
+
+def _flat_inputs(diagram: Any, ctx: Context) -> np.ndarray:
+    lay = layout_of(diagram)
+    vals = []
+    for name, shape in lay.input_shapes.items():
+        n = int(np.prod(shape)) if shape else 1
+        v = ctx.inputs.get(name)
+        vals.append(np.zeros(n) if v is None or callable(v) else np.asarray(v, dtype=float).ravel())
+    return np.concatenate(vals) if vals else np.zeros(0)
+
+
+def linearize(diagram: Any, context: Context | None = None, *, x0: Any = None, u0: Any = None, t: float = 0.0,
+              outputs: Sequence[str] | None = None, params: dict[str, Any] | None = None):
+    """Exact linearization of a symbolic-capable diagram at an operating point.
+
+    Parameters
+    ----------
+    diagram : Diagram
+    context : Context, optional
+        Operating point (states, discrete states, parameters); default context if omitted.
+    x0 : array_like, shape (nx,), optional
+        Continuous state at the operating point (overrides the context).
+    u0 : array_like or dict, optional
+        Top-level inputs at the operating point (flat array, or dict by input name).
+    t : float
+        Time of the operating point [s].
+    outputs : list of str, optional
+        Output port paths to use as outputs; default: the diagram's exported outputs.
+    params : dict, optional
+        Parameter overrides.
+
+    Returns
+    -------
+    control.StateSpace
+        ``A = df/dx, B = df/du, C = dy/dx, D = dy/du`` with named states, inputs and outputs.
+    """
+    import control
+
+    ctx = context.copy() if context is not None else diagram.create_context()
+    for k_, v_ in (params or {}).items():
+        ctx.set_parameter(k_, v_)
+    fs = fuse(diagram, ctx)
+    x = np.asarray(ctx.x if x0 is None else x0, dtype=float).ravel()
+    if x.size != fs.x.numel():
+        raise DeclarationError(f"x0 must have {fs.x.numel()} elements ({fs.state_names}), got {x.size}")
+    if isinstance(u0, dict):
+        ctx.inputs.update(u0)
+        u = _flat_inputs(diagram, ctx)
+    else:
+        u = fs.u0 if u0 is None else np.asarray(u0, dtype=float).ravel()
+    if outputs is None:
+        y = ca.vertcat(*fs.outputs.values()) if fs.outputs else ca.SX(0, 1)
+        out_names = fs.output_names
+    else:
+        y = ca.vertcat(*[fs.signal(o) for o in outputs])
+        out_names = []
+        for o in outputs:
+            n = fs.signal(o).numel()
+            out_names += [o] if n == 1 else [f"{o}[{i}]" for i in range(n)]
+    jac = ca.Function("linearization", fs.args, [ca.jacobian(fs.xdot, fs.x), ca.jacobian(fs.xdot, fs.u),
+                                       ca.jacobian(y, fs.x), ca.jacobian(y, fs.u)])
+    A, B, C, D = (np.array(m, dtype=float) for m in jac(t, x, ctx.z, u, fs.p0))
+    nx, nu, ny = fs.x.numel(), fs.u.numel(), y.numel()
+    A = A.reshape(nx, nx)
+    B = B.reshape(nx, nu)
+    C = C.reshape(ny, nx)
+    D = D.reshape(ny, nu)
+    return control.ss(A, B, C, D, states=fs.state_names or None, inputs=fs.input_names or None,
+                      outputs=out_names or None, name=diagram.name)
+
+
+def lie_derivative(diagram: Any, V: Callable[[FusedSystem], Any] | Any, context: Context | None = None):
+    """The derivative of a scalar function of the state along the diagram's dynamics.
+
+    Parameters
+    ----------
+    diagram : Diagram
+    V : callable or casadi.SX
+        ``V(fs) -> SX`` built from the :class:`FusedSystem` symbols (``fs.state("plant")``,
+        ``fs.param("ctrl.K1")``, ``fs.t``), or an SX expression in ``fs.x`` etc.
+
+    Returns
+    -------
+    LieDerivative
+        ``.V`` and ``.Vdot`` (SX, ``Vdot = dV/dx f + dV/dt``) and ``.along(result)``
+        evaluating both along a result recorded with ``record_states=True``.
+    """
+    fs = fuse(diagram, context)
+    expr = V(fs) if callable(V) else V
+    expr = ca.SX(expr)
+    if expr.numel() != 1:
+        raise DeclarationError(f"V must be a scalar, got shape {expr.shape}")
+    vdot = ca.jtimes(expr, fs.x, fs.xdot) + ca.jacobian(expr, fs.t)
+    return LieDerivative(fs, expr, vdot)
+
+
+@dataclass
+class LieDerivative:
+    """A scalar V of the state and its derivative along the fused dynamics (see :func:`lie_derivative`)."""
+
+    fused: FusedSystem
+    V: Any
+    Vdot: Any
+    _fn: Any = field(default=None, repr=False)
+
+    def function(self):
+        """``casadi.Function(t, x, z, u, p) -> (V, Vdot)``."""
+        if self._fn is None:
+            self._fn = ca.Function("lyap", self.fused.args, [self.V, self.Vdot], ["t", "x", "z", "u", "p"],
+                                   ["V", "Vdot"])
+        return self._fn
+
+    def along(self, result: Any) -> tuple[np.ndarray, np.ndarray]:
+        """V(t_k) and Vdot(t_k) at every sample of ``result`` (needs ``record_states=True``)."""
+        if not hasattr(result, "x"):
+            raise DeclarationError("the result has no states: simulate with record_states=True")
+        fs = self.fused
+        n = len(result.t)
+        F = self.function().map(n)
+        p = np.array([float(v) for v in _flat_params_from_dict(fs, result.params)])
+        V, Vd = F(result.t.reshape(1, -1), result.x.T, result.z.T, np.tile(fs.u0.reshape(-1, 1), (1, n)),
+                  np.tile(p.reshape(-1, 1), (1, n)))
+        return np.array(V).ravel(), np.array(Vd).ravel()
+
+
+def _flat_params_from_dict(fs: FusedSystem, params: dict[str, Any]) -> np.ndarray:
+    vals = []
+    for path, sl in fs.param_slices.items():
+        vals.append(np.asarray(params[path], dtype=float).ravel())
+    return np.concatenate(vals) if vals else np.zeros(0)

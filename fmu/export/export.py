@@ -1,0 +1,208 @@
+"""Export a :class:`fmu.SymbolicModel` as a native, Python-free co-simulation FMU (FMI 2.0 or 3.0)."""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import shlex
+import shutil
+import subprocess
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Any, Literal, Sequence
+
+from blocks.errors import suggest
+
+from .errors import CompilationError, CompilerNotFoundError, FMUExportError, InvalidModelError
+from .c_sources import C_DIR, casadi_source, model_data_header, model_token
+from .layout import build_layout
+from .xml import build_description, model_description
+from .model import SymbolicModel
+
+__all__ = ["export_fmu", "binary_platform"]
+
+_CORE_SOURCES = ("core.c",)
+#: The standard's headers, kept verbatim under ``c/vendor/fmiN/`` and copied flat into ``sources/``.
+_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+            3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
+
+
+def binary_platform(fmi_version: int) -> tuple[str, str]:
+    """``(binaries/ folder name, shared-library suffix)`` of this machine for FMI 2 or 3.
+
+    Raises
+    ------
+    FMUExportError
+        On a platform for which the FMI standard names no binary folder that we can build.
+    """
+    system, machine = platform.system(), platform.machine().lower()
+    arch = {"x86_64": "x86_64", "amd64": "x86_64", "aarch64": "aarch64", "arm64": "aarch64"}.get(machine)
+    if system == "Linux" and arch:
+        if fmi_version == 2:
+            if arch != "x86_64":
+                raise FMUExportError("FMI 2.0 defines no binary folder for Linux on aarch64; export "
+                                        "with fmi_version=3 (aarch64-linux).")
+            return "linux64", ".so"
+        return f"{arch}-linux", ".so"
+    if system == "Darwin" and arch:
+        return ("darwin64" if fmi_version == 2 else f"{arch}-darwin"), ".dylib"
+    raise FMUExportError(f"Building FMU binaries on {system}/{machine} is not supported by export_fmu; "
+                            f"the sources/ folder of an FMU built elsewhere can be compiled there with "
+                            f"fmpy.build.build_platform_binary.")
+
+
+def _is_diagram(obj: Any) -> bool:
+    try:
+        from blocks import Diagram
+    except ImportError:  # pragma: no cover - blocks is part of this distribution
+        return False
+    return isinstance(obj, Diagram)
+
+
+def _compiler() -> list[str]:
+    cc = os.environ.get("CC", "").strip() or "cc"
+    command = shlex.split(cc)
+    if shutil.which(command[0]) is None:
+        raise CompilerNotFoundError(
+            f"No C compiler found: '{command[0]}' is not on PATH. Install gcc or clang, or set the CC "
+            f"environment variable to a C compiler (e.g. CC=gcc).")
+    return command
+
+
+def _compile(sources: Sequence[Path], include: Path, output: Path) -> None:
+    command = _compiler() + ["-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-I", str(include)]
+    command += [str(s) for s in sources] + ["-o", str(output), "-lm"]
+    try:
+        proc = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    except OSError as exc:
+        raise CompilerNotFoundError(f"Could not run the C compiler {command[0]!r} ({exc}); set the CC "
+                                    f"environment variable to a working C compiler.") from exc
+    if proc.returncode != 0:
+        raise CompilationError(f"The C compiler failed (exit {proc.returncode}) building {output.name}:\n"
+                               f"{proc.stderr.strip()[-4000:]}", stderr=proc.stderr, command=command)
+
+
+def _check_options(model: SymbolicModel, fmi_version: int, step: float, method: str, rtol: float,
+                   atol: float, default_experiment: Sequence[float] | None) -> tuple[float, float, float]:
+    if not isinstance(model, SymbolicModel):
+        raise InvalidModelError(f"export_fmu needs a fmu.SymbolicModel or a blocks.Diagram, got "
+                                f"{type(model).__name__}; build one with fmu.SymbolicModel(...) or "
+                                f"fmu.SymbolicModel.from_diagram(diagram).")
+    if fmi_version not in (2, 3):
+        raise InvalidModelError(f"fmi_version must be 2 or 3, got {fmi_version!r}.", block=model.name)
+    if method not in ("rk4", "rk45"):
+        raise InvalidModelError(f"method must be 'rk4' (fixed step) or 'rk45' (error-controlled "
+                                f"Dormand-Prince), got {method!r}.", block=model.name)
+    for label, value in (("step", step), ("rtol", rtol), ("atol", atol)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise InvalidModelError(f"{label} must be a finite number > 0, got {value!r}.", block=model.name)
+    if default_experiment is None:
+        return 0.0, 10.0, float(step)
+    try:
+        start, stop, dt = (float(v) for v in default_experiment)
+    except (TypeError, ValueError) as exc:
+        raise InvalidModelError(f"default_experiment must be (start, stop, step) in seconds, got "
+                                f"{default_experiment!r}.", block=model.name) from exc
+    if not (math.isfinite(start) and math.isfinite(stop) and stop > start and dt > 0):
+        raise InvalidModelError(f"default_experiment (start, stop, step) needs stop > start and step > 0, got "
+                                f"{default_experiment!r}.", block=model.name)
+    return start, stop, dt
+
+
+def export_fmu(model: Any, path: str | os.PathLike, *, fmi_version: Literal[2, 3] = 2,
+               step: float = 1e-3, method: Literal["rk4", "rk45"] = "rk4", rtol: float = 1e-8,
+               atol: float = 1e-10, description: str | None = None,
+               default_experiment: Sequence[float] | None = None,
+               generation_tool: str = "bfnn-cosim fmu.export_fmu", **unknown: Any) -> Path:
+    """Write a native co-simulation FMU of ``model``; the binary needs only libc and libm.
+
+    Inside ``doStep`` the inputs are held constant and the ODE is integrated with classical
+    RK4 at the fixed internal step ``step`` (parameter ``fixedInternalStepSize``, whole steps and
+    one short last step per communication step), or with ``method="rk45"`` by Dormand-Prince
+    5(4) with error control (parameters ``maxInternalStepSize``, ``relativeTolerance``,
+    ``absoluteTolerance``). States are exposed as local variables with ``initial="exact"``
+    (settable before initialization), together with their derivatives ``der(...)``. With rk45 a
+    tolerance passed to ``fmi2SetupExperiment`` / ``fmi3EnterInitializationMode`` replaces
+    ``relativeTolerance``.
+
+    Parameters
+    ----------
+    model : SymbolicModel or blocks.Diagram
+        The model (names, start values, units, f and g); a diagram of symbolic-capable blocks is
+        converted with :meth:`SymbolicModel.from_diagram` (FMU named after the diagram).
+    path : str or os.PathLike
+        Output ``.fmu`` file; its folder must exist.
+    fmi_version : {2, 3}
+        FMI 2.0 (binaries/linux64) or FMI 3.0 (binaries/x86_64-linux) co-simulation.
+    step : float
+        Internal step [s] (fixed for rk4, maximal for rk45).
+    method : {"rk4", "rk45"}
+        Integrator inside ``doStep``.
+    rtol, atol : float
+        Tolerances of rk45 (start values of its tolerance parameters).
+    description : str, optional
+        Model description (default: the model's own).
+    default_experiment : (start, stop, step), optional
+        DefaultExperiment [s]; default ``(0, 10, step)``.
+    generation_tool : str
+        Written into ``generationTool``.
+
+    Returns
+    -------
+    pathlib.Path
+        The written FMU.
+
+    Raises
+    ------
+    InvalidModelError
+        Bad options (including unknown keyword arguments).
+    CompilerNotFoundError
+        No C compiler (set ``CC``).
+    CompilationError
+        The compiler failed; the message contains its stderr.
+    """
+    if unknown:
+        accepted = ["fmi_version", "step", "method", "rtol", "atol", "description", "default_experiment",
+                    "generation_tool"]
+        bad = sorted(unknown)
+        raise InvalidModelError(f"export_fmu: unknown keyword argument(s) {', '.join(map(repr, bad))}."
+                                f"{suggest(bad[0], accepted)}")
+    if _is_diagram(model):
+        model = SymbolicModel.from_diagram(model)
+    start, stop, dt = _check_options(model, fmi_version, step, method, rtol, atol, default_experiment)
+    out = Path(path)
+    if not out.parent.is_dir():
+        raise InvalidModelError(f"Folder {str(out.parent)!r} of the output FMU does not exist.", block=model.name)
+    folder, suffix = binary_platform(fmi_version)
+    layout = build_layout(model, method=method, step=float(step), rtol=float(rtol), atol=float(atol))
+    with tempfile.TemporaryDirectory(prefix="bfnn_fmu_") as tmp:
+        root = Path(tmp) / "fmu"
+        src = root / "sources"
+        src.mkdir(parents=True)
+        casadi_file, work = casadi_source(layout, src)
+        token, layout_hash = model_token(layout, (src / casadi_file).read_text())
+        (src / "model_data.h").write_text(model_data_header(layout, work, token, layout_hash))
+        wrapper = f"fmi{fmi_version}.c"
+        for name in (*_CORE_SOURCES, wrapper, "core.h"):
+            shutil.copyfile(C_DIR / name, src / name)
+        for name in _HEADERS[fmi_version]:
+            shutil.copyfile(C_DIR / "vendor" / f"fmi{fmi_version}" / name, src / name)
+        sources = [casadi_file, *_CORE_SOURCES, wrapper]
+        text = model_description(layout, fmi_version=fmi_version, token=token, sources=sources,
+                                 generation_tool=generation_tool,
+                                 description=model.description if description is None else description,
+                                 default_experiment=(start, stop, dt))
+        (root / "modelDescription.xml").write_text(text, encoding="utf-8")
+        if fmi_version == 3:
+            (src / "buildDescription.xml").write_text(build_description(layout, sources), encoding="utf-8")
+        binary = root / "binaries" / folder / (model.name + suffix)
+        binary.parent.mkdir(parents=True)
+        _compile([src / s for s in sources], src, binary)
+        tmp_fmu = Path(tmp) / "out.fmu"
+        with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as zf:
+            for file in sorted(p for p in root.rglob("*") if p.is_file()):
+                zf.write(file, file.relative_to(root).as_posix())
+        shutil.copyfile(tmp_fmu, out)
+    return out

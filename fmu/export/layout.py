@@ -1,0 +1,161 @@
+"""The FMU variable table of an exported model: value references, causalities, dependencies.
+
+One :class:`Layout` is computed from a :class:`fmu.SymbolicModel` and the solver options;
+both the generated C (``model_data.h``) and ``modelDescription.xml`` are written from it.
+
+Value references (identical in FMI 2 and FMI 3): 0 time, then the states x, their
+derivatives der(x), the inputs u, the outputs y, the parameters p and the solver
+parameters. Time is declared only in FMI 3 (FMI 2 has no independent variable
+requirement, and libcosimpy warns about one without a start value).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi
+
+from .model import SymbolicModel
+
+__all__ = ["FmuVariable", "Layout", "build_layout", "KINDS"]
+
+#: Kind codes shared with core.h (BFNN_KIND_*).
+KINDS = {"time": 0, "state": 1, "derivative": 2, "input": 3, "output": 4, "fixed": 5, "tunable": 6}
+
+
+@dataclass
+class FmuVariable:
+    """One scalar Float64/Real variable of the FMU."""
+
+    vr: int
+    name: str
+    kind: str
+    causality: str
+    variability: str
+    initial: str | None
+    start: float | None
+    unit: str = ""
+    description: str = ""
+    derivative_of: int | None = None  # value reference of the state, for der(x)
+    positive: bool = False
+
+
+@dataclass
+class Layout:
+    """Variables by value reference and the structural dependencies from CasADi sparsity.
+
+    Attributes
+    ----------
+    variables : list of FmuVariable
+        Index = value reference.
+    step_dependencies : dict
+        vr of an output or derivative -> sorted vrs of inputs, states (and time) it depends on
+        in Step Mode.
+    initial_dependencies : dict
+        Same, plus the parameters (the knowns during initialization).
+    """
+
+    model: SymbolicModel
+    method: str
+    variables: list[FmuVariable] = field(default_factory=list)
+    step_dependencies: dict[int, list[int]] = field(default_factory=dict)
+    initial_dependencies: dict[int, list[int]] = field(default_factory=dict)
+    vr_x: int = 1
+    vr_dx: int = 0
+    vr_u: int = 0
+    vr_y: int = 0
+    vr_p: int = 0
+    vr_h: int = 0
+    vr_rtol: int = -1
+    vr_atol: int = -1
+
+    def by_kind(self, *kinds: str) -> list[FmuVariable]:
+        """Variables of the given kinds, in value-reference order."""
+        return [v for v in self.variables if v.kind in kinds]
+
+
+def _derivative_unit(unit: str) -> str:
+    if not unit:
+        return ""
+    if unit.endswith("/s"):
+        return unit + "2"
+    return unit + "/s"
+
+
+def _columns(sp: casadi.Sparsity) -> list[list[int]]:
+    """For each row of a Jacobian sparsity, the structurally nonzero columns."""
+    rows, cols = sp.get_triplet()
+    out: list[list[int]] = [[] for _ in range(sp.size1())]
+    for r, c in zip(rows, cols):
+        out[r].append(c)
+    return out
+
+
+def build_layout(model: SymbolicModel, *, method: str, step: float, rtol: float, atol: float) -> Layout:
+    """Assign value references and compute the dependencies of outputs and derivatives.
+
+    Parameters
+    ----------
+    model : SymbolicModel
+    method : {"rk4", "rk45"}
+    step : float
+        Fixed (rk4) or maximal (rk45) internal step [s].
+    rtol, atol : float
+        Tolerances of rk45 (unused for rk4).
+    """
+    nx, nu, ny, np_ = model.nx, model.nu, model.ny, model.np
+    lay = Layout(model=model, method=method)
+    lay.vr_x = 1
+    lay.vr_dx = lay.vr_x + nx
+    lay.vr_u = lay.vr_dx + nx
+    lay.vr_y = lay.vr_u + nu
+    lay.vr_p = lay.vr_y + ny
+    lay.vr_h = lay.vr_p + np_
+    v = lay.variables
+    v.append(FmuVariable(0, "time", "time", "independent", "continuous", None, None, "s", "Simulation time"))
+    for i, s in enumerate(model.states):
+        v.append(FmuVariable(lay.vr_x + i, s.name, "state", "local", "continuous", "exact", float(s.start),
+                             s.unit, s.description))
+    for i, s in enumerate(model.states):
+        v.append(FmuVariable(lay.vr_dx + i, f"der({s.name})", "derivative", "local", "continuous", "calculated",
+                             None, _derivative_unit(s.unit), f"Time derivative of {s.name}",
+                             derivative_of=lay.vr_x + i))
+    for i, s in enumerate(model.inputs):
+        v.append(FmuVariable(lay.vr_u + i, s.name, "input", "input", "continuous", None, float(s.start),
+                             s.unit, s.description))
+    for i, s in enumerate(model.outputs):
+        v.append(FmuVariable(lay.vr_y + i, s.name, "output", "output", "continuous", "calculated", None,
+                             s.unit, s.description))
+    for i, s in enumerate(model.parameters):
+        v.append(FmuVariable(lay.vr_p + i, s.name, s.variability, "parameter", s.variability, "exact",
+                             float(s.start), s.unit, s.description))
+    if method == "rk4":
+        v.append(FmuVariable(lay.vr_h, "fixedInternalStepSize", "fixed", "parameter", "fixed", "exact",
+                             float(step), "s", "Step of the classical Runge-Kutta method inside doStep; "
+                             "communication steps are split into whole steps and one short last step",
+                             positive=True))
+    else:
+        v.append(FmuVariable(lay.vr_h, "maxInternalStepSize", "fixed", "parameter", "fixed", "exact",
+                             float(step), "s", "Largest step of the error-controlled Dormand-Prince 5(4) "
+                             "method inside doStep", positive=True))
+        lay.vr_rtol, lay.vr_atol = lay.vr_h + 1, lay.vr_h + 2
+        v.append(FmuVariable(lay.vr_rtol, "relativeTolerance", "fixed", "parameter", "fixed", "exact",
+                             float(rtol), "", "Relative error tolerance of the internal step control",
+                             positive=True))
+        v.append(FmuVariable(lay.vr_atol, "absoluteTolerance", "fixed", "parameter", "fixed", "exact",
+                             float(atol), "", "Absolute error tolerance of the internal step control",
+                             positive=True))
+
+    for fun, n_out, vr0 in ((model.g, ny, lay.vr_y), (model.f, nx, lay.vr_dx)):
+        if n_out == 0:
+            continue
+        dep_t = _columns(fun.jac_sparsity(0, 0))
+        dep_x = _columns(fun.jac_sparsity(0, 1))
+        dep_u = _columns(fun.jac_sparsity(0, 2))
+        dep_p = _columns(fun.jac_sparsity(0, 3))
+        for i in range(n_out):
+            step_deps = ([0] if dep_t[i] else []) + [lay.vr_x + j for j in dep_x[i]] + \
+                        [lay.vr_u + j for j in dep_u[i]]
+            lay.step_dependencies[vr0 + i] = sorted(step_deps)
+            lay.initial_dependencies[vr0 + i] = sorted(step_deps + [lay.vr_p + j for j in dep_p[i]])
+    return lay

@@ -1,0 +1,439 @@
+"""The symbolic model that :func:`fmu.export_fmu` turns into an FMU.
+
+A :class:`SymbolicModel` is an explicit ODE with an output map,
+
+    xdot = f(t, x, u, p),    y = g(t, x, u, p),
+
+given as two CasADi Functions on flat column vectors, plus one variable table per
+vector (names, start values, units, descriptions). The same table generates the
+``modelDescription.xml`` and the C defaults, so the two cannot disagree.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Literal, Sequence
+
+import casadi
+import numpy as np
+
+from blocks.errors import ParameterError
+
+from .errors import InvalidModelError
+
+__all__ = ["Variable", "Parameter", "SymbolicModel", "is_structured_name", "to_structured_name",
+           "RESERVED_NAMES"]
+
+#: Names the exporter itself uses for the independent variable and the solver parameters.
+RESERVED_NAMES = frozenset({"time", "fixedInternalStepSize", "maxInternalStepSize", "relativeTolerance",
+                            "absoluteTolerance"})
+
+_BNAME = r"(?:[A-Za-z_][A-Za-z0-9_]*|'(?:[A-Za-z0-9_!#$%&()*+,\-./:;<=>?@\[\]^{}|~ ]|\\['\"?\\abfnrtv])+')"
+_INDICES = r"(?:\[[0-9]+(?:,[0-9]+)*\])"
+_IDENT = rf"{_BNAME}{_INDICES}?(?:\.{_BNAME}{_INDICES}?)*"
+_STRUCTURED = re.compile(rf"^(?:{_IDENT}|der\({_IDENT}(?:,[0-9]+)?\))$")
+_C_IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")
+
+
+def is_structured_name(name: str) -> bool:
+    """Whether ``name`` is legal under FMI's ``variableNamingConvention="structured"``.
+
+    Examples of legal names: ``"q"``, ``"arm.q[0]"``, ``"ctrl.K[0,1]"``, ``"der(arm.q[0])"``.
+    """
+    return bool(_STRUCTURED.match(name))
+
+
+def to_structured_name(name: str) -> str:
+    """Map a flat element name (e.g. ``"arm.q[0]"``, ``"sum 1.y"``) to a legal structured name.
+
+    Legal names are kept as they are. Otherwise every character outside
+    ``[A-Za-z0-9_.[],]`` becomes ``_`` and a path component that starts with a
+    digit gets a ``_`` prefix.
+    """
+    if is_structured_name(name) and not name.startswith("der("):
+        return name
+    cleaned = re.sub(r"[^A-Za-z0-9_.\[\],]", "_", name)
+    parts = []
+    for part in cleaned.split("."):
+        if not part or not (part[0].isalpha() or part[0] == "_"):
+            part = "_" + part
+        parts.append(part)
+    candidate = ".".join(parts)
+    if not is_structured_name(candidate):
+        candidate = re.sub(r"[^A-Za-z0-9_]", "_", name)
+        if not (candidate[:1].isalpha() or candidate[:1] == "_"):
+            candidate = "_" + candidate
+    return candidate
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One scalar FMU variable (a state, an input or an output).
+
+    Parameters
+    ----------
+    name : str
+        Structured FMI name, e.g. ``"q[0]"`` or ``"arm.q[0]"``.
+    start : float
+        Start value (states: initial state; inputs: value until set). Ignored for outputs,
+        which are calculated.
+    unit : str
+        Unit string, e.g. ``"rad"``, ``"N.m"``; ``""`` for none.
+    description : str
+        Free text shown by FMU tools.
+    """
+
+    name: str
+    start: float = 0.0
+    unit: str = ""
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class Parameter(Variable):
+    """One scalar FMU parameter.
+
+    Parameters
+    ----------
+    variability : {"tunable", "fixed"}
+        ``"tunable"`` parameters may be changed between communication steps;
+        ``"fixed"`` ones only before initialization ends.
+    """
+
+    variability: Literal["fixed", "tunable"] = "tunable"
+
+
+def _coerce(items: Iterable[Any] | None, cls: type, role: str, block: str) -> tuple:
+    out = []
+    for item in items or ():
+        if isinstance(item, cls):
+            out.append(item)
+        elif isinstance(item, str):
+            out.append(cls(item))
+        elif isinstance(item, dict):
+            out.append(cls(**item))
+        elif isinstance(item, (tuple, list)):
+            out.append(cls(*item))
+        else:
+            raise InvalidModelError(
+                f"{role} entry {item!r} of model '{block}' is not a {cls.__name__}, a name, a dict "
+                f"or a tuple (name, start, unit, description).", block=block)
+    return tuple(out)
+
+
+def _four_argument(fz: Any, which: str, name: str) -> casadi.Function:
+    """``fz.f`` / ``fz.g`` as a Function of (t, x, u, p); a (t, x, z, u, p) one needs an empty z."""
+    fun = getattr(fz, which)
+    for attr, what in (("updates", "periodic (discrete-time) updates"), ("guards", "events")):
+        items = list(getattr(fz, attr, None) or [])
+        if items:
+            paths = sorted({str(item[2] if attr == "updates" else item[0]) for item in items})
+            raise InvalidModelError(
+                f"Fused model '{name}' has {what} in block(s) {paths}; an exported FMU is a pure ODE with "
+                f"outputs. Export the continuous part only, or replace those blocks.", block=paths[0])
+    if not isinstance(fun, casadi.Function) or fun.n_in() != 5:
+        return fun
+    nz = fun.sparsity_in(2).numel()
+    if nz:
+        discrete = list(getattr(fz, "discrete_names", []))
+        raise InvalidModelError(f"Fused model '{name}' has {nz} discrete states {discrete[:4]}; an exported FMU "
+                                f"supports continuous states only.", block=name)
+    sym = casadi.SX if fun.is_a("SXFunction") else casadi.MX
+    args = [sym.sym("t", fun.sparsity_in(0).size1(), fun.sparsity_in(0).size2()),
+            sym.sym("x", fun.sparsity_in(1).numel()), sym(fun.sparsity_in(2).size1(), fun.sparsity_in(2).size2()),
+            sym.sym("u", fun.sparsity_in(3).numel()), sym.sym("p", fun.sparsity_in(4).numel())]
+    x_arg = casadi.reshape(args[1], fun.sparsity_in(1).size1(), fun.sparsity_in(1).size2())
+    u_arg = casadi.reshape(args[3], fun.sparsity_in(3).size1(), fun.sparsity_in(3).size2())
+    p_arg = casadi.reshape(args[4], fun.sparsity_in(4).size1(), fun.sparsity_in(4).size2())
+    out = casadi.vec(fun(args[0], x_arg, args[2], u_arg, p_arg))
+    return casadi.Function(which, [args[0], args[1], args[3], args[4]], [out], ["t", "x", "u", "p"], [which])
+
+
+def _without_unused_parameters(f: casadi.Function, g: casadi.Function, p0: np.ndarray):
+    """f, g of (t, x, u, p_kept) and the kept indices; dropped parameters are fixed at p0."""
+    used: set[int] = set()
+    for fun in (f, g):
+        if fun.sparsity_out(0).numel() and fun.sparsity_in(3).numel():
+            used.update(int(c) for c in fun.jac_sparsity(0, 3).get_triplet()[1])
+    keep = sorted(used)
+    if len(keep) == p0.size:
+        return f, g, keep
+    sym = casadi.SX if f.is_a("SXFunction") and g.is_a("SXFunction") else casadi.MX
+    t, x, u = sym.sym("t"), sym.sym("x", f.sparsity_in(1).numel()), sym.sym("u", f.sparsity_in(2).numel())
+    pk = sym.sym("p", len(keep))
+    slot = {i: j for j, i in enumerate(keep)}
+    p_full = casadi.vertcat(*[pk[slot[i]] if i in slot else sym(float(p0[i])) for i in range(p0.size)]) \
+        if p0.size else sym(0, 1)
+    names = ["t", "x", "u", "p"]
+    f2 = casadi.Function("f", [t, x, u, pk], [f(t, x, u, p_full)], names, ["f"])
+    g2 = casadi.Function("g", [t, x, u, pk], [g(t, x, u, p_full)], names, ["g"])
+    return f2, g2, keep
+
+
+def _column_size(sp: casadi.Sparsity, what: str, block: str) -> int:
+    rows, cols = sp.size1(), sp.size2()
+    if rows * cols == 0:
+        return 0
+    if cols != 1:
+        raise InvalidModelError(f"{what} of model '{block}' has shape ({rows}, {cols}); FMU export needs "
+                                f"flat column vectors (n, 1). Reshape it with casadi.vec().", block=block)
+    return rows
+
+
+@dataclass
+class SymbolicModel:
+    """An explicit ODE with outputs, ready for :func:`fmu.export_fmu`.
+
+    Parameters
+    ----------
+    name : str
+        Model identifier: a C identifier (``[A-Za-z_][A-Za-z0-9_]*``, at most 64 characters); it
+        names the shared library and prefixes the generated C functions.
+    f : casadi.Function
+        ``f(t, x, u, p) -> xdot``: t (1, 1) [s], x (nx, 1), u (nu, 1), p (np, 1) -> (nx, 1).
+    g : casadi.Function
+        ``g(t, x, u, p) -> y`` with y (ny, 1). Its structural Jacobian sparsity gives the FMU's
+        output dependencies (direct feedthrough only where ``dg/du`` is structurally nonzero).
+    states, inputs, outputs : sequence of Variable (or names / tuples / dicts)
+        One entry per element of x, u, y, in order.
+    parameters : sequence of Parameter (or names / tuples / dicts)
+        One entry per element of p, in order.
+    description : str
+        Model description written into ``modelDescription.xml``.
+    source_names : dict of str to str
+        FMU variable name -> name in the source (set by :meth:`from_fused`).
+
+    Raises
+    ------
+    InvalidModelError
+        Illegal or duplicate names, sizes that do not match the Functions, free symbols.
+    blocks.errors.ParameterError
+        A non-finite start value.
+    """
+
+    name: str
+    f: casadi.Function
+    g: casadi.Function
+    states: Sequence[Variable] = field(default_factory=tuple)
+    inputs: Sequence[Variable] = field(default_factory=tuple)
+    outputs: Sequence[Variable] = field(default_factory=tuple)
+    parameters: Sequence[Parameter] = field(default_factory=tuple)
+    description: str = ""
+    source_names: dict[str, str] = field(default_factory=dict, repr=False)
+
+    def __post_init__(self) -> None:
+        self.states = _coerce(self.states, Variable, "states", str(self.name))
+        self.inputs = _coerce(self.inputs, Variable, "inputs", str(self.name))
+        self.outputs = _coerce(self.outputs, Variable, "outputs", str(self.name))
+        self.parameters = _coerce(self.parameters, Parameter, "parameters", str(self.name))
+        self.validate()
+
+    @property
+    def nx(self) -> int:
+        """Number of states."""
+        return len(self.states)
+
+    @property
+    def nu(self) -> int:
+        """Number of inputs."""
+        return len(self.inputs)
+
+    @property
+    def ny(self) -> int:
+        """Number of outputs."""
+        return len(self.outputs)
+
+    @property
+    def np(self) -> int:
+        """Number of parameters."""
+        return len(self.parameters)
+
+    def validate(self) -> None:
+        """Check names, sizes and start values; raise a typed error naming the culprit."""
+        if not isinstance(self.name, str) or not _C_IDENTIFIER.match(self.name):
+            raise InvalidModelError(
+                f"Model name {self.name!r} is not a C identifier of at most 64 characters "
+                f"([A-Za-z_][A-Za-z0-9_]*); it becomes the FMU's modelIdentifier.", block=str(self.name))
+        seen: dict[str, str] = {}
+        for role, table in (("state", self.states), ("input", self.inputs), ("output", self.outputs),
+                            ("parameter", self.parameters)):
+            for v in table:
+                if not isinstance(v.name, str) or not is_structured_name(v.name) or v.name.startswith("der("):
+                    raise InvalidModelError(
+                        f"{role} name {v.name!r} of model '{self.name}' is not a legal FMI structured name "
+                        f"(e.g. 'q', 'arm.q[0]'); use fmu.to_structured_name() to convert it "
+                        f"(suggestion: {to_structured_name(str(v.name))!r}).", block=self.name)
+                if v.name in RESERVED_NAMES:
+                    raise InvalidModelError(f"{role} name '{v.name}' of model '{self.name}' is reserved by the "
+                                            f"exporter ({', '.join(sorted(RESERVED_NAMES))}); rename it.",
+                                            block=self.name)
+                if v.name in seen:
+                    raise InvalidModelError(f"Name '{v.name}' of model '{self.name}' is used by a {seen[v.name]} "
+                                            f"and a {role}; FMU variable names must be unique.", block=self.name)
+                seen[v.name] = role
+                if role != "output":
+                    try:
+                        start = float(v.start)
+                    except (TypeError, ValueError):
+                        start = math.nan
+                    if not math.isfinite(start):
+                        raise ParameterError(f"Start value {v.start!r} of {role} '{v.name}' of model "
+                                             f"'{self.name}' must be a finite number.",
+                                             block=self.name, parameter=v.name)
+                if role == "parameter" and v.variability not in ("fixed", "tunable"):
+                    raise InvalidModelError(f"Parameter '{v.name}' of model '{self.name}' has variability "
+                                            f"{v.variability!r}; use 'fixed' or 'tunable'.", block=self.name)
+        expected_in = (("t", 1), ("x", self.nx), ("u", self.nu), ("p", self.np))
+        for fname, fun, n_out in (("f", self.f, self.nx), ("g", self.g, self.ny)):
+            if not isinstance(fun, casadi.Function):
+                raise InvalidModelError(f"{fname} of model '{self.name}' must be a casadi.Function "
+                                        f"{fname}(t, x, u, p), got {type(fun).__name__}.", block=self.name)
+            if fun.n_in() != 4 or fun.n_out() != 1:
+                raise InvalidModelError(
+                    f"{fname} of model '{self.name}' has {fun.n_in()} inputs and {fun.n_out()} outputs; it must "
+                    f"be {fname}(t, x, u, p) with one output.", block=self.name)
+            for i, (arg, n) in enumerate(expected_in):
+                size = _column_size(fun.sparsity_in(i), f"Input {arg} of {fname}", self.name)
+                if size != n:
+                    raise InvalidModelError(
+                        f"Input {arg} of {fname} of model '{self.name}' has {size} elements but the model "
+                        f"declares {n} ({'time' if arg == 't' else 'see its variable table'}).", block=self.name)
+            size = _column_size(fun.sparsity_out(0), f"Output of {fname}", self.name)
+            if size != n_out:
+                raise InvalidModelError(
+                    f"{fname} of model '{self.name}' returns {size} elements but the model declares "
+                    f"{n_out} {'states' if fname == 'f' else 'outputs'}.", block=self.name)
+            if fun.has_free():
+                raise InvalidModelError(f"{fname} of model '{self.name}' has free symbols "
+                                        f"{fun.get_free()}; make them parameters.", block=self.name)
+
+    @classmethod
+    def from_diagram(cls, diagram: Any, name: str | None = None, *, context: Any = None,
+                     description: str = "", units: dict[str, str] | None = None,
+                     descriptions: dict[str, str] | None = None, fixed: Iterable[str] = (),
+                     drop_unused_parameters: bool = True) -> "SymbolicModel":
+        """Build a model from a diagram of symbolic-capable blocks (via ``blocks.symbolic.fuse``).
+
+        Parameter descriptions and units default to the blocks' parameter docs: ``"length of link 1
+        [m]"`` gives the description and the unit ``m``.
+
+        Parameters
+        ----------
+        diagram : blocks.Diagram
+            Its exported inputs and outputs become the FMU's inputs and outputs.
+        name : str, optional
+            Model identifier; default: the diagram's name (non-identifier characters become ``_``).
+        context : blocks.Context, optional
+            Source of the start values (default: the diagram's defaults).
+        description, units, descriptions, fixed, drop_unused_parameters
+            As in :meth:`from_fused`; explicit ``units``/``descriptions`` win over the docs.
+
+        Raises
+        ------
+        blocks.errors.SymbolicUnsupportedError
+            A block is not symbolic-capable (raised by ``fuse``).
+        InvalidModelError
+            As in :meth:`from_fused`.
+        """
+        from blocks.symbolic.fusion import fuse
+
+        fz = fuse(diagram, context)
+        doc_units: dict[str, str] = {}
+        doc_text: dict[str, str] = {}
+        leaves = getattr(getattr(diagram, "flat", None), "leaves", {}) or {}
+        for path, block in leaves.items():
+            for pname, spec in getattr(block, "parameters", {}).items():
+                doc = str(getattr(spec, "doc", "") or "")
+                if not doc:
+                    continue
+                unit = re.findall(r"\[([A-Za-z0-9/.^* -]+)\]\s*$", doc)
+                for element in (n for n in fz.param_names if n == f"{path}.{pname}"
+                                or n.startswith(f"{path}.{pname}[")):
+                    doc_text[element] = doc
+                    if unit:
+                        doc_units[element] = unit[0].strip()
+        if name is None:
+            name = re.sub(r"[^A-Za-z0-9_]", "_", str(getattr(diagram, "name", "") or "model"))
+            if not (name[:1].isalpha() or name[:1] == "_"):
+                name = "m_" + name
+        return cls.from_fused(fz, name, description=description, units={**doc_units, **(units or {})},
+                              descriptions={**doc_text, **(descriptions or {})}, fixed=fixed,
+                              drop_unused_parameters=drop_unused_parameters)
+
+    @classmethod
+    def from_fused(cls, fz: Any, name: str, *, description: str = "",
+                   units: dict[str, str] | None = None, descriptions: dict[str, str] | None = None,
+                   fixed: Iterable[str] = (), drop_unused_parameters: bool = True) -> "SymbolicModel":
+        """Build a model from the result of ``blocks.symbolic.fuse(diagram)``.
+
+        Parameters
+        ----------
+        fz : object
+            Has ``f``, ``g`` (casadi.Function of (t, x, u, p), or of (t, x, z, u, p) as
+            :class:`blocks.symbolic.FusedSystem` has them: then the discrete state z must be empty), ``state_names``, ``input_names``,
+            ``output_names``, ``param_names`` (one str per flat element, e.g. ``"arm.q[0]"``) and
+            ``x0``, ``u0``, ``p0`` (numpy arrays of the defaults).
+        name : str
+            Model identifier (a C identifier).
+        description : str
+            Model description.
+        units, descriptions : dict, optional
+            Unit and description by original element name.
+        fixed : iterable of str
+            Original parameter names to export as ``variability="fixed"``; the others are tunable.
+        drop_unused_parameters : bool
+            Leave out parameters that neither f nor g depends on (structurally), e.g. a block's
+            initial-state parameters such as ``arm.q0[0]``: in the FMU the initial state is set
+            through the state variables, and such a parameter would silently do nothing.
+
+        Raises
+        ------
+        InvalidModelError
+            The fused system has discrete states, periodic updates or events (an exported FMU
+            is a pure ODE with outputs), or its tables disagree in size.
+
+        Returns
+        -------
+        SymbolicModel
+            Names mapped with :func:`to_structured_name`; the original names are kept in
+            :attr:`source_names` (FMU name -> fused name).
+        """
+        units = dict(units or {})
+        descriptions = dict(descriptions or {})
+        fixed = set(fixed)
+        tables = {}
+        source_names: dict[str, str] = {}
+        for role, names_attr, start_attr in (("states", "state_names", "x0"), ("inputs", "input_names", "u0"),
+                                             ("outputs", "output_names", None),
+                                             ("parameters", "param_names", "p0")):
+            names = [str(n) for n in getattr(fz, names_attr)]
+            starts = (np.zeros(len(names)) if start_attr is None
+                      else np.asarray(getattr(fz, start_attr), dtype=float).reshape(-1))
+            if starts.size != len(names):
+                raise InvalidModelError(f"Fused model '{name}': {start_attr} has {starts.size} elements but "
+                                        f"{names_attr} has {len(names)}.", block=name)
+            entries = []
+            for n, s in zip(names, starts):
+                fmi_name = to_structured_name(n)
+                source_names[fmi_name] = n
+                kwargs = dict(name=fmi_name, start=float(s), unit=units.get(n, ""),
+                              description=descriptions.get(n, n if fmi_name != n else ""))
+                if role == "parameters":
+                    entries.append(Parameter(**kwargs, variability="fixed" if n in fixed else "tunable"))
+                else:
+                    entries.append(Variable(**kwargs))
+            tables[role] = entries
+        unknown = fixed - set(str(n) for n in fz.param_names)
+        if unknown:
+            raise InvalidModelError(f"fixed names {sorted(unknown)} are not parameters of the fused model "
+                                    f"'{name}'.", block=name)
+        f, g = _four_argument(fz, "f", name), _four_argument(fz, "g", name)
+        if drop_unused_parameters and tables["parameters"]:
+            f, g, keep = _without_unused_parameters(f, g, np.asarray(fz.p0, dtype=float).reshape(-1))
+            dropped = [v.name for i, v in enumerate(tables["parameters"]) if i not in keep]
+            tables["parameters"] = [tables["parameters"][i] for i in keep]
+            for n in dropped:
+                source_names.pop(n, None)
+        return cls(name=name, f=f, g=g, description=description, source_names=source_names, **tables)

@@ -1,0 +1,421 @@
+"""``fmu.FMUBlock``: any FMI 2.0 or 3.0 FMU as a block of a :mod:`blocks` diagram.
+
+``FMUBlock(path, ...)`` opens and checks the file, then returns a
+:class:`~fmu.importer.cs.CoSimulationFMUBlock` (a discrete block stepping the FMU with
+``doStep``) or a :class:`~fmu.importer.me.ModelExchangeFMUBlock` (a continuous block whose
+derivatives, outputs and event indicators come from the FMU). Both are instances of
+:class:`FMUBlock`. What they share lives here: ports from causality, parameters from the
+FMU's fixed and tunable parameters, start values, one FMU instance reused with ``reset()``
+from run to run, and save/restore of the FMU state (:meth:`FMUBlock.get_state`,
+:meth:`FMUBlock.set_state`).
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import weakref
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from blocks.block import Block
+from blocks.errors import ParameterError, suggest
+from blocks.library._common import reject_unknown
+
+from .archive import FMUArchive, open_archive
+from .errors import FMUImportError, FMUStateError, UnknownVariableError, UnsupportedFMUError
+from .instance import FMUInstance
+from .variables import Accessor, group_variables, identifier, is_numeric
+
+__all__ = ["FMUBlock"]
+
+_STATE_MAGIC = b"BFNNFMU1"
+
+
+class FMUBlock(Block):
+    """An FMU (FMI 2.0 or 3.0, co-simulation or model exchange) as a diagram block.
+
+    Calling ``FMUBlock(path, ...)`` returns a :class:`~fmu.importer.cs.CoSimulationFMUBlock`
+    or a :class:`~fmu.importer.me.ModelExchangeFMUBlock`, chosen by ``kind``; see those classes
+    for the timing semantics of each.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.fmu`` file.
+    name : str, optional
+        Block name; default: the FMU's model name made an identifier.
+    kind : {"cs", "me"}, optional
+        Interface to use. Default: co-simulation if the FMU has a binary for it (as
+        ``fmpy.simulate_fmu`` does), else model exchange.
+    step : float, optional
+        Co-simulation only: the communication step h [s]. Default: the FMU's
+        ``DefaultExperiment stepSize``.
+    parameters : sequence of str, optional
+        FMU parameters (causality ``parameter``, variability ``fixed`` or ``tunable``) exposed
+        as block parameters; default: all numeric ones. Names are FMU names or block names.
+    outputs : sequence of str, optional
+        FMU outputs exposed as output ports; default: all numeric outputs.
+    start_values : mapping of str to float or array, optional
+        Values written to FMU variables before initialization on every run (e.g. states with
+        ``initial="exact"`` or parameters that are not exposed).
+    input_defaults : bool
+        Give every input port the FMU's start value as its default (so it may be left
+        unconnected). Default False: every input must be wired.
+    tolerance : float, optional
+        Passed to the FMU at initialization (``setupExperiment`` / ``enterInitializationMode``).
+    validate : bool
+        Validate ``modelDescription.xml`` against the FMI schema when opening.
+    debug_logging : bool
+        Switch the FMU's debug logging on (``loggingOn``); messages are collected and shown in
+        :class:`~fmu.importer.errors.FMUCallError`.
+
+    Attributes
+    ----------
+    archive : FMUArchive
+        The checked file and its model description (``archive.md``).
+    port_variables : dict of str to list of str
+        FMU variable names behind each port (in element order).
+    parameter_variables : dict of str to list of str
+        FMU variable names behind each block parameter.
+
+    Notes
+    -----
+    Port and parameter names are the FMU names made identifiers (``tip.x`` -> ``tip_x``);
+    FMI 2 scalars ``v[0]``, ``v[1]``, ... become one port ``v`` of shape ``(n,)``, and FMI 3
+    arrays keep their ``<Dimension>`` shape. All numeric FMI types are carried as float;
+    String, Binary and Clock variables are not mapped.
+
+    Parameter values are written to the FMU before initialization in :meth:`start`, so fixed
+    and tunable parameters alike take effect for the whole run. The initial state of the
+    block's context (continuous states, or the initial outputs of a co-simulation FMU) is
+    computed by initializing the FMU with the context's parameters, so it follows them.
+
+    Raises
+    ------
+    fmu.importer.errors.FMUImportError
+        A typed subclass for every defect of the file (see :mod:`fmu.importer.errors`).
+    UnknownVariableError
+        A name in ``parameters``, ``outputs`` or ``start_values`` is not in the FMU.
+
+    Examples
+    --------
+    >>> plant = fmu.FMUBlock("arm.fmu", name="arm", step=1e-3)       # doctest: +SKIP
+    >>> b = blocks.DiagramBuilder(name="loop")                        # doctest: +SKIP
+    >>> b.add(plant); b.add(controller)                               # doctest: +SKIP
+    >>> b.connect("ctrl.tau", "arm.tau"); b.connect("arm.q", "ctrl.q")  # doctest: +SKIP
+    >>> res = blocks.simulate(b.build(), 2.0, dt=1e-3, params={"arm.m1": 1.5})  # doctest: +SKIP
+    >>> s = plant.get_state(); ctx = res.context                      # doctest: +SKIP
+    >>> plant.set_state(s); blocks.simulate(d, 4.0, context=ctx)      # doctest: +SKIP  (continues)
+    """
+
+    symbolic = False
+
+    def __new__(cls, path: str | os.PathLike, *args: Any, **kwargs: Any) -> "FMUBlock":
+        if cls is not FMUBlock:
+            return super().__new__(cls)
+        archive = open_archive(path, validate=kwargs.get("validate", True))
+        kind = _choose_kind(archive, kwargs.get("kind"))
+        if kind == "cs":
+            from .cs import CoSimulationFMUBlock as sub
+        else:
+            from .me import ModelExchangeFMUBlock as sub
+        obj = super().__new__(sub)
+        obj._preopened = archive
+        return obj
+
+    # ------------------------------------------------------------------ shared construction
+    def _setup(self, path: str | os.PathLike, kind: str, *, name: str | None, parameters: Sequence[str] | None,
+               outputs: Sequence[str] | None, start_values: Mapping[str, Any] | None, input_defaults: bool,
+               tolerance: float | None, validate: bool, debug_logging: bool,
+               unknown: Mapping[str, Any]) -> None:
+        archive: FMUArchive = self.__dict__.pop("_preopened", None) or open_archive(path, validate=validate)
+        kind = _choose_kind(archive, kind)
+        md = archive.md
+        super().__init__(name if name is not None else identifier(md.modelName or "fmu"))
+        reject_unknown(self, dict(unknown))
+        self.archive = archive
+        self.kind = kind
+        self.fmi_major = archive.fmi_major
+        self.tolerance = None if tolerance is None else float(tolerance)
+        self._inst = FMUInstance(archive, kind, self.name, debug_logging)
+        self._finalizer = weakref.finalize(self, _release, self._inst, archive)
+        self._by_name = {v.name: v for v in md.modelVariables}
+
+        numeric = [v for v in md.modelVariables if is_numeric(v)]
+        ins = [v for v in numeric if v.causality == "input"]
+        outs = [v for v in numeric if v.causality == "output"]
+        pars = [v for v in numeric if v.causality == "parameter" and v.variability in ("fixed", "tunable")]
+        if outputs is not None:
+            outs = self._select(outputs, outs, "output")
+        if parameters is not None:
+            pars = self._select(parameters, pars, "parameter (fixed or tunable)")
+
+        self.input_groups = group_variables(ins)
+        self.output_groups = group_variables(outs, taken=[g.name for g in self.input_groups])
+        self.parameter_groups = group_variables(pars)
+        self.port_variables = {g.name: g.fmu_names for g in self.input_groups + self.output_groups}
+        self.parameter_variables = {g.name: g.fmu_names for g in self.parameter_groups}
+
+        major = archive.fmi_major
+        self._in_acc = {g.name: Accessor(g.variables, major) for g in self.input_groups}
+        self._out_acc = Accessor([v for g in self.output_groups for v in g.variables], major)
+        self._out_slices: dict[str, slice] = {}
+        k = 0
+        for g in self.output_groups:
+            self._out_slices[g.name] = slice(k, k + g.size)
+            k += g.size
+        self._par_acc = {g.name: Accessor(g.variables, major) for g in self.parameter_groups}
+        self._start_values = self._check_start_values(start_values or {})
+
+        for g in self.input_groups:
+            default = None
+            if input_defaults:
+                s = g.start()
+                default = np.where(np.isnan(s), 0.0, s).reshape(g.shape)
+            self.declare_input(g.name, g.shape, default=default)
+        for g in self.parameter_groups:
+            s = g.start()
+            self.declare_parameter(g.name, np.where(np.isnan(s), 0.0, s).reshape(g.shape),
+                                   doc=f"FMU parameter {', '.join(g.fmu_names[:3])}"
+                                       f"{'...' if len(g.variables) > 3 else ''} ({g.variables[0].variability})")
+        self._resume = False
+        self._init_cache: tuple[Any, Any] | None = None
+
+    def _select(self, names: Sequence[str], pool: list, what: str) -> list:
+        if isinstance(names, str):
+            names = [names]
+        by_fmu = {v.name: v for v in pool}
+        groups = group_variables(pool)
+        by_block = {g.name: g.variables for g in groups}
+        chosen: list = []
+        for n in names:
+            if n in by_fmu:
+                vs = [by_fmu[n]]
+            elif n in by_block:
+                vs = by_block[n]
+            else:
+                raise self._unknown(n, list(by_fmu) + list(by_block), what)
+            chosen.extend(v for v in vs if v not in chosen)
+        return [v for v in pool if v in chosen]
+
+    def _unknown(self, name: str, candidates: list[str], what: str) -> UnknownVariableError:
+        other = self._by_name.get(name)
+        candidates = sorted(set(candidates))
+        why = (f" '{name}' exists but has causality '{other.causality}', variability '{other.variability}', "
+               f"initial '{other.initial}' and type {other.type}.") if other is not None else suggest(name, candidates)
+        listed = ", ".join(candidates[:12]) + (", ..." if len(candidates) > 12 else "") if candidates else "none"
+        return UnknownVariableError(f"block '{self.name}': '{self.archive.path}' has no {what} named '{name}'."
+                                    f"{why} Available: {listed}.", name=name, path=self.archive.path,
+                                    block=self.name)
+
+    def _check_start_values(self, values: Mapping[str, Any]) -> list[tuple[Accessor, np.ndarray]]:
+        out = []
+        settable = [v.name for v in self.archive.md.modelVariables if is_numeric(v)
+                    and v.causality not in ("independent", "output") and v.initial != "calculated"
+                    and v.variability != "constant"]
+        for n, value in values.items():
+            v = self._by_name.get(n)
+            if v is None or n not in settable:
+                raise self._unknown(n, settable, "settable variable (start_values)")
+            acc = Accessor([v], self.fmi_major)
+            arr = np.asarray(value, dtype=float).ravel()
+            if arr.size != acc.size:
+                raise ParameterError(f"block '{self.name}': start value of '{n}' needs {acc.size} values, got "
+                                     f"{arr.size}", block=self.name, parameter=n)
+            out.append((acc, arr))
+        return out
+
+    # ------------------------------------------------------------------ FMU initialization
+    def _initialize(self, p: Mapping[str, Any], t0: float) -> Any:
+        """Reset (or instantiate) the FMU, write start values and parameters ``p``, initialize at ``t0``."""
+        inst = self._inst
+        fmu = inst.fresh()
+        if self.fmi_major == 2:
+            inst.call("setupExperiment", self.tolerance, float(t0), None, time=t0)
+        for acc, value in self._start_values:
+            self._guard(acc.set, fmu, value, what="set start values", time=t0)
+        for name, acc in self._par_acc.items():
+            value = p[name] if name in p else self.parameters[name].default
+            self._guard(acc.set, fmu, value, what=f"set parameter '{name}'", time=t0)
+        if self.fmi_major == 2:
+            inst.call("enterInitializationMode", time=t0)
+        else:
+            inst.call("enterInitializationMode", self.tolerance, float(t0), None, time=t0)
+        inst.call("exitInitializationMode", time=t0)
+        self._after_initialization(fmu, float(t0))
+        return fmu
+
+    def _after_initialization(self, fmu: Any, t0: float) -> None:
+        """Kind-specific work after ``exitInitializationMode`` (event iteration, time bookkeeping)."""
+
+    def _initial_values(self, p: Mapping[str, Any]) -> Any:
+        """Values the context needs at creation (initial states), cached per parameter set."""
+        key = tuple((n, np.asarray(p[n]).tobytes()) for n in sorted(p))
+        if self._init_cache is not None and self._init_cache[0] == key:
+            return self._init_cache[1]
+        self._initialize(p, 0.0)
+        values = self._read_initial()
+        self._init_cache = (key, values)
+        return values
+
+    def _read_initial(self) -> Any:
+        raise NotImplementedError
+
+    def _guard(self, fn: Any, *args: Any, what: str, time: float | None = None) -> Any:
+        try:
+            return fn(*args)
+        except Exception as exc:
+            raise self._inst.error(exc, what, time) from None
+
+    # ------------------------------------------------------------------ hooks
+    def start(self, p: dict[str, np.ndarray], t0: float) -> None:
+        """Reset the FMU and initialize it with the run's parameters at ``t0``.
+
+        After :meth:`set_state` the FMU is not re-initialized: the run continues from the
+        restored state (once).
+        """
+        if self._resume:
+            self._resume = False
+            self._after_restore()
+            return
+        self._initialize(p, t0)
+
+    def _after_restore(self) -> None:
+        """Kind-specific bookkeeping after an FMU state was restored."""
+
+    # ------------------------------------------------------------------ save / restore
+    def _state_capable(self) -> None:
+        iface = self.archive.md.coSimulation if self.kind == "cs" else self.archive.md.modelExchange
+        ok = all(getattr(iface, a, False) for a in ("canGetAndSetFMUstate", "canSerializeFMUstate"))
+        if not ok:
+            raise UnsupportedFMUError(
+                f"block '{self.name}': '{self.archive.path}' does not declare canGetAndSetFMUstate and "
+                f"canSerializeFMUstate, so its state cannot be saved or restored; re-run from the start "
+                f"instead (or re-export the FMU with FMU-state support).", path=self.archive.path, block=self.name)
+
+    def get_state(self) -> bytes:
+        """The FMU's complete internal state, serialized (``getFMUstate`` + ``serializeFMUstate``).
+
+        Together with the diagram context of the same instant (``result.context``) it
+        continues a run exactly: ``blk.set_state(s); blocks.simulate(d, t2, context=ctx)``.
+        The bytes may be stored and restored in another process with the same FMU file.
+
+        Returns
+        -------
+        bytes
+            A small header (the FMU's guid, the interface kind and the block's time
+            bookkeeping) followed by the FMU's serialized state.
+
+        Raises
+        ------
+        UnsupportedFMUError
+            The FMU does not support FMU state (``canGetAndSetFMUstate``/``canSerializeFMUstate``).
+        """
+        self._state_capable()
+        inst = self._inst
+        if inst.fmu is None:
+            raise FMUStateError(f"block '{self.name}': no FMU instance yet: run a simulation (or create a context) "
+                                f"before get_state().", path=self.archive.path, block=self.name)
+        three = self.fmi_major == 3
+        st = inst.call("getFMUState" if three else "getFMUstate")
+        try:
+            data = inst.call("serializeFMUState" if three else "serializeFMUstate", st)
+        finally:
+            inst.call("freeFMUState" if three else "freeFMUstate", st)
+        guid = (self.archive.md.guid or "").encode()
+        head = (_STATE_MAGIC + self.kind.encode() + struct.pack("<BdI", self.fmi_major, self._clock(), len(guid))
+                + guid)
+        return head + bytes(data)
+
+    def set_state(self, state: bytes) -> None:
+        """Restore a state from :meth:`get_state`; the next run continues from it instead of re-initializing.
+
+        Raises
+        ------
+        FMUStateError
+            The bytes are not a state of this FMU and interface kind.
+        UnsupportedFMUError
+            The FMU does not support FMU state.
+        """
+        self._state_capable()
+        data = bytes(state)
+        n0 = len(_STATE_MAGIC) + 2
+        m = struct.calcsize("<BdI")
+        if not data.startswith(_STATE_MAGIC) or len(data) < n0 + m:
+            raise FMUStateError(f"block '{self.name}': the bytes are not a state saved by FMUBlock.get_state().",
+                                path=self.archive.path, block=self.name)
+        kind = data[len(_STATE_MAGIC):n0].decode(errors="replace")
+        major, clock, n = struct.unpack("<BdI", data[n0:n0 + m])
+        guid = data[n0 + m:n0 + m + n].decode(errors="replace")
+        if kind != self.kind or major != self.fmi_major or guid != (self.archive.md.guid or ""):
+            raise FMUStateError(f"block '{self.name}': the state was saved from another FMU or interface "
+                                f"(FMI {major}, guid {guid!r}, kind {kind!r}; this block: FMI {self.fmi_major}, "
+                                f"{self.archive.md.guid!r}, {self.kind!r}).", path=self.archive.path,
+                                block=self.name)
+        inst = self._inst
+        if inst.fmu is None:
+            self._initialize({}, 0.0)
+        three = self.fmi_major == 3
+        st = inst.call("deserializeFMUState" if three else "deSerializeFMUstate", data[n0 + m + n:])
+        try:
+            inst.call("setFMUState" if three else "setFMUstate", st)
+        finally:
+            inst.call("freeFMUState" if three else "freeFMUstate", st)
+        self._set_clock(clock)
+        self._resume = True
+
+    def _clock(self) -> float:
+        return float("nan")
+
+    def _set_clock(self, value: float) -> None:
+        pass
+
+    # ------------------------------------------------------------------ cleanup
+    def free_instance(self) -> None:
+        """Free the FMU instance (``freeInstance``) and keep the library loaded.
+
+        Releases what the FMU allocated between batches of runs; the next run or context
+        creation instantiates it again. A pending :meth:`set_state` is dropped.
+        """
+        self._inst.free_instance()
+        self._resume = False
+
+    def close(self) -> None:
+        """Free the FMU instance, unload its library and delete the extracted files (idempotent).
+
+        The block cannot be simulated afterwards. Called automatically when the block is
+        garbage-collected.
+        """
+        self._finalizer()
+
+    @property
+    def fmu_log(self) -> list[str]:
+        """The FMU's recent log messages (collected by the importer's logger callback)."""
+        return list(self._inst.log)
+
+    @property
+    def instantiations(self) -> int:
+        """How many times the FMU was instantiated (1 while ``reset()`` works)."""
+        return self._inst.instantiations
+
+
+def _choose_kind(archive: FMUArchive, kind: str | None) -> str:
+    if kind is None:
+        return "cs" if "cs" in archive.kinds else archive.kinds[0]
+    if kind not in ("cs", "me"):
+        raise FMUImportError(f"kind must be 'cs' (co-simulation) or 'me' (model exchange), got {kind!r}",
+                             path=archive.path)
+    if kind not in archive.kinds:
+        names = {"cs": "co-simulation", "me": "model exchange"}
+        have = ", ".join(f"'{k}' ({names[k]})" for k in archive.kinds)
+        raise UnsupportedFMUError(f"'{archive.path}' has no {names[kind]} interface with a binary for this "
+                                  f"platform; it offers {have}: pass kind={archive.kinds[0]!r}.",
+                                  path=archive.path)
+    return kind
+
+
+def _release(inst: FMUInstance, archive: FMUArchive) -> None:
+    inst.free()
+    archive.remove_extracted()

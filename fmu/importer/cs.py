@@ -1,0 +1,152 @@
+"""A co-simulation FMU as a discrete block: one ``doStep`` per communication step."""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .errors import FMUImportError, FMUTerminatedError
+from .base import FMUBlock
+
+__all__ = ["CoSimulationFMUBlock"]
+
+
+class CoSimulationFMUBlock(FMUBlock):
+    """A co-simulation FMU stepped by the diagram with communication step ``h``.
+
+    The block is numeric-only (``symbolic = False``) and discrete: its discrete state ``z``
+    holds the FMU's outputs, and a periodic update with period ``h`` and offset 0 advances
+    the FMU. Output ports read ``z`` only, so they have no direct feedthrough and never close
+    an algebraic loop.
+
+    Timing (the one-step coupling), with ``t_k = k h``:
+
+    * at ``t_k`` the update writes the inputs ``u(t_k)`` (the values the connected blocks
+      show at ``t_k``, before any update at ``t_k``), calls ``doStep(t_k, h)`` and stores
+      the outputs the FMU reports at the end of the step, ``y_FMU(t_{k+1})``;
+    * so on ``[t_k, t_{k+1})``, and in every sample recorded at ``t_k`` (samples are taken
+      after the updates), the output port shows ``y_FMU(t_{k+1})``: the value computed
+      from the inputs held constant over the step that starts at ``t_k``;
+    * other blocks' updates at ``t_{k+1}`` and continuous blocks on ``[t_k, t_{k+1})`` read
+      ``y_FMU(t_{k+1})``; before the first update (only at the initial instant ``t_0``,
+      where other blocks compute their outputs and their ``u(t_0)``) the port shows the
+      outputs after initialization, ``y_FMU(t_0)``.
+
+    Hence a native block that feeds the FMU from its outputs sees exactly the sequence of a
+    Jacobi master loop such as ``fmpy.simulate_fmu``: ``u(t_k) = C(y_FMU(t_k))``, and
+    ``result["fmu.y"][k] == simulate_fmu(...)["y"][k + 1]`` on the same grid.
+
+    Parameters
+    ----------
+    path, name, parameters, outputs, start_values, input_defaults, tolerance, validate, debug_logging
+        See :class:`fmu.FMUBlock`.
+    kind : {"cs"}, optional
+        Only ``"cs"`` (or None).
+    step : float, optional
+        Communication step h [s]; default: the FMU's ``DefaultExperiment stepSize``.
+
+    Notes
+    -----
+    A run that starts at the time the previous one ended (continuation with
+    :meth:`~fmu.FMUBlock.set_state` and the previous ``result.context``) does not repeat the
+    step the previous run already took at that instant. The FMU's step size on the grid is
+    ``t_{k+1} - t_k`` (computed as ``(k + 1) h - t_k``), as in ``simulate_fmu``.
+    """
+
+    def __init__(self, path: str | os.PathLike, *, name: str | None = None, kind: str | None = None,
+                 step: float | None = None, parameters: Sequence[str] | None = None,
+                 outputs: Sequence[str] | None = None, start_values: Mapping[str, Any] | None = None,
+                 input_defaults: bool = False, tolerance: float | None = None, validate: bool = True,
+                 debug_logging: bool = False, **unknown: Any) -> None:
+        self._setup(path, "cs" if kind is None else kind, name=name, parameters=parameters, outputs=outputs,
+                    start_values=start_values, input_defaults=input_defaults, tolerance=tolerance,
+                    validate=validate, debug_logging=debug_logging, unknown=unknown)
+        if self.kind != "cs":
+            raise FMUImportError(f"CoSimulationFMUBlock needs kind='cs', got {kind!r}; use fmu.FMUBlock(..., "
+                                 f"kind='me') for model exchange.", path=self.archive.path, block=self.name)
+        self.step = self._step_size(step)
+        ny = self._out_acc.size
+        self.declare_discrete_state((ny,), initial=lambda p: self._initial_values(p))
+        for g in self.output_groups:
+            self.declare_output(g.name, g.shape, self._make_output(self._out_slices[g.name], g.shape),
+                                feedthrough=())
+        self.declare_periodic_update(self.step, self._update, offset=0.0)
+        self._t_fmu = 0.0
+        self._fresh_run = True
+        self._input_names = list(self._in_acc)
+
+    def _step_size(self, step: float | None) -> float:
+        if step is None:
+            de = self.archive.md.defaultExperiment
+            if de is None or de.stepSize in (None, ""):
+                raise FMUImportError(f"block '{self.name}': '{self.archive.path}' declares no DefaultExperiment "
+                                     f"stepSize; give the communication step, e.g. FMUBlock(path, step=1e-3).",
+                                     path=self.archive.path, block=self.name, parameter="step")
+            step = float(de.stepSize)
+        h = float(step)
+        if not (h > 0 and math.isfinite(h)):
+            raise FMUImportError(f"block '{self.name}': communication step must be a finite number > 0, got "
+                                 f"{step!r}", path=self.archive.path, block=self.name, parameter="step")
+        return h
+
+    @staticmethod
+    def _make_output(sl: slice, shape: tuple[int, ...]):
+        if shape == ():
+            def calc(ctx):
+                return ctx.z[sl.start]
+        else:
+            def calc(ctx):
+                return ctx.z[sl].reshape(shape)
+        return calc
+
+    # ------------------------------------------------------------------ FMU work
+    def _after_initialization(self, fmu: Any, t0: float) -> None:
+        self._t_fmu = t0
+        self._fresh_run = True
+
+    def _read_initial(self) -> np.ndarray:
+        return self._guard(self._out_acc.get, self._inst.fmu, what="get outputs", time=0.0)
+
+    def _after_restore(self) -> None:
+        self._fresh_run = True
+
+    def _clock(self) -> float:
+        return float(self._t_fmu)
+
+    def _set_clock(self, value: float) -> None:
+        self._t_fmu = float(value)
+
+    def _update(self, ctx: Any) -> np.ndarray:
+        """Write u(t_k), doStep(t_k, h), return y_FMU(t_{k+1}) as the new discrete state."""
+        t = float(ctx.t)
+        h = self.step
+        k = round(t / h)
+        t_next = (k + 1) * h
+        if abs(k * h - t) > 1e-9 * max(1.0, abs(t)):  # an off-grid start: step to the next grid point
+            t_next = (math.floor(t / h) + 1) * h
+        tol = 1e-9 * max(1.0, abs(t))
+        fresh, self._fresh_run = self._fresh_run, False
+        if fresh and abs(self._t_fmu - t_next) <= tol:
+            return np.array(ctx.z, dtype=float, copy=True)  # this step was taken at the end of the previous run
+        if abs(self._t_fmu - t) > tol:
+            why = ("a co-simulation FMU cannot go back in time: restore an earlier state with set_state()"
+                   if self._t_fmu > t else
+                   f"the run started off the communication grid: start at a multiple of h = {h:g} s")
+            raise FMUImportError(f"block '{self.name}': the FMU is at t = {self._t_fmu:.9g} s but the diagram "
+                                 f"asks for a step from t = {t:.9g} s; {why}.", path=self.archive.path,
+                                 block=self.name)
+        inst = self._inst
+        fmu = inst.fmu
+        for name in self._input_names:
+            self._guard(self._in_acc[name].set, fmu, ctx.u[name], what=f"set input '{name}'", time=t)
+        res = inst.call("doStep", t, t_next - t, time=t)
+        if self.fmi_major == 3 and res is not None and res[1]:
+            raise FMUTerminatedError(f"block '{self.name}': '{self.archive.path}' asked to terminate the "
+                                     f"simulation in doStep at t = {t:.9g} s (last successful time "
+                                     f"{res[3]:.9g} s); shorten the run.", path=self.archive.path,
+                                     block=self.name)
+        self._t_fmu = t_next
+        return self._guard(self._out_acc.get, fmu, what="get outputs", time=t_next)
