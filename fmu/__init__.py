@@ -10,13 +10,14 @@ Export::
 
 Import::
 
-    plant = builder.add(fmu.FMUBlock("arm.fmu", name="arm"))   # co-simulation or model exchange
+    plant = builder.add(fmu.load_fmu("arm.fmu", name="arm"))   # co-simulation or model exchange (alias fmu.FMUBlock)
 """
 
 from .export.model import Parameter, SymbolicModel, Variable, to_structured_name
 from .export.export import export_fmu
 from .export.errors import CompilationError, CompilerNotFoundError, FMUExportError, InvalidModelError
-from .importer.base import FMUBlock
+from .importer.base import FMUBlockBase
+from .importer.load import FMUBlock, load_fmu
 from .importer.cs import CoSimulationFMUBlock
 from .importer.me import ModelExchangeFMUBlock
 from .importer.errors import (FMUCallError, FMUImportError, FMUStateError, FMUTerminatedError, InvalidModelDescriptionError,
@@ -26,7 +27,7 @@ from .importer.errors import (FMUCallError, FMUImportError, FMUStateError, FMUTe
 __all__ = [
     "Parameter", "SymbolicModel", "Variable", "to_structured_name", "export_fmu",
     "CompilationError", "CompilerNotFoundError", "FMUExportError", "InvalidModelError",
-    "FMUBlock", "CoSimulationFMUBlock", "ModelExchangeFMUBlock",
+    "FMUBlock", "load_fmu", "FMUBlockBase", "CoSimulationFMUBlock", "ModelExchangeFMUBlock",
     "FMUCallError", "FMUImportError", "FMUStateError", "FMUTerminatedError", "InvalidModelDescriptionError",
     "MissingModelDescriptionError", "NoBinaryError", "NotAnFMUError", "UnknownVariableError",
     "UnsupportedFMIVersionError", "UnsupportedFMUError",

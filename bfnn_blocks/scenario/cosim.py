@@ -193,13 +193,13 @@ def arm_fmu_block(path: str | os.PathLike, h: float, **overrides: Any) -> Any:
     fmu.importer.errors.FMUImportError
         The file is not a usable FMU, or lacks the arm's variables (``arm.x[i]``, ``arm.m1``, ...).
     """
-    from fmu.importer.base import FMUBlock
+    from fmu import load_fmu
 
     p = _check_overrides(overrides, "arm_fmu_block")
     x0 = np.concatenate([np.asarray(p["q0"], dtype=float), np.asarray(p["qdot0"], dtype=float)])
     start = {f"arm.x[{i}]": float(v) for i, v in enumerate(x0)}
     start.update({f"arm.{k}": float(p[k]) for k in TABLE_I})
-    return FMUBlock(path, name="arm", kind="cs", step=h, parameters=[], start_values=start)
+    return load_fmu(path, name="arm", kind="cs", step=h, parameters=[], start_values=start)
 
 
 def cosim_diagram(arm_fmu: str | os.PathLike, h: float, **overrides: Any) -> blocks.Diagram:

@@ -1,13 +1,13 @@
-"""``fmu.FMUBlock``: any FMI 2.0 or 3.0 FMU as a block of a :mod:`blocks` diagram.
+"""What the co-simulation and model-exchange FMU blocks share (:class:`FMUBlockBase`).
 
-``FMUBlock(path, ...)`` opens and checks the file, then returns a
+:func:`fmu.load_fmu` (alias ``fmu.FMUBlock``) builds a
 :class:`~fmu.importer.cs.CoSimulationFMUBlock` (a discrete block stepping the FMU with
 ``doStep``) or a :class:`~fmu.importer.me.ModelExchangeFMUBlock` (a continuous block whose
-derivatives, outputs and event indicators come from the FMU). Both are instances of
-:class:`FMUBlock`. What they share lives here: ports from causality, parameters from the
+derivatives, outputs and event indicators come from the FMU); both derive from
+:class:`FMUBlockBase`. What they share lives here: ports from causality, parameters from the
 FMU's fixed and tunable parameters, start values, one FMU instance reused with ``reset()``
-from run to run, and save/restore of the FMU state (:meth:`FMUBlock.get_state`,
-:meth:`FMUBlock.set_state`).
+from run to run, and save/restore of the FMU state (:meth:`FMUBlockBase.get_state`,
+:meth:`FMUBlockBase.set_state`).
 """
 
 from __future__ import annotations
@@ -28,53 +28,25 @@ from .errors import FMUImportError, FMUStateError, UnknownVariableError, Unsuppo
 from .instance import FMUInstance
 from .variables import Accessor, group_variables, identifier, is_numeric
 
-__all__ = ["FMUBlock"]
+__all__ = ["FMUBlockBase", "choose_kind"]
 
 _STATE_MAGIC = b"BFNNFMU1"
 
 
-class FMUBlock(Block):
-    """An FMU (FMI 2.0 or 3.0, co-simulation or model exchange) as a diagram block.
+class FMUBlockBase(Block):
+    """What every imported FMU block shares (the base of the co-simulation and model-exchange blocks).
 
-    Calling ``FMUBlock(path, ...)`` returns a :class:`~fmu.importer.cs.CoSimulationFMUBlock`
-    or a :class:`~fmu.importer.me.ModelExchangeFMUBlock`, chosen by ``kind``; see those classes
-    for the timing semantics of each.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        The ``.fmu`` file.
-    name : str, optional
-        Block name; default: the FMU's model name made an identifier.
-    kind : {"cs", "me"}, optional
-        Interface to use. Default: co-simulation if the FMU has a binary for it (as
-        ``fmpy.simulate_fmu`` does), else model exchange.
-    step : float, optional
-        Co-simulation only: the communication step h [s]. Default: the FMU's
-        ``DefaultExperiment stepSize``.
-    parameters : sequence of str, optional
-        FMU parameters (causality ``parameter``, variability ``fixed`` or ``tunable``) exposed
-        as block parameters; default: all numeric ones. Names are FMU names or block names.
-    outputs : sequence of str, optional
-        FMU outputs exposed as output ports; default: all numeric outputs.
-    start_values : mapping of str to float or array, optional
-        Values written to FMU variables before initialization on every run (e.g. states with
-        ``initial="exact"`` or parameters that are not exposed).
-    input_defaults : bool
-        Give every input port the FMU's start value as its default (so it may be left
-        unconnected). Default False: every input must be wired.
-    tolerance : float, optional
-        Passed to the FMU at initialization (``setupExperiment`` / ``enterInitializationMode``).
-    validate : bool
-        Validate ``modelDescription.xml`` against the FMI schema when opening.
-    debug_logging : bool
-        Switch the FMU's debug logging on (``loggingOn``); messages are collected and shown in
-        :class:`~fmu.importer.errors.FMUCallError`.
+    Create blocks with :func:`fmu.load_fmu` (alias :func:`fmu.FMUBlock`), which opens the file
+    once and builds the block of the right kind; use this class in ``isinstance`` checks.
 
     Attributes
     ----------
     archive : FMUArchive
         The checked file and its model description (``archive.md``).
+    kind : {"cs", "me"}
+        The FMI interface the block uses.
+    fmi_major : int
+        2 or 3.
     port_variables : dict of str to list of str
         FMU variable names behind each port (in element order).
     parameter_variables : dict of str to list of str
@@ -91,47 +63,17 @@ class FMUBlock(Block):
     and tunable parameters alike take effect for the whole run. The initial state of the
     block's context (continuous states, or the initial outputs of a co-simulation FMU) is
     computed by initializing the FMU with the context's parameters, so it follows them.
-
-    Raises
-    ------
-    fmu.importer.errors.FMUImportError
-        A typed subclass for every defect of the file (see :mod:`fmu.importer.errors`).
-    UnknownVariableError
-        A name in ``parameters``, ``outputs`` or ``start_values`` is not in the FMU.
-
-    Examples
-    --------
-    >>> plant = fmu.FMUBlock("arm.fmu", name="arm", step=1e-3)       # doctest: +SKIP
-    >>> b = blocks.DiagramBuilder(name="loop")                        # doctest: +SKIP
-    >>> b.add(plant); b.add(controller)                               # doctest: +SKIP
-    >>> b.connect("ctrl.tau", "arm.tau"); b.connect("arm.q", "ctrl.q")  # doctest: +SKIP
-    >>> res = blocks.simulate(b.build(), 2.0, dt=1e-3, params={"arm.m1": 1.5})  # doctest: +SKIP
-    >>> s = plant.get_state(); ctx = res.context                      # doctest: +SKIP
-    >>> plant.set_state(s); blocks.simulate(d, 4.0, context=ctx)      # doctest: +SKIP  (continues)
     """
 
     symbolic = False
 
-    def __new__(cls, path: str | os.PathLike, *args: Any, **kwargs: Any) -> "FMUBlock":
-        if cls is not FMUBlock:
-            return super().__new__(cls)
-        archive = open_archive(path, validate=kwargs.get("validate", True))
-        kind = _choose_kind(archive, kwargs.get("kind"))
-        if kind == "cs":
-            from .cs import CoSimulationFMUBlock as sub
-        else:
-            from .me import ModelExchangeFMUBlock as sub
-        obj = super().__new__(sub)
-        obj._preopened = archive
-        return obj
-
     # ------------------------------------------------------------------ shared construction
-    def _setup(self, path: str | os.PathLike, kind: str, *, name: str | None, parameters: Sequence[str] | None,
+    def _setup(self, source: str | os.PathLike | FMUArchive, kind: str, *, name: str | None, parameters: Sequence[str] | None,
                outputs: Sequence[str] | None, start_values: Mapping[str, Any] | None, input_defaults: bool,
                tolerance: float | None, validate: bool, debug_logging: bool,
                unknown: Mapping[str, Any]) -> None:
-        archive: FMUArchive = self.__dict__.pop("_preopened", None) or open_archive(path, validate=validate)
-        kind = _choose_kind(archive, kind)
+        archive = source if isinstance(source, FMUArchive) else open_archive(source, validate=validate)
+        kind = choose_kind(archive, kind)
         md = archive.md
         super().__init__(name if name is not None else identifier(md.modelName or "fmu"))
         reject_unknown(self, dict(unknown))
@@ -401,7 +343,21 @@ class FMUBlock(Block):
         return self._inst.instantiations
 
 
-def _choose_kind(archive: FMUArchive, kind: str | None) -> str:
+def choose_kind(archive: FMUArchive, kind: str | None) -> str:
+    """The interface to use: ``kind`` checked against the binaries ``archive`` has, or the default.
+
+    Parameters
+    ----------
+    archive : FMUArchive
+        The opened FMU.
+    kind : {"cs", "me"} or None
+        The interface asked for; None: co-simulation if it has a binary, else model exchange.
+
+    Returns
+    -------
+    str
+        ``"cs"`` or ``"me"``.
+    """
     if kind is None:
         return "cs" if "cs" in archive.kinds else archive.kinds[0]
     if kind not in ("cs", "me"):

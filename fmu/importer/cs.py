@@ -9,12 +9,13 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .errors import FMUImportError, FMUTerminatedError
-from .base import FMUBlock
+from .archive import FMUArchive
+from .base import FMUBlockBase
 
 __all__ = ["CoSimulationFMUBlock"]
 
 
-class CoSimulationFMUBlock(FMUBlock):
+class CoSimulationFMUBlock(FMUBlockBase):
     """A co-simulation FMU stepped by the diagram with communication step ``h``.
 
     The block is numeric-only (``symbolic = False``) and discrete: its discrete state ``z``
@@ -41,22 +42,26 @@ class CoSimulationFMUBlock(FMUBlock):
 
     Parameters
     ----------
-    path, name, parameters, outputs, start_values, input_defaults, tolerance, validate, debug_logging
-        See :class:`fmu.FMUBlock`.
+    path : str, os.PathLike or FMUArchive
+        The ``.fmu`` file, or an archive :func:`fmu.importer.archive.open_archive` opened.
+    name, parameters, outputs, start_values, input_defaults, tolerance, validate, debug_logging
+        See :func:`fmu.load_fmu`.
     kind : {"cs"}, optional
         Only ``"cs"`` (or None).
     step : float, optional
         Communication step h [s]; default: the FMU's ``DefaultExperiment stepSize``.
+    **unknown
+        Rejected with a suggestion.
 
     Notes
     -----
     A run that starts at the time the previous one ended (continuation with
-    :meth:`~fmu.FMUBlock.set_state` and the previous ``result.context``) does not repeat the
+    :meth:`~fmu.importer.base.FMUBlockBase.set_state` and the previous ``result.context``) does not repeat the
     step the previous run already took at that instant. The FMU's step size on the grid is
     ``t_{k+1} - t_k`` (computed as ``(k + 1) h - t_k``), as in ``simulate_fmu``.
     """
 
-    def __init__(self, path: str | os.PathLike, *, name: str | None = None, kind: str | None = None,
+    def __init__(self, path: str | os.PathLike | FMUArchive, *, name: str | None = None, kind: str | None = None,
                  step: float | None = None, parameters: Sequence[str] | None = None,
                  outputs: Sequence[str] | None = None, start_values: Mapping[str, Any] | None = None,
                  input_defaults: bool = False, tolerance: float | None = None, validate: bool = True,

@@ -9,7 +9,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .errors import FMUImportError, FMUTerminatedError
-from .base import FMUBlock
+from .archive import FMUArchive
+from .base import FMUBlockBase
 from .variables import Accessor
 
 __all__ = ["ModelExchangeFMUBlock", "NO_TIME_EVENT"]
@@ -21,7 +22,7 @@ _MAX_EVENT_ITERATIONS = 1000
 _UNSET = object()
 
 
-class ModelExchangeFMUBlock(FMUBlock):
+class ModelExchangeFMUBlock(FMUBlockBase):
     """A model-exchange FMU as a continuous block.
 
     * Continuous state: the FMU's continuous states (shape ``(nx,)``), initial values from
@@ -43,11 +44,15 @@ class ModelExchangeFMUBlock(FMUBlock):
 
     Parameters
     ----------
-    path, name, parameters, outputs, start_values, input_defaults, tolerance, validate, debug_logging
-        See :class:`fmu.FMUBlock`.
+    path : str, os.PathLike or FMUArchive
+        The ``.fmu`` file, or an archive :func:`fmu.importer.archive.open_archive` opened.
+    name, parameters, outputs, start_values, input_defaults, tolerance, validate, debug_logging
+        See :func:`fmu.load_fmu`.
     kind : {"me"}, optional
     step : None
         Not used for model exchange (passing a value is an error).
+    **unknown
+        Rejected with a suggestion.
 
     Notes
     -----
@@ -60,7 +65,7 @@ class ModelExchangeFMUBlock(FMUBlock):
     again, so the FMU sees the crossing (a shift of at most the event tolerance).
     """
 
-    def __init__(self, path: str | os.PathLike, *, name: str | None = None, kind: str | None = None,
+    def __init__(self, path: str | os.PathLike | FMUArchive, *, name: str | None = None, kind: str | None = None,
                  step: float | None = None, parameters: Sequence[str] | None = None,
                  outputs: Sequence[str] | None = None, start_values: Mapping[str, Any] | None = None,
                  input_defaults: bool = False, tolerance: float | None = None, validate: bool = True,

@@ -44,7 +44,7 @@ def native_true_5ms():
 def test_cosim_loop_equals_native_sampled_loop(arm_fmus, native_true_5ms, version):
     """h = 5 ms, exact model in the control law, 3 s (the tip enters the wall at x_w = 1.1 m)."""
     d = cosim_diagram(arm_fmus[version], 0.005, model="true")
-    assert isinstance(d.children["arm"], fmu.FMUBlock) and d.children["arm"].fmi_major == version
+    assert isinstance(d.children["arm"], fmu.FMUBlockBase) and d.children["arm"].fmi_major == version
     res = _run(d, 3.0)
     diff = _max_diff(res, native_true_5ms)
     print(f"FMI {version}, h = 5 ms, model=true, 3 s: max |FMU loop - native loop| = "

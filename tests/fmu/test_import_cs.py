@@ -15,7 +15,7 @@ from blocks import library as L
 
 from _import_models import fmus  # noqa: F401  (session fixture)
 from fmu.importer.cs import CoSimulationFMUBlock
-from fmu.importer.base import FMUBlock
+from fmu import FMUBlock
 
 
 def _torque(t):

@@ -18,7 +18,7 @@ from _import_models import fmus  # noqa: F401  (session fixture)
 from fmu.importer.errors import (FMUCallError, FMUImportError, FMUStateError, InvalidModelDescriptionError,
                                MissingModelDescriptionError, NoBinaryError, NotAnFMUError,
                                UnknownVariableError, UnsupportedFMIVersionError, UnsupportedFMUError)
-from fmu.importer.base import FMUBlock
+from fmu import FMUBlock
 
 
 def _rewrite(src: str, dst: Path, *, drop=(), replace=None, add=None) -> str:

@@ -18,7 +18,7 @@ from blocks.errors import AlgebraicLoopError
 
 from _import_models import fmus  # noqa: F401  (session fixture)
 from fmu.importer.me import ModelExchangeFMUBlock
-from fmu.importer.base import FMUBlock
+from fmu import FMUBlock
 
 TIGHT = dict(solver="dop853", rtol=1e-11, atol=1e-13)
 

@@ -15,7 +15,7 @@ import pytest
 import blocks
 
 from _import_models import fmus  # noqa: F401  (session fixture)
-from fmu.importer.base import FMUBlock
+from fmu import FMUBlock
 
 
 def _rss() -> int:
