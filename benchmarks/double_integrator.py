@@ -9,8 +9,7 @@ it three ways in one process:
 3. ``blocks.simulate`` on one block holding the whole right-hand side.
 
 The ratios show what the engine adds on a problem where scipy's own stepping dominates (each
-right-hand side is a few flops): the peers' Python engines take 5-200 x raw ``solve_ivp``
-here (``shared/design/peer-lessons.md``, lesson 7).
+right-hand side is a few flops); the README's benchmark table carries the figures.
 """
 
 from __future__ import annotations

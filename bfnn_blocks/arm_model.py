@@ -13,7 +13,8 @@ Joint-space Lagrange-Euler model::
 
 with C in Christoffel form, so that ``Ddot - 2 C`` is skew-symmetric. The
 Cartesian forms (2)-(4) of the paper, with eq. (3) corrected (it is misprinted
-in the paper, see /work/shared/README.md)::
+in the paper: as printed, ``Dx_dot - 2 C_x`` is not skew-symmetric;
+``bfnn check`` shows it)::
 
     D_x = J^-T D J^-1                                   (2)
     C_x = J^-T (C - D J^-1 Jdot) J^-1                   (3, corrected)

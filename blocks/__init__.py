@@ -1,12 +1,18 @@
 """blocks: a block-diagram engine with declared ports, a simulator-owned context and a symbolic path.
 
-Typical use::
+Typical use: a double integrator under state feedback, ``u = -2 x1 - 3 x2``, whose exact solution is
+``x1(t) = 2 e^-t - e^-2t``:
 
-    import blocks
-    from blocks import library as L
-    b = blocks.DiagramBuilder()
-    ...
-    res = blocks.simulate(b.build(), 10.0, solver="rk45")
+>>> import numpy as np, control as ct, blocks
+>>> from blocks import library as L
+>>> b = blocks.DiagramBuilder()
+>>> plant = b.add(L.StateSpace(ct.ss([[0, 1], [0, 0]], [[0], [1]], np.eye(2), np.zeros((2, 1))),
+...                            x0=[1.0, 0.0], name="plant"))
+>>> k = b.add(L.Gain(-np.array([[2.0, 3.0]]), name="k"))
+>>> b.connect("plant.y", "k.u"); b.connect("k.y", "plant.u")
+>>> res = blocks.simulate(b.build(), 2.0, solver="rk45", rtol=1e-10, atol=1e-12)
+>>> print(f"{res['plant.y'][-1, 0]:.9f} {2 * np.exp(-2.0) - np.exp(-4.0):.9f}")
+0.252354928 0.252354928
 """
 
 from . import backend, errors

@@ -37,6 +37,17 @@ Example
 ...         return ctx.x
 ...     def derivatives(self, ctx):
 ...         return -ctx.p["a"] * ctx.x + ctx.u["u"]
+
+Driven by a unit step from t = 0, ``y(t) = (1 - exp(-a t)) / a``:
+
+>>> from blocks import library as L
+>>> b = blocks.DiagramBuilder()
+>>> leak = b.add(Leak(a=2.0, name="leak"))
+>>> one = b.add(L.Constant(1.0, name="one"))
+>>> b.connect("one.y", "leak.u")
+>>> res = blocks.simulate(b.build(), 1.0, solver="rk45", rtol=1e-10, atol=1e-12)
+>>> print(f"{float(res['leak.y'][-1]):.8f}")
+0.43233236
 """
 
 from __future__ import annotations

@@ -191,10 +191,14 @@ class DiagramBuilder:
 
     Examples
     --------
+    >>> from blocks import library as L
     >>> b = DiagramBuilder()
-    >>> src = b.add(L.Constant(1.0, name="c"))          # doctest: +SKIP
-    >>> b.connect("c.y", "gain.u")                       # doctest: +SKIP
-    >>> d = b.build()                                    # doctest: +SKIP
+    >>> src = b.add(L.Constant(2.0, name="c"))
+    >>> k = b.add(L.Gain(3.0, name="gain"))
+    >>> b.connect("c.y", "gain.u")
+    >>> d = b.build()
+    >>> float(blocks.simulate(d, 1.0, dt=0.5)["gain.y"][-1])
+    6.0
     """
 
     def __init__(self, name: str = "root") -> None:

@@ -87,7 +87,7 @@ def load_fmu(path: str | os.PathLike, *, name: str | None = None, kind: str | No
     >>> b.connect("ctrl.tau", "arm.tau"); b.connect("arm.q", "ctrl.q")  # doctest: +SKIP
     >>> res = blocks.simulate(b.build(), 2.0, dt=1e-3, params={"arm.m1": 1.5})  # doctest: +SKIP
     >>> s = plant.get_state(); ctx = res.context                      # doctest: +SKIP
-    >>> plant.set_state(s); blocks.simulate(d, 4.0, context=ctx)      # doctest: +SKIP  (continues)
+    >>> plant.set_state(s); blocks.simulate(d, 4.0, context=ctx)      # doctest: +SKIP
     """
     archive = open_archive(path, validate=validate)
     chosen = choose_kind(archive, kind)

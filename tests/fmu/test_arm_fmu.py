@@ -176,8 +176,8 @@ def test_libcosimpy_runs_fmi2_and_equals_native_arm(arm_fmu, native_response):
                            json.dumps(profile)], capture_output=True, text=True, timeout=120,
                           preexec_fn=_no_core_dump)
     if version == 3 and proc.returncode in (-11, 139):
-        pytest.skip("libcosimpy 0.0.6 crashed (SIGSEGV) on the FMI 3.0 FMU, as on the FMI 3.0 Reference FMUs "
-                    "(shared/design/fmi-facts.md 3.1)")
+        pytest.skip("libcosimpy 0.0.6 crashed (SIGSEGV) on the FMI 3.0 FMU: a known libcosimpy "
+                    "crash on every FMI 3.0 FMU, the Modelica Reference FMUs included")
     assert proc.returncode == 0, proc.stderr[-2000:]
     out = json.loads([ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")][-1][len("RESULT "):])
     assert out["ok"]

@@ -126,8 +126,8 @@ def test_libcosimpy(exported_fmus, key):
                            str(Path(M.__file__).parent), json.dumps(vr_u)],
                           capture_output=True, text=True, timeout=120, preexec_fn=_no_core_dump)
     if key == "fmi3" and proc.returncode in (-11, 139):
-        pytest.skip("libcosimpy 0.0.6 crashed (SIGSEGV) in the subprocess on this FMI 3.0 FMU, as it does on "
-                    "the FMI 3.0 Reference FMUs (shared/design/fmi-facts.md 3.1)")
+        pytest.skip("libcosimpy 0.0.6 crashed (SIGSEGV) in the subprocess on this FMI 3.0 FMU: a known "
+                    "libcosimpy crash on every FMI 3.0 FMU, the Modelica Reference FMUs included")
     assert proc.returncode == 0, proc.stderr[-2000:]
     line = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")][-1]
     out = json.loads(line[len("RESULT "):])
