@@ -159,8 +159,8 @@ KNOWN_GAPS = {
     "blocks.positive",
     "blocks.positive_definite",
     "fmu.CompilationError",
-    "fmu.FMUBlock.set_state",
-    "fmu.FMUBlock.start",
+    "fmu.FMUBlockBase.set_state",
+    "fmu.FMUBlockBase.start",
     "fmu.FMUCallError",
     "fmu.FMUImportError",
     "fmu.InvalidModelDescriptionError",
@@ -200,3 +200,8 @@ def test_the_parameter_parser_reads_numpydoc():
     x : float
     """
     assert documented_parameters(doc) == {"a", "b", "c", "kwargs"}
+
+
+def test_known_gaps_name_existing_callables():
+    stale = KNOWN_GAPS - {c[0] for c in CALLABLES}
+    assert not stale, f"KNOWN_GAPS names that no longer exist (remove them): {sorted(stale)}"
