@@ -2,7 +2,7 @@
 
 Exports the two-link arm with ``bfnn export-fmu arm``, imports it as a co-simulation block
 (communication step h), closes the paper's loop around it, and compares it with the same loop
-with the native arm in the same one-step coupling (and, for scale, with the continuous loop).
+with the native arm in the same co-simulation coupling (and, for scale, with the continuous loop).
 
 Run: python examples/fmu_cosim.py [OUT_DIR] [--h 0.005] [--t-final 5] [--fmi 2|3] [--model true|bfnn]
 Writes OUT_DIR/fmu_cosim.png (default OUT_DIR: out).
@@ -71,17 +71,16 @@ def main(argv: list[str] | None = None) -> int:
 
     floor = 1e-17  # exact agreement (difference 0) drawn at the floor of the log axis
     d_ns = np.max(np.abs(fm["arm.x"] - ns["arm.x"]), axis=1)
-    # the FMU block shows x(t_{k+1}) from t_k on (one-step coupling): compare it with the continuous
-    # loop at t_{k+1}, on the communication grid, so the curve shows the sampled-data effect, not the lead
-    shift = round(args.h / 1e-3)
+    # the FMU block shows x(t_k) on [t_k, t_{k+1}): compare it with the continuous loop on the
+    # communication grid, so the curve shows the sampled-data effect of h, not the hold
     grid = np.flatnonzero(np.isclose(np.round(fm.t / args.h) * args.h, fm.t, atol=1e-9, rtol=0))
-    grid = grid[grid + shift < len(fm.t)]
-    d_nc = np.max(np.abs(fm["arm.x"][grid] - nc["arm.x"][grid + shift]), axis=1)
+    d_nc = np.max(np.abs(fm["arm.x"][grid] - nc["arm.x"][grid]), axis=1)
     print(f"max |FMU loop - continuous loop| arm.x at communication points: {np.max(d_nc):.3e} m "
-          f"(the sampled-data effect of h)")
+          f"(the sampled-data effect of h, largest at t = {fm.t[grid][np.argmax(d_nc)]:.3g} s)")
+    print("peak wall force: " + ", ".join(f"{k} {np.max(r['wall.f'][:, 0]):.2f} N" for k, r in runs.items()))
     exact = " (exactly 0)" if not np.any(d_ns) else ""
     ax2.semilogy(fm.t, np.maximum(d_ns, floor), color="tab:orange", label=f"FMU vs native sampled{exact}")
-    ax2.semilogy(fm.t[grid + shift], np.maximum(d_nc, floor), color="tab:gray",
+    ax2.semilogy(fm.t[grid], np.maximum(d_nc, floor), color="tab:gray",
                  label="FMU vs native continuous (at communication points)")
     ax2.axhline(1e-6, color="tab:red", ls=":", label="required agreement 1e-6 m")
     contact = fm.t[fm["wall.f"][:, 0] > 0]

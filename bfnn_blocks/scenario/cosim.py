@@ -3,26 +3,24 @@ r"""The paper's closed loop (Section IV) around a co-simulation arm, and its nat
 :func:`cosim_diagram` closes the controller of :func:`~bfnn_blocks.diagram.paper_diagram`
 (trajectory (33), impedance reference (5), BLF virtual control (15)-(20), control law
 (21), wall (32), estimators (10)-(14), (22), (26)) around the arm FMU exported by
-``bfnn export-fmu arm`` and imported as a :class:`fmu.FMUBlock` with communication step
+``bfnn export-fmu arm`` and imported with :func:`fmu.load_fmu` as a co-simulation block with communication step
 ``h``. :func:`native_sampled_diagram` is the same loop with the native
 :class:`~bfnn_blocks.arm.TwoLinkArm` driven through the same one-step coupling, by
 :class:`OneStepArm`.
 
-The one-step coupling of a co-simulation block (see
-:class:`fmu.importer.cs.CoSimulationFMUBlock`), with ``t_k = k h``:
+The coupling of a co-simulation block (see :class:`fmu.importer.cs.CoSimulationFMUBlock`),
+with ``t_k = k h``, as FMPy, OMSimulator and libcosim run it:
 
 * at ``t_k`` the arm reads its inputs ``tau_x(t_k)``, ``f_e(t_k)`` (the values the
-  controller and the wall show at ``t_k``, before any update at ``t_k``) and holds them
-  over ``[t_k, t_{k+1})`` while it integrates (1) with RK4 at its internal step;
-* its outputs then show the state reached at the end of the step, ``y(t_{k+1})``, on
-  the whole interval ``[t_k, t_{k+1})``: the controller's continuous states (impedance
-  reference, estimator weights) integrate with that value held, and its outputs at
-  ``t_{k+1}`` use ``y(t_{k+1})``.
+  controller and the wall show at ``t_k``) and holds them over ``[t_k, t_{k+1})`` while it
+  integrates (1) with RK4 at its internal step;
+* its outputs show the state of the communication point, ``y(t_k)``, on ``[t_k, t_{k+1})``
+  (the controller's continuous states integrate with that value held) and switch to
+  ``y(t_{k+1})`` at ``t_{k+1}``, where the controller computes its next torque from it.
 
-The arm's outputs lead the continuous time by up to one step on ``[t_k, t_{k+1})``. A
-continuous native arm behind :class:`blocks.library.ZeroOrderHold` blocks cannot show a
-value before it has integrated to it (a ZOH on its outputs lags by one step instead), so
-the native twin integrates inside a periodic update, as the FMU's ``doStep`` does.
+A continuous native arm behind :class:`blocks.library.ZeroOrderHold` blocks would show its
+state continuously, so the native twin integrates inside a periodic update, as the FMU's
+``doStep`` does, and shows its outputs with the same timing.
 """
 
 from __future__ import annotations
@@ -52,13 +50,13 @@ _ARM_PORTS_OUT = ("q", "qdot", "x", "xdot")
 class OneStepArm(Block):
     """A native :class:`TwoLinkArm` advanced like a co-simulation FMU: one ``doStep`` per period.
 
-    Discrete state ``z`` = arm state ``[q1, q2, qdot1, qdot2]`` (4,) [rad, rad/s]. A periodic
-    update with period ``step`` h and offset 0 reads the inputs at ``t_k``, integrates the
-    arm's :meth:`~TwoLinkArm.derivatives` with the inputs held, by RK4 with ``internal_step``
-    (whole internal steps, then one short step to land on ``t_{k+1}``, as the exported FMU
-    does), and stores the state at ``t_{k+1}``. Outputs are the arm's output functions of
-    ``z``: on ``[t_k, t_{k+1})`` they show ``y(t_{k+1})``; at ``t_0`` before the first update,
-    ``y(t_0)``. No direct feedthrough.
+    Discrete state ``z`` = ``[x(t_k), x(t_{k+1}), t_{k+1}]`` (9,), with the arm state
+    ``x = [q1, q2, qdot1, qdot2]`` [rad, rad/s]. A periodic update with period ``step`` h and
+    offset 0 reads the inputs at ``t_k``, integrates the arm's :meth:`~TwoLinkArm.derivatives`
+    with the inputs held, by RK4 with ``internal_step`` (whole internal steps, then one short
+    step to land on ``t_{k+1}``, as the exported FMU does), and keeps the state at ``t_{k+1}``.
+    Outputs are the arm's output functions of ``x(t_k)`` on ``[t_k, t_{k+1})``, of
+    ``x(t_{k+1})`` from ``t_{k+1}`` on (the timing of the FMU block). No direct feedthrough.
 
     Parameters
     ----------
@@ -91,7 +89,7 @@ class OneStepArm(Block):
         self.arm = arm
         for spec in arm.parameters.values():
             self.declare_parameter(spec.name, spec.default, check=spec.check, doc=spec.doc)
-        self.declare_discrete_state(4, initial=self._initial_state)
+        self.declare_discrete_state(9, initial=self._initial_state)
         for port in arm.input_ports.values():
             self.declare_input(port.name, port.shape, default=port.default)
         for port in arm.output_ports.values():
@@ -100,26 +98,31 @@ class OneStepArm(Block):
 
     @staticmethod
     def _initial_state(p: dict[str, np.ndarray]) -> np.ndarray:
-        return np.concatenate([p["q0"], p["qdot0"]]).astype(float)
+        x0 = np.concatenate([p["q0"], p["qdot0"]]).astype(float)
+        return np.concatenate([x0, x0, [0.0]])
 
     def check_parameters(self, p: dict[str, np.ndarray]) -> None:
         """The arm's own checks (no start at a kinematic singularity)."""
         self.arm.check_parameters(p)
 
     def _output(self, calc: Any, ctx: LocalContext) -> Any:
-        return calc(LocalContext(self.arm.name, ctx.xp, ctx.t, x=ctx.z, p=ctx.p))
+        z = ctx.z
+        x = z[4:8] if ctx.t >= z[8] - 1e-9 * self.step else z[:4]
+        return calc(LocalContext(self.arm.name, ctx.xp, ctx.t, x=x, p=ctx.p))
 
     def _rhs(self, t: float, x: np.ndarray, u: dict, p: dict) -> np.ndarray:
         return np.asarray(self.arm.derivatives(LocalContext(self.arm.name, blocks.backend.NUMPY, t, x=x, u=u, p=p)),
                           dtype=float)
 
     def _update(self, ctx: LocalContext) -> np.ndarray:
-        """RK4 over ``[t_k, t_{k+1}]`` with ``u(t_k)`` held; the new state ``x(t_{k+1})``."""
+        """RK4 over ``[t_k, t_{k+1}]`` with ``u(t_k)`` held; the new state ``[x(t_k), x(t_{k+1}), t_{k+1}]``."""
         t = float(ctx.t)
         h = self.step
-        span = (round(t / h) + 1) * h - t  # the step size simulate_fmu and FMUBlock give doStep
+        t_next = (round(t / h) + 1) * h
+        span = t_next - t  # the step size simulate_fmu and FMUBlock give doStep
         u = {k: np.array(v, dtype=float) for k, v in ctx.u.items()}
-        x = np.array(ctx.z, dtype=float)
+        x = np.array(ctx.z[4:8], dtype=float)
+        x_k = x.copy()
         hi = self.internal_step
         n = math.floor(span / hi + 1e-9)
         last = span - n * hi
@@ -131,7 +134,7 @@ class OneStepArm(Block):
             k3 = self._rhs(ti + 0.5 * dt, x + 0.5 * dt * k2, u, ctx.p)
             k4 = self._rhs(ti + dt, x + dt * k3, u, ctx.p)
             x = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        return x
+        return np.concatenate([x_k, x, [t_next]])
 
 
 def _positive_time(block: Block, what: str, value: Any) -> float:

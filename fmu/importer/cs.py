@@ -18,27 +18,32 @@ __all__ = ["CoSimulationFMUBlock"]
 class CoSimulationFMUBlock(FMUBlockBase):
     """A co-simulation FMU stepped by the diagram with communication step ``h``.
 
-    The block is numeric-only (``symbolic = False``) and discrete: its discrete state ``z``
-    holds the FMU's outputs, and a periodic update with period ``h`` and offset 0 advances
-    the FMU. Output ports read ``z`` only, so they have no direct feedthrough and never close
-    an algebraic loop.
+    The block is numeric-only (``symbolic = False``) and discrete: a periodic update with
+    period ``h`` and offset 0 advances the FMU, and its discrete state ``z`` holds the outputs
+    the FMU reported at its last two communication points. Output ports read ``z`` and the
+    time only, so they have no direct feedthrough and never close an algebraic loop.
 
-    Timing (the one-step coupling), with ``t_k = k h``:
+    Timing, with ``t_k = k h``, as FMPy's ``simulate_fmu``, OMSimulator and libcosim report it:
 
-    * at ``t_k`` the update writes the inputs ``u(t_k)`` (the values the connected blocks
-      show at ``t_k``, before any update at ``t_k``), calls ``doStep(t_k, h)`` and stores
-      the outputs the FMU reports at the end of the step, ``y_FMU(t_{k+1})``;
-    * so on ``[t_k, t_{k+1})``, and in every sample recorded at ``t_k`` (samples are taken
-      after the updates), the output port shows ``y_FMU(t_{k+1})``: the value computed
-      from the inputs held constant over the step that starts at ``t_k``;
-    * other blocks' updates at ``t_{k+1}`` and continuous blocks on ``[t_k, t_{k+1})`` read
-      ``y_FMU(t_{k+1})``; before the first update (only at the initial instant ``t_0``,
-      where other blocks compute their outputs and their ``u(t_0)``) the port shows the
-      outputs after initialization, ``y_FMU(t_0)``.
+    * on ``[t_k, t_{k+1})``, and in the sample recorded at ``t_k``, the output port shows
+      ``y_FMU(t_k)``, the outputs the FMU reported at the communication point ``t_k``
+      (after the ``doStep`` that ended there; at ``t_0`` after initialization, read once the
+      inputs ``u(t_0)`` are set, as ``simulate_fmu`` sets them before initializing). So
+      ``result["fmu.y"][k] == simulate_fmu(...)["y"][k]`` on the same grid, and a continuous
+      block downstream sees the FMU's output held, as behind a zero-order hold;
+    * at ``t_k`` the update writes the inputs ``u(t_k)`` (the values the connected blocks show
+      at ``t_k``, before any update at ``t_k``), calls ``doStep(t_k, h)`` and keeps the
+      outputs the FMU reports at the end of the step, ``y_FMU(t_{k+1})``, for the next
+      communication point: the port switches to them at ``t_{k+1}``, before the updates of
+      that instant read it.
 
-    Hence a native block that feeds the FMU from its outputs sees exactly the sequence of a
-    Jacobi master loop such as ``fmpy.simulate_fmu``: ``u(t_k) = C(y_FMU(t_k))``, and
-    ``result["fmu.y"][k] == simulate_fmu(...)["y"][k + 1]`` on the same grid.
+    Hence blocks updated at the communication points (other FMUs, discrete controllers, a
+    native feedback feeding the FMU) see the sequence of a Jacobi master loop:
+    ``u(t_k) = C(y_FMU(t_k))``. The port switches at the instant ``t_{k+1}`` itself, so a
+    fixed-step solver stage evaluated exactly at the end of a step (RK4's last stage) reads
+    the new value there, as it reads any piecewise-constant function of time.
+
+    Discrete state ``z`` (shape ``(2 ny + 1,)``): ``[y_FMU(t_k), y_FMU(t_{k+1}), t_{k+1}]``.
 
     Parameters
     ----------
@@ -74,13 +79,15 @@ class CoSimulationFMUBlock(FMUBlockBase):
                                  f"kind='me') for model exchange.", path=self.archive.path, block=self.name)
         self.step = self._step_size(step)
         ny = self._out_acc.size
-        self.declare_discrete_state((ny,), initial=lambda p: self._initial_values(p))
+        self._ny = ny
+        self.declare_discrete_state((2 * ny + 1,), initial=self._initial_z)
         for g in self.output_groups:
-            self.declare_output(g.name, g.shape, self._make_output(self._out_slices[g.name], g.shape),
-                                feedthrough=())
+            self.declare_output(g.name, g.shape, self._make_output(self._out_slices[g.name], g.shape, ny,
+                                                                   1e-9 * self.step), feedthrough=())
         self.declare_periodic_update(self.step, self._update, offset=0.0)
         self._t_fmu = 0.0
         self._fresh_run = True
+        self._first_step = False
         self._input_names = list(self._in_acc)
 
     def _step_size(self, step: float | None) -> float:
@@ -97,26 +104,39 @@ class CoSimulationFMUBlock(FMUBlockBase):
                                  f"{step!r}", path=self.archive.path, block=self.name, parameter="step")
         return h
 
+    def _initial_z(self, p: Mapping[str, Any]) -> np.ndarray:
+        y0 = self._initial_values(p)
+        return np.concatenate([y0, y0, [0.0]])
+
     @staticmethod
-    def _make_output(sl: slice, shape: tuple[int, ...]):
+    def _make_output(sl: slice, shape: tuple[int, ...], ny: int, tol: float):
+        """Port calc: ``y_FMU(t_k)`` before ``t_{k+1}``, the kept ``y_FMU(t_{k+1})`` from ``t_{k+1}`` on."""
+        nxt = slice(sl.start + ny, sl.stop + ny)
+        last = 2 * ny
         if shape == ():
+            i, j = sl.start, nxt.start
+
             def calc(ctx):
-                return ctx.z[sl.start]
+                z = ctx.z
+                return z[j] if ctx.t >= z[last] - tol else z[i]
         else:
             def calc(ctx):
-                return ctx.z[sl].reshape(shape)
+                z = ctx.z
+                return (z[nxt] if ctx.t >= z[last] - tol else z[sl]).reshape(shape)
         return calc
 
     # ------------------------------------------------------------------ FMU work
     def _after_initialization(self, fmu: Any, t0: float) -> None:
         self._t_fmu = t0
         self._fresh_run = True
+        self._first_step = True
 
     def _read_initial(self) -> np.ndarray:
         return self._guard(self._out_acc.get, self._inst.fmu, what="get outputs", time=0.0)
 
     def _after_restore(self) -> None:
         self._fresh_run = True
+        self._first_step = False
 
     def _clock(self) -> float:
         return float(self._t_fmu)
@@ -125,7 +145,7 @@ class CoSimulationFMUBlock(FMUBlockBase):
         self._t_fmu = float(value)
 
     def _update(self, ctx: Any) -> np.ndarray:
-        """Write u(t_k), doStep(t_k, h), return y_FMU(t_{k+1}) as the new discrete state."""
+        """Write u(t_k), doStep(t_k, h); new state [y_FMU(t_k), y_FMU(t_{k+1}), t_{k+1}]."""
         t = float(ctx.t)
         h = self.step
         k = round(t / h)
@@ -147,6 +167,13 @@ class CoSimulationFMUBlock(FMUBlockBase):
         fmu = inst.fmu
         for name in self._input_names:
             self._guard(self._in_acc[name].set, fmu, ctx.u[name], what=f"set input '{name}'", time=t)
+        ny = self._ny
+        z = np.empty(2 * ny + 1)
+        if self._first_step:  # y(t_0) with u(t_0) applied, as simulate_fmu sets the inputs before initializing
+            self._first_step = False
+            z[:ny] = self._guard(self._out_acc.get, fmu, what="get outputs", time=t)
+        else:
+            z[:ny] = ctx.z[ny:2 * ny]
         res = inst.call("doStep", t, t_next - t, time=t)
         if self.fmi_major == 3 and res is not None and res[1]:
             raise FMUTerminatedError(f"block '{self.name}': '{self.archive.path}' asked to terminate the "
@@ -154,4 +181,6 @@ class CoSimulationFMUBlock(FMUBlockBase):
                                      f"{res[3]:.9g} s); shorten the run.", path=self.archive.path,
                                      block=self.name)
         self._t_fmu = t_next
-        return self._guard(self._out_acc.get, fmu, what="get outputs", time=t_next)
+        z[ny:2 * ny] = self._guard(self._out_acc.get, fmu, what="get outputs", time=t_next)
+        z[2 * ny] = t_next
+        return z

@@ -75,19 +75,19 @@ def test_comparison_resolves_model_and_coupling_differences(arm_fmus, native_tru
     n = len(res.t)
     err_mass = np.max(np.abs(res["arm.x"] - native_true_5ms["arm.x"][:n]))
     cont = _run(paper_diagram(model="true"), 3.0)
-    # the sampled arm shows x(t_{k+1}) from t_k on: compare with the continuous loop at t_{k+1}
-    k = np.arange(0, len(cont.t) - 5, 5)
-    err_cont = np.max(np.abs(cont["arm.x"][k + 5] - native_true_5ms["arm.x"][k]))
+    # at the communication points (the sampled arm shows x(t_k) there)
+    k = np.arange(0, len(cont.t), 5)
+    err_cont = np.max(np.abs(cont["arm.x"][k] - native_true_5ms["arm.x"][k]))
     print(f"m2 + 1 %: {err_mass:.1e} m after 1 s; continuous loop vs sampled (h = 5 ms) at communication "
           f"points: {err_cont:.1e} m")
     assert err_mass > 1e-5
     assert 1e-5 < err_cont < 1e-2
 
 
-def test_one_step_arm_is_the_native_arm_one_step_ahead():
+def test_one_step_arm_is_the_native_arm_behind_a_hold():
     """Open loop: OneStepArm samples its input itself at t_k (like the FMU block), the continuous
-    TwoLinkArm gets it through a ZeroOrderHold; OneStepArm's output recorded at t_k (after its update)
-    is the continuous arm's at t_{k+1}."""
+    TwoLinkArm gets it through a ZeroOrderHold; OneStepArm's output recorded at t_k is the continuous
+    arm's at t_k, and between communication points it holds that value."""
     h = 0.005
 
     def tau(t):
@@ -108,9 +108,11 @@ def test_one_step_arm_is_the_native_arm_one_step_ahead():
         outs[kind] = blocks.simulate(b.build(), 0.5, solver="rk4", dt=DT, record=["arm.x", "arm.qdot"])
     cont, step = outs["continuous"], outs["one_step"]
     k = np.flatnonzero(np.isclose(np.round(cont.t / h) * h, cont.t, atol=1e-12, rtol=0))
-    lead = max(np.max(np.abs(step[p][k[:-1]] - cont[p][k[1:]])) for p in ("arm.x", "arm.qdot"))
-    print(f"OneStepArm at t_k vs continuous arm at t_(k+1): {lead:.1e}")
-    assert lead <= 1e-12
+    diff = max(np.max(np.abs(step[p][k] - cont[p][k])) for p in ("arm.x", "arm.qdot"))
+    print(f"OneStepArm vs continuous arm at t_k: {diff:.1e}")
+    assert diff <= 1e-12
+    held = np.searchsorted(k, np.arange(len(step.t)), side="right") - 1  # the last t_k at or before t
+    assert np.array_equal(step["arm.x"], step["arm.x"][k[held]])
     assert np.ptp(cont["arm.x"][:, 0]) > 0.05
 
 

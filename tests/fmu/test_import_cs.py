@@ -11,6 +11,7 @@ import pytest
 from fmpy import simulate_fmu
 
 import blocks
+import fmu
 from blocks import library as L
 
 from _import_models import fmus  # noqa: F401  (session fixture)
@@ -33,7 +34,7 @@ def _fmpy_input(ts, fn, names):
 
 @pytest.mark.parametrize("key", ["arm2", "arm3"])
 def test_exported_arm_matches_simulate_fmu(fmus, key):
-    """Our FMI 2/3 exported arm, driven by a torque profile: block == simulate_fmu to 1e-12 (one-step shift)."""
+    """Our FMI 2/3 exported arm, driven by a torque profile: block == simulate_fmu to 1e-12 at every point."""
     arm = FMUBlock(fmus[key], name="arm")
     assert isinstance(arm, CoSimulationFMUBlock) and arm.step == 0.01
     assert arm.input_ports["tau"].shape == (2,)
@@ -49,9 +50,9 @@ def test_exported_arm_matches_simulate_fmu(fmus, key):
     ref = simulate_fmu(fmus[key], stop_time=1.0, output_interval=0.01, start_values={"m1": 1.5, "l2": 0.45},
                        input=_fmpy_input(ts, _torque, ["tau[0]", "tau[1]"]))
     assert len(ref) == 101 and res.t.shape == (101,)
-    # the sample at t_k shows y_FMU(t_{k+1}) (see CoSimulationFMUBlock)
+    # time-aligned: the sample at t_k shows y_FMU(t_k), as simulate_fmu reports it
     for ours, theirs in (("arm.tip_x", "tip.x"), ("arm.tip_y", "tip.y"), ("arm.power", "power")):
-        assert np.max(np.abs(res[ours][:-1] - ref[theirs][1:])) <= 1e-12
+        assert np.max(np.abs(res[ours] - ref[theirs])) <= 1e-12
     # the parameter reached the FMU: the default parameters give a different trajectory
     ref0 = simulate_fmu(fmus[key], stop_time=1.0, output_interval=0.01,
                         input=_fmpy_input(ts, _torque, ["tau[0]", "tau[1]"]))
@@ -70,10 +71,10 @@ def test_pythonfmu_matches_simulate_fmu_and_exact_solution(fmus):
     ts = np.arange(21) * 0.1
     ref = simulate_fmu(fmus["pylag"], stop_time=2.0, output_interval=0.1, input=_fmpy_input(ts, u, ["u"]),
                        start_values={"a": 1.5})
-    assert np.max(np.abs(res["lag.y"][:-1] - ref["y"][1:])) <= 1e-12
+    assert np.max(np.abs(res["lag.y"] - ref["y"])) <= 1e-12
     a, bb, h = 1.5, 3.0, 0.1
-    x, exact = 0.5, []
-    for k in range(21):
+    x, exact = 0.5, [0.5]
+    for k in range(20):
         x = np.exp(-a * h) * x + (1 - np.exp(-a * h)) * bb / a * u(k * h)
         exact.append(x)
     assert np.max(np.abs(res["lag.y"] - np.array(exact))) <= 1e-12
@@ -98,11 +99,12 @@ def test_closed_loop_with_native_controller_is_the_jacobi_recursion(fmus):
     res = blocks.simulate(d, 3.0, dt=0.05, record=["plant.y", "K.y"])
     a, bb, h, K = 2.0, 3.0, 0.05, 0.8
     y, ys = 0.5, [0.5]
-    for _ in range(61):  # the update at t_final = 3 s also steps
+    for _ in range(60):
         y = np.exp(-a * h) * y + (1 - np.exp(-a * h)) * bb / a * K * (1.0 - y)
         ys.append(y)
     ys = np.array(ys)
-    assert np.max(np.abs(res["plant.y"] - ys[1:])) <= 1e-12
+    assert np.max(np.abs(res["plant.y"] - ys)) <= 1e-12
+    assert np.max(np.abs(res["K.y"] - K * (1.0 - ys))) <= 1e-12
     # closed-loop steady state b K / (a + b K) (the recursion converges to it)
     assert abs(res["plant.y"][-1] - bb * K / (a + bb * K)) < 1e-6
 
@@ -117,9 +119,9 @@ def test_cs_output_breaks_loops_but_me_feedthrough_would_not(fmus):
     b.connect("fb.y", "arm.tau")
     d = b.build()
     res = blocks.simulate(d, 0.2, dt=0.01, record=["arm.power", "fb.y"])
-    # the feedback the FMU received at t_k is computed from the output shown at t_k (before the update)
+    # the feedback the FMU received at t_k is computed from the output shown at t_k, y_FMU(t_k)
     assert np.all(np.isfinite(res["arm.power"]))
-    assert np.allclose(res["fb.y"][1:, 0], -0.1 * res["arm.power"][:-1], rtol=0, atol=1e-15)
+    assert np.allclose(res["fb.y"][:, 0], -0.1 * res["arm.power"], rtol=0, atol=1e-15)
 
 
 def test_reset_reuse_gives_identical_runs(fmus):
@@ -168,7 +170,8 @@ def test_output_selection_and_start_values(fmus):
     d = b.build()
     ctx = d.create_context()
     # initial outputs are read after initialization: with q = (0, -0.2), tip.x = l1 + l2 cos(-0.2)
-    assert abs(ctx.discrete_state("arm")[0] - (0.5 + 0.4 * np.cos(-0.2))) <= 1e-14
+    z0 = ctx.discrete_state("arm")
+    assert z0.shape == (5,) and abs(z0[0] - (0.5 + 0.4 * np.cos(-0.2))) <= 1e-14 and z0[2] == z0[0]
 
 
 def test_fmi3_array_variables_become_shaped_ports_and_parameters(fmus):
@@ -191,11 +194,11 @@ def test_fmi3_array_variables_become_shaped_ports_and_parameters(fmus):
     ref = simulate_fmu(fmus["vec3"], stop_time=1.0, output_interval=0.05, input=inp,
                        start_values={"b": 2.0, "a": a})
     assert res["v.y"].shape == (21, 3)
-    assert np.max(np.abs(res["v.y"][:-1] - ref["y"][1:])) <= 1e-12
+    assert np.max(np.abs(res["v.y"] - ref["y"])) <= 1e-12
     x, h = np.array([0.5, -0.5, 1.0]), 0.05
     for k in range(21):
-        x = np.exp(-a * h) * x + (1 - np.exp(-a * h)) * 2.0 * f(k * h) / a
         assert np.max(np.abs(res["v.y"][k] - x)) <= 1e-13
+        x = np.exp(-a * h) * x + (1 - np.exp(-a * h)) * 2.0 * f(k * h) / a
 
 
 def test_fmi3_state_save_restore_and_logged_error(fmus):
@@ -254,7 +257,7 @@ def test_closed_loop_fmu_equals_native_sampled_data_loop(fmus, key):
     """Controller around the arm FMU == the same controller around the native arm behind a ZOH(h).
 
     Same sampled-data scheme: tau_k = C(tip(t_k)) held on [t_k, t_{k+1}), RK4 at 1 ms inside
-    both plants. The FMU block shows tip(t_{k+1}) at t_k, the native plant tip(t_k).
+    both plants; both show tip(t_k) at t_k.
     """
     def loop(plant, zoh):
         b = blocks.DiagramBuilder(name="loop")
@@ -276,6 +279,28 @@ def test_closed_loop_fmu_equals_native_sampled_data_loop(fmus, key):
                               record=["arm.tip_x", "arm.tip_y"])
     assert res_nat.t.shape == res_fmu.t.shape == (151,)
     for s in ("arm.tip_x", "arm.tip_y"):
-        assert np.max(np.abs(res_fmu[s][:-1] - res_nat[s][1:])) <= 1e-12
+        assert np.max(np.abs(res_fmu[s] - res_nat[s])) <= 1e-12
     # the loop does something: the tip moves by centimetres
     assert np.ptp(res_nat["arm.tip_x"]) > 0.01
+
+
+def test_continuous_block_downstream_sees_the_output_held(fmus):
+    """FMU -> Integrator: between communication points the FMU shows y_FMU(t_k), so with Euler steps
+    of h/4 the integral at t_k is the rectangle sum h (y_0 + ... + y_{k-1}) of simulate_fmu's outputs."""
+    lag = fmu.FMUBlock(fmus["pylag"], name="lag", step=0.1)
+    b = blocks.DiagramBuilder(name="d")
+    b.add(lag)
+    b.add(L.Integrator(shape=(), name="int"))
+    b.connect("lag.y", "int.u")
+    b.export_input("lag.u", name="u")
+    d = b.build()
+    u = lambda t: np.cos(3.0 * t)  # noqa: E731
+    res = blocks.simulate(d, 2.0, solver="euler", dt=0.025, inputs={"u": u}, record=["lag.y", "int.y"])
+    ts = np.arange(21) * 0.1
+    ref = simulate_fmu(fmus["pylag"], stop_time=2.0, output_interval=0.1, input=_fmpy_input(ts, u, ["u"]))
+    on_grid = np.arange(0, len(res.t), 4)
+    assert np.max(np.abs(res["lag.y"][on_grid] - ref["y"])) <= 1e-12
+    rect = np.concatenate([[0.0], 0.1 * np.cumsum(ref["y"][:-1])])
+    assert np.max(np.abs(res["int.y"][on_grid] - rect)) <= 1e-12
+    # and the recorded output is held between the communication points
+    assert np.array_equal(res["lag.y"], np.repeat(ref["y"], 4)[: len(res.t)])
