@@ -141,8 +141,8 @@ class BFNNEstimator(Block):
         self.declare_periodic_update(period, self.grow_nodes)
         if capacity_policy == "error":
             self.declare_event(
-                "capacity", self.capacity_guard, direction=-1,
-                error=f"BFNN '{self.name}' needed a new node but all N_max={lay.N} slots are used; "
+                "capacity", self.capacity_guard, direction=-1, error_type=NodeCapacityError,
+                error=f"BFNN '{self.name}' needed a new node but all N_max = {lay.N} slots are used; "
                       f"raise N_max or Theta, or use capacity_policy='saturate'")
 
     def _initial_weights(self, p: dict[str, np.ndarray]) -> np.ndarray:

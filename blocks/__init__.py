@@ -27,7 +27,7 @@ from .solver_config import SolverConfig
 
 from .symbolic.fusion import fuse, lie_derivative, linearize
 from .sweeps.run import SweepTable, sweep
-from .compiled.kernel import batch_simulate
+from .compiled.run import batch_simulate
 
 
 def __getattr__(name):  # parts that import heavier dependencies load on first use

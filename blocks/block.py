@@ -58,7 +58,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 
 from .checks import finite, nonnegative, positive, positive_definite
-from .errors import DeclarationError, ParameterError, UnknownNameError, suggest
+from .errors import BlocksError, DeclarationError, ParameterError, UnknownNameError, suggest
 from .specs import (ALL, CacheSpec, EventSpec, InputPort, LocalContext, OutputPort, ParameterSpec,
                     PeriodicUpdateSpec, Shape, as_shape)
 
@@ -245,14 +245,25 @@ class Block:
 
     def declare_event(self, name: str, guard: Callable[[LocalContext], Any], direction: int = 0,
                       reset: Callable[[LocalContext], Any] | None = None, terminal: bool = False,
-                      error: str | None = None) -> None:
-        """Declare a zero-crossing event (see :class:`EventSpec`)."""
+                      error: str | None = None, error_type: type | None = None) -> None:
+        """Declare a zero-crossing event (see :class:`EventSpec`).
+
+        ``error`` makes the event terminal and the run's end an error with that text; ``error_type``
+        (a :class:`~blocks.errors.BlocksError` subclass, default
+        :class:`~blocks.errors.TerminalEventError`) is the type raised for it on every path.
+        """
         if direction not in (-1, 0, 1):
             raise DeclarationError(f"block '{self.name}': event '{name}' direction must be -1, 0 or +1",
                                    block=self.name)
+        if error_type is not None and not (isinstance(error_type, type) and issubclass(error_type, BlocksError)):
+            raise DeclarationError(f"block '{self.name}': event '{name}' error_type must be a subclass of "
+                                   f"blocks.errors.BlocksError, got {error_type!r}", block=self.name)
+        if error_type is not None and error is None:
+            raise DeclarationError(f"block '{self.name}': event '{name}' has an error_type but no error message "
+                                   f"(pass error='what went wrong and how to fix it')", block=self.name)
         if error is not None:
             terminal = True
-        self._events.append(EventSpec(name, guard, direction, reset, terminal, error))
+        self._events.append(EventSpec(name, guard, direction, reset, terminal, error, error_type))
 
     # ------------------------------------------------------------------ behaviour
     def derivatives(self, ctx: LocalContext) -> Any:

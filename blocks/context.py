@@ -53,9 +53,10 @@ class Layout:
 
 def layout_of(diagram: Any) -> Layout:
     """Return (and cache) the :class:`Layout` of ``diagram``."""
-    cached = getattr(diagram, "_layout", None)
-    if cached is not None:
-        return cached
+    return diagram.cached("layout", lambda: _layout(diagram))
+
+
+def _layout(diagram: Any) -> Layout:
     flat = diagram.flat
     x_slots, z_slots = {}, {}
     nx = nz = 0
@@ -70,9 +71,7 @@ def layout_of(diagram: Any) -> Layout:
             nz += n
     specs = {path: block.parameters for path, block in flat.leaves.items() if block.parameters}
     shapes = {name: tuple(port.shape) for name, port in diagram.input_ports.items()}
-    lay = Layout(x_slots, z_slots, nx, nz, specs, shapes)
-    diagram._layout = lay
-    return lay
+    return Layout(x_slots, z_slots, nx, nz, specs, shapes)
 
 
 @dataclass

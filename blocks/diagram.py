@@ -9,16 +9,21 @@ names then nest (``robot.wall.f``).
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
-from typing import Any, Sequence, Union
+from typing import Any, Callable, Hashable, Sequence, TypeVar, Union
 
 from .block import Block, InputPort, OutputPort
-from .errors import (DeclarationError, DoubleWiringError, DuplicateNameError, ShapeMismatchError,
+from .errors import (BuilderUsedError, DeclarationError, DoubleWiringError, DuplicateNameError, ShapeMismatchError,
                      UnconnectedInputError, UnknownNameError, WiringError, suggest)
 
 __all__ = ["Diagram", "DiagramBuilder", "Connection"]
 
 PortRef = Union[str, InputPort, OutputPort]
+_T = TypeVar("_T")
+
+# the built diagram each block belongs to, by identity (a copy of a block is a new, free block)
+_OWNER: "weakref.WeakKeyDictionary[Any, str]" = weakref.WeakKeyDictionary()
 
 
 @dataclass(frozen=True)
@@ -65,6 +70,7 @@ class Diagram:
         self.connections = list(connections)
         self.exported_inputs = {k: list(v) for k, v in exported_inputs.items()}
         self.exported_outputs = dict(exported_outputs)
+        self._cache: dict[Hashable, Any] = {}
         self.symbolic = all(getattr(c, "symbolic", True) for c in self.children.values())
         self._inputs = {n: InputPort(self, n, self._child_input(refs[0]).shape)  # type: ignore[arg-type]
                         for n, refs in self.exported_inputs.items()}
@@ -77,13 +83,45 @@ class Diagram:
             port = self._child_output(ref)
             ft = tuple(flat.exported_feedthrough(n))
             self._outputs[n] = OutputPort(self, n, port.shape, None, ft)  # type: ignore[arg-type]
+        self._own_children()
+
+    def _own_children(self) -> None:
+        for child in self.children.values():  # a block belongs to one diagram (DiagramBuilder.add checks it)
+            _OWNER[child] = self.name
+
+    def cached(self, key: Hashable, build: Callable[[], _T]) -> _T:
+        """What the engine derives from this diagram, computed once by ``build()`` and kept here.
+
+        The diagram is immutable, so its layout, fused system and compiled kernels never go stale; this
+        dict is the one place they are kept. It is not pickled (it holds CasADi objects and loaded
+        libraries): an unpickled diagram rebuilds them on first use.
+
+        Parameters
+        ----------
+        key : hashable
+            What is kept (``"layout"``, ``("batch_kernel", method, ...)``).
+        build : callable
+            ``build() -> value``, called only when ``key`` is not kept yet.
+
+        Returns
+        -------
+        object
+            The kept value.
+        """
+        try:
+            return self._cache[key]
+        except KeyError:
+            value = self._cache[key] = build()
+            return value
 
     def __getstate__(self) -> dict:
-        # compiled and symbolic caches hold CasADi objects; they are rebuilt on demand after unpickling
         state = dict(self.__dict__)
-        for key in ("_fused_cache", "_compiled"):
-            state.pop(key, None)
+        state["_cache"] = {}
         return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._own_children()
 
     # -- block-like interface --------------------------------------------------
     @property
@@ -211,6 +249,13 @@ class DiagramBuilder:
         self._exported_outputs: dict[str, tuple[str, str]] = {}
         self._built = False
 
+    def _check_unbuilt(self, what: str) -> None:
+        if self._built:
+            raise BuilderUsedError(
+                f"diagram builder '{self.name}': {what} after build(); a builder makes one diagram and its blocks "
+                f"belong to that diagram. Use a new DiagramBuilder (with new blocks) for another diagram",
+                block=self.name)
+
     def add(self, block: Any) -> Any:
         """Add a block or a built diagram; returns it (so ``k = b.add(L.Gain(...))`` reads well).
 
@@ -218,10 +263,19 @@ class DiagramBuilder:
         ------
         DuplicateNameError
             if a child of that name exists already.
+        BuilderUsedError
+            after :meth:`build`, or if ``block`` already belongs to a built diagram.
         """
+        self._check_unbuilt("add()")
         if not isinstance(block, (Block, Diagram)):
             raise WiringError(f"diagram '{self.name}': add() takes a Block or a Diagram, got {type(block).__name__}",
                               block=self.name)
+        owner = _OWNER.get(block)
+        if owner is not None:
+            raise BuilderUsedError(
+                f"diagram '{self.name}': block '{block.name}' already belongs to the built diagram '{owner}'; two "
+                f"diagrams never share a block object. Create a new {type(block).__name__} (or add a "
+                f"copy.deepcopy of it)", block=block.name)
         if block.name in self._children:
             other = self._children[block.name]
             if other is block:
@@ -242,12 +296,14 @@ class DiagramBuilder:
 
         Fan-out (one output to several inputs) is allowed; an input accepts one wire.
         """
+        self._check_unbuilt("connect()")
         sb, sp = self._ref(src, "output")
         db, dp = self._ref(dst, "input")
         self._connections.append(Connection(sb, sp, db, dp))
 
     def export_input(self, dst: PortRef | Sequence[PortRef], name: str | None = None) -> str:
         """Make child input(s) ``dst`` a diagram input called ``name`` (one diagram input may feed several)."""
+        self._check_unbuilt("export_input()")
         targets = [dst] if isinstance(dst, (str, InputPort)) else list(dst)
         refs = [self._ref(t, "input") for t in targets]
         name = name or refs[0][1]
@@ -259,6 +315,7 @@ class DiagramBuilder:
 
     def export_output(self, src: PortRef, name: str | None = None) -> str:
         """Make child output ``src`` a diagram output called ``name``."""
+        self._check_unbuilt("export_output()")
         ref = self._ref(src, "output")
         name = name or ref[1]
         if name in self._exported_outputs:
@@ -273,10 +330,15 @@ class DiagramBuilder:
         Raises
         ------
         UnknownNameError, ShapeMismatchError, DoubleWiringError, UnconnectedInputError, AlgebraicLoopError
+        BuilderUsedError
+            when called a second time (a builder is single-use, as Drake's).
         """
+        self._check_unbuilt("build()")
         self._validate()
-        return Diagram(self.name, self._children, self._connections, self._exported_inputs,
-                       self._exported_outputs)
+        d = Diagram(self.name, self._children, self._connections, self._exported_inputs,
+                    self._exported_outputs)
+        self._built = True
+        return d
 
     # -- validation ------------------------------------------------------------
     def _ref(self, ref: PortRef, kind: str) -> tuple[str, str]:

@@ -21,6 +21,7 @@ __all__ = [
     "DoubleWiringError",
     "ShapeMismatchError",
     "DuplicateNameError",
+    "BuilderUsedError",
     "AlgebraicLoopError",
     "SymbolicUnsupportedError",
     "SimulationError",
@@ -30,6 +31,7 @@ __all__ = [
     "SolverConfigError",
     "FMUError",
     "suggest",
+    "terminal_event_error",
 ]
 
 
@@ -100,6 +102,10 @@ class DuplicateNameError(WiringError):
     """Two blocks in one diagram share a name."""
 
 
+class BuilderUsedError(WiringError):
+    """A :class:`~blocks.DiagramBuilder` was used after ``build()``, or a block was added to a second diagram."""
+
+
 class AlgebraicLoopError(WiringError):
     """A cycle of direct-feedthrough connections was found on the port graph.
 
@@ -151,6 +157,21 @@ class BlockRuntimeError(SimulationError):
 
 class TerminalEventError(SimulationError):
     """A terminal event declared as an error fired (e.g. a barrier constraint reached)."""
+
+
+def terminal_event_error(spec: Any, message: str, *, time: float, result: Any, block: str) -> BlocksError:
+    """The error a terminal event with ``spec.error`` stands for, as every simulation path raises it.
+
+    ``spec.error_type`` (default :class:`TerminalEventError`) is constructed with ``message`` and
+    ``block``; ``time`` [s] and ``result`` (the run so far) are attached as on any :class:`SimulationError`.
+    """
+    cls = getattr(spec, "error_type", None) or TerminalEventError
+    if issubclass(cls, SimulationError):
+        return cls(message, time=time, result=result, block=block)
+    err = cls(message, block=block)
+    err.time = time  # type: ignore[attr-defined]
+    err.result = result  # type: ignore[attr-defined]
+    return err
 
 
 class FMUError(BlocksError):

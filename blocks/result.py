@@ -69,6 +69,10 @@ class Result:
         Why the run ended early, if it did.
     stats : dict
         Counters (steps, function evaluations, wall time [s]).
+    x : ndarray, shape (n, nx), or None
+        The flat continuous state at every sample (with ``record_states=True``; else None).
+    z : ndarray, shape (n, nz), or None
+        The flat discrete state at every sample (with ``record_states=True``; else None).
     """
 
     t: np.ndarray
@@ -80,6 +84,8 @@ class Result:
     status: str = "ok"
     message: str = ""
     stats: dict[str, Any] = field(default_factory=dict)
+    x: np.ndarray | None = None
+    z: np.ndarray | None = None
 
     def __getitem__(self, name: str) -> np.ndarray:
         if name in ("t", "time"):
@@ -135,19 +141,21 @@ class Result:
         return out
 
     def to_npz(self, path: str | os.PathLike) -> Path:
-        """Write signals, time and metadata to a compressed ``.npz`` (atomically)."""
+        """Write signals, time, recorded states and metadata to a compressed ``.npz`` (atomically)."""
         arrays = {"t": self.t, **{f"signal:{k}": v for k, v in self.signals.items()}}
+        arrays.update({f"state:{k}": v for k, v in (("x", self.x), ("z", self.z)) if v is not None})
         meta = json.dumps(self.metadata())
         return atomic_write(path, lambda fh: np.savez_compressed(fh, __metadata__=np.array(meta), **arrays))
 
     @classmethod
     def from_npz(cls, path: str | os.PathLike) -> "Result":
-        """Read a result written by :meth:`to_npz` (no context)."""
+        """Read a result written by :meth:`to_npz` (no context; states if they were recorded)."""
         with np.load(path) as z:
             meta = json.loads(str(z["__metadata__"]))
             signals = {k[len("signal:"):]: z[k] for k in z.files if k.startswith("signal:")}
+            states = {k: z[f"state:{k}"] if f"state:{k}" in z.files else None for k in ("x", "z")}
             return cls(z["t"], signals, [EventRecord(**e) for e in meta["events"]], meta["params"], meta["solver"],
-                       None, meta["status"], meta["message"], meta.get("stats", {}))
+                       None, meta["status"], meta["message"], meta.get("stats", {}), **states)
 
     def plot(self, names: Sequence[str] | None = None, ax=None, **kwargs):
         """Plot signals against time on one axes (returns it)."""

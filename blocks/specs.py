@@ -104,7 +104,9 @@ class EventSpec:
     ``direction`` (+1 rising, -1 falling, 0 both). ``reset(ctx)`` returns
     ``(x_new, z_new)`` (either may be None: unchanged). ``terminal`` stops the
     run; with ``error`` set, stopping raises :class:`~blocks.errors.TerminalEventError`
-    with that text.
+    with that text, or ``error_type`` (a :class:`~blocks.errors.BlocksError` subclass) when the
+    event stands for a failure with a type of its own: every path (interpreted, fused, batch)
+    then raises that type for it.
     """
 
     name: str
@@ -113,6 +115,7 @@ class EventSpec:
     reset: Callable[["LocalContext"], Any] | None = None
     terminal: bool = False
     error: str | None = None
+    error_type: type | None = None
 
 
 class LocalContext:

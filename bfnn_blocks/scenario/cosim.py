@@ -25,6 +25,7 @@ state continuously, so the native twin integrates inside a periodic update, as t
 
 from __future__ import annotations
 
+import copy
 import functools
 import math
 import os
@@ -152,8 +153,8 @@ def replace_arm(diagram: blocks.Diagram, plant: Any) -> blocks.Diagram:
     """The diagram with its child ``arm`` replaced by ``plant``, every wire kept.
 
     ``plant`` must have the arm's ports (inputs ``tau_x``, ``f_e``; outputs ``q``, ``qdot``,
-    ``x``, ``xdot``) and be named ``arm``. ``diagram`` must not be used afterwards (its other
-    blocks move into the new diagram).
+    ``x``, ``xdot``) and be named ``arm``. The new diagram holds copies of ``diagram``'s other
+    blocks (a block belongs to one diagram), so ``diagram`` stays usable.
     """
     if plant.name != "arm":
         raise ParameterError(f"replace_arm: the plant must be named 'arm', got '{plant.name}'", block=plant.name)
@@ -165,7 +166,7 @@ def replace_arm(diagram: blocks.Diagram, plant: Any) -> blocks.Diagram:
                              f"export the arm with --input cartesian", block=plant.name)
     b = blocks.DiagramBuilder(name=diagram.name)
     for name, child in diagram.children.items():
-        b.add(plant if name == "arm" else child)
+        b.add(plant if name == "arm" else copy.deepcopy(child))
     for c in diagram.connections:
         b.connect(f"{c.src_block}.{c.src}", f"{c.dst_block}.{c.dst}")
     for name, refs in diagram.exported_inputs.items():

@@ -1,21 +1,14 @@
 """The C loops of the batch kernel around CasADi's generated step (one run per iteration, or W runs
-in vector lanes); :mod:`blocks.compiled.kernel` compiles them with the step and calls them through ctypes."""
+in vector lanes); :mod:`blocks.compiled.kernel` compiles them with the step, :mod:`blocks.compiled.run`
+calls them through the table of :mod:`blocks.compiled.abi`."""
+
+from .abi import BATCH
 
 __all__ = ["CROSSED", "DRIVER", "LANE_DRIVER"]
 
-# the entry point both drivers share (blocks.compiled.kernel calls it through ctypes with these arguments);
-# P holds each run's parameter-only values (BatchKernel.constants)
-_SIGNATURE = r"""
-#include <stdlib.h>
-#include <string.h>
-
-CASADI_SYMBOL_EXPORT int bfnn_batch(long long r0, long long r1, long long n_cols,
-    long long nx, long long nz, long long np_, long long nup, long long nrow, long long ng,
-    const double* times, const double* hs, const double* flags, const int* term,
-    const double* X0, const double* Z0, const double* P,
-    double* S, double* XS, double* ZS, double* x_last, double* z_last, double* x_bad,
-    long long* n_done, long long* first_bad) {
-"""
+# the entry point both drivers share, from the one table of blocks.compiled.abi (ctypes calls it by that
+# table too); P holds each run's parameter-only values (BatchKernel.constants). Status 1: out of memory.
+_SIGNATURE = "\n#include <stdlib.h>\n#include <string.h>\n\n" + BATCH.prototype() + " {\n"
 
 CROSSED = r"""
 static int bfnn_crossed(double a, double b, int code) {
@@ -33,6 +26,7 @@ DRIVER = _SIGNATURE + r"""  casadi_int sz_arg, sz_res, sz_iw, sz_w;
   casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw > 1 ? sz_iw : 1));
   casadi_real* w = malloc(sizeof(casadi_real) * (sz_w > 1 ? sz_w : 1));
   double* x = malloc(sizeof(double) * (2 * nx + 2 * nz + 2));
+  if (!arg || !res || !iw || !w || !x) { free(arg); free(res); free(iw); free(w); free(x); return 1; }
   double* xn = x + nx; double* z = xn + nx; double* zn = z + nz;
   for (long long r = r0; r < r1; ++r) {
     memcpy(x, X0 + r * nx, sizeof(double) * nx);
@@ -74,6 +68,7 @@ DRIVER = _SIGNATURE + r"""  casadi_int sz_arg, sz_res, sz_iw, sz_w;
 """
 
 LANE_DRIVER = _SIGNATURE + r"""  double* buf = calloc((size_t)(2 * nx + 2 * nz + np_ + nup + 2 + nrow + 8) * BFNN_W, sizeof(double));
+  if (!buf) return 1;
   double *x = buf, *xn = x + nx * BFNN_W, *z = xn + nx * BFNN_W, *zn = z + nz * BFNN_W;
   double *p = zn + nz * BFNN_W, *fl = p + np_ * BFNN_W, *tt = fl + nup * BFNN_W;
   double *hh = tt + BFNN_W, *out = hh + BFNN_W;

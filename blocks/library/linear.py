@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -50,10 +51,13 @@ class Integrator(Block):
         return ctx.u["u"]
 
 
-def _initial_from(pname: str):
-    def initial(p: dict[str, np.ndarray]) -> np.ndarray:
-        return p[pname]
-    return initial
+def _initial_from(pname: str) -> Any:
+    # a partial of a module-level function, not a closure: diagrams must pickle (process pools)
+    return functools.partial(_parameter_value, pname)
+
+
+def _parameter_value(pname: str, p: dict[str, np.ndarray]) -> np.ndarray:
+    return p[pname]
 
 
 def _stacked_initial(p: dict[str, np.ndarray]) -> np.ndarray:

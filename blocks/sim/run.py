@@ -7,7 +7,7 @@ import time as _time
 
 import numpy as np
 
-from ..errors import (BlockRuntimeError, BlocksError, NonFiniteError, SimulationError, TerminalEventError)
+from ..errors import BlockRuntimeError, BlocksError, NonFiniteError, SimulationError, terminal_event_error
 from .evaluator import Evaluator
 from .recorder import Recorder, resolve_signals
 from ..result import EventRecord, Result
@@ -18,9 +18,10 @@ __all__ = ["Run"]
 class _Stop(Exception):
     """Internal: a terminal event ended the run."""
 
-    def __init__(self, record: EventRecord, error: str | None) -> None:
+    def __init__(self, record: EventRecord, spec) -> None:
         self.record = record
-        self.error = error
+        self.spec = spec
+        self.error = spec.error
 
 
 class _NonFinite(Exception):
@@ -115,7 +116,7 @@ class Run:
         if spec.reset is not None:
             self.ev.apply_reset(k)
         if spec.terminal:
-            raise _Stop(rec, spec.error)
+            raise _Stop(rec, spec)
 
     def check_finite(self, t: float, X: np.ndarray) -> None:
         if not math.isfinite(float(np.add.reduce(X))):
@@ -164,8 +165,8 @@ class Run:
                 self.wall = _time.perf_counter() - started
                 if stop.error is not None:
                     res = self.result("error", stop.error)
-                    raise TerminalEventError(
-                        f"{stop.error} (event '{stop.record.name}' of block '{stop.record.block}' at "
+                    raise terminal_event_error(
+                        stop.spec, f"{stop.error} (event '{stop.record.name}' of block '{stop.record.block}' at "
                         f"t = {stop.record.time:.9g} s)", time=stop.record.time, result=res,
                         block=stop.record.block) from None
                 status, message = "terminated", f"terminal event '{stop.record.block}.{stop.record.name}'"

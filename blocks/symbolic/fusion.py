@@ -16,7 +16,7 @@ parameters, so the numeric and symbolic paths agree element by element.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -29,7 +29,8 @@ from ..flatten import plan_calls
 
 import casadi as ca
 
-__all__ = ["FusedSystem", "fuse", "linearize", "lie_derivative", "to_symbolic", "flatten_symbolic"]
+__all__ = ["FusedSystem", "fuse", "linearize", "lie_derivative", "to_symbolic", "flatten_symbolic", "flat_params",
+           "flat_inputs"]
 
 
 def to_symbolic(flat: Any, shape: tuple[int, ...]) -> Any:
@@ -182,13 +183,15 @@ def fuse(diagram: Any, context: Context | None = None) -> FusedSystem:
                 f"block '{path}' ({type(block).__name__}) is numeric-only and has no symbolic form; the fused, "
                 f"linearization and export paths need every block symbolic (run it with fused=False, or replace "
                 f"it by a symbolic block)", block=path)
-    cached = getattr(diagram, "_fused_cache", None)
     ctx = context if context is not None else diagram.create_context()
-    if cached is not None:
-        fs = cached
-        fs.x0, fs.z0, fs.p0 = ctx.x.copy(), ctx.z.copy(), _flat_params(diagram, ctx)
-        fs.u0 = _flat_inputs(diagram, ctx)
-        return fs
+    # the symbols and expressions are built once per diagram; each call gets its own values
+    fs = diagram.cached("fused", lambda: _fuse(diagram, ctx))
+    return replace(fs, x0=ctx.x.copy(), z0=ctx.z.copy(), u0=flat_inputs(diagram, ctx),
+                   p0=flat_params(diagram, ctx))
+
+
+def _fuse(diagram: Any, ctx: Context) -> FusedSystem:
+    flat = diagram.flat
     lay = layout_of(diagram)
     t = ca.SX.sym("t")
     x = ca.SX.sym("x", lay.nx)
@@ -301,7 +304,7 @@ def fuse(diagram: Any, context: Context | None = None) -> FusedSystem:
         k += e.numel()
     fs = FusedSystem(diagram, t, x, z, u, p, xdot, signals, outputs, updates, guards, state_names,
                      discrete_names, input_names, output_names, param_names, param_slices, sig_slices,
-                     ctx.x.copy(), ctx.z.copy(), _flat_inputs(diagram, ctx), _flat_params(diagram, ctx))
+                     ctx.x.copy(), ctx.z.copy(), flat_inputs(diagram, ctx), flat_params(diagram, ctx))
     args = fs.args
     names = ["t", "x", "z", "u", "p"]
     fs.f = ca.Function("f", args, [xdot], names, ["xdot"])
@@ -309,17 +312,42 @@ def fuse(diagram: Any, context: Context | None = None) -> FusedSystem:
     fs.g = ca.Function("g", args, [y], names, ["y"])
     allsig = ca.vertcat(*signals.values()) if signals else ca.SX(0, 1)
     fs.h = ca.Function("h", args, [allsig], names, ["signals"])
-    diagram._fused_cache = fs
     return fs
 
 
-def _flat_params(diagram: Any, ctx: Context) -> np.ndarray:
+def flat_params(diagram: Any, ctx: Context) -> np.ndarray:
+    """The parameter values of ``ctx`` as the fused vector ``p`` (layout order, each row-major).
+
+    Parameters
+    ----------
+    diagram : Diagram
+        The diagram ``ctx`` belongs to.
+    ctx : Context
+        Its parameter values.
+
+    Returns
+    -------
+    ndarray, shape (np,)
+    """
     lay = layout_of(diagram)
     vals = [np.asarray(ctx.params[b][n], dtype=float).ravel() for b, specs in lay.param_specs.items() for n in specs]
     return np.concatenate(vals) if vals else np.zeros(0)
 
 
-def _flat_inputs(diagram: Any, ctx: Context) -> np.ndarray:
+def flat_inputs(diagram: Any, ctx: Context) -> np.ndarray:
+    """The constant top-level input values of ``ctx`` as the fused vector ``u`` (0 for an unset input).
+
+    Parameters
+    ----------
+    diagram : Diagram
+        The diagram ``ctx`` belongs to.
+    ctx : Context
+        Its input values.
+
+    Returns
+    -------
+    ndarray, shape (nu,)
+    """
     lay = layout_of(diagram)
     vals = []
     for name, shape in lay.input_shapes.items():
@@ -365,7 +393,7 @@ def linearize(diagram: Any, context: Context | None = None, *, x0: Any = None, u
         raise DeclarationError(f"x0 must have {fs.x.numel()} elements ({fs.state_names}), got {x.size}")
     if isinstance(u0, dict):
         ctx.inputs.update(u0)
-        u = _flat_inputs(diagram, ctx)
+        u = flat_inputs(diagram, ctx)
     else:
         u = fs.u0 if u0 is None else np.asarray(u0, dtype=float).ravel()
     if outputs is None:
@@ -432,18 +460,18 @@ class LieDerivative:
 
     def along(self, result: Any) -> tuple[np.ndarray, np.ndarray]:
         """V(t_k) and Vdot(t_k) at every sample of ``result`` (needs ``record_states=True``)."""
-        if not hasattr(result, "x"):
+        if result.x is None:
             raise DeclarationError("the result has no states: simulate with record_states=True")
         fs = self.fused
         n = len(result.t)
         F = self.function().map(n)
-        p = np.array([float(v) for v in _flat_params_from_dict(fs, result.params)])
+        p = np.array([float(v) for v in _params_from_dict(fs, result.params)])
         V, Vd = F(result.t.reshape(1, -1), result.x.T, result.z.T, np.tile(fs.u0.reshape(-1, 1), (1, n)),
                   np.tile(p.reshape(-1, 1), (1, n)))
         return np.array(V).ravel(), np.array(Vd).ravel()
 
 
-def _flat_params_from_dict(fs: FusedSystem, params: dict[str, Any]) -> np.ndarray:
+def _params_from_dict(fs: FusedSystem, params: dict[str, Any]) -> np.ndarray:
     vals = []
     for path, sl in fs.param_slices.items():
         vals.append(np.asarray(params[path], dtype=float).ravel())

@@ -143,7 +143,7 @@ def evaluate_along(fs: Any, result: Any, exprs: Mapping[str, Any],
     dict of str to ndarray
         Each expression as ``(n_samples, numel)`` (``(n_samples,)`` for a scalar).
     """
-    if getattr(result, "x", None) is None:
+    if result.x is None:
         raise SimulationError("the result has no recorded states: simulate with record_states=True")
     n = len(result.t)
     params = []

@@ -111,18 +111,25 @@ def test_exact_linearization_contains_the_target_impedance_poles():
     assert sys.nstates == 8
 
 
-def test_capacity_overflow_in_a_run_is_a_typed_error_on_both_paths():
-    """Est_C needs its third node at t = 0.298 s; with N_max = 2 the run stops, never silently."""
-    from blocks.errors import TerminalEventError
+def test_capacity_overflow_in_a_run_is_one_typed_error_on_every_path():
+    """Est_C needs its third node at t = 0.298 s; with N_max = 2 the run stops, never silently, and the
+    interpreted, fused and batch paths raise the same type with the same attributes."""
     from bfnn_blocks import NodeCapacityError
     d = paper_diagram(N_max=2)
     with pytest.raises(NodeCapacityError) as err:
         blocks.simulate(d, 0.5, solver="rk4", dt=1e-3, record=["est_C.nodes"])
+    assert type(err.value) is NodeCapacityError
     assert err.value.block == "est_C" and err.value.time == pytest.approx(0.298)
-    assert err.value.result.status == "error"
-    with pytest.raises(TerminalEventError) as err:
+    errors = [err.value]
+    with pytest.raises(NodeCapacityError) as err:
         blocks.simulate(d, 0.5, solver="rk4", dt=1e-3, record=["est_C.nodes"], fused=True)
-    assert "all N_max=2 slots are used" in str(err.value) and abs(err.value.time - 0.298) <= 1e-3
+    errors.append(err.value)
+    (batch,) = blocks.batch_simulate(d, [{}], 0.5, dt=1e-3, record=["est_C.nodes"], simd=False)
+    errors.append(batch)
+    for e in errors:
+        assert type(e) is NodeCapacityError and e.block == "est_C" and e.parameter == "N_max"
+        assert "all N_max = 2 slots are used" in str(e) and abs(e.time - 0.298) <= 1e-3
+        assert e.result.status == "error" and e.result["est_C.nodes"][-1] == 2
     res = blocks.simulate(paper_diagram(N_max=2, capacity_policy="saturate"), 0.5, solver="rk4", dt=1e-3,
                           record=["est_C.nodes", "est_C.saturated"])
     assert res["est_C.nodes"][-1] == 2 and res["est_C.saturated"][-1] == 1.0

@@ -1,0 +1,310 @@
+"""Running the compiled kernel: a batch of parameter sets, or one run from a context (the fused path).
+
+:func:`batch_simulate` runs the kernel of :func:`blocks.compiled.kernel.batch_kernel` for a batch of
+parameter sets: runs are split into blocks, one kernel call each, evaluated in parallel on threads
+(the call releases the GIL); buffers are numpy arrays passed through :func:`blocks.compiled.abi.call`.
+:func:`run_context` runs it once from a context, which is what ``blocks.simulate(..., fused=True)``
+does. Both assemble each run's :class:`~blocks.Result` the same way.
+
+Semantics: a run whose state becomes non-finite ends at its last finite sample with a
+:class:`NonFiniteError`; a terminal event ends it at the first sample after the crossing, with
+the error its event declares (:func:`blocks.errors.terminal_event_error`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time as _time
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, Sequence
+
+import numpy as np
+
+from . import abi
+from ..context import Context, layout_of
+from ..errors import BlocksError, NonFiniteError, SolverConfigError, SymbolicUnsupportedError, terminal_event_error
+from .kernel import BatchKernel, batch_kernel
+from ..result import EventRecord, Result
+from ..solver_config import SolverConfig
+
+__all__ = ["batch_simulate", "run_context"]
+
+
+def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final: float, *, solver: str = "rk4",
+                   dt: float | None = None, record: Sequence[str] | None = None, record_states: bool = False,
+                   inputs: dict[str, Any] | None = None, threads: int | None = None,
+                   runs_per_call: int = 8, simd: bool = True, progress: Any = False) -> list[Result | BlocksError]:
+    """Simulate ``diagram`` once per parameter set through one compiled kernel.
+
+    Parameters
+    ----------
+    diagram : Diagram
+        A diagram whose blocks are all symbolic-capable.
+    params_list : sequence of dict
+        Parameter overrides per run (``{"wall.k_w": 500.0}``), as ``params`` of :func:`blocks.simulate`.
+    t_final : float
+        End time [s] (every run starts at t = 0 from its default context).
+    solver : {"rk4", "euler"}
+        Fixed-step method.
+    dt : float, optional
+        Step [s] (default 1e-3).
+    record : list of str, optional
+        Output ports to keep; default every output (memory: runs x samples x rows x 8 bytes).
+    record_states : bool
+        Also keep ``result.x`` and ``result.z``.
+    inputs : dict, optional
+        Constant values of top-level diagram inputs.
+    threads : int, optional
+        Threads evaluating blocks of runs (default: the CPU count).
+    runs_per_call : int
+        Runs per call of the kernel (progress granularity; rounded up to the SIMD lanes).
+    simd : bool
+        Evaluate runs in SIMD lanes where the CPU allows (see :func:`batch_kernel`); False gives the
+        scalar kernel, bit-identical to ``blocks.simulate(..., fused=True)``.
+    progress : bool or progress bar
+        Show a progress bar over runs (tqdm), or advance this one (any object with ``update(n)``).
+
+    Returns
+    -------
+    list of Result or BlocksError
+        One entry per parameter set, in order: the result (as ``blocks.simulate(..., fused=True)``
+        would return it; its signals are views into one shared buffer), or the error that run
+        raised (:class:`ParameterError`, :class:`NonFiniteError`, :class:`TerminalEventError`,
+        with ``.result`` holding the samples up to the stop where the run started).
+    """
+    cfg = SolverConfig(solver=solver, dt=dt, fused=True)
+    t_final = float(t_final)
+    if not (t_final >= 0.0 and math.isfinite(t_final)):
+        raise SolverConfigError(f"t_final must be a finite time >= 0 s, got {t_final}", parameter="t_final")
+    if inputs:
+        bad = [k for k, v in inputs.items() if callable(v)]
+        if bad:
+            raise SymbolicUnsupportedError(f"diagram input '{bad[0]}' is a function of time; the batch path takes "
+                                           f"constant inputs (use a source block inside the diagram)", port=bad[0])
+    started = _time.perf_counter()
+    kernel = batch_kernel(diagram, cfg.solver, record, simd)
+    runs_per_call = max(1, -(-runs_per_call // kernel.lanes) * kernel.lanes)
+    fs = kernel.fs
+    out: list[Result | BlocksError | None] = [None] * len(params_list)
+    ctxs: list[Context] = []
+    index: list[int] = []
+    for i, params in enumerate(params_list):
+        try:
+            ctx = Context.default(diagram)
+            for path, value in (params or {}).items():
+                ctx.set_parameter(path, value)
+            if params:
+                ctx.check_parameters()
+            if inputs:
+                ctx.inputs.update({k: np.asarray(v, dtype=float) for k, v in inputs.items()})
+        except BlocksError as e:
+            out[i] = e
+            continue
+        ctxs.append(ctx)
+        index.append(i)
+    times, hs, flags = _grid(fs, t_final, cfg.dt)
+    n_cols = len(times)
+    n = len(ctxs)
+    nx, nz = fs.x.numel(), fs.z.numel()
+    nup, ng, nrow = len(fs.updates), len(fs.guards), kernel.n_rows
+    X0 = np.array([c.x for c in ctxs], dtype=float).reshape(n, nx)
+    Z0 = np.array([c.z for c in ctxs], dtype=float).reshape(n, nz)
+    P = kernel.run_constants(diagram, ctxs)  # the compiled step takes these in place of u and p
+    S = np.empty((n, n_cols, nrow))
+    XS = np.empty((n, n_cols, nx)) if record_states else None
+    ZS = np.empty((n, n_cols, nz)) if record_states else None
+    x_last, z_last, x_bad = np.empty((n, nx)), np.empty((n, nz)), np.empty((n, nx))
+    n_done, first_bad = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+    term = _terminal_codes(fs)
+    flags_c = np.ascontiguousarray(flags.T) if nup else np.zeros(1)  # one column of flags per sample
+    args = dict(n_cols=n_cols, nx=nx, nz=nz, np_=P.shape[1], nup=nup, nrow=nrow, ng=ng, times=times, hs=hs,
+                flags=flags_c, term=term, X0=X0, Z0=Z0, P=P, S=S, XS=XS, ZS=ZS, x_last=x_last, z_last=z_last,
+                x_bad=x_bad, n_done=n_done, first_bad=first_bad)
+
+    def call(r0: int, r1: int) -> int:
+        abi.call(kernel.fn, abi.BATCH, r0=r0, r1=r1, **args)
+        return r1 - r0
+
+    t_run = _time.perf_counter()
+    blocks_of_runs = [(a, min(a + runs_per_call, n)) for a in range(0, n, max(1, runs_per_call))]
+    bar, own_bar = None, False
+    if hasattr(progress, "update"):
+        bar = progress
+    elif progress:
+        from tqdm.auto import tqdm
+        bar, own_bar = tqdm(total=n, unit="run"), True
+    workers = max(1, min(threads or os.cpu_count() or 1, len(blocks_of_runs) or 1))
+    with ThreadPoolExecutor(workers) as pool:
+        for done in pool.map(lambda ab: call(*ab), blocks_of_runs):
+            if bar is not None:
+                bar.update(done)
+    if own_bar:
+        bar.close()
+    del args
+    run_s = _time.perf_counter() - t_run
+    info = {"compile_s": kernel.compile_s, "cached": kernel.cached, "run_s": run_s, "batch_runs": n,
+            "lanes": kernel.lanes,
+            "setup_s": t_run - started}
+    for j, i in enumerate(index):
+        out[i] = _assemble(kernel, cfg, ctxs[j], times, flags, S[j], None if XS is None else XS[j],
+                           None if ZS is None else ZS[j], x_last[j], z_last[j], x_bad[j], int(n_done[j]),
+                           int(first_bad[j]),
+                           info, started)
+    return out  # type: ignore[return-value]
+
+
+def _grid(fs: Any, t_final: float, h: float, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Sample times from ``t0``, step lengths (0 after the last sample) and update flags, on the step grid."""
+    n_steps = int(math.floor((t_final - t0) / h + 1e-9))
+    rest = (t_final - t0) - n_steps * h
+    times = t0 + h * np.arange(n_steps + 1)
+    hs = np.full(n_steps, h)
+    if rest > 1e-12 * max(1.0, abs(t_final)):
+        times = np.append(times, t_final)
+        hs = np.append(hs, rest)
+    hs = np.append(hs, 0.0)
+    flags = np.zeros((len(fs.updates), len(times)))
+    for k, (period, offset, path, _) in enumerate(fs.updates):
+        m = (times - offset) / period
+        flags[k] = (np.abs(m - np.round(m)) * period <= 1e-9 * max(1.0, h)) & (m >= -1e-9)
+        hits = offset + period * np.arange(0, int((t_final - offset) / period) + 1)
+        hits = hits[hits >= t0 - 1e-12]
+        if not np.all(np.abs((hits - t0) / h - np.round((hits - t0) / h)) <= 1e-6):
+            raise SymbolicUnsupportedError(f"the compiled paths need update periods on the step grid; block "
+                                           f"'{path}' samples every {period} s with dt = {h} s", block=path)
+    return times, hs, flags
+
+
+def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float, cfg: SolverConfig, *,
+                record_states: bool = False, progress: bool = False) -> Result | BlocksError:
+    """One run of the scalar kernel from ``ctx`` (its time, state and parameters): the fused path.
+
+    A context whose ``updates_done_at`` is its time (a continued run) does not apply the updates of
+    its start instant again. With ``progress`` the grid is run in about 200 calls, each continuing
+    from the last (the updates of a call's first instant were applied by the call before), with the
+    same arithmetic as one call.
+
+    Returns
+    -------
+    Result or BlocksError
+        As an entry of :func:`batch_simulate`.
+    """
+    if kernel.lanes != 1:
+        raise ValueError("run_context needs the scalar kernel (batch_kernel(..., simd=False))")
+    started = _time.perf_counter()
+    fs = kernel.fs
+    t0 = float(ctx.t)
+    times, hs, flags = _grid(fs, float(t_final), cfg.dt, t0)
+    nx, nz, nup, ng, nrow = fs.x.numel(), fs.z.numel(), len(fs.updates), len(fs.guards), kernel.n_rows
+    if nup and abs(ctx.updates_done_at - t0) <= 1e-12 * max(1.0, abs(t0)):
+        flags[:, 0] = 0.0
+    n_cols = len(times)
+    P = kernel.run_constants(diagram, [ctx])
+    S = np.empty((n_cols, nrow))
+    XS = np.empty((n_cols, nx)) if record_states else None
+    ZS = np.empty((n_cols, nz)) if record_states else None
+    x0 = np.array(ctx.x, dtype=float).ravel()
+    z0 = np.array(ctx.z, dtype=float).ravel()
+    x_last, z_last, x_bad = np.empty(nx), np.empty(nz), np.empty(nx)
+    n_done, first_bad = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)
+    term = _terminal_codes(fs)
+    flags_c = np.ascontiguousarray(flags.T) if nup else np.zeros((n_cols, 1))
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=n_cols - 1, unit="step")
+    edges = np.unique(np.linspace(0, n_cols - 1, min(200, n_cols - 1) + 1 if bar is not None else 2).round()
+                      .astype(int)) if n_cols > 1 else np.array([0, 0])
+    t_run = _time.perf_counter()
+    n, bad = 0, -1
+    for a, b in zip(edges[:-1], edges[1:]):
+        fl = flags_c[a:b + 1]
+        if a > 0 and nup:  # the previous call applied the updates of this call's first instant
+            fl = fl.copy()
+            fl[0] = 0.0
+        abi.call(kernel.fn, abi.BATCH, r0=0, r1=1, n_cols=b - a + 1, nx=nx, nz=nz, np_=P.shape[1], nup=nup,
+                 nrow=nrow, ng=ng, times=times[a:], hs=hs[a:], flags=fl, term=term, X0=x0, Z0=z0, P=P, S=S[a:],
+                 XS=None if XS is None else XS[a:], ZS=None if ZS is None else ZS[a:], x_last=x_last,
+                 z_last=z_last, x_bad=x_bad, n_done=n_done, first_bad=first_bad)
+        n = a + int(n_done[0])
+        if first_bad[0] >= 0:
+            bad = a + int(first_bad[0])
+            break
+        if n < b + 1 or (b > a and _terminal_crossed(kernel, S[b - 1], S[b], term)):
+            break  # a terminal event: the call stopped at it, or at its last instant
+        x0, z0 = x_last.copy(), z_last.copy()
+        if bar is not None:
+            bar.update(int(b - a))
+    if bar is not None:
+        bar.close()
+    info = {"compile_s": kernel.compile_s, "cached": kernel.cached, "run_s": _time.perf_counter() - t_run,
+            "setup_s": t_run - started}
+    return _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, n, bad, info, started,
+                     engine="fused")
+
+
+def _terminal_codes(fs: Any) -> np.ndarray:
+    """Per guard, what the C driver stops on: 0 never (a witness), else direction + 2 (1 falling, 2 either, 3 rising)."""
+    return np.array([(ev.direction + 2) if ev.terminal else 0 for _, ev, _ in fs.guards] or [0], dtype=np.intc)
+
+
+def _terminal_crossed(kernel: BatchKernel, before: np.ndarray, after: np.ndarray, term: np.ndarray) -> bool:
+    """Whether a terminal guard crossed between two sample columns (the C driver's rule)."""
+    ng = len(kernel.fs.guards)
+    for g in range(ng):
+        if term[g]:
+            a, b = before[kernel.n_rows - ng + g], after[kernel.n_rows - ng + g]
+            rise, fall = a < 0 <= b and a != b, a > 0 >= b and a != b
+            if (rise, rise or fall, fall)[3 - int(term[g])]:
+                return True
+    return False
+
+
+def _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, n, first_bad, info, started,
+              engine="batch"):
+    """One run's Result from its sample columns; ``engine`` ("batch", "fused") names the caller."""
+    fs = kernel.fs
+    t = times[:n]
+    G = S[:n, kernel.n_rows - len(fs.guards):]
+    events: list[EventRecord] = []
+    stop_ev = None
+    for k, (path, ev, _) in enumerate(fs.guards):
+        a, b = G[:-1, k], G[1:, k]
+        for i in np.flatnonzero(((a < 0) & (b >= 0) & (a != b)) | ((a > 0) & (b <= 0) & (a != b))):
+            d = 1 if b[i] > a[i] else -1
+            if ev.direction not in (0, d):
+                continue
+            te = t[i] + (t[i + 1] - t[i]) * a[i] / (a[i] - b[i])
+            events.append(EventRecord(float(te), path, ev.name, d))
+            if ev.terminal and i + 1 == n - 1 and first_bad < 0 and stop_ev is None:
+                stop_ev = (events[-1], ev)
+    events.sort(key=lambda e: e.time)
+    if stop_ev is not None:
+        events = [e for e in events if e.time <= stop_ev[0].time]
+    signals = {name: S[:n, sl].reshape((n,) + shape) for name, (sl, shape) in kernel.signals.items()}
+    ctx = ctx.copy()
+    ctx.t = float(t[-1])
+    ctx.x[:] = x_last
+    ctx.z[:] = z_last
+    stats = {"steps": int(n - 1), "wall_time_s": _time.perf_counter() - started, "path": engine, **info}
+    solver = dict(cfg.to_dict(), batch=True) if engine == "batch" else cfg.to_dict()
+    res = Result(t.copy(), signals, events, ctx.parameter_dict(), solver, ctx, "ok", "", stats,
+                 None if XS is None else XS[:n], None if ZS is None else ZS[:n])
+    if len(fs.updates) and np.any(flags[:, n - 1] > 0.5):
+        res.context.updates_done_at = float(t[-1])
+    if first_bad >= 0:
+        block = layout_of(ctx.diagram).nonfinite_block(x_bad)
+        res.status, res.message = "error", "non-finite state"
+        return NonFiniteError(f"non-finite state in block '{block}' at t = {times[first_bad]:.9g} s ({engine} path); "
+                              f"the result up to the last finite state is attached as err.result",
+                              time=float(times[first_bad]), result=res, block=block)
+    if stop_ev is not None:
+        rec, spec = stop_ev
+        if spec.error:
+            res.status, res.message = "error", spec.error
+            return terminal_event_error(spec, f"{spec.error} (event '{rec.name}' of block '{rec.block}' at "
+                                        f"t = {rec.time:.9g} s, {engine} path)", time=rec.time, result=res,
+                                        block=rec.block)
+        res.status, res.message = "terminated", f"terminal event '{rec.block}.{rec.name}'"
+    return res
