@@ -58,7 +58,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 
 from .checks import finite, nonnegative, positive, positive_definite
-from .errors import BlocksError, DeclarationError, ParameterError, UnknownNameError, suggest
+from .errors import BlocksError, DeclarationError, ParameterError, UnknownNameError, plain, suggest
 from .specs import (ALL, CacheSpec, EventSpec, InputPort, LocalContext, OutputPort, ParameterSpec,
                     PeriodicUpdateSpec, Shape, as_shape)
 
@@ -352,12 +352,12 @@ class Block:
         spec = self._params[name]
         arr = self._coerce(value, spec.shape, f"parameter '{name}'", error=ParameterError, parameter=name)
         if not np.all(np.isfinite(arr)):
-            raise ParameterError(f"block '{self.name}': parameter '{name}' must be finite, got {value!r}",
+            raise ParameterError(f"block '{self.name}': parameter '{name}' must be finite, got {plain(value)}",
                                  block=self.name, parameter=name)
         if spec.check is not None:
             msg = spec.check(arr)
             if msg:
-                raise ParameterError(f"block '{self.name}': parameter '{name}' {msg}, got {value!r}",
+                raise ParameterError(f"block '{self.name}': parameter '{name}' {msg}, got {plain(value)}",
                                      block=self.name, parameter=name)
         return arr
 
@@ -384,7 +384,7 @@ class Block:
         try:
             arr = np.array(value, dtype=float)
         except (TypeError, ValueError):
-            raise error(f"block '{self.name}': {what} must be numeric, got {value!r}",
+            raise error(f"block '{self.name}': {what} must be numeric, got {plain(value)}",
                         block=self.name, parameter=parameter) from None
         if arr.shape != tuple(shape):
             if arr.ndim == 0:

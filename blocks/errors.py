@@ -30,8 +30,11 @@ __all__ = [
     "TerminalEventError",
     "SolverConfigError",
     "FMUError",
+    "OutputFileError",
+    "ResultFileError",
     "suggest",
     "terminal_event_error",
+    "plain",
 ]
 
 
@@ -43,6 +46,34 @@ def suggest(name: str, candidates: Iterable[str]) -> str:
     if len(matches) == 1:
         return f" Did you mean '{matches[0]}'?"
     return " Did you mean one of " + ", ".join(f"'{m}'" for m in matches) + "?"
+
+
+def plain(value: Any) -> str:
+    """A value as a person writes it in a message: ``-5.0``, ``[1.0, 2.0]``, never ``array(-5.)``.
+
+    Parameters
+    ----------
+    value : any
+        A number, array or any other object (non-numeric values keep their ``repr``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> plain(np.array(-5.0)), plain(np.float64(2.5)), plain(np.array([1, 2]))
+    ('-5.0', '2.5', '[1, 2]')
+    """
+    import numpy as np
+    try:
+        arr = np.asarray(value)
+    except Exception:  # noqa: BLE001 - an object numpy cannot take is shown as itself
+        return repr(value)
+    if arr.dtype.kind not in "biuf":
+        return repr(value)
+    if arr.ndim == 0:
+        return repr(arr.item())
+    if arr.size > 12:
+        return np.array2string(arr, separator=", ", threshold=12, edgeitems=3).replace("\n", "")
+    return repr(arr.tolist())
 
 
 class BlocksError(Exception):
@@ -176,3 +207,37 @@ def terminal_event_error(spec: Any, message: str, *, time: float, result: Any, b
 
 class FMUError(BlocksError):
     """Base class of errors about FMU files and FMU calls (used by ``fmu``)."""
+
+
+class OutputFileError(BlocksError, OSError):
+    """A result file or folder cannot be written (a folder where a file is asked, a read-only or full disk).
+
+    Attributes
+    ----------
+    path : str
+        The file or folder that could not be written.
+    errno : int or None
+        The operating system's error number, when there is one.
+    """
+
+    def __init__(self, message: str, *, path: str, errno: int | None = None) -> None:
+        BlocksError.__init__(self, message)
+        self.path = self.filename = path
+        self.errno = errno
+
+    def __str__(self) -> str:
+        return self.message
+
+
+class ResultFileError(BlocksError, ValueError):
+    """A file read as a saved result is not one (not an ``.npz`` of :meth:`blocks.Result.to_npz`).
+
+    Attributes
+    ----------
+    path : str
+        The file that was read.
+    """
+
+    def __init__(self, message: str, *, path: str) -> None:
+        super().__init__(message)
+        self.path = path

@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
-from .errors import UnknownNameError, suggest
+from .errors import ResultFileError, UnknownNameError, suggest
+from .files import atomic_write
 
 __all__ = ["Result", "EventRecord", "atomic_write"]
 
@@ -27,22 +28,6 @@ class EventRecord:
 
     def to_dict(self) -> dict[str, Any]:
         return {"time": self.time, "block": self.block, "name": self.name, "direction": self.direction}
-
-
-def atomic_write(path: str | os.PathLike, write) -> Path:
-    """Write a file through a temporary in the same folder, then rename (never a half-written result)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
 
 
 @dataclass
@@ -129,7 +114,13 @@ class Result:
         return names, np.hstack(cols) if cols else np.zeros((0, 0))
 
     def to_csv(self, path: str | os.PathLike) -> Path:
-        """Write all signals as CSV (atomically); the metadata goes to ``<path>.json`` beside it."""
+        """Write all signals as CSV (atomically); the metadata goes to ``<path>.json`` beside it.
+
+        Raises
+        ------
+        OutputFileError
+            ``path`` is a folder, or the file cannot be written (see :func:`blocks.files.atomic_write`).
+        """
         names, data = self.columns()
 
         def write(fh):
@@ -149,13 +140,40 @@ class Result:
 
     @classmethod
     def from_npz(cls, path: str | os.PathLike) -> "Result":
-        """Read a result written by :meth:`to_npz` (no context; states if they were recorded)."""
-        with np.load(path) as z:
-            meta = json.loads(str(z["__metadata__"]))
-            signals = {k[len("signal:"):]: z[k] for k in z.files if k.startswith("signal:")}
-            states = {k: z[f"state:{k}"] if f"state:{k}" in z.files else None for k in ("x", "z")}
-            return cls(z["t"], signals, [EventRecord(**e) for e in meta["events"]], meta["params"], meta["solver"],
-                       None, meta["status"], meta["message"], meta.get("stats", {}), **states)
+        """Read a result written by :meth:`to_npz` (no context; states if they were recorded).
+
+        Raises
+        ------
+        ResultFileError
+            ``path`` does not exist, is a folder, or is not an ``.npz`` written by :meth:`to_npz`.
+        """
+        p = os.fspath(path)
+        if not os.path.exists(p):
+            raise ResultFileError(f"cannot read a result from '{p}': the file does not exist; check the path.",
+                                  path=p)
+        if os.path.isdir(p):
+            raise ResultFileError(f"cannot read a result from '{p}': it is a folder; give the .npz file written "
+                                  f"by Result.to_npz.", path=p)
+        try:
+            if not zipfile.is_zipfile(p):  # numpy would try to unpickle it, and say so
+                raise ResultFileError(f"'{p}' is not a result saved by Result.to_npz: an .npz file is a zip "
+                                      f"archive, and this one is not (damaged, or another kind of file).", path=p)
+            z = np.load(p, allow_pickle=False)
+            with z:
+                if "__metadata__" not in z.files or "t" not in z.files:
+                    raise ResultFileError(f"'{p}' is an .npz archive but not a result saved by Result.to_npz (it "
+                                          f"has no 't' and '__metadata__' arrays).", path=p)
+                meta = json.loads(str(z["__metadata__"]))
+                signals = {k[len("signal:"):]: z[k] for k in z.files if k.startswith("signal:")}
+                states = {k: z[f"state:{k}"] if f"state:{k}" in z.files else None for k in ("x", "z")}
+                return cls(z["t"], signals, [EventRecord(**e) for e in meta["events"]], meta["params"],
+                           meta["solver"], None, meta["status"], meta["message"], meta.get("stats", {}), **states)
+        except ResultFileError:
+            raise
+        except (zipfile.BadZipFile, EOFError, ValueError, KeyError, TypeError, OSError) as exc:
+            raise ResultFileError(f"'{p}' is not a result saved by Result.to_npz, or it is damaged "
+                                  f"({type(exc).__name__}: {exc}); save it again with Result.to_npz.",
+                                  path=p) from None
 
     def plot(self, names: Sequence[str] | None = None, ax=None, **kwargs):
         """Plot signals against time on one axes (returns it)."""

@@ -15,7 +15,8 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
+
+from blocks.files import atomic_write, ensure_folder
 
 from ..stability.report import GAIN_SETS, run_stability_checks
 
@@ -51,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
     if args.points < 1:
         print(f"bfnn check: --points must be >= 1, got {args.points}", file=sys.stderr)
         return 2
+    out = ensure_folder(args.out)  # before the checks: a bad folder is reported at once
     custom = {g: tuple(getattr(args, g)) for g in ("K1", "Kp", "Kr") if getattr(args, g) is not None}
     sets = {"custom": {**GAIN_SETS["paper"], **custom}} if custom else None
     models = (args.model,) if args.model else ("true", "bfnn")
@@ -62,8 +64,9 @@ def run(args: argparse.Namespace) -> int:
     report = run_stability_checks(gain_sets=sets, models=models, sign=args.sign, t_final=args.t_final, dt=args.dt,
                                   n_points=args.points, seed=args.seed, progress=progress)
     print(report.format())
-    path = report.write_json(Path(args.out) / "stability.json")
-    md = Path(args.out) / "stability_summary.md"
-    md.write_text(report.markdown_summary() + "\n")
+    path = report.write_json(out / "stability.json")
+    md = out / "stability_summary.md"
+    text = report.markdown_summary() + "\n"
+    atomic_write(md, lambda fh: fh.write(text.encode()))
     print(f"wrote {path} and {md} ({time.perf_counter() - t0:.1f} s)")
     return report.exit_code

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import tempfile
 from pathlib import Path
 
 import blocks
+from blocks.errors import OutputFileError
+from blocks.files import atomic_write, ensure_folder
 
 from ..arm import TwoLinkArm
 
@@ -33,10 +36,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fmu import export_fmu
+    """Export the arm to ``args.out`` (written atomically: a complete FMU or none); returns 0."""
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    path = export_fmu(arm_diagram(args.input), out, fmi_version=args.fmi, step=args.step, method=args.method,
-                      description="Two-link arm of 'Broad Fuzzy Neural Control Using Impedance Learning', Table I")
-    print(f"wrote {path} (FMI {args.fmi}.0 co-simulation, internal step {args.step} s, {args.method})")
+    if out.is_dir():
+        raise OutputFileError(f"cannot write the FMU to '{out}': it is a folder; give a file name such as "
+                              f"'{out / 'arm.fmu'}'.", path=str(out))
+    ensure_folder(out.parent, "folder of the FMU")  # before the compile: a bad path is reported at once
+    from fmu import export_fmu
+    with tempfile.TemporaryDirectory(prefix="bfnn-fmu-") as tmp:
+        built = export_fmu(arm_diagram(args.input), Path(tmp) / out.name, fmi_version=args.fmi, step=args.step,
+                           method=args.method, description="Two-link arm of 'Broad Fuzzy Neural Control Using "
+                           "Impedance Learning', Table I")
+        atomic_write(out, lambda fh: fh.write(built.read_bytes()))
+    print(f"wrote {out} (FMI {args.fmi}.0 co-simulation, internal step {args.step} s, {args.method})")
     return 0

@@ -20,6 +20,9 @@ from typing import Any, Callable
 import numpy as np
 
 from blocks.errors import ParameterError
+from blocks.files import atomic_write, ensure_folder
+
+from .main import positive_int
 
 __all__ = ["add_arguments", "run", "parse_values", "paper_factory", "paper_sweep_metrics", "PAPER_RECORD"]
 
@@ -111,7 +114,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--executor", choices=("auto", "batch", "serial", "processes", "dask"), default="auto",
                    help="where runs go; auto: dask with --scheduler, processes with --workers, else batch "
                         "(one compiled kernel for all runs)")
-    p.add_argument("--workers", type=int, default=None,
+    p.add_argument("--workers", type=positive_int, default=None,
                    help="local worker processes (threads for the batch path); default: CPU count")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="a running Dask scheduler; its workers need bfnn-cosim installed")
@@ -200,8 +203,7 @@ def run(args: argparse.Namespace) -> int:
         sim["record"] = record
     if args.fused and executor != "batch":
         sim["fused"] = True
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_folder(args.out)
     n = int(np.prod([len(v) for v in grid.values()]))
     label = executor if isinstance(executor, str) else "serial" if executor is None else "dask"
     print(f"bfnn sweep: {n} runs of {args.t_final:g} s on {label}")
@@ -224,7 +226,7 @@ def run(args: argparse.Namespace) -> int:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         fig = table.plot(x, names, group=group)
-        fig.savefig(out / "sweep.png", dpi=120)
+        atomic_write(out / "sweep.png", lambda fh: fig.savefig(fh, format="png", dpi=120))
         plt.close(fig)
     print(f"{len(table.ok)} ok, {len(table.failed)} failed, {wall:.2f} s; table {out / 'sweep.csv'}"
           + (f", plot {out / 'sweep.png'}" if table.ok and names else ""))

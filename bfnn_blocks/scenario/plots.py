@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from blocks.files import atomic_write
+
 from ..arm_model import TABLE_I
 from .run import NODES, contact_phases, joint_torques
 
@@ -19,9 +21,7 @@ def _shade_contact(ax, t, touching) -> None:
 
 
 def _save(fig, path: Path) -> None:
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=120)
-    tmp.replace(path)  # never a half-written figure
+    atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=120))  # never a half-written figure
 
 
 def paper_figures(res: Any, params: dict[str, Any], out: Path) -> list[Path]:

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 import blocks
-from blocks.result import atomic_write
+from blocks.files import atomic_write, ensure_folder
 
 from ..arm_model import TABLE_I, arm_terms
 from ..diagram import PAPER_DEFAULTS, paper_diagram
@@ -125,7 +125,8 @@ def run_paper(out: str | Path, *, t_final: float = 20.0, solver: str = "rk4", dt
     Parameters
     ----------
     out : path
-        Output folder (created).
+        Output folder (created). Every file is written atomically (:func:`blocks.files.atomic_write`):
+        an interrupted run leaves complete files or none.
     t_final : float
         Simulated time [s].
     solver, dt : str, float
@@ -140,8 +141,7 @@ def run_paper(out: str | Path, *, t_final: float = 20.0, solver: str = "rk4", dt
     dict
         The metrics written to ``metrics.json``.
     """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_folder(out)  # before the run: a bad folder is reported at once, not after 20 s
     params = {**PAPER_DEFAULTS, **overrides}
     d = paper_diagram(**overrides)
     record = RECORD + (NODES if params["model"] == "bfnn" else [])

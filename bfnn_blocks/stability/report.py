@@ -32,6 +32,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from blocks.context import layout_of
+from blocks.files import atomic_write
 from blocks.errors import ParameterError, suggest
 
 from ..diagram import PAPER_DEFAULTS, paper_diagram
@@ -116,12 +117,15 @@ class StabilityReport:
                 "cases": [c.to_dict() for c in self.cases]}
 
     def write_json(self, path: str | Path) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(path.suffix + ".tmp")
-        tmp.write_text(json.dumps(self.to_dict(), indent=1, default=_default))
-        tmp.replace(path)
-        return path
+        """Write :meth:`to_dict` as JSON to ``path``, atomically (:func:`blocks.files.atomic_write`).
+
+        Parameters
+        ----------
+        path : str or Path
+            The ``.json`` file (its folder is created).
+        """
+        text = json.dumps(self.to_dict(), indent=1, default=_default)
+        return atomic_write(path, lambda fh: fh.write(text.encode()))
 
     def markdown_summary(self) -> str:
         """A short Markdown table per gain set and mode: the paper's vs the corrected constants and claims."""

@@ -19,7 +19,8 @@ from typing import Any
 
 import casadi as ca
 
-from ..errors import BlocksError
+from ..errors import BlocksError, OutputFileError
+from ..files import atomic_write
 
 _log = logging.getLogger("blocks")
 
@@ -30,12 +31,32 @@ __all__ = ["NEUTRAL_FLAGS", "cache_dir", "generate_c", "compile_source", "compil
 NEUTRAL_FLAGS = ("-fno-math-errno", "-fno-semantic-interposition")
 
 
+_private_cache: list[Path] = []  # the fallback of this process, made once
+
+
 def cache_dir() -> Path:
-    """Folder of compiled functions: ``$BFNN_CACHE`` or ``~/.cache/bfnn-cosim``."""
+    """Folder of compiled functions: ``$BFNN_CACHE`` or ``~/.cache/bfnn-cosim``.
+
+    If that folder cannot be created or written (a read-only file system, no permission), a private
+    temporary folder of this process is used instead, with a one-line warning on the ``blocks`` logger;
+    it is removed when the process exits.
+    """
     root = os.environ.get("BFNN_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "bfnn-cosim")
     p = Path(root)
-    p.mkdir(parents=True, exist_ok=True)
-    return p
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        reason = None if os.access(p, os.W_OK | os.X_OK) else "not writable"
+    except OSError as e:
+        reason = e.strerror or str(e)
+    if reason is None:
+        return p
+    if not _private_cache:
+        import atexit
+        _private_cache.append(Path(tempfile.mkdtemp(prefix="bfnn-cache-")))
+        atexit.register(shutil.rmtree, _private_cache[0], True)
+        _log.warning("compile cache %s cannot be used (%s); compiling into a private temporary cache for this "
+                     "process (set BFNN_CACHE to a writable folder to keep compiled code)", p, reason)
+    return _private_cache[0]
 
 
 def optimisation_flags(n_instructions: int) -> tuple[str, ...]:
@@ -99,9 +120,11 @@ def compile_source(source: str, flags: tuple[str, ...], libs: tuple[str, ...] = 
                               capture_output=True, text=True)
         if proc.returncode != 0:
             raise BlocksError(f"compiling {stem} failed ({cc}):\n{proc.stderr[-4000:]}")
-        tmp_lib = lib.with_suffix(f".{os.getpid()}.tmp")
-        shutil.copyfile(out, tmp_lib)
-        os.replace(tmp_lib, lib)  # atomic: a concurrent process never loads a half-written library
+        try:  # atomic, and no temporary left on a full disk: a concurrent process never loads a partial library
+            atomic_write(lib, lambda fh: fh.write(out.read_bytes()))
+        except OutputFileError as e:
+            raise BlocksError(f"the compiled {what or stem} cannot be stored in the cache: {e} (or set BFNN_CACHE "
+                              f"to another folder)") from None
     _log.info("compiled %s in %.1f s", what or stem, _time.perf_counter() - t0)
     return str(lib), _time.perf_counter() - t0, False
 

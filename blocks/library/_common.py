@@ -12,7 +12,7 @@ import numpy as np
 
 from ..backend import is_symbolic
 from ..block import Block, as_shape
-from ..errors import DeclarationError, ParameterError, suggest
+from ..errors import DeclarationError, ParameterError, plain, suggest
 
 try:
     import casadi as ca
@@ -62,7 +62,7 @@ def numeric(block: Block, name: str, value: Any) -> np.ndarray:
         raise ParameterError(f"{type(block).__name__} '{block.name}': {name} must be numeric, got {value!r}",
                              block=block.name, parameter=name) from None
     if not np.all(np.isfinite(arr)):
-        raise ParameterError(f"{type(block).__name__} '{block.name}': {name} must be finite, got {value!r}",
+        raise ParameterError(f"{type(block).__name__} '{block.name}': {name} must be finite, got {plain(value)}",
                              block=block.name, parameter=name)
     return arr
 

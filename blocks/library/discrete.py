@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..block import Block, LocalContext
-from ..errors import ParameterError
+from ..errors import ParameterError, plain
 from ._common import broadcast_values, reject_unknown
 
 __all__ = ["ZeroOrderHold"]
@@ -78,6 +78,6 @@ def _time(block: Block, what: str, value: Any, strict: bool) -> float:
                              f"got {value!r}", block=block.name, parameter=what) from None
     if not np.isfinite(v) or v < 0 or (strict and v == 0):
         raise ParameterError(f"{type(block).__name__} '{block.name}': {what} must be "
-                             f"{'> 0' if strict else '>= 0'} and finite [s], got {value!r}",
+                             f"{'> 0' if strict else '>= 0'} and finite [s], got {plain(value)}",
                              block=block.name, parameter=what)
     return v

@@ -13,7 +13,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..errors import ParameterError
-from ..result import atomic_write
+from ..files import atomic_write
 
 __all__ = ["SweepTable", "STATUS_COLUMNS"]
 

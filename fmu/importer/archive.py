@@ -103,6 +103,9 @@ def open_archive(path: str | os.PathLike, *, validate: bool = True) -> FMUArchiv
         whether it includes sources, and how to compile them).
     """
     p = str(Path(path).resolve())
+    if os.path.isdir(p):
+        raise NotAnFMUError(f"'{p}' is a folder; expected an .fmu file (a zip archive). If it is an unzipped FMU, "
+                            f"zip its contents (modelDescription.xml at the root) into a .fmu file.", path=p)
     if not os.path.isfile(p):
         raise NotAnFMUError(f"FMU file '{p}' does not exist; check the path.", path=p)
     if not zipfile.is_zipfile(p):
