@@ -35,6 +35,14 @@ __all__ = [
     "suggest",
     "terminal_event_error",
     "plain",
+    "UnknownKeywordError",
+    "ArgumentTypeError",
+    "BlockNotInitializedError",
+    "ZenoError",
+    "RunLimitError",
+    "SolverFailureError",
+    "SimulationInterrupted",
+    "StiffnessWarning",
 ]
 
 
@@ -225,6 +233,88 @@ class OutputFileError(BlocksError, OSError):
         self.path = self.filename = path
         self.errno = errno
 
+
+class UnknownKeywordError(BlocksError, TypeError):
+    """A function got a keyword argument it does not take (a ``TypeError`` too, as Python's own).
+
+    Attributes
+    ----------
+    keyword : str
+        The keyword as given.
+    """
+
+    def __init__(self, message: str, *, keyword: str) -> None:
+        super().__init__(message, parameter=keyword)
+        self.keyword = keyword
+
+
+class ArgumentTypeError(BlocksError, TypeError):
+    """An argument is of the wrong kind (e.g. a ``DiagramBuilder`` where a built ``Diagram`` belongs)."""
+
+
+class BlockNotInitializedError(DeclarationError, AttributeError):
+    """A ``Block`` subclass used its declarations without calling ``super().__init__()`` first."""
+
+
+class ZenoError(SimulationError):
+    """Events accumulate (Zeno behaviour) or a crossing could not be resolved within one step."""
+
+
+class RunLimitError(SimulationError):
+    """A run reached ``max_steps`` or ``max_wall_time`` before ``t_final``.
+
+    Attributes
+    ----------
+    limit : str
+        ``"max_steps"`` or ``"max_wall_time"``.
+    eigenvalue : complex or None
+        The Jacobian eigenvalue of largest modulus where the run stopped [1/s]; its
+        block is ``block``.
+    """
+
+    def __init__(self, message: str, *, limit: str, eigenvalue: complex | None = None, **kwargs: Any) -> None:
+        super().__init__(message, parameter=limit, **kwargs)
+        self.limit = limit
+        self.eigenvalue = eigenvalue
+
+
+class SolverFailureError(SimulationError):
+    """An adaptive solver gave up (its step size collapsed).
+
+    Attributes
+    ----------
+    eigenvalue : complex or None
+        The Jacobian eigenvalue of largest modulus where it gave up [1/s]; its block is ``block``.
+    """
+
+    def __init__(self, message: str, *, eigenvalue: complex | None = None, **kwargs: Any) -> None:
+        super().__init__(message, **kwargs)
+        self.eigenvalue = eigenvalue
+
+
+class SimulationInterrupted(KeyboardInterrupt):
+    """Ctrl-C (SIGINT) stopped a run; ``result`` holds what was computed until then.
+
+    It derives from :class:`KeyboardInterrupt`, not :class:`BlocksError`, on purpose: code that
+    catches ``Exception`` (a sweep that records failed runs as rows, say) must still stop.
+
+    Attributes
+    ----------
+    message : str
+        What was interrupted and when.
+    time : float
+        Simulation time reached [s].
+    result : blocks.Result
+        The run so far (``status == "interrupted"``).
+    """
+
+    def __init__(self, message: str, *, time: float, result: Any) -> None:
+        super().__init__(message)
+        self.message = message
+        self.time = time
+        self.result = result
+        self.block = None
+
     def __str__(self) -> str:
         return self.message
 
@@ -241,3 +331,7 @@ class ResultFileError(BlocksError, ValueError):
     def __init__(self, message: str, *, path: str) -> None:
         super().__init__(message)
         self.path = path
+
+
+class StiffnessWarning(UserWarning):
+    """An explicit solver is taking steps far below the run's scale because a block is stiff."""

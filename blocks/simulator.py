@@ -19,22 +19,41 @@ Semantics
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+import functools
+import inspect
+import math
+from typing import Any, Callable, Sequence
 
 from .context import Context
-from .errors import SolverConfigError
+from .errors import ArgumentTypeError, SolverConfigError, UnknownKeywordError, suggest
 from .result import Result
 from .solver_config import SolverConfig
 
 __all__ = ["simulate"]
 
 
+def _reject_unknown_keywords(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Turn Python's bare "unexpected keyword" TypeError into one that names the closest keyword."""
+    known = [name for name, p in inspect.signature(fn).parameters.items() if p.kind is p.KEYWORD_ONLY]
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        for key in kwargs:
+            if key not in known:
+                raise UnknownKeywordError(f"{fn.__name__}() has no keyword '{key}'" + suggest(key, known)
+                                          + f" (keywords: {', '.join(known)})", keyword=key)
+        return fn(*args, **kwargs)
+    return wrapper
+
+
+@_reject_unknown_keywords
 def simulate(diagram: Any, t_final: float, *, solver: str = "rk4", dt: float | None = None,
-             rtol: float = 1e-6, atol: float = 1e-9, max_step: float = float("inf"),
+             rtol: float | None = None, atol: float | None = None, max_step: float | None = None,
              record: Sequence[str] | None = None, record_dt: float | None = None,
              record_states: bool = False, context: Context | None = None,
              params: dict[str, Any] | None = None, inputs: dict[str, Any] | None = None,
              fused: bool = False, event_tol: float = 1e-12, progress: bool = False,
+             max_steps: int | None = None, max_wall_time: float | None = None,
              config: SolverConfig | None = None) -> Result:
     """Simulate ``diagram`` from the context's time to ``t_final``.
 
@@ -47,14 +66,16 @@ def simulate(diagram: Any, t_final: float, *, solver: str = "rk4", dt: float | N
     solver : {"rk4", "euler", "rk45", "dop853", "radau", "bdf", "lsoda"}
         Integration method (see :class:`SolverConfig`).
     dt : float, optional
-        Fixed step [s] (fixed-step solvers; default 1e-3).
-    rtol, atol, max_step : float
-        Adaptive-solver controls.
+        Fixed step [s] of ``rk4``/``euler`` (default 1e-3). Rejected with an adaptive solver.
+    rtol, atol, max_step : float, optional
+        Adaptive-solver controls (defaults 1e-6, 1e-9, unbounded [s]). Rejected with a
+        fixed-step solver, which would ignore them.
     record : list of str, optional
         Output port paths to keep (``"plant.y"``); default: every output.
         Only recorded signals cost memory.
     record_dt : float, optional
-        Sample interval of the recording [s].
+        Sample interval of the recording [s]. A long run recorded at every step can
+        need more memory than the machine has: ``record_dt`` or ``record=`` bound it.
     record_states : bool
         Also keep the flat state vectors (``result.x``, ``result.z``).
     context : Context, optional
@@ -69,7 +90,11 @@ def simulate(diagram: Any, t_final: float, *, solver: str = "rk4", dt: float | N
     event_tol : float
         Event location tolerance [s].
     progress : bool
-        Show a progress bar (tqdm).
+        Show a progress bar (tqdm) with the simulated time and the steps taken.
+    max_steps : int, optional
+        Stop with :class:`~blocks.errors.RunLimitError` after this many steps.
+    max_wall_time : float, optional
+        Stop with :class:`~blocks.errors.RunLimitError` after this much wall-clock time [s].
     config : SolverConfig, optional
         A complete configuration; overrides the solver keywords above.
 
@@ -80,11 +105,24 @@ def simulate(diagram: Any, t_final: float, *, solver: str = "rk4", dt: float | N
 
     Raises
     ------
-    NonFiniteError, BlockRuntimeError, TerminalEventError
+    NonFiniteError, BlockRuntimeError, TerminalEventError, ZenoError, RunLimitError, SolverFailureError
         with ``.result`` holding what was computed.
+    SimulationInterrupted
+        on Ctrl-C (a ``KeyboardInterrupt``), with ``.result`` holding the run so far.
+    UnknownKeywordError
+        for a keyword ``simulate`` does not take, naming the closest one.
     """
+    from .diagram import Diagram, DiagramBuilder
+    if not isinstance(diagram, Diagram):
+        if isinstance(diagram, DiagramBuilder):
+            raise ArgumentTypeError("simulate() needs a built Diagram, got a DiagramBuilder: call build() on it "
+                                    "first (d = builder.build(); blocks.simulate(d, ...))")
+        raise ArgumentTypeError(f"simulate() needs a Diagram, got {type(diagram).__name__}: add the block(s) to a "
+                                f"DiagramBuilder and call build()")
+    t_final = _time_argument(t_final)
     cfg = config or SolverConfig(solver=solver, dt=dt, rtol=rtol, atol=atol, max_step=max_step,
-                                 record_dt=record_dt, event_tol=event_tol, fused=fused)
+                                 record_dt=record_dt, event_tol=event_tol, fused=fused, max_steps=max_steps,
+                                 max_wall_time=max_wall_time)
     ctx = (context.copy() if context is not None else Context.default(diagram))
     if context is not None and context.diagram is not diagram:
         raise SolverConfigError("the context was created for another diagram", parameter="context")
@@ -99,7 +137,6 @@ def simulate(diagram: Any, t_final: float, *, solver: str = "rk4", dt: float | N
             name = sorted(unknown)[0]
             raise UnknownNameError(f"diagram has no input '{name}'" + suggest(name, diagram.input_ports)
                                    + f" (inputs: {sorted(diagram.input_ports) or 'none'})", port=name)
-    t_final = float(t_final)
     if not t_final >= ctx.t:
         raise SolverConfigError(f"t_final ({t_final}) is before the start time ({ctx.t})", parameter="t_final")
     if cfg.fused:
@@ -111,3 +148,18 @@ def simulate(diagram: Any, t_final: float, *, solver: str = "rk4", dt: float | N
     return runner(diagram, ctx, t_final, cfg, record, record_states, inputs, progress).run()
 
 
+
+
+def _time_argument(t_final: Any) -> float:
+    """``t_final`` as a finite float, or a typed error saying what to pass."""
+    try:
+        value = float(t_final)
+    except (TypeError, ValueError):
+        raise SolverConfigError(f"t_final must be a number of seconds, got {t_final!r}", parameter="t_final") from None
+    if math.isnan(value):
+        raise SolverConfigError("t_final is nan: give the end time of the run in seconds", parameter="t_final")
+    if math.isinf(value):
+        raise SolverConfigError(f"t_final is {value}: a run needs a finite end time [s]; to run until something "
+                                f"happens, give a generous t_final and a terminal event "
+                                f"(declare_event(..., terminal=True))", parameter="t_final")
+    return value

@@ -146,7 +146,8 @@ def run_paper(out: str | Path, *, t_final: float = 20.0, solver: str = "rk4", dt
     d = paper_diagram(**overrides)
     record = RECORD + (NODES if params["model"] == "bfnn" else [])
     t0 = time.perf_counter()
-    res = blocks.simulate(d, t_final, solver=solver, dt=dt, record=record, fused=fused and solver in ("rk4", "euler"),
+    step = {"dt": dt} if solver in ("rk4", "euler") else {}  # adaptive solvers choose their own steps
+    res = blocks.simulate(d, t_final, solver=solver, **step, record=record, fused=fused and solver in ("rk4", "euler"),
                           progress=progress)
     runtime = time.perf_counter() - t0
     metrics = paper_metrics(res, params)

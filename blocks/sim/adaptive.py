@@ -1,25 +1,38 @@
-"""scipy's adaptive and stiff integrators between sample hits, events through their root finder."""
+"""scipy's adaptive and stiff integrators between sample hits, driven one step at a time."""
 
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
-from ..errors import SimulationError
+from ..errors import SolverFailureError, StiffnessWarning
 from ..result import EventRecord
+from .guards import fastest_mode
 from .run import Run, _NonFinite
 
 __all__ = ["Adaptive"]
 
 
 class Adaptive(Run):
-    """scipy's solve_ivp between sample hits; events through its root finder."""
+    """scipy's adaptive and stiff steppers between sample hits, one step at a time.
+
+    The steppers (``scipy.integrate.RK45`` and the others) are driven step by step as
+    ``solve_ivp`` drives them, with the same event rule (a guard at zero at either end of
+    a step counts, as in ``solve_ivp``) and the same root finder, so that every step can be
+    recorded as it is taken and a run limit, a collapsing step or Ctrl-C stops the run with
+    everything computed so far.
+    """
+
+    def zeno_window(self) -> float:
+        return 1e-9 * max(1.0, self.t_final - self.t0)
 
     def _run(self) -> None:
-        from scipy.integrate import solve_ivp
+        import scipy.integrate
         cfg = self.cfg
         ev = self.ev
+        method = getattr(scipy.integrate, cfg.scipy_method)
         t0, tf = self.t0, self.t_final
         X = self.X
         self.last_good = X.copy()
@@ -31,8 +44,9 @@ class Adaptive(Run):
         if self.do_updates(t):
             self.eval_all(t, X, D)
         self.rec.sample(t, X)
-        next_rec = t0 + cfg.record_dt if cfg.record_dt else None
-        rec_k = 1
+        self._next_rec = t0 + cfg.record_dt if cfg.record_dt else None
+        self._rec_k = 1
+        self._stall_warned = False
 
         def fun(tt, y):
             np.copyto(ev.E, y)
@@ -42,75 +56,66 @@ class Adaptive(Run):
                 raise _NonFinite(tt)
             return D.copy()
 
-        def make_event(k):
-            path, spec = ev.event_list[k]
-            c = ev.ctxs[path]
+        guards = [spec.guard for _, spec in ev.event_list]
+        gctx = [ev.ctxs[path] for path, _ in ev.event_list]
+        direction = np.array([spec.direction for _, spec in ev.event_list], dtype=float)
+        acting = [spec.reset is not None or spec.terminal for _, spec in ev.event_list]
 
-            def g(tt, y):
-                np.copyto(ev.E, y)
-                ev.eval_all(tt, self.D)
-                return float(spec.guard(c))
-            g.direction = spec.direction
-            g.terminal = spec.reset is not None or spec.terminal
-            return g
+        def guard(k, tt, y):
+            np.copyto(ev.E, y)
+            ev.eval_all(tt, self.D)
+            return float(guards[k](gctx[k]))
 
-        events = [make_event(k) for k in range(n_events)]
-        acting = [k for k in range(n_events) if events[k].terminal]
+        def all_guards(tt, y):
+            np.copyto(ev.E, y)
+            ev.eval_all(tt, self.D)
+            return np.array([float(gk(c)) for gk, c in zip(guards, gctx)])
+
         while t < tf - self.tol:
             seg_end = min(self.next_hit(), tf)
             if seg_end <= t + self.tol:
                 seg_end = min(tf, t + max(self.tol, 1e-12))
             np.copyto(self.last_good, X)
-            sol = solve_ivp(fun, (t, seg_end), X, method=cfg.scipy_method, rtol=cfg.rtol, atol=cfg.atol,
-                            max_step=cfg.max_step, events=events or None,
-                            dense_output=cfg.record_dt is not None)
-            if sol.status == -1:
-                for tt, y in zip(sol.t[1:], sol.y.T[1:]):
-                    self.eval_all(tt, y, D)
-                    self.rec.sample(tt, y)
-                np.copyto(X, sol.y[:, -1])
-                self.t = float(sol.t[-1])
-                block = _fastest_growing(ev, self.last_good, X)
-                where = f" (block '{block}' has the fastest-growing state: {np.abs(X).max():.3g})" if block else ""
-                raise SimulationError(f"solver '{cfg.solver}' failed at t = {sol.t[-1]:.9g} s: {sol.message}"
-                                      f"{where}. Try a stiff solver ('radau', 'bdf') or check the model.",
-                                      time=self.t, result=self.result("error", sol.message), block=block)
-            t_end = float(sol.t[-1])
-            self.n_steps += len(sol.t) - 1
-            # samples of this segment
-            if cfg.record_dt:
-                while next_rec is not None and next_rec <= t_end + self.tol:
-                    y = sol.sol(next_rec)
-                    self.eval_all(next_rec, y, D)
-                    self.rec.sample(next_rec, y)
-                    rec_k += 1
-                    next_rec = t0 + rec_k * cfg.record_dt
-            else:
-                for tt, y in zip(sol.t[1:], sol.y.T[1:]):
-                    self.eval_all(tt, y, D)
-                    self.rec.sample(tt, y)
-            # events of this segment, in time order
-            fired = []
-            if n_events:
-                for k in range(n_events):
-                    for te, ye in zip(sol.t_events[k], sol.y_events[k]):
-                        fired.append((float(te), k, ye))
-                fired.sort(key=lambda f: f[0])
-            np.copyto(X, sol.y[:, -1])
-            t = t_end
-            self.t = t
+            stepper = method(fun, t, X.copy(), seg_end, rtol=cfg.rtol, atol=cfg.atol, max_step=cfg.max_step)
+            g = all_guards(t, X) if n_events else None
             stop_here = None
-            for te, k, ye in fired:
-                self.eval_all(te, ye, D)
-                spec = ev.event_list[k][1]
-                d = _direction_at(ev, k, te, ye, D)
-                if k in acting and abs(te - t_end) <= 1e-12 * max(1.0, abs(te)) + 1e-15:
-                    stop_here = (te, k, d, ye)
+            while stepper.status == "running":
+                message = stepper.step()
+                if stepper.status == "failed":
+                    self._failed(stepper, message)
+                self.n_steps += 1
+                t_old, t_new = stepper.t_old, stepper.t
+                dense = None
+                if n_events:
+                    g_new = all_guards(t_new, stepper.y)
+                    active = _active(g, g_new, direction)
+                    if active.size:
+                        from scipy.optimize import brentq
+                        dense = stepper.dense_output()
+                        roots = sorted((brentq(lambda s, k=k: guard(k, s, dense(s)), t_old, t_new,
+                                               xtol=4 * _EPS, rtol=4 * _EPS), int(k)) for k in active)
+                        for te, k in roots:
+                            ye = dense(te)
+                            d = _direction_at(ev, k, te, ye, D)
+                            if acting[k]:
+                                stop_here = (te, k, d, ye)
+                                break
+                            self.events.append(EventRecord(te, ev.event_list[k][0], ev.event_list[k][1].name, d))
+                    g = g_new
+                t_end = stop_here[0] if stop_here else t_new
+                np.copyto(X, stop_here[3] if stop_here else stepper.y)
+                self.t = t_end
+                self._record_step(stepper, dense, t_end, stop_here)
+                if self.progress is not None:
+                    self.progress.update(round(t_end - getattr(self, "_bar_t", t0), 6))
+                    self._bar_t = t_end
+                if self.n_steps >= self.next_check:
+                    self.checkpoint()
+                if stop_here:
                     break
-                self.events.append(EventRecord(te, ev.event_list[k][0], spec.name, d))
+            t = self.t
             if stop_here is not None:
                 te, k, d, ye = stop_here
-                np.copyto(X, ye)
                 self.eval_all(te, X, D)
                 self.fire(te, k, d)
                 np.copyto(X, ev.E)
@@ -123,12 +128,75 @@ class Adaptive(Run):
                     # samples are taken after the updates of their instant, as in the fixed-step driver
                     if self.rec.n and abs(self.rec.t[self.rec.n - 1] - t) <= self.tol:
                         self.rec.replace_last(t, X)
-            if self.progress is not None:
-                self.progress.update(round(t_end - getattr(self, "_bar_t", t0), 6))
-                self._bar_t = t_end
         if self.rec.t[self.rec.n - 1] < t - self.tol:
-            self.eval_all(t, X, D)
+            self.eval_all(t, X, self.D)
             self.rec.sample(t, X)
+
+    def _record_step(self, stepper, dense, t_end: float, stop) -> None:
+        """Samples of the step just taken, up to ``t_end`` (an acting event's time, or the step's end)."""
+        D = self.D
+        if self._next_rec is not None:
+            step_dt = self.cfg.record_dt
+            while self._next_rec <= t_end + self.tol:
+                if dense is None:
+                    dense = stepper.dense_output()
+                tt = min(self._next_rec, t_end)
+                y = dense(tt)
+                self.eval_all(tt, y, D)
+                self.rec.sample(tt, y)
+                self._rec_k += 1
+                self._next_rec = self.t0 + self._rec_k * step_dt
+        elif stop is not None:
+            self.eval_all(t_end, stop[3], D)
+            self.rec.sample(t_end, stop[3])
+        else:
+            self.eval_all(stepper.t, stepper.y, D)
+            self.rec.sample(stepper.t, stepper.y)
+
+    def _failed(self, stepper, message: str) -> None:
+        """The stepper gave up (its step collapsed): name the block with the fastest dynamics."""
+        cfg = self.cfg
+        self.t = float(stepper.t)
+        np.copyto(self.X, stepper.y)
+        block, lam = fastest_mode(self.ev, self.t, self.X)
+        grown = _fastest_growing(self.ev, self.last_good, self.X)
+        if lam is None and grown is not None:
+            block = grown
+        hint = self.stiffness_hint(block, lam)
+        if grown is not None and np.abs(self.X).max() > 1e6 * (1.0 + np.abs(self.last_good).max()):
+            hint += f"; block '{grown}' has the fastest-growing state ({np.abs(self.X).max():.3g}): it may escape"
+        raise SolverFailureError(f"solver '{cfg.solver}' failed at t = {self.t:.9g} s: {message}{hint}. "
+                                 f"Try a stiff solver ('radau', 'bdf') or check the model.",
+                                 time=self.t, result=self.result("error", message), block=block, eigenvalue=lam)
+
+    STALL_STEPS = 20000
+
+    def on_checkpoint(self, now: float) -> None:
+        """Warn once when an explicit solver crawls: its step is bounded by a stiff block's fast mode."""
+        if self._stall_warned or self.cfg.solver not in ("rk45", "dop853") or self.n_steps < self.STALL_STEPS:
+            return
+        span = self.t_final - self.t0
+        mean_h = (self.t - self.t0) / self.n_steps
+        if mean_h * 1e5 > span:  # on course to finish within 1e5 steps
+            return
+        self._stall_warned = True
+        block, lam = fastest_mode(self.ev, self.t, self.X)
+        if block is None or abs(lam) * mean_h < 0.1:
+            return  # small steps without a fast mode: accuracy, not stiffness, bounds them
+        warnings.warn(f"solver '{self.cfg.solver}' has taken {self.n_steps} steps to reach t = {self.t:.6g} s of "
+                      f"{self.t_final:g} s (mean step {mean_h:.3g} s){self.stiffness_hint(block, lam)}",
+                      StiffnessWarning, stacklevel=2)
+
+
+_EPS = float(np.finfo(float).eps)
+
+
+def _active(g: np.ndarray, g_new: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """Guards that crossed (or touched) zero in their direction over a step: solve_ivp's rule."""
+    up = (g <= 0) & (g_new >= 0)
+    down = (g >= 0) & (g_new <= 0)
+    mask = up & (direction > 0) | down & (direction < 0) | (up | down) & (direction == 0)
+    return np.nonzero(mask)[0]
 
 
 def _direction_at(ev, k, te, ye, D) -> int:

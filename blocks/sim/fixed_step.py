@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from ..errors import ZenoError
 from ..result import EventRecord
 from .run import Run, _NonFinite, _crossings
 
@@ -14,6 +15,9 @@ __all__ = ["FixedStep"]
 
 class FixedStep(Run):
     """Euler and classic RK4 on a fixed grid ``t0 + k dt``; steps are split at events and off-grid samples."""
+
+    def zeno_window(self) -> float:
+        return self.cfg.dt
 
     def _stage_buffers(self):
         n = self.nx
@@ -67,11 +71,81 @@ class FixedStep(Run):
         g1 = g(1.0)
         if g1 == 0.0:
             return 1.0
-        theta = brentq(g, 0.0, 1.0, xtol=max(self.cfg.event_tol / h, 1e-15), rtol=8.9e-16, maxiter=200)
+        lo = self._bracket_lo.pop(k, 0.0)  # a re-crossing after a reset is bracketed away from the reset
+        theta = brentq(g, lo, 1.0, xtol=max(self.cfg.event_tol / h, 1e-15), rtol=8.9e-16, maxiter=200)
         return theta
+
+    RECROSS_SAMPLES = 8
+
+    def _recrossing(self, g: np.ndarray, t: float, X: np.ndarray, h: float, K1: np.ndarray) -> list:
+        """The crossing a step missed because its guard was left at zero by a reset and came back within the step.
+
+        A reset leaves its guard at (or near) zero, moving away from the crossed side. If the step
+        that follows ends on the crossed side again, the guard crossed back inside the step: the
+        strict sign test at the step's ends cannot see it. The step is sampled at
+        RECROSS_SAMPLES points to bracket that crossing; if it is too fast to bracket, events
+        are closer together than the step can resolve and the run stops (ZenoError).
+        """
+        k, side, t_reset = self._armed
+        self._armed = None
+        if g[k] * side >= 0.0:
+            return []
+        path, spec = self.ev.event_list[k]
+        d = -side
+        if spec.direction not in (0, d):
+            return []
+        c = self.ev.ctxs[path]
+        tmp = np.empty_like(X)
+        for i in range(1, self.RECROSS_SAMPLES):
+            theta = i / self.RECROSS_SAMPLES
+            self._step(t, X, theta * h, K1, tmp)
+            self.eval_all(t + theta * h, tmp, self.K[3])
+            if float(spec.guard(c)) * side > 0.0:
+                last = theta
+                break
+        else:
+            self.eval_all(t + h, self.X, self.K[0])
+            self.t = t
+            np.copyto(self.X, X)
+            raise ZenoError(
+                f"event '{spec.name}' of block '{path}' fired again less than one step (dt = {self.cfg.dt:g} s) "
+                f"after its reset at t = {t_reset:.9g} s, too fast to locate: events accumulate (Zeno "
+                f"behaviour) or come faster than the step resolves. Reduce dt, use an adaptive solver "
+                f"(solver='rk45'), end the run before t = {t_reset:.6g} s, or add a terminal event that stops it",
+                time=t, result=self.result("error", "Zeno"), block=path)
+        for i in range(int(round(last * self.RECROSS_SAMPLES)) + 1, self.RECROSS_SAMPLES):
+            theta = i / self.RECROSS_SAMPLES  # the last sample still on the reset's side
+            self._step(t, X, theta * h, K1, tmp)
+            self.eval_all(t + theta * h, tmp, self.K[3])
+            if float(spec.guard(c)) * side <= 0.0:
+                break
+            last = theta
+        self._bracket_lo[k] = last
+        self.eval_all(t + h, self.X, self.K[0])  # restore the evaluation at the step's end
+        return [(k, d)]
+
+    def _arm(self, k: int, t_e: float) -> None:
+        """After the reset of event ``k``: which side its guard moves to, so that a quick return is caught."""
+        path, spec = self.ev.event_list[k]
+        c = self.ev.ctxs[path]
+        g0 = float(spec.guard(c))
+        if g0 != 0.0 and abs(g0) > 1e-9:
+            side = 1.0 if g0 > 0.0 else -1.0
+        else:  # at the zero: a small step along the flow says where the guard goes
+            D = np.empty(self.nx)
+            self.ev.eval_deriv(t_e, D)
+            delta = 1e-6 * self.cfg.dt
+            X = self.X
+            np.copyto(self.ev.E, X + delta * D)
+            self.ev.eval_all(t_e + delta, np.empty(self.nx))
+            g1 = float(spec.guard(c))
+            side = 1.0 if g1 > g0 else (-1.0 if g1 < g0 else 0.0)
+            self.eval_all(t_e, X, self.K[0])
+        self._armed = (k, side, t_e) if side != 0.0 else None
 
     def _run(self) -> None:
         self._stage_buffers()
+        self._armed, self._bracket_lo = None, {}
         cfg = self.cfg
         h = cfg.dt
         t0, tf = self.t0, self.t_final
@@ -123,6 +197,10 @@ class FixedStep(Run):
             if n_events:
                 g = ev.eval_guards()
                 crossed = _crossings(g_prev, g, ev.event_list)
+                if self._armed is not None:
+                    if not crossed:
+                        crossed = self._recrossing(g, t_prev, self.last_good, hstep, K1_prev)
+                    self._armed = None
                 if crossed:
                     t, on_grid = self._handle_events(crossed, t_prev, hstep, K1_prev, g_prev, t, on_grid)
                     g = ev.eval_guards()
@@ -139,6 +217,8 @@ class FixedStep(Run):
                     self.rec.sample(t, X)
                 if bar is not None and grid % bar_every == 0:
                     bar.update(round(t - bar_last, 6)); bar_last = t
+            if self.n_steps >= self.next_check:
+                self.checkpoint()
         if self.rec.n == 0 or self.rec.t[self.rec.n - 1] < t - tol:
             self.rec.sample(t, X)
 
@@ -155,23 +235,32 @@ class FixedStep(Run):
         E, K1 = self.ev.E, self.K[0]
         copyto, total, finite = np.copyto, np.add.reduce, math.isfinite
         t0, h = self.t0, self.cfg.dt
-        g = 0
+        g = done = 0
+        # chunks of steps between checkpoints keep the run limits out of the inner loop
+        chunk = 1024 if self.cfg.max_steps is None and self.cfg.max_wall_time is None else self.CHECK_EVERY
         try:
-            for g in range(n):
-                t = t0 + g * h
-                self.t = t
-                step(t, X, h, K1, E)  # the stage buffer is free after the last stage: the new state goes there
-                t_next = t0 + (g + 1) * h
-                if not finite(float(total(E))):
-                    raise _NonFinite(t_next, E.copy())
-                eval_all(t_next, K1)
-                copyto(X, E)
-                if (g + 1) % rec_every == 0:
-                    rec.sample(t_next, X)
-            g = n
+            while done < n:
+                end = min(n, done + chunk, self.next_check)
+                for g in range(done, end):
+                    t = t0 + g * h
+                    self.t = t
+                    step(t, X, h, K1, E)  # the stage buffer is free after the last stage: the new state goes there
+                    t_next = t0 + (g + 1) * h
+                    if not finite(float(total(E))):
+                        raise _NonFinite(t_next, E.copy())
+                    eval_all(t_next, K1)
+                    copyto(X, E)
+                    if (g + 1) % rec_every == 0:
+                        rec.sample(t_next, X)
+                self.n_steps += end - done
+                self.n_evals += end - done  # the end-of-step evaluations; _step counts its three stages
+                done = g = end
+                self.t = t0 + done * h
+                if self.n_steps >= self.next_check:
+                    self.checkpoint()
         finally:
-            self.n_steps += g
-            self.n_evals += g  # the end-of-step evaluations; _step counts its three stages
+            self.n_steps += g - done
+            self.n_evals += g - done
         return n
 
     def _handle_events(self, crossed, t_prev, hstep, K1_prev, g_prev, t_end, on_grid):
@@ -198,6 +287,8 @@ class FixedStep(Run):
         self.fire(t_e, k, d)
         np.copyto(self.X, ev.E)
         self.eval_all(t_e, self.X, self.K[0])
+        if ev.event_list[k][1].reset is not None:
+            self._arm(k, t_e)
         # the step now ends at the event; the loop returns to the grid from here
         return t_e, (th >= 1.0 and on_grid)
 

@@ -7,7 +7,9 @@ import time as _time
 
 import numpy as np
 
-from ..errors import BlockRuntimeError, BlocksError, NonFiniteError, SimulationError, terminal_event_error
+from ..errors import (BlockRuntimeError, BlocksError, NonFiniteError, RunLimitError, SimulationError,
+                      SimulationInterrupted, ZenoError, terminal_event_error)
+from .guards import check_first_evaluation, check_recording_size, fastest_mode
 from .evaluator import Evaluator
 from .recorder import Recorder, resolve_signals
 from ..result import EventRecord, Result
@@ -48,6 +50,9 @@ class Run:
             cap = int(span / step + 2.5)
         else:
             cap = int(span / cfg.record_dt + 2.5) if cfg.record_dt else 1024
+        check_recording_size(cap, self.signals, {ref: self.ev.shapes[i] for ref, i in self.ev.port_index.items()},
+                             (self.ev.layout.nx + self.ev.layout.nz) if record_states else 0, span,
+                             cfg.dt if cfg.fixed_step else None)
         self.rec = Recorder(self.ev, self.signals, cap, record_states)
         self.events: list[EventRecord] = []
         self.X = np.array(ctx.x, dtype=float, copy=True)
@@ -59,6 +64,11 @@ class Run:
         self.wall = 0.0
         self.hit_counters = [0] * len(self.ev.update_list)
         self.tol = 1e-12 * max(1.0, abs(t_final))
+        # run limits and the progress bar's step count are looked at every CHECK_EVERY steps only
+        self.next_check = min(self.CHECK_EVERY, cfg.max_steps or self.CHECK_EVERY)
+        self._started = _time.perf_counter()
+        self._bar_refreshed = self._started
+        self._event_times: list[float] = []
 
     # -- helpers ---------------------------------------------------------------
     def eval_all(self, t: float, X: np.ndarray, D: np.ndarray) -> None:
@@ -97,20 +107,71 @@ class Run:
         return False
 
     MAX_EVENTS_PER_INSTANT = 100
+    CHECK_EVERY = 64
+
+    def zeno_window(self) -> float:
+        """More than MAX_EVENTS_PER_INSTANT acting events within this time [s] is Zeno behaviour."""
+        return self.tol
+
+    def checkpoint(self) -> None:
+        """Every CHECK_EVERY steps: the run limits, and the progress bar's step count while time stalls."""
+        cfg = self.cfg
+        now = _time.perf_counter()
+        self.next_check = self.n_steps + self.CHECK_EVERY
+        if cfg.max_steps is not None:
+            self.next_check = min(self.next_check, cfg.max_steps)
+        if self.progress is not None and now - self._bar_refreshed > 0.25:
+            self._bar_refreshed = now
+            self.progress.postfix = f"{self.n_steps} steps"
+            self.progress.refresh()
+        if self.t >= self.t_final - self.tol:
+            return
+        over = None
+        if cfg.max_steps is not None and self.n_steps >= cfg.max_steps:
+            over = ("max_steps", f"{self.n_steps} steps (max_steps={cfg.max_steps})")
+        elif cfg.max_wall_time is not None and now - self._started >= cfg.max_wall_time:
+            over = ("max_wall_time", f"{now - self._started:.3g} s of wall time (max_wall_time={cfg.max_wall_time:g})")
+        if over is None:
+            self.on_checkpoint(now)
+            return
+        limit, what = over
+        self.wall = now - self._started
+        block, lam = fastest_mode(self.ev, self.t, self.X)
+        hint = self.stiffness_hint(block, lam)
+        mean_h = (self.t - self.t0) / max(1, self.n_steps)
+        res = self.result("error", f"stopped at {limit}")
+        raise RunLimitError(f"the run stopped after {what} at t = {self.t:.9g} s of t_final = {self.t_final:g} s "
+                            f"(mean step {mean_h:.3g} s){hint}. The result so far is attached as err.result.",
+                            limit=limit, time=self.t, result=res, block=block, eigenvalue=lam)
+
+    def on_checkpoint(self, now: float) -> None:
+        """Hook of the drivers at each checkpoint that stays within the limits."""
+
+    def stiffness_hint(self, block: str | None, lam: complex | None) -> str:
+        """``"; block 'b' is stiff ... use 'radau'"`` for the message of a run that crawls or fails."""
+        if block is None or lam is None:
+            return ""
+        lam_s = f"{lam.real:.3g}" if abs(lam.imag) <= 1e-9 * abs(lam) else f"{lam:.3g}"
+        text = f"; the fastest mode belongs to block '{block}' (Jacobian eigenvalue {lam_s} 1/s)"
+        if self.cfg.solver in ("rk45", "dop853", "rk4", "euler"):
+            text += (f": if that block is stiff, use a stiff solver (solver='radau', 'bdf' or 'lsoda'), which "
+                     f"steps over its fast decay instead of resolving it")
+        return text
 
     def fire(self, t: float, k: int, direction: int) -> None:
         """Record event ``k`` at ``t``; apply its reset; raise _Stop if terminal."""
         path, spec = self.ev.event_list[k]
-        # a reset that keeps re-triggering at one instant (Zeno behaviour) would hang the run
-        if abs(t - getattr(self, "_burst_t", -math.inf)) <= 1e-12 * max(1.0, abs(t)):
-            self._burst_n += 1
-            if self._burst_n > self.MAX_EVENTS_PER_INSTANT:
-                raise SimulationError(
-                    f"more than {self.MAX_EVENTS_PER_INSTANT} events at t = {t:.12g} s (event '{spec.name}' of "
-                    f"block '{path}' keeps firing): Zeno behaviour; stop the run before it (t_final) or add a "
-                    f"terminal event", time=t, result=self.result("error", "Zeno"), block=path)
-        else:
-            self._burst_t, self._burst_n = t, 1
+        # a reset that keeps re-triggering within a short window (Zeno behaviour) would hang the run
+        times = self._event_times
+        times.append(t)
+        if len(times) > self.MAX_EVENTS_PER_INSTANT:
+            del times[0]
+            if t - times[0] <= max(self.zeno_window(), 1e-12 * max(1.0, abs(t))):
+                raise ZenoError(
+                    f"more than {self.MAX_EVENTS_PER_INSTANT} events within {t - times[0]:.3g} s up to "
+                    f"t = {t:.12g} s (event '{spec.name}' of block '{path}' keeps firing): Zeno behaviour; end the "
+                    f"run before it (t_final) or add a terminal event that stops it (e.g. when the bounce "
+                    f"velocity is below a threshold)", time=t, result=self.result("error", "Zeno"), block=path)
         rec = EventRecord(float(t), path, spec.name, int(direction))
         self.events.append(rec)
         if spec.reset is not None:
@@ -153,11 +214,12 @@ class Run:
         return res
 
     def run(self) -> Result:
-        started = _time.perf_counter()
+        started = self._started = _time.perf_counter()
         self.t = self.t0
         try:
             self.ev.start(self.ctx)
             try:
+                check_first_evaluation(self, self.t0)
                 self._run()
                 self._check_recorded_outputs()
                 status, message = "ok", ""
@@ -190,7 +252,17 @@ class Run:
                                      f"to the last finite state is attached as err.result; check the block's "
                                      f"parameters, reduce the step, or use a stiff solver.",
                                      time=t_bad, result=res, block=block) from None
-            except SimulationError:
+            except KeyboardInterrupt:
+                self.wall = _time.perf_counter() - started
+                res = self.result("interrupted", "interrupted (Ctrl-C)")
+                raise SimulationInterrupted(f"interrupted (Ctrl-C) at t = {self.t:.9g} s of t_final = "
+                                            f"{self.t_final:g} s after {self.n_steps} steps; the run so far is "
+                                            f"attached as err.result", time=self.t, result=res) from None
+            except SimulationError as e:
+                if e.result is None:  # raised by a check outside the driver's own handlers
+                    self.wall = _time.perf_counter() - started
+                    e.result = self.result("error", str(e))
+                    e.time = self.t if e.time is None else e.time
                 raise
             except BlocksError as e:
                 self.wall = _time.perf_counter() - started
@@ -226,7 +298,8 @@ def _progress_bar(enabled: bool, t0: float, t1: float):
     if not enabled:
         return None
     from tqdm.auto import tqdm
-    return tqdm(total=round(t1 - t0, 6), unit="s sim", bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]")
+    return tqdm(total=round(t1 - t0, 6), unit="s sim",
+                bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}{postfix}]")
 
 
 def _crossings(g_prev: np.ndarray, g: np.ndarray, event_list) -> list[tuple[int, int]]:

@@ -140,9 +140,9 @@ def test_nonfinite_state_stops_with_block_and_time_and_keeps_result():
     b.connect("k.y", "calm.u")
     d = b.build()
     # fixed step: the state overflows; adaptive: the step size collapses first. Both name the block.
-    for solver, kind in (("rk4", E.NonFiniteError), ("rk45", E.SimulationError)):
+    for solver, kind, kw in (("rk4", E.NonFiniteError, {"dt": 1e-3}), ("rk45", E.SimulationError, {})):
         with pytest.raises(kind) as ei:
-            blocks.simulate(d, 2.0, solver=solver, dt=1e-3)
+            blocks.simulate(d, 2.0, solver=solver, **kw)
         err = ei.value
         assert err.block == "bomb" and "bomb" in str(err)
         assert 0.9 < err.time <= 1.05  # escape time 1/x0 = 1 s
