@@ -233,6 +233,9 @@ class OutputFileError(BlocksError, OSError):
         self.path = self.filename = path
         self.errno = errno
 
+    def __str__(self) -> str:
+        return self.message
+
 
 class UnknownKeywordError(BlocksError, TypeError):
     """A function got a keyword argument it does not take (a ``TypeError`` too, as Python's own).
