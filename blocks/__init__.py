@@ -26,6 +26,7 @@ from .solver_config import SolverConfig
 
 
 from .symbolic.fusion import fuse, lie_derivative, linearize
+from .specs import SampleTime
 from .sweeps.run import SweepTable, sweep
 from .compiled.run import batch_simulate
 
@@ -42,4 +43,5 @@ __all__ = [
     "ParameterSpec", "PeriodicUpdateSpec", "finite", "nonnegative", "positive", "positive_definite",
     "Context", "Connection", "Diagram", "DiagramBuilder", "EventRecord", "Result", "simulate", "SolverConfig",
     "library", "linearize", "fuse", "lie_derivative", "sweep", "SweepTable", "batch_simulate",
+    "SampleTime",
 ]

@@ -2,9 +2,9 @@
 
 A block declares its input and output ports (name, shape), its continuous and
 discrete state (shape, initial value), its parameters (name, default, shape,
-check), its periodic discrete updates and its zero-crossing events, and for
-each output port which inputs it depends on directly (feedthrough). It then
-implements pure functions of a :class:`LocalContext` ``ctx``:
+check), its sample time, its discrete updates and its zero-crossing events,
+and for each output port which inputs it depends on directly (feedthrough).
+It then implements pure functions of a :class:`LocalContext` ``ctx``:
 
 ``ctx.t``
     time [s] (a float, or a CasADi symbol on the symbolic path)
@@ -23,6 +23,37 @@ implements pure functions of a :class:`LocalContext` ``ctx``:
 
 Values never live in the block object, so one block object can be simulated
 with many contexts (save/restore, sweeps, batches, symbolic evaluation).
+
+Sample times (Simulink's rules)
+-------------------------------
+Every block has a :class:`SampleTime`, declared with :meth:`Block.declare_sample_time`
+or, if not declared, *continuous* for a block with a continuous state, events,
+periodic updates or no inputs, and *inherited* otherwise (a ``Gain`` fed by a
+zero-order hold is discrete at the hold's rate). Inherited sample times are
+resolved on the port graph at ``build()``.
+
+A **discrete** block (period ``T``, offset ``o``) computes its outputs only at its
+hits ``t_k = o + k T`` and holds them in between. At an instant, every block with
+a hit runs in one sorted (data-flow) order, whatever its rate: an output with
+direct feedthrough sees the input of *this* hit. After every output of the
+instant, the block's update (:meth:`Block.declare_update`) computes its next
+discrete state from its state and the inputs of this hit. So a discrete
+controller written as ::
+
+    self.declare_sample_time(0.01)
+    self.declare_discrete_state((n,), x0)
+    self.declare_output("y", (p,), lambda c: C @ c.z + D @ c.u["u"], feedthrough=("u",))
+    self.declare_update(lambda c: A @ c.z + B @ c.u["u"])
+
+applies ``u_k = C x_k + D e_k`` at ``t_k``, the textbook sampled-data loop. An
+output without feedthrough (``y = z`` with ``z <- u``) is a one-sample delay on
+purpose (:class:`blocks.library.UnitDelay`).
+
+A continuous block may also declare :meth:`Block.declare_periodic_update`
+(a hybrid block: a co-simulation FMU, a growing network): its outputs are
+computed at every evaluation from its present state, its updates run with
+the discrete updates of the instant (after every output), and the integrator
+then continues from the updated state.
 
 Example
 -------
@@ -60,7 +91,7 @@ import numpy as np
 from .checks import finite, nonnegative, positive, positive_definite
 from .errors import BlocksError, DeclarationError, ParameterError, UnknownNameError, plain, suggest
 from .specs import (ALL, CacheSpec, EventSpec, InputPort, LocalContext, OutputPort, ParameterSpec,
-                    PeriodicUpdateSpec, Shape, as_shape)
+                    PeriodicUpdateSpec, SampleTime, Shape, as_sample_time, as_shape)
 
 __all__ = [
     "Block",
@@ -71,6 +102,8 @@ __all__ = [
     "EventSpec",
     "PeriodicUpdateSpec",
     "CacheSpec",
+    "SampleTime",
+    "as_sample_time",
     "ALL",
     "positive",
     "nonnegative",
@@ -119,6 +152,8 @@ class Block:
         self._updates: list[PeriodicUpdateSpec] = []
         self._events: list[EventSpec] = []
         self._caches: dict[str, CacheSpec] = {}
+        self._sample_time: SampleTime | None = None
+        self._hit_update: Callable[[LocalContext], Any] | None = None
 
     # ------------------------------------------------------------------ declarations
     def declare_input(self, name: str, shape: int | Sequence[int] = (), default: Any = None) -> InputPort:
@@ -143,16 +178,25 @@ class Block:
         return port
 
     def declare_output(self, name: str, shape: int | Sequence[int], calc: Callable[[LocalContext], Any],
-                       feedthrough: str | Iterable[str] = ALL) -> OutputPort:
+                       feedthrough: str | Iterable[str] = ALL, initial: Any = None) -> OutputPort:
         """Declare an output port computed by ``calc(ctx)``.
 
         Parameters
         ----------
+        name : str
+            Port name (``y`` for single-output blocks).
+        shape : int or tuple of int
+            Shape of the value, ``()`` for a scalar.
+        calc : callable
+            ``calc(ctx) -> value`` of ``shape``.
         feedthrough : "all" or iterable of str
             Inputs this output depends on directly (at the same instant).
             ``()`` for an output computed from state and time only, which
             breaks algebraic loops. Declare it as tightly as you can: loops are
             found on this port graph.
+        initial : array_like or callable, optional
+            For a discrete block: the held output before its first hit (a
+            sample offset > 0), or ``initial(p)`` from the parameters. Default zeros.
         """
         self._check_new_port(name)
         if feedthrough == ALL:
@@ -164,7 +208,9 @@ class Block:
                     raise DeclarationError(
                         f"block '{self.name}': output '{name}' declares feedthrough from unknown input '{f}'"
                         + suggest(f, self._inputs), block=self.name, port=name)
-        port = OutputPort(self, name, as_shape(shape), calc, ft)  # type: ignore[arg-type]
+        port = OutputPort(self, name, as_shape(shape), calc, ft,  # type: ignore[arg-type]
+                          initial if (initial is None or callable(initial))
+                          else self._coerce(initial, as_shape(shape), f"initial value of output '{name}'"))
         self._outputs[name] = port
         return port
 
@@ -181,6 +227,9 @@ class Block:
         """
         if self._x_shape is not None:
             raise DeclarationError(f"block '{self.name}' declares its continuous state twice", block=self.name)
+        if self._sample_time is not None and self._sample_time.kind in ("discrete", "constant"):
+            raise DeclarationError(f"block '{self.name}' has sample time {self._sample_time}, so it cannot have "
+                                   f"a continuous state", block=self.name)
         self._x_shape = as_shape(shape)
         self._x_initial = initial if callable(initial) else self._coerce(initial, self._x_shape, "initial state")
 
@@ -228,12 +277,81 @@ class Block:
             raise DeclarationError(f"block '{self.name}' declares cache '{name}' twice", block=self.name)
         self._caches[name] = CacheSpec(name, calc, deps)
 
+    def declare_sample_time(self, sample_time: SampleTime | float | Sequence[float] | str) -> None:
+        """Declare when the block computes its outputs (see :class:`SampleTime`).
+
+        Parameters
+        ----------
+        sample_time : SampleTime, float, (period, offset) or str
+            Simulink's notation: ``0`` continuous, ``T > 0`` discrete with period ``T`` [s],
+            ``(T, offset)``, ``inf`` constant, ``-1`` inherited (or the names
+            ``"continuous"``, ``"constant"``, ``"inherited"``).
+
+        Raises
+        ------
+        DeclarationError
+            for an invalid value, a second declaration, or a discrete or constant sample time
+            on a block with a continuous state.
+        """
+        if self._sample_time is not None:
+            raise DeclarationError(f"block '{self.name}' declares its sample time twice", block=self.name)
+        try:
+            st = as_sample_time(sample_time)
+        except DeclarationError as e:
+            raise DeclarationError(f"block '{self.name}': {e}", block=self.name) from None
+        if self._x_shape is not None and st.kind in ("discrete", "constant"):
+            raise DeclarationError(f"block '{self.name}' has a continuous state, so its sample time must be "
+                                   f"continuous, not {st}", block=self.name)
+        self._sample_time = st
+
+    def declare_update(self, update: Callable[[LocalContext], Any]) -> None:
+        """Declare ``z <- update(ctx)`` at each hit of the block's (discrete) sample time.
+
+        The update runs after every output of the instant, so ``ctx.u`` holds the
+        inputs of this hit and ``ctx.z`` the state before it (Simulink's Update
+        method). The block's outputs at the next hit see the new state.
+
+        Parameters
+        ----------
+        update : callable
+            ``update(ctx) -> z_next``, the shape of the discrete state.
+
+        Raises
+        ------
+        DeclarationError
+            without a discrete state, or on a block whose sample time is continuous or
+            constant (declare ``declare_sample_time(period)`` or leave it inherited).
+        """
+        if self._z_shape is None:
+            raise DeclarationError(f"block '{self.name}': declare_discrete_state before declare_update",
+                                   block=self.name)
+        if self._hit_update is not None:
+            raise DeclarationError(f"block '{self.name}' declares its update twice", block=self.name)
+        if self.sample_time.kind in ("continuous", "constant"):
+            raise DeclarationError(f"block '{self.name}': declare_update needs a discrete or inherited sample "
+                                   f"time (declare_sample_time(period) first), the block's is "
+                                   f"{self.sample_time}; a continuous block uses declare_periodic_update",
+                                   block=self.name)
+        self._hit_update = update
+
     def declare_periodic_update(self, period: float, update: Callable[[LocalContext], Any],
                                 offset: float = 0.0) -> None:
         """Declare ``z <- update(ctx)`` at ``t = offset + k period`` (first at ``offset``, default t = 0).
 
-        All updates due at one instant see the values from before any of them
-        (Drake semantics); the continuous integrator restarts afterwards.
+        For hybrid blocks (continuous outputs, a discrete state changed on a
+        schedule of its own: a co-simulation FMU, a growing network). The update
+        runs with the other updates of the instant, after every output; the
+        block's outputs, computed at every evaluation, then show the new state.
+        A discrete block uses :meth:`declare_update` instead.
+
+        Parameters
+        ----------
+        period : float
+            Update period [s], > 0.
+        update : callable
+            ``update(ctx) -> z_next``.
+        offset : float
+            Time of the first update [s].
         """
         if not (period > 0 and np.isfinite(period)):
             raise DeclarationError(f"block '{self.name}': update period must be > 0, got {period}",
@@ -311,7 +429,39 @@ class Block:
 
     @property
     def periodic_updates(self) -> list[PeriodicUpdateSpec]:
+        """The updates declared with :meth:`declare_periodic_update`."""
         return list(self._updates)
+
+    @property
+    def hit_update(self) -> Callable[[LocalContext], Any] | None:
+        """The update declared with :meth:`declare_update` (run at the block's hits), or None."""
+        return self._hit_update
+
+    @property
+    def sample_time(self) -> SampleTime:
+        """The declared sample time, or the default: continuous for a block with a continuous state,
+        events, periodic updates or no inputs; inherited otherwise (before ``build()`` resolves it)."""
+        if self._sample_time is not None:
+            return self._sample_time
+        if self._x_shape is not None or self._events or self._updates or not self._inputs:
+            return SampleTime.continuous()
+        return SampleTime.inherited()
+
+    def initial_output(self, name: str, p: dict[str, np.ndarray]) -> np.ndarray:
+        """Held value of output ``name`` before the block's first hit (discrete blocks).
+
+        Parameters
+        ----------
+        name : str
+            Output port name.
+        p : dict of str to ndarray
+            The block's parameter values.
+        """
+        port = self._outputs[name]
+        if port.initial is None:
+            return np.zeros(port.shape)
+        value = port.initial(p) if callable(port.initial) else port.initial
+        return self._coerce(value, port.shape, f"initial value of output '{name}'")
 
     def input_port(self, name: str) -> InputPort:
         try:

@@ -38,6 +38,9 @@ class Layout:
     nz: int
     param_specs: dict[str, dict[str, Any]]
     input_shapes: dict[str, tuple[int, ...]]
+    held_slots: dict[tuple[str, str], Slot] = field(default_factory=dict)
+    """Held outputs of discrete blocks, ``(leaf, port) -> slot`` in ``z`` after every block's own
+    discrete state: the value computed at the last hit (part of the state of a sampled-data run)."""
 
     def nonfinite_block(self, x: np.ndarray) -> str | None:
         """The leaf owning the first non-finite element of continuous state vector ``x`` (None if all finite)."""
@@ -69,9 +72,16 @@ def _layout(diagram: Any) -> Layout:
             n = int(np.prod(block.discrete_state_shape))
             z_slots[path] = Slot(path, nz, nz + n, tuple(block.discrete_state_shape))
             nz += n
+    held_slots = {}
+    for path, port in flat.order:
+        if flat.is_discrete(path):
+            shape = tuple(flat.leaves[path].output_ports[port].shape)
+            n = int(np.prod(shape))
+            held_slots[(path, port)] = Slot(f"{path}.{port}", nz, nz + n, shape)
+            nz += n
     specs = {path: block.parameters for path, block in flat.leaves.items() if block.parameters}
     shapes = {name: tuple(port.shape) for name, port in diagram.input_ports.items()}
-    return Layout(x_slots, z_slots, nx, nz, specs, shapes)
+    return Layout(x_slots, z_slots, nx, nz, specs, shapes, held_slots)
 
 
 @dataclass
@@ -85,7 +95,7 @@ class Context:
     x : ndarray, shape (nx,)
         All continuous states, leaf after leaf (see :meth:`state`).
     z : ndarray, shape (nz,)
-        All discrete states.
+        All discrete states, then the held outputs of discrete blocks (``Layout.held_slots``).
     params : dict of str to dict of str to ndarray
         Parameter values by leaf path and name.
     inputs : dict of str to ndarray
@@ -131,6 +141,8 @@ class Context:
             self.x[slot.start:slot.stop] = leaves[path].initial_state(self._block_params(path)).ravel()
         for path, slot in lay.z_slots.items():
             self.z[slot.start:slot.stop] = leaves[path].initial_discrete_state(self._block_params(path)).ravel()
+        for (path, port), slot in lay.held_slots.items():
+            self.z[slot.start:slot.stop] = leaves[path].initial_output(port, self._block_params(path)).ravel()
 
     # -- parameters ------------------------------------------------------------
     def set_parameter(self, path: str, value: Any, *, _reinit: bool = True) -> None:

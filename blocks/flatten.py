@@ -5,16 +5,20 @@ module resolves every input of every leaf to its source (another leaf's
 output, a top-level diagram input, or the port's default), builds the port
 graph (output -> wired inputs, input -> output where feedthrough is declared)
 and orders the output ports so that each is computed after the inputs it
-depends on. A cycle on that graph is an algebraic loop.
+depends on. A cycle on that graph is an algebraic loop. It also resolves every
+leaf's sample time (inherited ones from what drives their inputs, by
+Simulink's rules).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from fractions import Fraction
 from typing import Any
 
-from .block import ALL, Block
-from .errors import AlgebraicLoopError
+from .block import ALL, Block, SampleTime
+from .errors import AlgebraicLoopError, DeclarationError
 
 __all__ = ["FlatDiagram", "flatten"]
 
@@ -37,6 +41,10 @@ class FlatDiagram:
         Top-level diagram outputs and the leaf output behind each.
     order : list of Ref
         Every leaf output port, each after all outputs it depends on directly.
+    sample_times : dict of str to SampleTime
+        Every leaf's resolved sample time: continuous, discrete or constant (never inherited).
+    rates : list of SampleTime
+        The distinct discrete sample times, fastest first.
     """
 
     leaves: dict[str, Block] = field(default_factory=dict)
@@ -44,6 +52,12 @@ class FlatDiagram:
     external: dict[Ref, str] = field(default_factory=dict)
     outputs: dict[str, Ref] = field(default_factory=dict)
     order: list[Ref] = field(default_factory=list)
+    sample_times: dict[str, SampleTime] = field(default_factory=dict)
+    rates: list[SampleTime] = field(default_factory=list)
+
+    def is_discrete(self, path: str) -> bool:
+        """True if leaf ``path`` has a discrete (resolved) sample time: its outputs are held between hits."""
+        return self.sample_times[path].kind == "discrete"
 
     def feedthrough_inputs(self, ref: Ref) -> tuple[str, ...]:
         """Input names of leaf ``ref[0]`` that output ``ref[1]`` depends on directly."""
@@ -128,7 +142,102 @@ def flatten(diagram: Any) -> FlatDiagram:
     for name, ref in diagram.exported_outputs.items():
         flat.outputs[name] = _resolve_out(diagram, ref, "")
     flat.order = _order_outputs(flat)
+    flat.sample_times = resolve_sample_times(flat)
+    flat.rates = sorted({st for st in flat.sample_times.values() if st.is_discrete},
+                        key=lambda st: (st.period, st.offset))
     return flat
+
+
+# ---------------------------------------------------------------------------------------- sample times
+_RANK = {"constant": 1, "discrete": 2, "continuous": 3}
+
+
+def _fraction(t: float) -> Fraction:
+    return Fraction(t).limit_denominator(10**9)
+
+
+def _combine(inputs: list[SampleTime]) -> SampleTime | None:
+    """The sample time a block inherits from the resolved sample times of its inputs (Simulink's rules).
+
+    Any continuous input makes it continuous; constant inputs do not count; equal discrete rates give
+    that rate; different ones give the fastest when every other is an integer multiple of it (same
+    offsets), else their greatest common divisor (as Simulink does with a fixed-step solver).
+    """
+    if not inputs:
+        return None
+    if any(st.kind == "continuous" for st in inputs):
+        return SampleTime.continuous()
+    rates = {st for st in inputs if st.is_discrete}
+    if not rates:
+        return SampleTime.constant()
+    if len(rates) == 1:
+        return next(iter(rates))
+    fastest = min(rates, key=lambda st: st.period)
+    if all(st.offset == fastest.offset and abs(st.period / fastest.period - round(st.period / fastest.period))
+           <= 1e-9 * st.period / fastest.period for st in rates):
+        return fastest
+    g = Fraction(0)
+    for st in rates:
+        for v in (st.period, st.offset):
+            if v:
+                f = _fraction(v)
+                g = Fraction(math.gcd(g.numerator * f.denominator, f.numerator * g.denominator),
+                             g.denominator * f.denominator) if g else f
+    return SampleTime.discrete(float(g))
+
+
+def resolve_sample_times(flat: FlatDiagram) -> dict[str, SampleTime]:
+    """Every leaf's sample time, inherited ones resolved forward on the port graph to a fixed point.
+
+    Top-level diagram inputs count as continuous (they may be functions of time), unconnected inputs
+    with a default as constant. A block whose inputs are only inherited blocks in a loop, or that has
+    no driven input, is continuous.
+
+    Raises
+    ------
+    DeclarationError
+        for a block with an update at its hits (``declare_update``) whose sample time resolves to
+        continuous or constant.
+    """
+    out: dict[str, SampleTime | None] = {}
+    inherited = []
+    for path, block in flat.leaves.items():
+        st = block.sample_time
+        if st.kind == "inherited":
+            out[path] = None
+            inherited.append(path)
+        else:
+            out[path] = st
+    continuous = SampleTime.continuous()
+    for _ in range(len(inherited) + 2):
+        changed = False
+        for path in inherited:
+            ins: list[SampleTime] = []
+            for name in flat.leaves[path].input_ports:
+                src = flat.sources.get((path, name))
+                if src is not None:
+                    if out[src[0]] is not None:
+                        ins.append(out[src[0]])  # type: ignore[arg-type]
+                elif (path, name) in flat.external:
+                    ins.append(continuous)
+                else:
+                    ins.append(SampleTime.constant())
+            new = _combine(ins)
+            old = out[path]
+            if new is not None and old is not None and _RANK[new.kind] < _RANK[old.kind]:
+                new = old  # the iteration only moves up the lattice
+            if new != old:
+                out[path], changed = new, True
+        if not changed:
+            break
+    resolved = {p: (st if st is not None else continuous) for p, st in out.items()}
+    for path, block in flat.leaves.items():
+        if block.hit_update is not None and not resolved[path].is_discrete:
+            raise DeclarationError(
+                f"block '{path}' updates its discrete state at its hits (declare_update) but its sample time "
+                f"resolves to {resolved[path]} (it inherits the rate of its inputs); give it a sample period, "
+                f"or drive it from a discrete block (a ZeroOrderHold)", block=path)
+    return resolved
 
 
 def _order_outputs(flat: FlatDiagram) -> list[Ref]:
@@ -175,8 +284,8 @@ def _loop_error(flat: FlatDiagram, cycle: list[Ref]) -> AlgebraicLoopError:
     blocks_in = sorted({r[0] for r in flow})
     msg = ("algebraic loop: " + " -> ".join(ports) + "\n"
            "Every output in this chain depends directly (feedthrough) on an input wired from the previous one, "
-           "so no evaluation order exists. Break the loop with a state: insert a ZeroOrderHold, a Delay or an "
-           "Integrator, or, if an output does not really depend on its input at the same instant, declare it "
+           "so no evaluation order exists. Break the loop with a state: insert a UnitDelay (a one-sample delay) or "
+           "an Integrator, or, if an output does not really depend on its input at the same instant, declare it "
            f"with feedthrough=() (blocks involved: {', '.join(blocks_in)}).")
     return AlgebraicLoopError(msg, loop=ports, block=flow[0][0])
 

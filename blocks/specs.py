@@ -13,7 +13,7 @@ if TYPE_CHECKING:
     from .block import Block
 
 __all__ = ["ALL", "Shape", "as_shape", "InputPort", "OutputPort", "ParameterSpec", "CacheSpec",
-           "PeriodicUpdateSpec", "EventSpec", "LocalContext"]
+           "PeriodicUpdateSpec", "EventSpec", "LocalContext", "SampleTime", "as_sample_time"]
 
 ALL = "all"
 """Feedthrough marker: the output depends directly on every input."""
@@ -34,6 +34,129 @@ def as_shape(shape: int | Sequence[int] | None) -> Shape:
 
 
 @dataclass(frozen=True)
+class SampleTime:
+    """When a block computes its outputs (Simulink's sample time).
+
+    ``kind`` is one of:
+
+    ``"continuous"``
+        outputs computed at every evaluation (Simulink ``0``);
+    ``"discrete"``
+        outputs computed only at the hits ``t_k = offset + k * period`` and held in between
+        (Simulink ``[period, offset]``);
+    ``"constant"``
+        outputs that never change during a run (Simulink ``inf``);
+    ``"inherited"``
+        the rate of what drives the block's inputs, resolved when the diagram is built
+        (Simulink ``-1``).
+
+    Build one with :meth:`continuous`, :meth:`discrete`, :meth:`constant`, :meth:`inherited`,
+    or from a Simulink-style value with :func:`as_sample_time`.
+
+    Attributes
+    ----------
+    kind : str
+    period : float
+        Sample period [s] (discrete only; 0 otherwise).
+    offset : float
+        Time of the first hit [s] (discrete only), ``0 <= offset < period``.
+    """
+
+    kind: str
+    period: float = 0.0
+    offset: float = 0.0
+
+    @classmethod
+    def continuous(cls) -> "SampleTime":
+        """Outputs computed at every evaluation."""
+        return cls("continuous")
+
+    @classmethod
+    def constant(cls) -> "SampleTime":
+        """Outputs that do not change during a run."""
+        return cls("constant")
+
+    @classmethod
+    def inherited(cls) -> "SampleTime":
+        """The rate of the block's inputs, resolved at ``build()``."""
+        return cls("inherited")
+
+    @classmethod
+    def discrete(cls, period: float, offset: float = 0.0) -> "SampleTime":
+        """Hits at ``offset + k * period``.
+
+        Parameters
+        ----------
+        period : float
+            Sample period [s], > 0 and finite.
+        offset : float
+            Time of the first hit [s], ``0 <= offset < period``.
+        """
+        try:
+            period, offset = float(period), float(offset)
+        except (TypeError, ValueError):
+            raise DeclarationError(f"sample period and offset must be numbers of seconds, got {period!r}, "
+                                   f"{offset!r}") from None
+        if not (period > 0 and np.isfinite(period)):
+            raise DeclarationError(f"sample period must be > 0 and finite [s], got {period!r}")
+        if not (0 <= offset < period):
+            raise DeclarationError(f"sample offset must satisfy 0 <= offset < period ({period} s), got {offset!r}")
+        return cls("discrete", period, offset)
+
+    @property
+    def is_discrete(self) -> bool:
+        """True for a discrete sample time."""
+        return self.kind == "discrete"
+
+    def __str__(self) -> str:
+        if self.kind == "discrete":
+            return f"discrete [{self.period:g} s" + (f", offset {self.offset:g} s]" if self.offset else "]")
+        return self.kind
+
+
+def as_sample_time(value: "SampleTime | float | Sequence[float] | str") -> SampleTime:
+    """A :class:`SampleTime` from Simulink's notation.
+
+    Parameters
+    ----------
+    value : SampleTime, float, (period, offset) or str
+        ``0`` continuous, ``period > 0`` discrete, ``(period, offset)`` discrete with an
+        offset, ``inf`` constant, ``-1`` inherited; or one of the kind names
+        ``"continuous"``, ``"constant"``, ``"inherited"``.
+
+    Raises
+    ------
+    DeclarationError
+        for anything else.
+    """
+    if isinstance(value, SampleTime):
+        return value
+    if isinstance(value, str):
+        if value in ("continuous", "constant", "inherited"):
+            return SampleTime(value)
+        raise DeclarationError(f"unknown sample time {value!r}: use 'continuous', 'constant', 'inherited', "
+                               f"a period [s] or (period, offset)")
+    if isinstance(value, (tuple, list)):
+        if len(value) != 2:
+            raise DeclarationError(f"a sample time (period, offset) has two entries, got {value!r}")
+        if float(value[0]) == -1:
+            return SampleTime.inherited()
+        return SampleTime.discrete(value[0], value[1])
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise DeclarationError(f"sample time must be a number of seconds, (period, offset) or a kind name, "
+                               f"got {value!r}") from None
+    if v == 0:
+        return SampleTime.continuous()
+    if v == -1:
+        return SampleTime.inherited()
+    if v == float("inf"):
+        return SampleTime.constant()
+    return SampleTime.discrete(v)
+
+
+@dataclass(frozen=True)
 class InputPort:
     """A declared input port. ``default`` (or None) is used when left unconnected."""
 
@@ -49,13 +172,18 @@ class InputPort:
 
 @dataclass(frozen=True)
 class OutputPort:
-    """A declared output port; ``feedthrough`` lists the inputs it depends on directly."""
+    """A declared output port; ``feedthrough`` lists the inputs it depends on directly.
+
+    ``initial`` (array or ``initial(p)``) is the held value of a discrete block's output
+    before its first hit (zeros when None).
+    """
 
     block: "Block"
     name: str
     shape: Shape
     calc: Callable[["LocalContext"], Any]
     feedthrough: tuple[str, ...]
+    initial: Any = None
 
     @property
     def path(self) -> str:

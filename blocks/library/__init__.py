@@ -5,7 +5,8 @@ Sources (:mod:`.sources`): :class:`Constant`, :class:`Step`, :class:`Sine`, :cla
 :class:`Product`; a user callable (:mod:`.user_function`): :class:`Function`. Linear
 dynamics (:mod:`.linear`): :class:`Integrator`, :class:`StateSpace`,
 :class:`TransferFunction`. Nonlinear (:mod:`.nonlinear`): :class:`Saturation`. Sampled
-(:mod:`.discrete`): :class:`ZeroOrderHold`. Routing (:mod:`.routing`): :class:`Mux`,
+(:mod:`.discrete`): :class:`ZeroOrderHold`, :class:`UnitDelay` (and the discrete
+:class:`DiscreteStateSpace`, :class:`DiscreteTransferFunction` in :mod:`.linear`). Routing (:mod:`.routing`): :class:`Mux`,
 :class:`Demux`.
 
 Conventions
@@ -23,8 +24,8 @@ Conventions
   naming the block and the argument.
 """
 
-from .discrete import ZeroOrderHold
-from .linear import Integrator, StateSpace, TransferFunction
+from .discrete import UnitDelay, ZeroOrderHold
+from .linear import DiscreteStateSpace, DiscreteTransferFunction, Integrator, StateSpace, TransferFunction
 from .math_ops import Gain, Product, Sum
 from .nonlinear import Saturation
 from .routing import Demux, Mux
@@ -36,4 +37,5 @@ __all__ = [
     "Gain", "Sum", "Product", "Function",
     "Integrator", "StateSpace", "TransferFunction",
     "Saturation", "ZeroOrderHold", "Mux", "Demux",
+    "UnitDelay", "DiscreteStateSpace", "DiscreteTransferFunction",
 ]

@@ -1,7 +1,10 @@
-"""Sampled blocks: ZeroOrderHold.
+"""Sampled blocks: ZeroOrderHold and UnitDelay.
 
-The discrete-time :class:`~blocks.library.StateSpace` (and ``TransferFunction``) built
-from a system with ``dt > 0`` lives in :mod:`blocks.library.linear`.
+Both are discrete blocks in the sense of :class:`blocks.SampleTime`: their outputs are
+computed only at their hits ``t_k = offset + k * period`` and held in between. The
+discrete-time :class:`~blocks.library.StateSpace` (and ``TransferFunction``,
+``DiscreteStateSpace``, ``DiscreteTransferFunction``) built from a system with
+``dt > 0`` lives in :mod:`blocks.library.linear`.
 """
 
 from __future__ import annotations
@@ -10,20 +13,25 @@ from typing import Any
 
 import numpy as np
 
-from ..block import Block, LocalContext
+from ..block import Block, LocalContext, SampleTime
 from ..errors import ParameterError, plain
 from ._common import broadcast_values, reject_unknown
 
-__all__ = ["ZeroOrderHold"]
+__all__ = ["ZeroOrderHold", "UnitDelay"]
 
 
 class ZeroOrderHold(Block):
     """Sample ``u`` every ``period`` seconds and hold it: ``y(t) = u(t_k)`` for ``t_k <= t < t_{k+1}``.
 
     The samples are at ``t_k = offset + k * period``, the first at ``t = offset`` (default
-    ``t = 0``). The held value is the block's discrete state, so ``y`` has no direct
-    feedthrough from ``u`` (a ZOH breaks algebraic loops). Before the first sample
-    (``t < offset``) the output is ``initial``.
+    ``t = 0``). As in Simulink, ``y`` has direct feedthrough at a hit: the blocks after the
+    hold that run at its rate (a discrete controller) see ``u(t_k)`` at ``t_k``, with no
+    extra delay. So a hold does not break an algebraic loop of blocks with feedthrough; a
+    :class:`UnitDelay` does. Before the first sample (``t < offset``) the output is
+    ``initial``.
+
+    Fast to slow, a hold at the slow period reads a faster discrete signal at its own
+    hits (Simulink's Rate Transition block in its "ensure data integrity" mode).
 
     Parameters
     ----------
@@ -32,9 +40,56 @@ class ZeroOrderHold(Block):
     shape : int or tuple of int, optional
         Shape of ``u`` and ``y``; default: the shape of ``initial`` (scalar).
     offset : float, default 0.0
-        Time of the first sample [s], >= 0.
+        Time of the first sample [s], ``0 <= offset < period``.
     initial : array_like, default 0.0
         Output before the first sample; declared as parameter ``initial``.
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    u : input, ``shape``
+    y : output, ``shape``; direct feedthrough from ``u`` at the hits
+    """
+
+    def __init__(self, period: float, shape: Any = None, offset: float = 0.0, *, initial: Any = 0.0,
+                 name: str | None = None, **unknown: Any) -> None:
+        super().__init__(name)
+        reject_unknown(self, unknown)
+        self.period = _time(self, "period", period, strict=True)
+        self.offset = _time(self, "offset", offset, strict=False)
+        _check_offset(self)
+        shp, vals = broadcast_values(self, {"initial": initial}, shape)
+        self.declare_parameter("initial", vals["initial"], doc="output before the first sample")
+        self.declare_input("u", shp)
+        self.declare_sample_time(SampleTime.discrete(self.period, self.offset))
+        self.declare_output("y", shp, self.calc_y, feedthrough=("u",), initial=_held_initial)
+
+    def calc_y(self, ctx: LocalContext) -> Any:
+        return ctx.u["u"]
+
+
+class UnitDelay(Block):
+    """A one-sample delay: ``y[k] = u[k-1]``, ``y[0] = x0`` (Simulink's Unit Delay, ``1/z``).
+
+    Its output is its state, so it has no direct feedthrough: it breaks algebraic loops
+    and delays by one sample on purpose. At hit ``t_k`` the output is the input of hit
+    ``t_{k-1}``; the update then stores ``u(t_k)``.
+
+    Slow to fast, a delay at the slow period between a slow and a fast block makes the
+    transfer deterministic (Simulink's Rate Transition block in its "deterministic" mode).
+
+    Parameters
+    ----------
+    period : float, optional
+        Sample period [s], > 0. Default: inherited from the block driving ``u`` (it must be
+        discrete: a delay of a continuous signal needs a period).
+    shape : int or tuple of int, optional
+        Shape of ``u`` and ``y``; default: the shape of ``x0`` (scalar).
+    offset : float, default 0.0
+        Time of the first hit [s], ``0 <= offset < period`` (with a period only).
+    x0 : array_like, default 0.0
+        Output at the first hit (the initial state); declared as parameter ``x0``.
     name : str, optional
         Block name.
 
@@ -44,23 +99,31 @@ class ZeroOrderHold(Block):
     y : output, ``shape``; no direct feedthrough
     """
 
-    def __init__(self, period: float, shape: Any = None, offset: float = 0.0, *, initial: Any = 0.0,
-                 name: str | None = None, **unknown: Any) -> None:
+    def __init__(self, period: float | None = None, shape: Any = None, offset: float = 0.0, *,
+                 x0: Any = 0.0, name: str | None = None, **unknown: Any) -> None:
         super().__init__(name)
         reject_unknown(self, unknown)
-        self.period = _time(self, "period", period, strict=True)
         self.offset = _time(self, "offset", offset, strict=False)
-        shp, vals = broadcast_values(self, {"initial": initial}, shape)
-        self.declare_parameter("initial", vals["initial"], doc="output before the first sample")
+        if period is None:
+            if self.offset:
+                raise ParameterError(f"UnitDelay '{self.name}': an offset needs a period", block=self.name,
+                                     parameter="offset")
+            self.period = None
+            self.declare_sample_time(SampleTime.inherited())
+        else:
+            self.period = _time(self, "period", period, strict=True)
+            _check_offset(self)
+            self.declare_sample_time(SampleTime.discrete(self.period, self.offset))
+        shp, vals = broadcast_values(self, {"x0": x0}, shape)
+        self.declare_parameter("x0", vals["x0"], doc="initial state: the output at the first hit")
         self.declare_input("u", shp)
-        self.declare_discrete_state(shp, initial=_held_initial)
-        self.declare_periodic_update(self.period, self.update, offset=self.offset)
-        self.declare_output("y", shp, self.calc_y, feedthrough=())
+        self.declare_discrete_state(shp, initial=_delay_initial)
+        self.declare_output("y", shp, self.calc_y, feedthrough=(), initial=_delay_initial)
+        self.declare_update(self.update)
 
     def update(self, ctx: LocalContext) -> Any:
-        u = ctx.u["u"]
-        # a fresh array: the simulator may reuse the input buffer after the update
-        return u if ctx.xp.symbolic else np.array(u, dtype=float)
+        """The next state: this hit's input."""
+        return ctx.u["u"]
 
     def calc_y(self, ctx: LocalContext) -> Any:
         return ctx.z
@@ -68,6 +131,16 @@ class ZeroOrderHold(Block):
 
 def _held_initial(p: dict[str, np.ndarray]) -> np.ndarray:
     return p["initial"]
+
+
+def _delay_initial(p: dict[str, np.ndarray]) -> np.ndarray:
+    return p["x0"]
+
+
+def _check_offset(block: Block) -> None:
+    if block.offset >= block.period:
+        raise ParameterError(f"{type(block).__name__} '{block.name}': offset must be < period "
+                             f"({block.period:g} s), got {block.offset:g} s", block=block.name, parameter="offset")
 
 
 def _time(block: Block, what: str, value: Any, strict: bool) -> float:

@@ -8,12 +8,12 @@ from typing import Any
 import numpy as np
 import control as ct
 
-from ..block import Block, LocalContext
+from ..block import Block, LocalContext, SampleTime
 from ..errors import DeclarationError, ParameterError
 from ._common import broadcast_values, lift, numeric, reject_unknown
 from .realization import is_proper, realize
 
-__all__ = ["Integrator", "StateSpace", "TransferFunction"]
+__all__ = ["Integrator", "StateSpace", "TransferFunction", "DiscreteStateSpace", "DiscreteTransferFunction"]
 
 
 class Integrator(Block):
@@ -60,10 +60,6 @@ def _parameter_value(pname: str, p: dict[str, np.ndarray]) -> np.ndarray:
     return p[pname]
 
 
-def _stacked_initial(p: dict[str, np.ndarray]) -> np.ndarray:
-    return np.concatenate([p["x0"], p["x0"]])
-
-
 class StateSpace(Block):
     """A linear time-invariant system from a ``control.StateSpace`` (continuous or discrete).
 
@@ -71,17 +67,16 @@ class StateSpace(Block):
 
         dx/dt = A x + B u,    y = C x + D u,    x(0) = x0
 
-    Discrete time (``sys.dt > 0``): a periodic-update block with sample time ``dt``, first
-    sample at ``t = 0``. With ``t_k = k dt``,
+    Discrete time (``sys.dt > 0``): a discrete block with sample time ``dt`` (hits at
+    ``t_k = k dt``, the first at ``t = 0``; see :class:`blocks.SampleTime`). At each hit,
 
-        x[k+1] = A x[k] + B u(t_k),    y(t) = C x[k] + D u(t)  for t_k <= t < t_{k+1},
+        y_k = C x_k + D u_k,    x_{k+1} = A x_k + B u_k,
 
-    which is the convention of ``control.forced_response`` and of a sampled controller:
-    the output over a sample interval uses the state of that interval. Since all updates
-    at an instant see the values from before any of them, the block keeps both ``x[k]``
-    and ``x[k+1]`` as its discrete state (shape ``(2n,)``) and each update shifts
-    ``x[k+1]`` into place and computes ``x[k+2]``; the output never needs a same-instant
-    value of another block's discrete state.
+    with ``u_k`` the input of this hit (computed before the block in the sorted order),
+    and ``y`` is held until the next hit: the convention of ``control.forced_response``
+    and of a sampled controller, so ``ZeroOrderHold -> StateSpace(c2d controller) -> plant``
+    is the textbook sampled-data loop with no extra delay. The discrete state is ``x_k``,
+    shape ``(n,)``.
 
     Parameters
     ----------
@@ -126,12 +121,15 @@ class StateSpace(Block):
             self.declare_parameter(pname, value)
         if m:
             self.declare_input("u", (m,))
+        if dt > 0:
+            self.declare_sample_time(SampleTime.discrete(dt))
         if n and dt == 0:
             self.declare_state((n,), initial=_initial_from("x0"))
         elif n:
-            self.declare_discrete_state((2 * n,), initial=_stacked_initial)
-            self.declare_periodic_update(dt, self.update)
+            self.declare_discrete_state((n,), initial=_initial_from("x0"))
         self.declare_output("y", (p,), self._choose_output(), feedthrough=("u",) if self._feedthrough else ())
+        if n and dt > 0:
+            self.declare_update(self.update)
 
     # ------------------------------------------------------------------ construction
     def _matrices(self, sys: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
@@ -202,10 +200,9 @@ class StateSpace(Block):
         return p["A"] @ ctx.x
 
     def update(self, ctx: LocalContext) -> Any:
-        p, n = ctx.p, self._n
-        x_next = ctx.z[n:]
-        x_after = p["A"] @ x_next + p["B"] @ ctx.u["u"] if self._m else p["A"] @ x_next
-        return ctx.xp.concat([x_next, x_after])
+        """Discrete time: ``x_{k+1} = A x_k + B u_k`` at hit ``k``."""
+        p = ctx.p
+        return p["A"] @ ctx.z + p["B"] @ ctx.u["u"] if self._m else p["A"] @ ctx.z
 
     def calc_y(self, ctx: LocalContext) -> Any:
         return ctx.p["C"] @ ctx.x
@@ -215,11 +212,11 @@ class StateSpace(Block):
         return p["C"] @ ctx.x + p["D"] @ ctx.u["u"]
 
     def calc_y_discrete(self, ctx: LocalContext) -> Any:
-        return ctx.p["C"] @ ctx.z[:self._n]
+        return ctx.p["C"] @ ctx.z
 
     def calc_y_discrete_feedthrough(self, ctx: LocalContext) -> Any:
         p = ctx.p
-        return p["C"] @ ctx.z[:self._n] + p["D"] @ ctx.u["u"]
+        return p["C"] @ ctx.z + p["D"] @ ctx.u["u"]
 
     def calc_y_static(self, ctx: LocalContext) -> Any:
         return ctx.p["D"] @ ctx.u["u"]
@@ -271,3 +268,79 @@ class TransferFunction(StateSpace):
                                  block=self.name, parameter="dt")
         dt = 0 if tf.dt is None else tf.dt
         StateSpace.__init__(self, ct.ss(*realize(tf), dt), x0, name=self.name)
+
+
+class DiscreteStateSpace(StateSpace):
+    """A discrete-time state-space block from matrices: :class:`StateSpace` of ``control.ss(A, B, C, D, dt)``.
+
+    ``y_k = C x_k + D u_k``, ``x_{k+1} = A x_k + B u_k`` at ``t_k = k dt``, output held in between.
+
+    Parameters
+    ----------
+    A, B, C, D : array_like
+        ``(n, n)``, ``(n, m)``, ``(p, n)``, ``(p, m)``.
+    dt : float
+        Sample period [s], > 0.
+    x0 : array_like, optional
+        Initial state ``x_0``, shape ``(n,)``; default zeros.
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    u : input, ``(m,)``
+    y : output, ``(p,)``; direct feedthrough exactly when ``D != 0``
+    """
+
+    def __init__(self, A: Any, B: Any, C: Any, D: Any, dt: float, x0: Any = None, *, name: str | None = None,
+                 **unknown: Any) -> None:
+        Block.__init__(self, name)
+        reject_unknown(self, unknown)
+        sys = _discrete_system(self, lambda: ct.ss(A, B, C, D, dt), dt)
+        StateSpace.__init__(self, sys, x0, name=self.name)
+
+
+class DiscreteTransferFunction(TransferFunction):
+    """A discrete-time transfer function ``num(z) / den(z)`` with sample period ``dt`` (SISO).
+
+    The :class:`TransferFunction` of ``control.tf(num, den, dt)``: coefficients in
+    descending powers of ``z``, as python-control and Simulink's Discrete Transfer Fcn.
+
+    Parameters
+    ----------
+    num, den : sequence of float
+        Numerator and denominator coefficients (descending powers of ``z``), proper.
+    dt : float
+        Sample period [s], > 0.
+    x0 : array_like, optional
+        Initial state of the realisation; default zeros.
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    u : input, ``(1,)``
+    y : output, ``(1,)``; direct feedthrough exactly when ``deg num == deg den``
+    """
+
+    def __init__(self, num: Any, den: Any, dt: float, x0: Any = None, *, name: str | None = None,
+                 **unknown: Any) -> None:
+        Block.__init__(self, name)
+        reject_unknown(self, unknown)
+        tf = _discrete_system(self, lambda: ct.tf(num, den, dt), dt)
+        TransferFunction.__init__(self, tf, x0, name=self.name)
+
+
+def _discrete_system(block: Block, make: Any, dt: Any) -> Any:
+    kind = type(block).__name__
+    try:
+        ok = float(dt) > 0 and np.isfinite(float(dt))
+    except (TypeError, ValueError):
+        ok = False
+    if not ok or isinstance(dt, bool):
+        raise ParameterError(f"{kind} '{block.name}': dt must be a sample period > 0 [s], got {dt!r}",
+                             block=block.name, parameter="dt")
+    try:
+        return make()
+    except (ValueError, TypeError) as e:
+        raise ParameterError(f"{kind} '{block.name}': {e}", block=block.name) from None

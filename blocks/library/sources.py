@@ -39,6 +39,7 @@ class Constant(Block):
         arr = numeric(self, "value", value)
         shape = block_shape(self, arr.shape, "value shape")
         self.declare_parameter("value", arr, doc="output value")
+        self.declare_sample_time("constant")  # a Gain after it stays constant; after a hold, discrete
         self.declare_output("y", shape, self.calc_y, feedthrough=())
 
     def calc_y(self, ctx: LocalContext) -> Any:

@@ -7,6 +7,11 @@ into those buffers, the order of the output calls, and where each output
 value goes (the input dicts of its consumers). It then writes that plan as
 Python source without loops or lookups and compiles it, so a right-hand-side
 evaluation is one call per output port and per derivative, and nothing else.
+
+Outputs of discrete blocks are not part of those evaluations: they are computed
+by :meth:`Evaluator.eval_hit` at their blocks' hits, in the one sorted order of
+every output, and held (in the consumers' input dicts and in ``Z``'s held slots)
+until the next hit.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ import numpy as np
 
 from ..backend import NUMPY
 from ..block import LocalContext
+from ..specs import PeriodicUpdateSpec
 from ..context import Context, layout_of
 from ..errors import UnconnectedInputError
 from ..flatten import plan_calls
@@ -100,9 +106,11 @@ class Evaluator:
                     src = flat.sources.get((path, name))
                     if src is not None:
                         stack.append(src)
+        discrete = {ref for ref in flat.order if flat.is_discrete(ref[0])}
+        self.discrete_outputs = discrete
         while stack:
             ref = stack.pop()
-            if ref in needed:
+            if ref in needed or ref in discrete:  # a held output needs nothing between hits
                 continue
             needed.add(ref)
             block = flat.leaves[ref[0]]
@@ -116,7 +124,7 @@ class Evaluator:
         # a full evaluation (recording, guards, updates) adds what is recorded and what events and
         # updates read; outputs nobody reads are never computed
         if record is None:
-            self.observed = set(flat.order)
+            self.observed = set(flat.order) - discrete
         else:
             seeds = list(record)
             for path, block in flat.leaves.items():
@@ -125,7 +133,7 @@ class Evaluator:
             observed = set(needed)
             while seeds:
                 ref = seeds.pop()
-                if ref in observed:
+                if ref in observed or ref in discrete:
                     continue
                 observed.add(ref)
                 for name in flat.leaves[ref[0]].input_ports:
@@ -141,26 +149,69 @@ class Evaluator:
                 targets = [(p, n) for (p, n), ext in flat.external.items() if ext == name]
                 self._ext_inputs.append((value, targets, lay.input_shapes[name]))
 
-        self._owners: dict[tuple[bool, int], tuple[str, str]] = {}
-        self.eval_all = self._generate(all_outputs=True)
-        self.eval_deriv = self._generate(all_outputs=False)
+        # held outputs of discrete blocks: where each lives in Z, which rate computes it
+        self.rates = list(flat.rates)
+        self.held = [(flat.order.index(ref), ref, slot) for ref, slot in lay.held_slots.items()]
+        self.H = [False] * len(self.rates)  # which rates hit at the instant eval_hit evaluates
 
-        # guards and updates
+        self._owners: dict[tuple[str, int], tuple[str, str]] = {}
+        self.eval_all = self._generate("all")
+        self.eval_deriv = self._generate("deriv")
+        self._eval_hit = self._generate("hit") if self.rates else None
+        self.load_held()
+
+        # guards and updates (updates at a discrete block's hits, then the periodic ones)
         self.event_list: list[tuple[str, Any]] = []
         for path, block in flat.leaves.items():
             for ev in block.events:
                 self.event_list.append((path, ev))
         self.update_list: list[tuple[str, Any]] = []
         for path, block in flat.leaves.items():
+            if block.hit_update is not None:
+                st = flat.sample_times[path]
+                self.update_list.append((path, PeriodicUpdateSpec(st.period, st.offset, block.hit_update)))
             for up in block.periodic_updates:
                 self.update_list.append((path, up))
         self.G = np.zeros(len(self.event_list))
 
+    def load_held(self) -> None:
+        """Give every consumer of a discrete output the value held in ``Z`` (at the start of a run)."""
+        flat = self.diagram.flat
+        for i, ref, slot in self.held:
+            v = self._held_value(slot)
+            self.V[i] = v
+            for dst, src in flat.sources.items():
+                if src == ref:
+                    self.ctxs[dst[0]].u[dst[1]] = v
+
+    def _held_value(self, slot) -> Any:
+        if slot.shape == ():
+            return float(self.Z[slot.start])
+        return self.Z[slot.start:slot.stop].reshape(slot.shape).copy()
+
+    def eval_hit(self, t: float, rates: list[bool]) -> None:
+        """Every output at an instant where the discrete ``rates`` (flags, as :attr:`rates`) hit.
+
+        In the one sorted order, continuous outputs are computed and each discrete output of a
+        hitting rate is computed from its block's state and this hit's inputs, then held (written
+        to its slot in ``Z``); discrete outputs of other rates keep their held value. Call
+        :meth:`eval_all` afterwards for the derivatives.
+        """
+        self.H[:] = rates
+        self._eval_hit(t, None)
+
     # ------------------------------------------------------------------ code generation
-    def _generate(self, all_outputs: bool) -> Callable[[float, np.ndarray], None]:
+    def _generate(self, mode: str) -> Callable[[float, np.ndarray], None]:
+        """Straight-line code of one evaluation: ``"all"`` (recorded outputs, guards, updates and
+        derivatives), ``"deriv"`` (what the derivatives need) or ``"hit"`` (every output, discrete ones
+        of the hitting rates computed and held)."""
         flat = self.diagram.flat
         lay = self.layout
-        env: dict[str, Any] = {"V": self.V}
+        all_outputs = mode != "deriv"
+        hit = mode == "hit"
+        env: dict[str, Any] = {"V": self.V, "Z": self.Z, "H": self.H}
+        rate_of = {st: k for k, st in enumerate(self.rates)}
+        held = {ref: slot for ref, slot in lay.held_slots.items()}
         lines = ["def _eval(t, D):"]
         names = {}
         for i, path in enumerate(flat.leaves):
@@ -181,33 +232,51 @@ class Evaluator:
         consumers: dict[tuple[str, str], list[tuple[str, str]]] = {}
         for dst, src in flat.sources.items():
             consumers.setdefault(src, []).append(dst)
-        outs = [r for r in flat.order if (r in self.observed if all_outputs else r in self.needed)]
-        for kind, path, name in plan_calls(flat, outs, list(lay.x_slots), all_blocks=all_outputs):
+        if hit:
+            outs, derivs = list(flat.order), []
+        else:
+            outs = [r for r in flat.order if (r in self.observed if all_outputs else r in self.needed)]
+            derivs = list(lay.x_slots)
+        for kind, path, name in plan_calls(flat, outs, derivs, all_blocks=all_outputs):
             block = flat.leaves[path]
             cname = names[path]
+            ind = "    "
+            if flat.is_discrete(path):
+                if not hit:
+                    continue  # a discrete block computes (and caches) nothing between its hits
+                lines.append(f"    if H[{rate_of[flat.sample_times[path]]}]:")
+                ind = "        "
             if kind == "cache":
                 fname = f"k_{cname}_{name}"
                 env[fname] = block.caches[name].calc
                 env[f"cache_{cname}"] = self.ctxs[path].cache
-                self._owners[(all_outputs, len(lines) + 1)] = (path, f"cache '{name}'")
-                lines.append(f"    cache_{cname}[{name!r}] = {fname}({cname})")
+                self._owners[(mode, len(lines) + 1)] = (path, f"cache '{name}'")
+                lines.append(f"{ind}cache_{cname}[{name!r}] = {fname}({cname})")
             elif kind == "output":
                 ref = (path, name)
                 i = self.port_index[ref]
                 fname = f"f{i}"
                 env[fname] = block.output_ports[name].calc
-                self._owners[(all_outputs, len(lines) + 1)] = (path, f"output '{name}'")
-                lines.append(f"    v = {fname}({cname})")
+                self._owners[(mode, len(lines) + 1)] = (path, f"output '{name}'")
+                lines.append(f"{ind}v = {fname}({cname})")
+                if ref in held:  # held in Z; consumers get the held copy (immune to a view changing later)
+                    s_ = held[ref]
+                    if s_.shape == ():
+                        lines.append(f"{ind}Z[{s_.start}] = v")
+                        lines.append(f"{ind}v = float(Z[{s_.start}])")
+                    else:
+                        lines.append(f"{ind}Z[{s_.start}:{s_.stop}] = _ravel(v)")
+                        lines.append(f"{ind}v = Z[{s_.start}:{s_.stop}].reshape({s_.shape!r}).copy()")
                 if all_outputs:  # only full evaluations are recorded or read by guards
-                    lines.append(f"    V[{i}] = v")
+                    lines.append(f"{ind}V[{i}] = v")
                 for p, n in consumers.get(ref, []):
                     env[f"u_{names[p]}"] = self.ctxs[p].u
-                    lines.append(f"    u_{names[p]}[{n!r}] = v")
+                    lines.append(f"{ind}u_{names[p]}[{n!r}] = v")
             else:
                 slot = lay.x_slots[path]
                 dname = f"d_{cname}"
                 env[dname] = block.derivatives
-                self._owners[(all_outputs, len(lines) + 1)] = (path, "derivatives()")
+                self._owners[(mode, len(lines) + 1)] = (path, "derivatives()")
                 if len(slot.shape) <= 1:
                     lines.append(f"    D[{slot.start}:{slot.stop}] = {dname}({cname})")
                 else:
@@ -219,7 +288,7 @@ class Evaluator:
         free = sorted(env)
         body = "\n".join("    " + line for line in lines)
         src = f"def _make({', '.join(free)}):\n{body}\n    return _eval"
-        code = compile(src, f"<blocks evaluator {'all' if all_outputs else 'deriv'}>", "exec")
+        code = compile(src, f"<blocks evaluator {mode}>", "exec")
         scope: dict[str, Any] = {}
         exec(code, scope)
         fn = scope["_make"](**env)
@@ -244,7 +313,10 @@ class Evaluator:
         return due
 
     def apply_updates(self, indices: list[int]) -> bool:
-        """Compute every due update from the present values, then write them all (Drake semantics).
+        """Compute every due update from the present values, then write them all.
+
+        Called after the outputs of the instant (:meth:`eval_hit`), so each update sees the inputs
+        of this hit and the state from before any update (Simulink's Update phase).
 
         Returns True if the discrete state changed (outputs must then be recomputed).
         """
@@ -295,7 +367,7 @@ class Evaluator:
         while tb is not None:
             code = tb.tb_frame.f_code
             if code.co_filename.startswith("<blocks evaluator"):
-                key = (code.co_filename.endswith("all>"), tb.tb_lineno - 1)  # line 1 is the factory
+                key = (code.co_filename[len("<blocks evaluator "):-1], tb.tb_lineno - 1)  # line 1: the factory
                 if key in self._owners:
                     path, what = self._owners[key]
                     found = (path, what, float(tb.tb_frame.f_locals.get("t", float("nan"))))

@@ -62,7 +62,11 @@ class Run:
         self.n_evals = 0
         self.progress = _progress_bar(progress, self.t0, t_final)
         self.wall = 0.0
-        self.hit_counters = [0] * len(self.ev.update_list)
+        # one timer per update, then one per discrete rate (whose hits compute and hold outputs)
+        self.timers = [(up.period, up.offset) for _, up in self.ev.update_list]
+        self.timers += [(st.period, st.offset) for st in self.ev.rates]
+        self.n_updates = len(self.ev.update_list)
+        self.hit_counters = [0] * len(self.timers)
         self.tol = 1e-12 * max(1.0, abs(t_final))
         # run limits and the progress bar's step count are looked at every CHECK_EVERY steps only
         self.next_check = min(self.CHECK_EVERY, cfg.max_steps or self.CHECK_EVERY)
@@ -78,33 +82,44 @@ class Run:
 
     def next_hit(self) -> float:
         best = math.inf
-        for k, (_, up) in enumerate(self.ev.update_list):
-            best = min(best, up.offset + self.hit_counters[k] * up.period)
+        for k, (period, offset) in enumerate(self.timers):
+            best = min(best, offset + self.hit_counters[k] * period)
         return best
 
     def do_updates(self, t: float) -> bool:
-        """Apply the updates due at ``t`` (outputs must be current); True if the discrete state changed."""
+        """The discrete work of instant ``t`` (outputs must be current at ``t``).
+
+        First every output in the one sorted order, the discrete outputs of the rates that hit
+        computed from this hit's inputs and held; then every due update, each from the values of
+        that pass. True if anything discrete happened (outputs and derivatives must be recomputed).
+        """
         if abs(t - self.ctx.updates_done_at) <= self.tol:  # a continued run: z already holds them
-            for k, (_, up) in enumerate(self.ev.update_list):
-                self.hit_counters[k] = int(math.floor((t - up.offset) / up.period + 1e-9)) + 1
+            for k, (period, offset) in enumerate(self.timers):
+                self.hit_counters[k] = int(math.floor((t - offset) / period + 1e-9)) + 1
             return False
         due = []
-        for k, (_, up) in enumerate(self.ev.update_list):
-            hit = up.offset + self.hit_counters[k] * up.period
+        for k, (period, offset) in enumerate(self.timers):
+            hit = offset + self.hit_counters[k] * period
             if abs(hit - t) <= self.tol:
                 due.append(k)
                 self.hit_counters[k] += 1
             elif hit < t - self.tol:  # started in the middle of a schedule: skip past hits
-                self.hit_counters[k] = max(self.hit_counters[k],
-                                           int(math.ceil((t - up.offset) / up.period - 1e-9)))
-                if abs(up.offset + self.hit_counters[k] * up.period - t) <= self.tol:
+                self.hit_counters[k] = max(self.hit_counters[k], int(math.ceil((t - offset) / period - 1e-9)))
+                if abs(offset + self.hit_counters[k] * period - t) <= self.tol:
                     due.append(k)
                     self.hit_counters[k] += 1
-        if due:
-            changed = self.ev.apply_updates(due)
-            self.updates_done_at = t
-            return changed
-        return False
+        if not due:
+            return False
+        nu = self.n_updates
+        rates = [False] * len(self.ev.rates)
+        for k in due:
+            if k >= nu:
+                rates[k - nu] = True
+        if any(rates):
+            self.ev.eval_hit(t, rates)
+        changed = self.ev.apply_updates([k for k in due if k < nu])
+        self.updates_done_at = t
+        return changed or any(rates)
 
     MAX_EVENTS_PER_INSTANT = 100
     CHECK_EVERY = 64

@@ -81,8 +81,10 @@ class FusedSystem:
         Every leaf output port (``"plant.y"``), flattened row-major.
     outputs : dict of str to casadi.SX
         The top-level exported outputs, flattened.
-    updates : list of (period, offset, path, casadi.SX)
-        Each periodic update: the full next discrete state.
+    updates : list of (period, offset, path, casadi.SX or None)
+        Each update (at a discrete block's hits, or periodic): the full next discrete state;
+        then one entry per discrete rate (expression None), whose hits compute and hold the
+        outputs of that rate. The compiled step takes one flag per entry.
     guards : list of (path, EventSpec, casadi.SX)
     f, g, h : casadi.Function
         ``f(t, x, z, u, p) -> xdot``; ``g(...) -> exported outputs``;
@@ -118,6 +120,11 @@ class FusedSystem:
     f: Any = None
     g: Any = None
     h: Any = None
+    rates: list = field(default_factory=list)
+    hit: Any = None
+    """With discrete rates: ``hit(t, x, z, u, p, flags) -> z`` after the discrete work of an instant
+    (outputs in the sorted order, those of the flagged rates computed and held, then the flagged
+    updates); flags as :attr:`updates`. None without discrete rates (the updates alone)."""
 
     @property
     def args(self) -> list[Any]:
@@ -241,8 +248,16 @@ def _fuse(diagram: Any, ctx: Context) -> FusedSystem:
         consumers.setdefault(src, []).append(dst)
     signals: dict[str, Any] = {}
     parts = []
+    held = lay.held_slots
     for kind, path, name in plan_calls(flat, list(flat.order), list(lay.x_slots), all_blocks=True):
         block = flat.leaves[path]
+        if flat.is_discrete(path):  # between hits a discrete block's outputs are its held values
+            if kind == "output":
+                s_ = held[(path, name)]
+                signals[f"{path}.{name}"] = z[s_.start:s_.stop]
+                for bp, bn in consumers.get((path, name), []):
+                    ctxs[bp].u[bn] = to_symbolic(z[s_.start:s_.stop], s_.shape)
+            continue
         if kind == "cache":
             try:
                 ctxs[path].cache[name] = block.caches[name].calc(ctxs[path])
@@ -273,16 +288,11 @@ def _fuse(diagram: Any, ctx: Context) -> FusedSystem:
             parts.append(flatten_symbolic(d, s_.shape, f"derivatives of block '{path}'"))
     signals = {f"{r[0]}.{r[1]}": signals[f"{r[0]}.{r[1]}"] for r in flat.order}
     xdot = ca.vertcat(*parts) if parts else ca.SX(0, 1)
-    updates = []
-    for path, block in flat.leaves.items():
-        for up in block.periodic_updates:
-            s = lay.z_slots[path]
-            new = flatten_symbolic(up.update(ctxs[path]), s.shape, f"update of block '{path}'")
-            # element by element: slicing a 1x1 SX with z[:0] gives a 1x0 matrix and vertcat would grow
-            pieces = [z[i] for i in range(lay.nz)]
-            pieces[s.start:s.stop] = [new[i] for i in range(s.stop - s.start)]
-            znew = ca.vertcat(*pieces)
-            updates.append((up.period, up.offset, path, znew))
+    hit_fn = None
+    if flat.rates:
+        updates, hit_fn = _hit_map(diagram, t, x, z, u, p, ctxs, consumers)
+    else:
+        updates = _updates(diagram, z, ctxs)
     guards = []
     for path, block in flat.leaves.items():
         for ev in block.events:
@@ -302,9 +312,12 @@ def _fuse(diagram: Any, ctx: Context) -> FusedSystem:
     for name, e in signals.items():
         sig_slices[name] = slice(k, k + e.numel())
         k += e.numel()
+    for (path, port), s in lay.held_slots.items():
+        discrete_names += _names(f"{path}.{port}.held", s.shape)
     fs = FusedSystem(diagram, t, x, z, u, p, xdot, signals, outputs, updates, guards, state_names,
                      discrete_names, input_names, output_names, param_names, param_slices, sig_slices,
-                     ctx.x.copy(), ctx.z.copy(), flat_inputs(diagram, ctx), flat_params(diagram, ctx))
+                     ctx.x.copy(), ctx.z.copy(), flat_inputs(diagram, ctx), flat_params(diagram, ctx),
+                     rates=list(flat.rates), hit=hit_fn)
     args = fs.args
     names = ["t", "x", "z", "u", "p"]
     fs.f = ca.Function("f", args, [xdot], names, ["xdot"])
@@ -313,6 +326,89 @@ def _fuse(diagram: Any, ctx: Context) -> FusedSystem:
     allsig = ca.vertcat(*signals.values()) if signals else ca.SX(0, 1)
     fs.h = ca.Function("h", args, [allsig], names, ["signals"])
     return fs
+
+
+def _update_list(flat: Any) -> list[tuple[str, float, float, Any]]:
+    """(path, period, offset, update) of every update: at a discrete block's hits, then periodic."""
+    out = []
+    for path, block in flat.leaves.items():
+        if block.hit_update is not None:
+            st = flat.sample_times[path]
+            out.append((path, st.period, st.offset, block.hit_update))
+        for up in block.periodic_updates:
+            out.append((path, up.period, up.offset, up.update))
+    return out
+
+
+def _full_z(z: Any, nz: int, s: Any, new: Any) -> Any:
+    # element by element: slicing a 1x1 SX with z[:0] gives a 1x0 matrix and vertcat would grow
+    pieces = [z[i] for i in range(nz)]
+    pieces[s.start:s.stop] = [new[i] for i in range(s.stop - s.start)]
+    return ca.vertcat(*pieces)
+
+
+def _updates(diagram: Any, z: Any, ctxs: dict[str, LocalContext]) -> list[tuple[float, float, str, Any]]:
+    """Each update as the full next discrete state, from the values of one evaluation (no discrete rates)."""
+    lay = layout_of(diagram)
+    updates = []
+    for path, period, offset, update in _update_list(diagram.flat):
+        s = lay.z_slots[path]
+        new = flatten_symbolic(update(ctxs[path]), s.shape, f"update of block '{path}'")
+        updates.append((period, offset, path, _full_z(z, lay.nz, s, new)))
+    return updates
+
+
+def _hit_map(diagram: Any, t: Any, x: Any, z: Any, u: Any, p: Any, ctxs: dict[str, LocalContext],
+             consumers: dict) -> tuple[list[tuple[float, float, str, Any]], Any]:
+    """The updates and the discrete work of an instant as one Function of flags (one per update and rate).
+
+    A second evaluation of every output in the sorted order, on contexts of their own: continuous
+    outputs as always, a discrete output ``if_else(flag of its rate, calc(ctx), held)``; the updates
+    then read the values of this pass, and the held slots take the outputs computed in it.
+    """
+    flat = diagram.flat
+    lay = layout_of(diagram)
+    ups = _update_list(flat)
+    rate_index = {st: len(ups) + k for k, st in enumerate(flat.rates)}
+    flags = ca.SX.sym("flags", len(ups) + len(flat.rates))
+    hc: dict[str, LocalContext] = {}
+    for path, c in ctxs.items():
+        h = LocalContext(path, CASADI, t, c.x, c.z, dict(c.u), c.p)
+        hc[path] = h
+    pieces = [z[i] for i in range(lay.nz)]
+    for kind, path, name in plan_calls(flat, list(flat.order), [], all_blocks=True):
+        block = flat.leaves[path]
+        if kind == "cache":
+            hc[path].cache[name] = block.caches[name].calc(hc[path])
+            continue
+        port = block.output_ports[name]
+        what = f"output '{name}' of block '{path}'"
+        try:
+            v = flatten_symbolic(port.calc(hc[path]), port.shape, what)
+        except (SymbolicUnsupportedError, DeclarationError):
+            raise
+        except Exception as e:
+            raise SymbolicUnsupportedError(f"{what} failed on CasADi symbols: {type(e).__name__}: {e}",
+                                           block=path, port=name) from e
+        if flat.is_discrete(path):
+            s = lay.held_slots[(path, name)]
+            v = ca.if_else(flags[rate_index[flat.sample_times[path]]] > 0.5, v, z[s.start:s.stop])
+            pieces[s.start:s.stop] = [v[i] for i in range(s.stop - s.start)]
+        for bp, bn in consumers.get((path, name), []):
+            hc[bp].u[bn] = to_symbolic(v, port.shape)
+    updates = []
+    for k, (path, period, offset, update) in enumerate(ups):
+        s = lay.z_slots[path]
+        new = flatten_symbolic(update(hc[path]), s.shape, f"update of block '{path}'")
+        updates.append((period, offset, path, _full_z(z, lay.nz, s, new)))
+        for i in range(s.start, s.stop):
+            pieces[i] = ca.if_else(flags[k] > 0.5, new[i - s.start], pieces[i])
+    for st in flat.rates:
+        first = next(path for path in flat.leaves if flat.sample_times[path] == st)
+        updates.append((st.period, st.offset, first, None))
+    hit = ca.Function("hit", [t, x, z, u, p, flags], [ca.vertcat(*pieces) if pieces else ca.SX(0, 1)],
+                      ["t", "x", "z", "u", "p", "flags"], ["z_next"])
+    return updates, hit
 
 
 def flat_params(diagram: Any, ctx: Context) -> np.ndarray:

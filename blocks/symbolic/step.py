@@ -1,7 +1,8 @@
 """One step of a fused closed loop, as the compiled paths run it.
 
-The step (updates due at the step's start, then one RK4 or Euler step, and the
-signals and event guards at the start after the updates) is built from
+The step (the discrete work due at the step's start: held outputs of the discrete
+rates that hit, then their updates; then one RK4 or Euler step, and the signals
+and event guards at the start after the updates) is built from
 :func:`blocks.symbolic.fuse`'s expressions; :func:`parametric_parts` then moves
 what depends on parameters and constant inputs alone out of it, to be computed
 once per run.
@@ -21,14 +22,21 @@ __all__ = ["step_function", "parametric_parts"]
 
 
 def step_function(fs: FusedSystem, method: str) -> Any:
-    """(x, z, t, h, flags, u, p) -> (x_next, z_next, signals and guards at t after the updates)."""
+    """(x, z, t, h, flags, u, p) -> (x_next, z_next, signals and guards at t after the updates).
+
+    ``flags`` has one entry per ``fs.updates`` entry (its hit at ``t``); every update due at ``t``
+    reads the values of the instant's outputs, from the state before any update.
+    """
     x, z, u, p, t = fs.x, fs.z, fs.u, fs.p, fs.t
     h = ca.SX.sym("h")
     n_up = len(fs.updates)
     flags = ca.SX.sym("flags", n_up)
-    # all updates due at t see the values before any of them (Drake semantics)
+    # the discrete work at t: with discrete rates, every output in the sorted order (the flagged rates
+    # computed and held) and then the flagged updates; without, the updates from one evaluation
     z_after = z
-    if n_up:
+    if fs.hit is not None:
+        z_after = fs.hit(t, x, z, u, p, flags)
+    elif n_up:
         pieces = [z[i] for i in range(z.numel())]
         z_slots = layout_of(fs.diagram).z_slots
         for k, (_, _, path, znew) in enumerate(fs.updates):

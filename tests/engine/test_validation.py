@@ -82,7 +82,7 @@ def test_algebraic_loop_prints_port_chain():
     assert chain[0] == chain[-1] and len(chain) == 5
     text = " -> ".join(chain)
     assert text in ("a.u -> a.y -> b.u -> b.y -> a.u", "b.u -> b.y -> a.u -> a.y -> b.u")
-    assert text in str(ei.value) and "ZeroOrderHold" in str(ei.value) and "feedthrough=()" in str(ei.value)
+    assert text in str(ei.value) and "UnitDelay" in str(ei.value) and "feedthrough=()" in str(ei.value)
 
 
 def test_no_false_loop_through_a_state_output():

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from blocks.errors import DeclarationError, ParameterError
+import blocks
 import blocks.library as L
 
 from .harness import evaluate, output
@@ -109,16 +110,14 @@ def test_discrete_state_space_update_and_output_follow_control():
     sysd = _random_ss(3, 2, 2, dt=0.1)
     x0 = RNG.normal(size=3)
     blk = L.StateSpace(sysd, x0=x0, name="dctl")
-    assert blk.state_shape is None and blk.discrete_state_shape == (6,)
-    (up,) = blk.periodic_updates
-    assert (up.period, up.offset) == (0.1, 0.0)
-    np.testing.assert_array_equal(blk.initial_discrete_state({"x0": x0}), np.concatenate([x0, x0]))
-    xk, xk1, u = RNG.normal(size=3), RNG.normal(size=3), RNG.normal(size=2)
-    z = np.concatenate([xk, xk1])
-    new = evaluate(blk, up.update, (6,), z=z, u={"u": u})
-    np.testing.assert_array_equal(new[:3], xk1)  # the next state moves into place ...
-    np.testing.assert_allclose(new[3:], sysd.dynamics(0.0, xk1, u), rtol=0, atol=1e-13)  # ... and is advanced
-    np.testing.assert_allclose(output(blk, z=z, u={"u": u}), sysd.output(0.0, xk, u), rtol=0, atol=1e-13)
+    # a discrete block: state x_k, y_k = C x_k + D u_k at the hit, x_k+1 = A x_k + B u_k after it
+    assert blk.state_shape is None and blk.discrete_state_shape == (3,)
+    assert blk.sample_time == blocks.SampleTime.discrete(0.1) and blk.periodic_updates == []
+    np.testing.assert_array_equal(blk.initial_discrete_state({"x0": x0}), x0)
+    xk, u = RNG.normal(size=3), RNG.normal(size=2)
+    new = evaluate(blk, blk.hit_update, (3,), z=xk, u={"u": u})
+    np.testing.assert_allclose(new, sysd.dynamics(0.0, xk, u), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(output(blk, z=xk, u={"u": u}), sysd.output(0.0, xk, u), rtol=0, atol=1e-13)
 
 
 # ----------------------------------------------------------------------------- TransferFunction
@@ -152,7 +151,7 @@ def test_transfer_function_strictly_proper_has_no_feedthrough():
 def test_discrete_transfer_function_realisation():
     tf = ct.tf([0.5, -0.2], [1.0, -1.2, 0.5], 0.05)
     blk = L.TransferFunction(tf)
-    assert blk.discrete_state_shape == (4,) and blk.periodic_updates[0].period == 0.05
+    assert blk.discrete_state_shape == (2,) and blk.sample_time == blocks.SampleTime.discrete(0.05)
     A, B, C, D = blk.matrices()
     for w in (0.0, 1.0, 10.0, 60.0):
         zz = np.exp(1j * w * 0.05)
