@@ -2,10 +2,12 @@
 
 Semantics
 ---------
-* Periodic discrete updates fire at ``offset + k period``, the first at
-  ``offset`` (0 by default, so at the start time). All updates due at one
-  instant see the values from before any of them; outputs are recomputed
-  afterwards and the continuous integrator restarts.
+* Sample times follow Simulink's rules (:class:`blocks.SampleTime`): a discrete
+  block computes its outputs only at its hits ``offset + k period`` (the first
+  at ``offset``) and holds them. At an instant, every output runs in the one
+  sorted order (the hitting blocks' from this hit's inputs), then every due
+  update, from the values of that pass; outputs are recomputed afterwards
+  and the continuous integrator restarts.
 * Events are zero crossings of a block's guard in the declared direction,
   located to ``event_tol`` by root finding. An event with a reset map or
   marked terminal ends the step at the event time (fixed-step solvers split
