@@ -7,14 +7,13 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from blocks import Block, LocalContext, finite, nonnegative, positive
+from blocks import Block, LocalContext, finite, nonnegative, positive, reject_unknown
 from blocks.errors import ParameterError
 
 from . import _m2 as m2
 from . import arm_model
 from .arm_model import TABLE_I
 
-from .checks import reject_unknown
 
 __all__ = ["TwoLinkArm", "PAPER_Q0"]
 

@@ -22,11 +22,11 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from blocks import Block, LocalContext, positive
+from blocks import Block, LocalContext, positive, reject_unknown
 
 from . import _m2 as m2
 from ._xp import scalar_ns
-from .checks import diagonal_positive, reject_unknown
+from .checks import diagonal_positive
 
 __all__ = ["sinc", "blf_value", "blf_phi", "blf_phi_derivative", "blf_rho", "BLFVirtualControl"]
 

@@ -29,25 +29,3 @@ def symmetric_psd(value: np.ndarray) -> str | None:
         return "must be a symmetric square matrix"
     lo = np.linalg.eigvalsh(a).min()
     return None if lo >= 0 else f"must be positive semi-definite (smallest eigenvalue {lo:.3g})"
-
-
-def reject_unknown(block: Any, unknown: dict[str, Any], cls: type | None = None) -> None:
-    """Raise :class:`~blocks.errors.DeclarationError` for keyword arguments ``__init__`` does not take.
-
-    Same convention as the blocks library: stray keywords are collected in
-    ``**unknown`` so the error is typed, names the block and suggests the
-    keyword probably meant (from the signature of ``cls.__init__``).
-    """
-    if not unknown:
-        return
-    import inspect
-
-    from blocks.errors import DeclarationError, suggest
-    init = (cls or type(block)).__init__
-    accepted = [n for n, prm in inspect.signature(init).parameters.items()
-                if n != "self" and prm.kind not in (prm.VAR_KEYWORD, prm.VAR_POSITIONAL)]
-    bad = sorted(unknown)
-    raise DeclarationError(
-        f"{type(block).__name__} '{block.name}': unknown keyword argument"
-        f"{'s' if len(bad) > 1 else ''} {', '.join(repr(b) for b in bad)}.{suggest(bad[0], accepted)}"
-        f" Accepted keywords: {', '.join(accepted)}", block=block.name, parameter=bad[0])

@@ -24,14 +24,13 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from blocks import Block, LocalContext, finite, nonnegative, positive
+from blocks import Block, LocalContext, finite, nonnegative, positive, reject_unknown
 from blocks.errors import ParameterError
 
 from . import bfnn, bfnn_active
 from ._xp import to_matrix, to_vector
 from .errors import NodeCapacityError
 
-from .checks import reject_unknown
 
 # ufuncs called directly: the ndarray.sum/min wrappers cost more than the sums of a few nodes
 _add, _minimum, _exp = np.add, np.minimum, np.exp

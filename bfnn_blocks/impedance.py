@@ -6,10 +6,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from blocks import Block, LocalContext, finite, positive_definite
+from blocks import Block, LocalContext, finite, positive_definite, reject_unknown
 
 from . import _m2 as m2
-from .checks import reject_unknown, symmetric_psd
+from .checks import symmetric_psd
 
 __all__ = ["ImpedanceReference"]
 

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from blocks import Block, LocalContext, finite, nonnegative
+from blocks import Block, LocalContext, finite, nonnegative, reject_unknown
 
 from ._xp import scalar_ns
-from .checks import reject_unknown
 
 __all__ = ["Wall"]
 

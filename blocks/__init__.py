@@ -13,34 +13,48 @@ Typical use: a double integrator under state feedback, ``u = -2 x1 - 3 x2``, who
 >>> res = blocks.simulate(b.build(), 2.0, solver="rk45", rtol=1e-10, atol=1e-12)
 >>> print(f"{res['plant.y'][-1, 0]:.9f} {2 * np.exp(-2.0) - np.exp(-4.0):.9f}")
 0.252354928 0.252354928
+
+CasADi is a dependency of the package, but the interpreted engine does not need it: without
+CasADi, ``import blocks``, ``blocks.library`` and ``blocks.simulate`` (``fused=False``) work, and
+the symbolic and compiled parts (``fuse``, ``linearize``, ``lie_derivative``, ``batch_simulate``,
+``simulate(..., fused=True)``, ``blocks.symbolic``, ``blocks.compiled``) raise an ``ImportError``
+that says so and how to install it. They are loaded on first use.
 """
 
 from . import backend, errors
 from .block import (ALL, Block, EventSpec, InputPort, LocalContext, OutputPort, ParameterSpec,
                     PeriodicUpdateSpec, finite, nonnegative, positive, positive_definite)
+from .checks import reject_unknown
 from .context import Context
 from .diagram import Connection, Diagram, DiagramBuilder
 from .result import EventRecord, Result
 from .simulator import simulate
 from .solver_config import SolverConfig
-
-
-from .symbolic.fusion import fuse, lie_derivative, linearize
+from .sweeps.run import sweep
+from .sweeps.table import SweepTable
 from .specs import SampleTime
-from .sweeps.run import SweepTable, sweep
-from .compiled.run import batch_simulate
+
+# parts that need CasADi (or heavier imports) load on first use
+_LAZY = {"fuse": ".symbolic.fusion", "linearize": ".symbolic.fusion", "lie_derivative": ".symbolic.lyapunov",
+         "batch_simulate": ".compiled.run"}
+_SUBPACKAGES = ("library", "symbolic", "compiled", "sweeps", "sim")
 
 
-def __getattr__(name):  # parts that import heavier dependencies load on first use
+def __getattr__(name):
     import importlib
-    if name == "library":
-        return importlib.import_module(".library", __name__)
+    if name in _SUBPACKAGES:
+        return importlib.import_module(f".{name}", __name__)
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
     raise AttributeError(f"module 'blocks' has no attribute '{name}'")
 
 
 __all__ = [
     "backend", "errors", "ALL", "Block", "EventSpec", "InputPort", "LocalContext", "OutputPort",
     "ParameterSpec", "PeriodicUpdateSpec", "finite", "nonnegative", "positive", "positive_definite",
+    "reject_unknown",
     "Context", "Connection", "Diagram", "DiagramBuilder", "EventRecord", "Result", "simulate", "SolverConfig",
     "library", "linearize", "fuse", "lie_derivative", "sweep", "SweepTable", "batch_simulate",
     "SampleTime",

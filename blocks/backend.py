@@ -31,7 +31,20 @@ try:  # CasADi is a hard dependency, but keep numpy-only use importable.
 except ImportError:  # pragma: no cover
     ca = None
 
-__all__ = ["NUMPY", "CASADI", "is_symbolic", "namespace_of"]
+__all__ = ["NUMPY", "CASADI", "is_symbolic", "namespace_of", "require_casadi"]
+
+
+def require_casadi(what: str) -> None:
+    """Raise a clear ``ImportError`` when CasADi, which ``what`` needs, is not installed.
+
+    Parameters
+    ----------
+    what : str
+        The part of the package that needs it (named in the message).
+    """
+    if ca is None:
+        raise ImportError(f"{what} needs CasADi, which is not installed: pip install 'casadi>=3.6'. The "
+                          f"interpreted engine (blocks.simulate without fused=True) works without it.")
 
 
 def _np_matrix(rows):

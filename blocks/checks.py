@@ -1,10 +1,64 @@
-"""Parameter checks for ``Block.declare_parameter(..., check=...)``: each returns None or what is wrong."""
+"""Parameter checks for ``Block.declare_parameter(..., check=...)``: each returns None or what is wrong;
+and :func:`reject_unknown`, the check of a block constructor's keywords.
+"""
 
 from __future__ import annotations
 
+import inspect
+from typing import Any
+
 import numpy as np
 
-__all__ = ["positive", "nonnegative", "finite", "positive_definite"]
+from .errors import DeclarationError, suggest
+
+__all__ = ["positive", "nonnegative", "finite", "positive_definite", "reject_unknown"]
+
+
+def reject_unknown(block: Any, unknown: dict[str, Any], cls: type | None = None) -> None:
+    """Raise :class:`~blocks.errors.DeclarationError` for keyword arguments a block's ``__init__`` does not take.
+
+    Blocks collect stray keywords in ``**unknown`` instead of letting Python raise a bare
+    ``TypeError``, so the error is typed, names the block, and suggests the keyword that was
+    probably meant.
+
+    Parameters
+    ----------
+    block : Block
+        The block being constructed (its ``name`` must be set).
+    unknown : dict
+        The keywords ``__init__`` collected in ``**unknown``; nothing happens when empty.
+    cls : type, optional
+        The class whose ``__init__`` signature lists the accepted keywords (default: the block's own,
+        for a subclass that forwards ``**kwargs`` to its base pass the base).
+
+    Raises
+    ------
+    DeclarationError
+        Naming the block, the unknown keyword(s) (``parameter`` is the first), the closest accepted
+        one and all accepted keywords.
+
+    Examples
+    --------
+    >>> import blocks
+    >>> class Leak(blocks.Block):
+    ...     def __init__(self, a=1.0, *, name=None, **unknown):
+    ...         super().__init__(name)
+    ...         blocks.reject_unknown(self, unknown)
+    >>> Leak(b=2.0, name="leak")
+    Traceback (most recent call last):
+    ...
+    blocks.errors.DeclarationError: Leak 'leak': unknown keyword argument 'b'. Accepted keywords: a, name
+    """
+    if not unknown:
+        return
+    init = (cls or type(block)).__init__
+    accepted = [n for n, prm in inspect.signature(init).parameters.items()
+                if n != "self" and prm.kind not in (prm.VAR_KEYWORD, prm.VAR_POSITIONAL)]
+    bad = sorted(unknown)
+    raise DeclarationError(
+        f"{type(block).__name__} '{block.name}': unknown keyword argument"
+        f"{'s' if len(bad) > 1 else ''} {', '.join(repr(b) for b in bad)}.{suggest(bad[0], accepted)}"
+        f" Accepted keywords: {', '.join(accepted)}", block=block.name, parameter=bad[0])
 
 
 def positive(value: np.ndarray) -> str | None:

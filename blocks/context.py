@@ -122,7 +122,7 @@ class Context:
         values = {b: {n: s.default.copy() for n, s in specs.items()} for b, specs in lay.param_specs.items()}
         ctx = cls(diagram, 0.0, np.zeros(lay.nx), np.zeros(lay.nz), values, {})
         for path, value in (params or {}).items():
-            ctx.set_parameter(path, value, _reinit=False)
+            ctx.set_parameter(path, value, reset_states=False)
         ctx.check_parameters()
         ctx.reset_states()
         return ctx
@@ -145,15 +145,28 @@ class Context:
             self.z[slot.start:slot.stop] = leaves[path].initial_output(port, self._block_params(path)).ravel()
 
     # -- parameters ------------------------------------------------------------
-    def set_parameter(self, path: str, value: Any, *, _reinit: bool = True) -> None:
+    def set_parameter(self, path: str, value: Any, *, reset_states: bool = True) -> None:
         """Set parameter ``"leaf.path.name"`` (validated by the block's declared check).
 
-        Initial states that follow parameters are recomputed.
+        Parameters
+        ----------
+        path : str
+            ``"leaf.path.name"``, e.g. ``"plant.k"``.
+        value : array_like
+            The new value, of the parameter's declared shape.
+        reset_states : bool
+            Also run the block's cross-parameter check and recompute the initial states (which may
+            follow parameters, as ``x0``); False keeps the states, as for a run continued from a
+            context, and leaves the check to :meth:`check_parameters`.
+
+        Raises
+        ------
+        UnknownNameError, ParameterError
         """
         block_path, name = self._split_param(path)
         block = self.diagram.flat.leaves[block_path]
         self.params[block_path][name] = block.validate_parameter(name, value)
-        if _reinit:
+        if reset_states:
             block.check_parameters(self._block_params(block_path))
             self.reset_states()
 

@@ -108,11 +108,9 @@ class Diagram:
         object
             The kept value.
         """
-        try:
-            return self._cache[key]
-        except KeyError:
-            value = self._cache[key] = build()
-            return value
+        if key not in self._cache:  # not try/except: an error of build() must not show a KeyError as its context
+            self._cache[key] = build()
+        return self._cache[key]
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)

@@ -129,7 +129,7 @@ def simulate(diagram: Any, t_final: float, *, solver: str = "rk4", dt: float | N
     if context is not None and context.diagram is not diagram:
         raise SolverConfigError("the context was created for another diagram", parameter="context")
     for path, value in (params or {}).items():
-        ctx.set_parameter(path, value, _reinit=context is None)
+        ctx.set_parameter(path, value, reset_states=context is None)
     if params:
         ctx.check_parameters()
     if inputs:

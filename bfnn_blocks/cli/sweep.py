@@ -168,8 +168,8 @@ def run(args: argparse.Namespace) -> int:
         plot = None
     if args.record:
         record = [s.strip() for s in args.record.split(",") if s.strip()]
-    from blocks.sweeps.run import _diagram
-    probe = _diagram(factory, {})  # the diagram the sweep itself reuses in this process
+    from blocks.sweeps.run import sweep_diagram
+    probe = sweep_diagram(factory, {})  # the diagram the sweep itself reuses in this process
     grid: dict[str, list[float]] = {}
     links: dict[str, list[str]] = {}
     if args.kw is not None:

@@ -34,12 +34,11 @@ from typing import Any
 import numpy as np
 
 import blocks
-from blocks import Block, LocalContext
+from blocks import Block, LocalContext, reject_unknown
 from blocks.errors import ParameterError, suggest
 
 from ..arm import TwoLinkArm
 from ..arm_model import TABLE_I
-from ..checks import reject_unknown
 from ..diagram import PAPER_DEFAULTS, paper_diagram
 
 __all__ = ["OneStepArm", "arm_fmu_block", "cosim_diagram", "native_sampled_diagram", "replace_arm"]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import shlex
 import shutil
 import subprocess
 import tempfile
@@ -24,11 +25,39 @@ from ..files import atomic_write
 
 _log = logging.getLogger("blocks")
 
-__all__ = ["NEUTRAL_FLAGS", "cache_dir", "generate_c", "compile_source", "compile_function", "optimisation_flags"]
+__all__ = ["NEUTRAL_FLAGS", "c_compiler", "cache_dir", "generate_c", "compile_source", "compile_function",
+           "optimisation_flags"]
 
 # Flags that change no result: errno is never read (lets gcc inline sqrt); CasADi's helpers
 # (casadi_sq, ...) are exported, and without -fno-semantic-interposition each call goes through the PLT.
 NEUTRAL_FLAGS = ("-fno-math-errno", "-fno-semantic-interposition")
+
+
+def c_compiler() -> list[str]:
+    """The C compiler command of every compile path (the compiled kernels and FMU export).
+
+    ``$CC`` split as a shell would split it, so a launcher and a compiler (``CC="ccache gcc"``) work;
+    ``cc`` when unset or empty.
+
+    Returns
+    -------
+    list of str
+        The command words, to be followed by flags and files.
+
+    Raises
+    ------
+    BlocksError
+        When the command (its first word) is not on ``PATH``.
+    """
+    command = _cc_words()
+    if shutil.which(command[0]) is None:
+        raise BlocksError(f"no C compiler: '{command[0]}' (from CC={os.environ.get('CC', '')!r}) is not on PATH; "
+                          f"install gcc or clang, or set the CC environment variable to a C compiler (e.g. CC=gcc)")
+    return command
+
+
+def _cc_words() -> list[str]:
+    return shlex.split(os.environ.get("CC", "").strip() or "cc")
 
 
 _private_cache: list[Path] = []  # the fallback of this process, made once
@@ -102,24 +131,23 @@ def compile_source(source: str, flags: tuple[str, ...], libs: tuple[str, ...] = 
         ``compile_s`` is 0 for a library found in the cache.
     """
     src = source.encode()
-    cc = os.environ.get("CC", "cc")
-    key = hashlib.sha256(src + " ".join((cc,) + flags + libs).encode() + ca.__version__.encode()).hexdigest()[:20]
+    cc = _cc_words()  # in the key without looking it up: a cached library needs no compiler
+    key = hashlib.sha256(src + " ".join(tuple(cc) + flags + libs).encode() + ca.__version__.encode()).hexdigest()[:20]
     lib = cache_dir() / f"{stem}_{key}.so"
     if lib.exists():
         return str(lib), 0.0, True
-    if shutil.which(cc) is None:
-        raise BlocksError(f"no C compiler '{cc}' found for the compiled paths; install one (gcc) or set CC")
-    _log.info("compiling %s (%d kB of C, %s %s) once; cached in %s", what or stem, len(src) // 1024, cc,
+    cc = c_compiler()
+    _log.info("compiling %s (%d kB of C, %s %s) once; cached in %s", what or stem, len(src) // 1024, " ".join(cc),
               " ".join(flags), lib.parent)
     t0 = _time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         c_file = Path(tmp, f"{stem}.c")
         c_file.write_bytes(src)
         out = Path(tmp, "lib.so")
-        proc = subprocess.run([cc, *flags, "-fPIC", "-shared", str(c_file), "-o", str(out), *libs, "-lm"],
+        proc = subprocess.run([*cc, *flags, "-fPIC", "-shared", str(c_file), "-o", str(out), *libs, "-lm"],
                               capture_output=True, text=True)
         if proc.returncode != 0:
-            raise BlocksError(f"compiling {stem} failed ({cc}):\n{proc.stderr[-4000:]}")
+            raise BlocksError(f"compiling {stem} failed ({' '.join(cc)}):\n{proc.stderr[-4000:]}")
         try:  # atomic, and no temporary left on a full disk: a concurrent process never loads a partial library
             atomic_write(lib, lambda fh: fh.write(out.read_bytes()))
         except OutputFileError as e:

@@ -19,11 +19,10 @@ from __future__ import annotations
 
 import time as _time
 
-from .compile import cache_dir, compile_function, generate_c
 from ..errors import BlocksError, SymbolicUnsupportedError
 from ..result import Result
 
-__all__ = ["simulate_fused", "cache_dir", "compile_function", "generate_c"]
+__all__ = ["simulate_fused"]
 
 
 def simulate_fused(diagram, ctx, t_final, cfg, record, record_states, inputs, progress) -> Result:

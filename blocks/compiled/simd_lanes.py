@@ -50,7 +50,7 @@ def _vector_op(rhs: str) -> str | None:
     """Vector form, with the scalar C semantics lane by lane, of CasADi's selection and comparison statements.
 
     ``c?x:0`` keeps x where c != 0 (NaN counts as true, as in C) and +0 elsewhere; comparisons give 1.0/0.0;
-    fmax/fmin are those of the generated scalar code (:func:`blocks.compiled.fused.generate_c`): NaN if either operand
+    fmax/fmin are those of the generated scalar code (:func:`blocks.compiled.compile.generate_c`): NaN if either operand
     is NaN (as numpy's maximum/minimum), else the larger/smaller operand.
     """
     if m := _RE_IFZ.match(rhs):

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..backend import is_symbolic
 from ..block import Block, as_shape
+from ..checks import reject_unknown  # noqa: F401  (the library blocks import it from here)
 from ..errors import DeclarationError, ParameterError, plain, suggest
 
 try:
@@ -20,25 +21,6 @@ except ImportError:  # pragma: no cover
     ca = None
 
 Shape = tuple[int, ...]
-
-
-def reject_unknown(block: Block, unknown: dict[str, Any]) -> None:
-    """Raise :class:`DeclarationError` for keyword arguments the block's ``__init__`` does not take.
-
-    The blocks collect stray keywords in ``**unknown`` instead of letting Python raise a
-    bare ``TypeError``, so the error is typed, names the block, and suggests the keyword
-    that was probably meant.
-    """
-    if not unknown:
-        return
-    accepted = [n for n, prm in inspect.signature(type(block).__init__).parameters.items()
-                if n != "self" and prm.kind not in (prm.VAR_KEYWORD, prm.VAR_POSITIONAL)]
-    bad = sorted(unknown)
-    hint = suggest(bad[0], accepted)
-    raise DeclarationError(
-        f"{type(block).__name__} '{block.name}': unknown keyword argument"
-        f"{'s' if len(bad) > 1 else ''} {', '.join(repr(b) for b in bad)}.{hint}"
-        f" Accepted keywords: {', '.join(accepted)}", block=block.name, parameter=bad[0])
 
 
 def block_shape(block: Block, shape: Any, what: str = "shape") -> Shape:

@@ -48,7 +48,7 @@ import numpy as np
 from ..errors import BlocksError, ParameterError, SolverConfigError
 from .table import SweepTable
 
-__all__ = ["sweep", "SweepTable", "expand_grid"]
+__all__ = ["sweep", "SweepTable", "expand_grid", "sweep_diagram"]
 
 _DIAGRAMS: "OrderedDict[Any, Any]" = OrderedDict()  # per process: (factory, kwargs) -> built diagram
 _MAX_DIAGRAMS = 8
@@ -101,8 +101,26 @@ def _split(point: Mapping[str, Any], links: Mapping[str, Sequence[str]]) -> tupl
     return kwargs, params
 
 
-def _diagram(factory: Callable[..., Any], kwargs: dict[str, Any]) -> Any:
-    """The diagram ``factory(**kwargs)``, built once per process and reused."""
+def sweep_diagram(factory: Callable[..., Any], kwargs: dict[str, Any]) -> Any:
+    """The diagram ``factory(**kwargs)``, built once per process and reused by the sweep's runs.
+
+    Parameters
+    ----------
+    factory : callable
+        The sweep's diagram factory.
+    kwargs : dict
+        Its keyword arguments (the grid's names without a dot).
+
+    Returns
+    -------
+    Diagram
+        The same object for the same factory and arguments (the last few are kept).
+
+    Raises
+    ------
+    ParameterError
+        When the factory returns something other than a :class:`blocks.Diagram`.
+    """
     key = (factory, repr(sorted(kwargs.items())))
     d = _DIAGRAMS.get(key)
     if d is None:
@@ -145,7 +163,7 @@ def _run_point(task: tuple) -> dict[str, Any]:
     t0 = _time.perf_counter()
     try:
         kwargs, params = _split(point, links)
-        d = _diagram(factory, kwargs)
+        d = sweep_diagram(factory, kwargs)
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # divergence is reported as a row
             res = simulate(d, t_final, params=params, **simulate_kwargs)
         values = _check_metrics(metrics(res))
@@ -343,7 +361,7 @@ def _run_batch(tasks, results, workers, batch_size, bar) -> None:
         groups.setdefault(repr(sorted(kwargs.items())), []).append((i, kwargs, params))
     for members in groups.values():
         try:
-            d = _diagram(factory, members[0][1])
+            d = sweep_diagram(factory, members[0][1])
         except Exception as e:
             for i, _, _ in members:
                 results[i] = {"status": "error", "error": _error_text(e), "runtime_s": 0.0, "metrics": {}}

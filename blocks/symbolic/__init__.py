@@ -2,6 +2,11 @@
 Lie derivatives of Lyapunov functions (:mod:`.lyapunov`) and the one-step map that the compiled
 paths run (:mod:`.step`)."""
 
-from .fusion import FusedSystem, fuse, lie_derivative, linearize
+from ..backend import require_casadi
+
+require_casadi("blocks.symbolic (fuse, linearize, lie_derivative, FMU export)")
+
+from .fusion import FusedSystem, fuse, linearize
+from .lyapunov import lie_derivative
 
 __all__ = ["FusedSystem", "fuse", "lie_derivative", "linearize"]

@@ -6,8 +6,8 @@ loop as one :class:`FusedSystem`: ``xdot = f(t, x, z, u, p)``, the outputs,
 the discrete updates and the event guards. On top of it:
 
 * :func:`linearize`: the exact Jacobians as a ``control.StateSpace``;
-* :func:`lie_derivative`: ``dV/dt`` of a scalar function of the state along
-  the fused dynamics, and its evaluation along a simulation result;
+* :func:`blocks.symbolic.lyapunov.lie_derivative`: ``dV/dt`` of a scalar function of the state
+  along the fused dynamics, and its evaluation along a simulation result;
 * :mod:`blocks.compiled.fused`: the RK4 loop over ``f`` compiled to C.
 
 Flat vectors use numpy's row-major order for matrix-shaped states, ports and
@@ -17,7 +17,7 @@ parameters, so the numeric and symbolic paths agree element by element.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -29,7 +29,7 @@ from ..flatten import plan_calls
 
 import casadi as ca
 
-__all__ = ["FusedSystem", "fuse", "linearize", "lie_derivative", "to_symbolic", "flatten_symbolic", "flat_params",
+__all__ = ["FusedSystem", "fuse", "linearize", "to_symbolic", "flatten_symbolic", "flat_params",
            "flat_inputs"]
 
 
@@ -511,64 +511,3 @@ def linearize(diagram: Any, context: Context | None = None, *, x0: Any = None, u
     D = D.reshape(ny, nu)
     return control.ss(A, B, C, D, states=fs.state_names or None, inputs=fs.input_names or None,
                       outputs=out_names or None, name=diagram.name)
-
-
-def lie_derivative(diagram: Any, V: Callable[[FusedSystem], Any] | Any, context: Context | None = None):
-    """The derivative of a scalar function of the state along the diagram's dynamics.
-
-    Parameters
-    ----------
-    diagram : Diagram
-    V : callable or casadi.SX
-        ``V(fs) -> SX`` built from the :class:`FusedSystem` symbols (``fs.state("plant")``,
-        ``fs.param("ctrl.K1")``, ``fs.t``), or an SX expression in ``fs.x`` etc.
-
-    Returns
-    -------
-    LieDerivative
-        ``.V`` and ``.Vdot`` (SX, ``Vdot = dV/dx f + dV/dt``) and ``.along(result)``
-        evaluating both along a result recorded with ``record_states=True``.
-    """
-    fs = fuse(diagram, context)
-    expr = V(fs) if callable(V) else V
-    expr = ca.SX(expr)
-    if expr.numel() != 1:
-        raise DeclarationError(f"V must be a scalar, got shape {expr.shape}")
-    vdot = ca.jtimes(expr, fs.x, fs.xdot) + ca.jacobian(expr, fs.t)
-    return LieDerivative(fs, expr, vdot)
-
-
-@dataclass
-class LieDerivative:
-    """A scalar V of the state and its derivative along the fused dynamics (see :func:`lie_derivative`)."""
-
-    fused: FusedSystem
-    V: Any
-    Vdot: Any
-    _fn: Any = field(default=None, repr=False)
-
-    def function(self):
-        """``casadi.Function(t, x, z, u, p) -> (V, Vdot)``."""
-        if self._fn is None:
-            self._fn = ca.Function("lyap", self.fused.args, [self.V, self.Vdot], ["t", "x", "z", "u", "p"],
-                                   ["V", "Vdot"])
-        return self._fn
-
-    def along(self, result: Any) -> tuple[np.ndarray, np.ndarray]:
-        """V(t_k) and Vdot(t_k) at every sample of ``result`` (needs ``record_states=True``)."""
-        if result.x is None:
-            raise DeclarationError("the result has no states: simulate with record_states=True")
-        fs = self.fused
-        n = len(result.t)
-        F = self.function().map(n)
-        p = np.array([float(v) for v in _params_from_dict(fs, result.params)])
-        V, Vd = F(result.t.reshape(1, -1), result.x.T, result.z.T, np.tile(fs.u0.reshape(-1, 1), (1, n)),
-                  np.tile(p.reshape(-1, 1), (1, n)))
-        return np.array(V).ravel(), np.array(Vd).ravel()
-
-
-def _params_from_dict(fs: FusedSystem, params: dict[str, Any]) -> np.ndarray:
-    vals = []
-    for path, sl in fs.param_slices.items():
-        vals.append(np.asarray(params[path], dtype=float).ravel())
-    return np.concatenate(vals) if vals else np.zeros(0)

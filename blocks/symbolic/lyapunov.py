@@ -1,7 +1,7 @@
-"""Evaluating symbolic functions of a fused diagram: time derivatives, points, trajectories.
+"""Derivatives of symbolic functions along a fused diagram's dynamics, and their evaluation.
 
-:func:`blocks.lie_derivative` covers a scalar ``V`` built only from the fused
-symbols. Stability arguments need a little more: expressions with extra
+:func:`lie_derivative` (``blocks.lie_derivative``) covers a scalar ``V`` built only from the fused
+symbols, with its evaluation along a result. Stability arguments need a little more: expressions with extra
 free symbols that are constants of the motion (ideal network weights ``W*``,
 a candidate rate ``gamma``), vector-valued expressions (every term of a
 derivative at once), and evaluation at arbitrary sample points (a grid over
@@ -9,7 +9,8 @@ the state space, random points) as well as along a simulation result.
 
 * :func:`time_derivative`: ``d/dt e = (de/dx) xdot + de/dt`` along the fused
   flow, for any SX expression ``e`` (extra symbols are held constant;
-  discrete states are constant between updates).
+  discrete states are constant between updates); the one derivative that
+  :func:`lie_derivative` uses too.
 * :func:`evaluate_at`: named expressions at ``n`` points given per symbol.
 * :func:`evaluate_along`: named expressions at every sample of a result
   recorded with ``record_states=True``.
@@ -17,7 +18,8 @@ the state space, random points) as well as along a simulation result.
 
 from __future__ import annotations
 
-from typing import Any, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -25,7 +27,8 @@ import casadi as ca
 
 from ..errors import DeclarationError, SimulationError
 
-__all__ = ["time_derivative", "evaluate_at", "evaluate_along", "free_symbols_outside"]
+__all__ = ["time_derivative", "evaluate_at", "evaluate_along", "free_symbols_outside", "lie_derivative",
+           "LieDerivative"]
 
 
 def time_derivative(fs: Any, expr: Any) -> Any:
@@ -161,3 +164,72 @@ def evaluate_along(fs: Any, result: Any, exprs: Mapping[str, Any],
         symbols.append(s)
         values.append(np.asarray(v, dtype=float).ravel())
     return evaluate_at(symbols, values, exprs)
+
+
+def lie_derivative(diagram: Any, V: Callable[[Any], Any] | Any, context: Any = None) -> "LieDerivative":
+    """The derivative of a scalar function of the state along the diagram's dynamics.
+
+    Parameters
+    ----------
+    diagram : Diagram
+        A diagram whose blocks are all symbolic-capable.
+    V : callable or casadi.SX
+        ``V(fs) -> SX`` built from the :class:`~blocks.symbolic.fusion.FusedSystem` symbols
+        (``fs.state("plant")``, ``fs.param("ctrl.K1")``, ``fs.t``), or an SX expression in ``fs.x`` etc.
+    context : Context, optional
+        Values of the parameters and inputs the system is fused with (default context if omitted).
+
+    Returns
+    -------
+    LieDerivative
+        ``.V`` and ``.Vdot`` (SX, ``Vdot = dV/dx f + dV/dt``, from :func:`time_derivative`) and
+        ``.along(result)`` evaluating both along a result recorded with ``record_states=True``.
+    """
+    from .fusion import fuse
+    fs = fuse(diagram, context)
+    expr = ca.SX(V(fs) if callable(V) else V)
+    if expr.numel() != 1:
+        raise DeclarationError(f"V must be a scalar, got shape {expr.shape}")
+    return LieDerivative(fs, expr, time_derivative(fs, expr))
+
+
+@dataclass
+class LieDerivative:
+    """A scalar V of the state and its derivative along the fused dynamics (see :func:`lie_derivative`).
+
+    Attributes
+    ----------
+    fused : FusedSystem
+        The fused system V is a function of.
+    V, Vdot : casadi.SX
+        The function and its derivative along the dynamics (1x1).
+    """
+
+    fused: Any
+    V: Any
+    Vdot: Any
+    _fn: Any = field(default=None, repr=False)
+
+    def function(self) -> Any:
+        """``casadi.Function(t, x, z, u, p) -> (V, Vdot)``."""
+        if self._fn is None:
+            self._fn = ca.Function("lyap", self.fused.args, [self.V, self.Vdot], ["t", "x", "z", "u", "p"],
+                                   ["V", "Vdot"])
+        return self._fn
+
+    def along(self, result: Any) -> tuple[np.ndarray, np.ndarray]:
+        """V(t_k) and Vdot(t_k) at every sample of ``result``.
+
+        Parameters
+        ----------
+        result : blocks.Result
+            A run of the fused diagram, simulated with ``record_states=True``.
+
+        Returns
+        -------
+        (ndarray, ndarray)
+            V and Vdot, shape ``(n_samples,)`` each.
+        """
+        out = evaluate_along(self.fused, result, {"V": self.V, "Vdot": self.Vdot})
+        return out["V"], out["Vdot"]
+

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import os
 import platform
-import shlex
 import shutil
 import subprocess
 import tempfile
@@ -13,7 +12,7 @@ import zipfile
 from pathlib import Path
 from typing import Any, Literal, Sequence
 
-from blocks.errors import suggest
+from blocks.errors import BlocksError, suggest
 
 from .errors import CompilationError, CompilerNotFoundError, FMUExportError, InvalidModelError
 from .c_sources import C_DIR, casadi_source, model_data_header, model_token
@@ -62,13 +61,11 @@ def _is_diagram(obj: Any) -> bool:
 
 
 def _compiler() -> list[str]:
-    cc = os.environ.get("CC", "").strip() or "cc"
-    command = shlex.split(cc)
-    if shutil.which(command[0]) is None:
-        raise CompilerNotFoundError(
-            f"No C compiler found: '{command[0]}' is not on PATH. Install gcc or clang, or set the CC "
-            f"environment variable to a C compiler (e.g. CC=gcc).")
-    return command
+    from blocks.compiled.compile import c_compiler  # CC is read one way for every compile path
+    try:
+        return c_compiler()
+    except BlocksError as exc:
+        raise CompilerNotFoundError(str(exc)) from None
 
 
 def _compile(sources: Sequence[Path], include: Path, output: Path) -> None:

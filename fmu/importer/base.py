@@ -21,7 +21,7 @@ import numpy as np
 
 from blocks.block import Block
 from blocks.errors import ParameterError, suggest
-from blocks.library._common import reject_unknown
+from blocks import reject_unknown
 
 from .archive import FMUArchive, open_archive
 from .errors import FMUImportError, FMUStateError, UnknownVariableError, UnsupportedFMUError
