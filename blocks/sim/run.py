@@ -240,6 +240,8 @@ class Run:
                 status, message = "ok", ""
             except _Stop as stop:
                 self.wall = _time.perf_counter() - started
+                if self.rec.n == 0 or self.rec.t[self.rec.n - 1] < self.t - self.tol:
+                    self.rec.sample(self.t, self.X)  # the result ends with the terminal instant
                 if stop.error is not None:
                     res = self.result("error", stop.error)
                     raise terminal_event_error(

@@ -12,7 +12,10 @@ from .errors import FMUImportError, FMUTerminatedError
 from .archive import FMUArchive
 from .base import FMUBlockBase
 
-__all__ = ["CoSimulationFMUBlock"]
+__all__ = ["CoSimulationFMUBlock", "NO_STOP"]
+
+#: Discrete-state value meaning "the FMU has not ended the simulation".
+NO_STOP = 1e300
 
 
 class CoSimulationFMUBlock(FMUBlockBase):
@@ -43,7 +46,15 @@ class CoSimulationFMUBlock(FMUBlockBase):
     fixed-step solver stage evaluated exactly at the end of a step (RK4's last stage) reads
     the new value there, as it reads any piecewise-constant function of time.
 
-    Discrete state ``z`` (shape ``(2 ny + 1,)``): ``[y_FMU(t_k), y_FMU(t_{k+1}), t_{k+1}]``.
+    An FMU that ends the simulation itself in ``doStep`` (FMI 2: status Discard with
+    ``fmi2Terminated`` true; FMI 3: ``terminateSimulation``) ends the run at its last successful
+    time ``t_s``, as ``simulate_fmu`` does: the block's terminal event ``terminated`` fires there,
+    the result has status ``"terminated"`` and its last sample, at ``t_s``, shows the FMU's
+    outputs at ``t_s``. A Discard without ``fmi2Terminated`` is an
+    :class:`~fmu.importer.errors.FMUCallError`.
+
+    Discrete state ``z`` (shape ``(2 ny + 2,)``): ``[y_FMU(t_k), y_FMU(t_{k+1}), t_{k+1}, t_s]``
+    (``t_s`` = :data:`NO_STOP` while the FMU runs).
 
     Parameters
     ----------
@@ -80,11 +91,14 @@ class CoSimulationFMUBlock(FMUBlockBase):
         self.step = self._step_size(step)
         ny = self._out_acc.size
         self._ny = ny
-        self.declare_discrete_state((2 * ny + 1,), initial=self._initial_z)
+        self.declare_discrete_state((2 * ny + 2,), initial=self._initial_z)
         for g in self.output_groups:
             self.declare_output(g.name, g.shape, self._make_output(self._out_slices[g.name], g.shape, ny,
                                                                    1e-9 * self.step), feedthrough=())
         self.declare_periodic_update(self.step, self._update, offset=0.0)
+        stop = 2 * ny + 1
+        self.declare_event("terminated", lambda ctx: ctx.t - ctx.z[stop], direction=1, terminal=True)
+        self._stopped_at: float | None = None
         self._t_fmu = 0.0
         self._fresh_run = True
         self._first_step = False
@@ -106,7 +120,7 @@ class CoSimulationFMUBlock(FMUBlockBase):
 
     def _initial_z(self, p: Mapping[str, Any]) -> np.ndarray:
         y0 = self._initial_values(p)
-        return np.concatenate([y0, y0, [0.0]])
+        return np.concatenate([y0, y0, [0.0, NO_STOP]])
 
     @staticmethod
     def _make_output(sl: slice, shape: tuple[int, ...], ny: int, tol: float):
@@ -130,6 +144,7 @@ class CoSimulationFMUBlock(FMUBlockBase):
         self._t_fmu = t0
         self._fresh_run = True
         self._first_step = True
+        self._stopped_at = None
 
     def _read_initial(self) -> np.ndarray:
         return self._guard(self._out_acc.get, self._inst.fmu, what="get outputs", time=0.0)
@@ -144,8 +159,37 @@ class CoSimulationFMUBlock(FMUBlockBase):
     def _set_clock(self, value: float) -> None:
         self._t_fmu = float(value)
 
+    def _do_step(self, fmu: Any, t: float, h: float) -> float | None:
+        """``doStep(t, h)``; None, or the time at which the FMU ended the simulation itself."""
+        if self._stopped_at is not None:
+            raise FMUTerminatedError(f"block '{self.name}': '{self.archive.path}' ended the simulation at "
+                                     f"t = {self._stopped_at:.9g} s and cannot step on; start a new run.",
+                                     path=self.archive.path, block=self.name)
+        if self.fmi_major == 3:
+            res = self._inst.call("doStep", t, h, time=t)
+            if res is not None and res[1]:
+                self._stopped_at = float(res[3])
+            return self._stopped_at
+        from fmpy.fmi1 import FMICallException
+        from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
+
+        try:
+            fmu.doStep(t, h)
+            return None
+        except FMICallException as exc:
+            if exc.status == 2:  # Discard: ended by the FMU (fmi2Terminated), or a step it rejects
+                try:
+                    ended = bool(fmu.getBooleanStatus(fmi2Terminated))
+                    t_last = float(fmu.getRealStatus(fmi2LastSuccessfulTime)) if ended else t
+                except Exception:
+                    ended = False
+                if ended:
+                    self._stopped_at = t_last
+                    return t_last
+            raise self._inst.error(exc, "fmi2DoStep", t) from None
+
     def _update(self, ctx: Any) -> np.ndarray:
-        """Write u(t_k), doStep(t_k, h); new state [y_FMU(t_k), y_FMU(t_{k+1}), t_{k+1}]."""
+        """Write u(t_k), doStep(t_k, h); new state [y_FMU(t_k), y_FMU(t_{k+1}), t_{k+1}, t_s]."""
         t = float(ctx.t)
         h = self.step
         k = round(t / h)
@@ -168,18 +212,18 @@ class CoSimulationFMUBlock(FMUBlockBase):
         for name in self._input_names:
             self._guard(self._in_acc[name].set, fmu, ctx.u[name], what=f"set input '{name}'", time=t)
         ny = self._ny
-        z = np.empty(2 * ny + 1)
+        z = np.empty(2 * ny + 2)
         if self._first_step:  # y(t_0) with u(t_0) applied, as simulate_fmu sets the inputs before initializing
             self._first_step = False
             z[:ny] = self._guard(self._out_acc.get, fmu, what="get outputs", time=t)
         else:
             z[:ny] = ctx.z[ny:2 * ny]
-        res = inst.call("doStep", t, t_next - t, time=t)
-        if self.fmi_major == 3 and res is not None and res[1]:
-            raise FMUTerminatedError(f"block '{self.name}': '{self.archive.path}' asked to terminate the "
-                                     f"simulation in doStep at t = {t:.9g} s (last successful time "
-                                     f"{res[3]:.9g} s); shorten the run.", path=self.archive.path,
-                                     block=self.name)
+        t_stop = self._do_step(fmu, t, t_next - t)
+        if t_stop is not None:  # the FMU ended the simulation at t_stop: show its last outputs from there
+            t_next = t_stop if t_stop > t else t + 1e-12 * h
+            z[2 * ny + 1] = t_next
+        else:
+            z[2 * ny + 1] = NO_STOP
         self._t_fmu = t_next
         z[ny:2 * ny] = self._guard(self._out_acc.get, fmu, what="get outputs", time=t_next)
         z[2 * ny] = t_next

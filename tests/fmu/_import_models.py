@@ -8,6 +8,8 @@
 * :func:`build_casadi_me3` -- a native FMI 3.0 model-exchange FMU from ``casadi.DaeBuilder``.
 * :func:`build_c_cs3` -- a hand-written FMI 3.0 co-simulation FMU with array variables
   (``<Dimension>``), compiled with gcc.
+* :func:`build_c_stair` -- a hand-written FMI 2.0 / 3.0 co-simulation FMU that terminates itself at 9 s
+  (like the Reference FMU ``Stair``).
 * :func:`build_exported_arm` -- the export tests' two-link arm through :func:`fmu.export_fmu` (FMI 2/3 CS).
 """
 
@@ -584,6 +586,183 @@ def build_c_cs3(out_dir: Path) -> Path:
     return _zip_dir(root, out_dir / "vec3.fmu")
 
 
+STAIR_SOURCE = r"""/* A Stair-like co-simulation FMU that ends the simulation itself (test model of the FMU importer).
+ * counter = 1 at t = 0, +1 at every whole second (time events inside doStep); when it reaches 10,
+ * at t = 9 s, the FMU stops there: FMI 2 doStep returns fmi2Discard with fmi2Terminated true and
+ * fmi2LastSuccessfulTime 9, FMI 3 doStep returns terminateSimulation with lastSuccessfulTime 9. */
+#include <stdlib.h>
+#include <string.h>
+#ifdef FMI3
+#include "fmi3Functions.h"
+#else
+#include "fmi2Functions.h"
+#endif
+
+typedef struct { double time, next; int counter, terminated; } State;
+static const State S0 = {0.0, 1.0, 1, 0};
+
+/* advance from the current time to t_end; 1 if the FMU terminated on the way */
+static int advance(State *s, double t_end) {
+    while (s->next <= t_end + 1e-9) {
+        s->time = s->next;
+        s->counter++;
+        s->next += 1.0;
+        if (s->counter >= 10) { s->terminated = 1; return 1; }
+    }
+    s->time = t_end;
+    return 0;
+}
+
+#ifdef FMI3
+const char *fmi3GetVersion(void) { return fmi3Version; }
+fmi3Status fmi3SetDebugLogging(fmi3Instance i, fmi3Boolean on, size_t n, const fmi3String c[]) { return fmi3OK; }
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3String res, fmi3Boolean visible,
+    fmi3Boolean logging, fmi3Boolean eventMode, fmi3Boolean early, const fmi3ValueReference req[], size_t nreq,
+    fmi3InstanceEnvironment env, fmi3LogMessageCallback log, fmi3IntermediateUpdateCallback upd) {
+    State *s = (State *)malloc(sizeof(State));
+    if (s) *s = S0;
+    return s;
+}
+void fmi3FreeInstance(fmi3Instance i) { free(i); }
+fmi3Status fmi3EnterInitializationMode(fmi3Instance i, fmi3Boolean tolDef, fmi3Float64 tol, fmi3Float64 t0,
+                                       fmi3Boolean stopDef, fmi3Float64 t1) { ((State *)i)->time = t0; return fmi3OK; }
+fmi3Status fmi3ExitInitializationMode(fmi3Instance i) { return fmi3OK; }
+fmi3Status fmi3Terminate(fmi3Instance i) { return fmi3OK; }
+fmi3Status fmi3Reset(fmi3Instance i) { *(State *)i = S0; return fmi3OK; }
+fmi3Status fmi3GetFloat64(fmi3Instance i, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 v[], size_t nv) {
+    for (size_t k = 0; k < nvr; k++) { if (vr[k] != 0) return fmi3Error; v[k] = ((State *)i)->time; }
+    return fmi3OK;
+}
+fmi3Status fmi3GetInt32(fmi3Instance i, const fmi3ValueReference vr[], size_t nvr, fmi3Int32 v[], size_t nv) {
+    for (size_t k = 0; k < nvr; k++) { if (vr[k] != 1) return fmi3Error; v[k] = ((State *)i)->counter; }
+    return fmi3OK;
+}
+fmi3Status fmi3DoStep(fmi3Instance i, fmi3Float64 t, fmi3Float64 h, fmi3Boolean noSet, fmi3Boolean *event,
+                      fmi3Boolean *term, fmi3Boolean *early, fmi3Float64 *last) {
+    State *s = (State *)i;
+    if (s->terminated) return fmi3Error;
+    *term = advance(s, t + h) ? fmi3True : fmi3False;
+    *event = fmi3False;
+    *early = fmi3False;
+    *last = s->time;
+    return fmi3OK;
+}
+#else
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]) { return fmi2OK; }
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String res,
+                              const fmi2CallbackFunctions *cb, fmi2Boolean visible, fmi2Boolean logging) {
+    State *s;
+    if (type != fmi2CoSimulation) return NULL;
+    s = (State *)malloc(sizeof(State));
+    if (s) *s = S0;
+    return s;
+}
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real t0, fmi2Boolean stopDef,
+                               fmi2Real t1) { ((State *)c)->time = t0; return fmi2OK; }
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component c) { *(State *)c = S0; return fmi2OK; }
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
+    for (size_t k = 0; k < n; k++) { if (vr[k] != 0) return fmi2Error; v[k] = ((State *)c)->time; }
+    return fmi2OK;
+}
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
+    for (size_t k = 0; k < n; k++) { if (vr[k] != 1) return fmi2Error; v[k] = ((State *)c)->counter; }
+    return fmi2OK;
+}
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet) {
+    State *s = (State *)c;
+    if (s->terminated) return fmi2Error;
+    return advance(s, t + h) ? fmi2Discard : fmi2OK;
+}
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) {
+    if (k != fmi2Terminated) return fmi2Discard;
+    *v = ((State *)c)->terminated ? fmi2True : fmi2False;
+    return fmi2OK;
+}
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) {
+    if (k != fmi2LastSuccessfulTime) return fmi2Discard;
+    *v = ((State *)c)->time;
+    return fmi2OK;
+}
+#endif
+"""
+
+_STAIR_DONE = {"fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate", "fmi2FreeInstance",
+               "fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode", "fmi2Terminate",
+               "fmi2Reset", "fmi2GetReal", "fmi2GetInteger", "fmi2DoStep", "fmi2GetBooleanStatus", "fmi2GetRealStatus",
+               "fmi3GetVersion", "fmi3SetDebugLogging", "fmi3InstantiateCoSimulation", "fmi3FreeInstance",
+               "fmi3EnterInitializationMode", "fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset",
+               "fmi3GetFloat64", "fmi3GetInt32", "fmi3DoStep"}
+
+_STAIR2_XML = """<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="stair" guid="{stair2-test-guid}" generationTool="bfnn-cosim tests"
+    variableNamingConvention="structured">
+  <CoSimulation modelIdentifier="stair2" canHandleVariableCommunicationStepSize="true"/>
+  <DefaultExperiment startTime="0" stopTime="10" stepSize="0.2"/>
+  <ModelVariables>
+    <ScalarVariable name="time" valueReference="0" causality="independent" variability="continuous"><Real/></ScalarVariable>
+    <ScalarVariable name="counter" valueReference="1" causality="output" variability="discrete" initial="exact"><Integer start="1"/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs><Unknown index="2"/></Outputs>
+    <InitialUnknowns><Unknown index="2"/></InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+_STAIR3_XML = """<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="stair" instantiationToken="{stair3-test-token}"
+    generationTool="bfnn-cosim tests" variableNamingConvention="structured">
+  <CoSimulation modelIdentifier="stair3" canHandleVariableCommunicationStepSize="true"/>
+  <DefaultExperiment startTime="0" stopTime="10" stepSize="0.2"/>
+  <ModelVariables>
+    <Float64 name="time" valueReference="0" causality="independent" variability="continuous"/>
+    <Int32 name="counter" valueReference="1" causality="output" variability="discrete" initial="exact" start="1"/>
+  </ModelVariables>
+  <ModelStructure>
+    <Output valueReference="1"/>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def _stubs(version: int, done: set[str]) -> str:
+    """C stubs returning an error (or no instance) for every FMI function of ``version`` not in ``done``
+    (FMPy loads every function of the interface)."""
+    import re
+
+    header = (FMPY_HEADERS / f"fmi{version}FunctionTypes.h").read_text()
+    lines = [f"/* FMI {version} functions this test FMU does not support */"]
+    for n in re.findall(rf"typedef [A-Za-z0-9_ *]*?(fmi{version}[A-Za-z0-9]*)TYPE", header):
+        if n not in done:
+            lines.append(f"void *{n}() {{ return 0; }}" if "Instantiate" in n else f"int {n}() {{ return 3; }}")
+    return "\n".join(lines) + "\n"
+
+
+def build_c_stair(out_dir: Path, fmi_version: int) -> Path:
+    """Compile the Stair-like FMU (FMI 2 or 3 CS, terminates at 9 s) into ``out_dir/stair<v>.fmu``."""
+    out_dir = Path(out_dir)
+    ident = f"stair{fmi_version}"
+    root = out_dir / f"{ident}_src"
+    plat = "linux64" if fmi_version == 2 else "x86_64-linux"
+    (root / "binaries" / plat).mkdir(parents=True, exist_ok=True)
+    (root / "sources").mkdir(exist_ok=True)
+    (root / "modelDescription.xml").write_text(_STAIR2_XML if fmi_version == 2 else _STAIR3_XML)
+    (root / "sources" / "stair.c").write_text(STAIR_SOURCE)
+    (root / "sources" / "stubs.c").write_text(_stubs(fmi_version, _STAIR_DONE))
+    cmd = ["gcc", "-std=c99", "-O2", "-fPIC", "-shared", "-I", str(FMPY_HEADERS)]
+    cmd += ["-DFMI3"] if fmi_version == 3 else []
+    cmd += [str(root / "sources" / "stair.c"), str(root / "sources" / "stubs.c"), "-o",
+            str(root / "binaries" / plat / f"{ident}.so")]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    return _zip_dir(root, out_dir / f"{ident}.fmu")
+
+
 def build_exported_arm(out_dir: Path, fmi_version: int) -> Path:
     """The two-link arm test model of the export tests, exported by :func:`fmu.export_fmu` (RK4, step 1e-3)."""
     import _models
@@ -602,6 +781,8 @@ _BUILDERS = {
     "arm2": lambda d: build_exported_arm(d, 2),
     "arm3": lambda d: build_exported_arm(d, 3),
     "vec3": build_c_cs3,
+    "stair2": lambda d: build_c_stair(d, 2),
+    "stair3": lambda d: build_c_stair(d, 3),
 }
 _CACHE: dict[str, Path] = {}
 
@@ -622,6 +803,6 @@ class FMUFactory:
 
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory) -> FMUFactory:
-    """Test FMUs by key ("bb", "sq", "pylag", "lagme3", "arm2", "arm3", "vec3"), each built once per session
+    """Test FMUs by key ("bb", "sq", "pylag", "lagme3", "arm2", "arm3", "vec3", "stair2", "stair3"), each built once per session
     (import this fixture into a test module: ``from _import_models import fmus``)."""
     return FMUFactory(tmp_path_factory.mktemp("import_fmus"))

@@ -171,7 +171,7 @@ def test_output_selection_and_start_values(fmus):
     ctx = d.create_context()
     # initial outputs are read after initialization: with q = (0, -0.2), tip.x = l1 + l2 cos(-0.2)
     z0 = ctx.discrete_state("arm")
-    assert z0.shape == (5,) and abs(z0[0] - (0.5 + 0.4 * np.cos(-0.2))) <= 1e-14 and z0[2] == z0[0]
+    assert z0.shape == (6,) and abs(z0[0] - (0.5 + 0.4 * np.cos(-0.2))) <= 1e-14 and z0[2] == z0[0]
 
 
 def test_fmi3_array_variables_become_shaped_ports_and_parameters(fmus):
@@ -304,3 +304,29 @@ def test_continuous_block_downstream_sees_the_output_held(fmus):
     assert np.max(np.abs(res["int.y"][on_grid] - rect)) <= 1e-12
     # and the recorded output is held between the communication points
     assert np.array_equal(res["lag.y"], np.repeat(ref["y"], 4)[: len(res.t)])
+
+
+@pytest.mark.parametrize("key", ["stair2", "stair3"])
+def test_fmu_that_ends_the_simulation_ends_the_run_cleanly(fmus, key):
+    """A Stair-like FMU stops itself at 9 s (FMI 2 Discard + fmi2Terminated, FMI 3 terminateSimulation):
+    the run ends there with status "terminated" and the result simulate_fmu gives, sample for sample."""
+    st = fmu.FMUBlock(fmus[key], name="stair")
+    b = blocks.DiagramBuilder(name="d")
+    b.add(st)
+    b.add(L.Integrator(shape=(), name="int"))  # a continuous block beside it: the solver stops at 9 s too
+    b.connect("stair.counter", "int.u")
+    d = b.build()
+    ref = simulate_fmu(fmus[key], stop_time=10.0, output_interval=0.2)
+    for solver in (dict(solver="euler", dt=0.2), dict(solver="rk4", dt=0.1, record_dt=0.2),
+                   dict(solver="rk45", record_dt=0.2)):
+        res = blocks.simulate(d, 10.0, record=["stair.counter", "int.y"], **solver)
+        assert res.status == "terminated" and "stair.terminated" in res.message
+        assert [(e.block, e.name) for e in res.events] == [("stair", "terminated")]
+        assert abs(res.events[0].time - 9.0) <= 1e-12 and abs(res.t[-1] - 9.0) <= 1e-12
+        assert len(res.t) == len(ref) == 46 and np.max(np.abs(res.t - ref["time"])) <= 1e-12
+        assert np.array_equal(res["stair.counter"], ref["counter"].astype(float))
+        if solver["solver"] == "euler":  # counter k held on [k-1, k): its integral to 9 s is 1 + ... + 9
+            assert abs(res["int.y"][-1] - sum(range(1, 10))) <= 1e-9
+    # the block runs again from the start after a terminated run
+    again = blocks.simulate(d, 5.0, solver="rk4", dt=0.2, record=["stair.counter"])
+    assert again.status == "ok" and again["stair.counter"][-1] == 6.0 and st.instantiations == 1
