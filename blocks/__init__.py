@@ -35,8 +35,10 @@ from .sweeps.table import SweepTable
 from .specs import SampleTime
 
 # parts that need CasADi (or heavier imports) load on first use
-_LAZY = {"fuse": ".symbolic.fusion", "linearize": ".symbolic.fusion", "lie_derivative": ".symbolic.lyapunov",
+_LAZY = {"fuse": ".symbolic.fusion", "linearize": ".symbolic.linearization", "lie_derivative": ".symbolic.lyapunov",
          "batch_simulate": ".compiled.run"}
+_LAZY.update({"loop_transfer": ".symbolic.linearization", "trim": ".symbolic.trim", "OperatingPoint": ".symbolic.trim",
+              "frequency_response": ".symbolic.frequency"})
 _SUBPACKAGES = ("library", "symbolic", "compiled", "sweeps", "sim")
 
 
@@ -58,4 +60,5 @@ __all__ = [
     "Context", "Connection", "Diagram", "DiagramBuilder", "EventRecord", "Result", "simulate", "SolverConfig",
     "library", "linearize", "fuse", "lie_derivative", "sweep", "SweepTable", "batch_simulate",
     "SampleTime",
+    "loop_transfer", "trim", "OperatingPoint", "frequency_response",
 ]

@@ -32,6 +32,8 @@ __all__ = [
     "FMUError",
     "OutputFileError",
     "ResultFileError",
+    "LinearizationError",
+    "OperatingPointError",
     "suggest",
     "terminal_event_error",
     "plain",
@@ -338,3 +340,28 @@ class ResultFileError(BlocksError, ValueError):
 
 class StiffnessWarning(UserWarning):
     """An explicit solver is taking steps far below the run's scale because a block is stiff."""
+
+
+class LinearizationError(BlocksError):
+    """A diagram cannot be linearized as asked (e.g. a sampled-data loop without a sample period)."""
+
+
+class OperatingPointError(BlocksError):
+    """No operating point satisfies the constraints of :func:`blocks.trim`.
+
+    Attributes
+    ----------
+    residual : ndarray
+        The constraint residuals at the best point found (derivatives, then fixed outputs).
+    names : list of str
+        What each residual is (``"der(tank)"``, ``"tank.y"``).
+    point : blocks.OperatingPoint or None
+        The best point found (not an operating point).
+    """
+
+    def __init__(self, message: str, *, residual: Any = None, names: Sequence[str] = (), point: Any = None,
+                 block: str | None = None) -> None:
+        super().__init__(message, block=block)
+        self.residual = residual
+        self.names = list(names)
+        self.point = point

@@ -4,9 +4,13 @@ paths run (:mod:`.step`)."""
 
 from ..backend import require_casadi
 
-require_casadi("blocks.symbolic (fuse, linearize, lie_derivative, FMU export)")
+require_casadi("blocks.symbolic (fuse, linearize, trim, lie_derivative, FMU export)")
 
-from .fusion import FusedSystem, fuse, linearize
+from .fusion import FusedSystem, fuse
 from .lyapunov import lie_derivative
+from .linearization import linearize, loop_transfer
+from .trim import OperatingPoint, trim
+from .frequency import frequency_response
 
-__all__ = ["FusedSystem", "fuse", "lie_derivative", "linearize"]
+__all__ = ["FusedSystem", "fuse", "lie_derivative", "linearize", "loop_transfer", "OperatingPoint", "trim",
+           "frequency_response"]

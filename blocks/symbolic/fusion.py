@@ -5,7 +5,7 @@ symbols (``ctx.xp`` is :data:`blocks.backend.CASADI`) and returns the closed
 loop as one :class:`FusedSystem`: ``xdot = f(t, x, z, u, p)``, the outputs,
 the discrete updates and the event guards. On top of it:
 
-* :func:`linearize`: the exact Jacobians as a ``control.StateSpace``;
+* :func:`blocks.symbolic.linearization.linearize`: the exact Jacobians as a ``control.StateSpace``;
 * :func:`blocks.symbolic.lyapunov.lie_derivative`: ``dV/dt`` of a scalar function of the state
   along the fused dynamics, and its evaluation along a simulation result;
 * :mod:`blocks.compiled.fused`: the RK4 loop over ``f`` compiled to C.
@@ -29,7 +29,7 @@ from ..flatten import plan_calls
 
 import casadi as ca
 
-__all__ = ["FusedSystem", "fuse", "linearize", "to_symbolic", "flatten_symbolic", "flat_params",
+__all__ = ["FusedSystem", "fuse", "to_symbolic", "flatten_symbolic", "flat_params",
            "flat_inputs"]
 
 
@@ -451,63 +451,3 @@ def flat_inputs(diagram: Any, ctx: Context) -> np.ndarray:
         v = ctx.inputs.get(name)
         vals.append(np.zeros(n) if v is None or callable(v) else np.asarray(v, dtype=float).ravel())
     return np.concatenate(vals) if vals else np.zeros(0)
-
-
-def linearize(diagram: Any, context: Context | None = None, *, x0: Any = None, u0: Any = None, t: float = 0.0,
-              outputs: Sequence[str] | None = None, params: dict[str, Any] | None = None):
-    """Exact linearization of a symbolic-capable diagram at an operating point.
-
-    Parameters
-    ----------
-    diagram : Diagram
-    context : Context, optional
-        Operating point (states, discrete states, parameters); default context if omitted.
-    x0 : array_like, shape (nx,), optional
-        Continuous state at the operating point (overrides the context).
-    u0 : array_like or dict, optional
-        Top-level inputs at the operating point (flat array, or dict by input name).
-    t : float
-        Time of the operating point [s].
-    outputs : list of str, optional
-        Output port paths to use as outputs; default: the diagram's exported outputs.
-    params : dict, optional
-        Parameter overrides.
-
-    Returns
-    -------
-    control.StateSpace
-        ``A = df/dx, B = df/du, C = dy/dx, D = dy/du`` with named states, inputs and outputs.
-    """
-    import control
-
-    ctx = context.copy() if context is not None else diagram.create_context()
-    for k_, v_ in (params or {}).items():
-        ctx.set_parameter(k_, v_)
-    fs = fuse(diagram, ctx)
-    x = np.asarray(ctx.x if x0 is None else x0, dtype=float).ravel()
-    if x.size != fs.x.numel():
-        raise DeclarationError(f"x0 must have {fs.x.numel()} elements ({fs.state_names}), got {x.size}")
-    if isinstance(u0, dict):
-        ctx.inputs.update(u0)
-        u = flat_inputs(diagram, ctx)
-    else:
-        u = fs.u0 if u0 is None else np.asarray(u0, dtype=float).ravel()
-    if outputs is None:
-        y = ca.vertcat(*fs.outputs.values()) if fs.outputs else ca.SX(0, 1)
-        out_names = fs.output_names
-    else:
-        y = ca.vertcat(*[fs.signal(o) for o in outputs])
-        out_names = []
-        for o in outputs:
-            n = fs.signal(o).numel()
-            out_names += [o] if n == 1 else [f"{o}[{i}]" for i in range(n)]
-    jac = ca.Function("linearization", fs.args, [ca.jacobian(fs.xdot, fs.x), ca.jacobian(fs.xdot, fs.u),
-                                       ca.jacobian(y, fs.x), ca.jacobian(y, fs.u)])
-    A, B, C, D = (np.array(m, dtype=float) for m in jac(t, x, ctx.z, u, fs.p0))
-    nx, nu, ny = fs.x.numel(), fs.u.numel(), y.numel()
-    A = A.reshape(nx, nx)
-    B = B.reshape(nx, nu)
-    C = C.reshape(ny, nx)
-    D = D.reshape(ny, nu)
-    return control.ss(A, B, C, D, states=fs.state_names or None, inputs=fs.input_names or None,
-                      outputs=out_names or None, name=diagram.name)

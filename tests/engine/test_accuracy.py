@@ -133,7 +133,7 @@ def test_linearize_nonlinear_diagram():
                         [-(g / l) * math.cos(x0[0]) - 3.0, -damp - 1.0, -2.0],
                         [1.0, 0.0, -1.0]])
     assert np.abs(lin.A - A_exact).max() < 1e-12
-    assert lin.state_labels == ["pend.x[0]", "pend.x[1]", "ctrl.x[0]"]
+    assert lin.state_labels == ["pend_x[0]", "pend_x[1]", "ctrl_x[0]"]  # python-control allows no "." in names
 
     def rhs(t, x, u, params):
         tau = -2 * x[2] - 3 * x[0] - x[1]
