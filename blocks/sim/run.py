@@ -235,6 +235,7 @@ class Run:
             self.ev.start(self.ctx)
             try:
                 check_first_evaluation(self, self.t0)
+                self.ev.load_held()  # that check computed discrete outputs too: their consumers get the held values back
                 self._run()
                 self._check_recorded_outputs()
                 status, message = "ok", ""

@@ -127,3 +127,18 @@ def test_two_rate_loop_equals_the_lifted_closed_loop(sim):
     y_fast, yf_slow = _filter_truth(n, 5)
     np.testing.assert_allclose(_at(res, "plant.y", np.arange(5 * n + 1) * TS / 5), y_fast, rtol=0, atol=1e-12)
     np.testing.assert_allclose(_at(res, "filt.y", np.arange(n + 1) * TS), yf_slow, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("fused", [False, True])
+@pytest.mark.parametrize("split", [0.5, 0.55])  # at a common hit, and between hits
+def test_a_continued_run_carries_the_held_outputs(fused, split):
+    d = _loop(PI, filt=FILTER, t_filt=TS / 5)
+    names = blocks.fuse(d).discrete_names
+    assert "ctrl.y.held[0]" in names and "filt.y.held[0]" in names  # held outputs are discrete state
+    sim = dict(solver="rk4", dt=1e-3, record=["plant.y", "ctrl.y"], fused=fused)
+    whole = blocks.simulate(d, 1.0, **sim)
+    first = blocks.simulate(d, split, **sim)
+    rest = blocks.simulate(d, 1.0, context=first.context, **sim)
+    for name in ("plant.y", "ctrl.y"):
+        np.testing.assert_allclose(rest[name][-1], whole[name][-1], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(rest["ctrl.y"][0], first["ctrl.y"][-1], rtol=0, atol=0)

@@ -51,6 +51,20 @@ def test_zoh_with_offset_holds_initial_before_the_first_sample():
     np.testing.assert_allclose(res["h.y"], truth, rtol=0, atol=1e-15)
 
 
+@pytest.mark.parametrize("fused", [False, True])
+def test_a_consumer_sees_the_initial_output_before_the_first_sample(fused):
+    # the integral of the hold: -7 on [0, 0.03), then sin(3 * 0.03) on [0.03, 0.13), ...
+    b = blocks.DiagramBuilder()
+    b.add(L.Sine(amplitude=1.0, frequency=3.0, name="s"))
+    b.add(L.ZeroOrderHold(0.1, offset=0.03, initial=-7.0, name="h"))
+    b.add(L.Integrator(name="i"))
+    b.connect("s.y", "h.u")
+    b.connect("h.y", "i.u")
+    res = blocks.simulate(b.build(), 0.2, solver="rk4", dt=0.01, record=["i.y"], fused=fused)
+    exact = -7.0 * 0.03 + math.sin(0.09) * 0.1 + math.sin(0.39) * 0.07
+    assert res["i.y"][-1] == pytest.approx(exact, abs=1e-14)
+
+
 def test_unit_delay_declarations_and_update():
     d = L.UnitDelay(0.1, shape=2, x0=[1.0, 2.0], name="d")
     assert d.sample_time == blocks.SampleTime.discrete(0.1)
