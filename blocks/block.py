@@ -89,7 +89,8 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 
 from .checks import finite, nonnegative, positive, positive_definite
-from .errors import BlocksError, DeclarationError, ParameterError, UnknownNameError, plain, suggest
+from .errors import (BlockNotInitializedError, BlocksError, DeclarationError, ParameterError, UnknownNameError,
+                     plain, suggest)
 from .specs import (ALL, CacheSpec, EventSpec, InputPort, LocalContext, OutputPort, ParameterSpec,
                     PeriodicUpdateSpec, SampleTime, Shape, as_sample_time, as_shape)
 
@@ -113,6 +114,10 @@ __all__ = [
 ]
 
 _counter = itertools.count()
+
+
+_BASE_ATTRIBUTES = frozenset({"name", "_inputs", "_outputs", "_params", "_x_shape", "_x_initial", "_z_shape",
+                              "_z_initial", "_updates", "_events", "_caches"})
 
 
 class Block:
@@ -154,6 +159,15 @@ class Block:
         self._caches: dict[str, CacheSpec] = {}
         self._sample_time: SampleTime | None = None
         self._hit_update: Callable[[LocalContext], Any] | None = None
+
+    def __getattr__(self, name: str) -> Any:
+        # only reached when normal lookup fails: a subclass that skipped Block.__init__ lacks these
+        if name in _BASE_ATTRIBUTES and "_inputs" not in self.__dict__:
+            raise BlockNotInitializedError(
+                f"{type(self).__name__}.__init__ did not call super().__init__(name) before declaring: call it "
+                f"first, e.g. super().__init__(name) as the first line of {type(self).__name__}.__init__",
+                block=type(self).__name__)
+        raise AttributeError(f"'{type(self).__name__}' object has no attribute '{name}'")
 
     # ------------------------------------------------------------------ declarations
     def declare_input(self, name: str, shape: int | Sequence[int] = (), default: Any = None) -> InputPort:

@@ -42,10 +42,24 @@ def _reject_unknown_keywords(fn: Callable[..., Any]) -> Callable[..., Any]:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         for key in kwargs:
             if key not in known:
-                raise UnknownKeywordError(f"{fn.__name__}() has no keyword '{key}'" + suggest(key, known)
+                hint = _meaning(key) or suggest(key, known)
+                raise UnknownKeywordError(f"{fn.__name__}() has no keyword '{key}'" + hint
                                           + f" (keywords: {', '.join(known)})", keyword=key)
         return fn(*args, **kwargs)
     return wrapper
+
+
+def _meaning(key: str) -> str:
+    """The keyword a common name from other tools stands for (``tolerance``, ``step_size``, ``method``)."""
+    k = key.lower()
+    if "tol" in k:
+        return (" Did you mean 'rtol' or 'atol' (tolerances of the adaptive solvers), or 'event_tol' "
+                "(event location)?")
+    if "step" in k or k in ("h", "dt_max", "hmax"):
+        return " Did you mean 'dt' (the step of rk4/euler) or 'max_step' (the largest step of an adaptive solver)?"
+    if k in ("method", "integrator", "scheme"):
+        return " Did you mean 'solver'?"
+    return ""
 
 
 @_reject_unknown_keywords

@@ -108,9 +108,10 @@ class Sum(Block):
 class Product(Block):
     """An element-wise product and quotient, e.g. ``ops="**/"`` gives ``y = u0 * u1 / u2``.
 
-    A leading ``'/'`` means a reciprocal: ``ops="/"`` gives ``y = 1 / u``. Division by
-    zero follows the backend (``inf``/``nan``, which the simulator reports as a
-    non-finite output).
+    A leading ``'/'`` means a reciprocal: ``ops="/"`` gives ``y = 1 / u``. A division by
+    zero raises: the simulation stops with an error that names this block and the time,
+    the result so far attached as ``err.result`` (a ``BlockRuntimeError`` for Python's
+    ``ZeroDivisionError`` on a plain float, a ``NonFiniteError`` for numpy's ``inf``).
 
     Parameters
     ----------

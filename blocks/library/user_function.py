@@ -81,7 +81,13 @@ class Function(Block):
         self._pass_xp = accepts_keyword(fn, "xp")
         keywords = list(self._param_names) + (["xp"] if self._pass_xp else [])
         positional = ["t"] * self._time + list(self._inputs_order)
-        check_call_signature(self, fn, len(positional), keywords, ", ".join(positional))
+        try:
+            check_call_signature(self, fn, len(positional), keywords, ", ".join(positional))
+        except DeclarationError as exc:
+            raise DeclarationError(f"{exc}. input_shapes declares the inputs fn is called with, {len(self._inputs_order)} "
+                                   f"here ({', '.join(self._inputs_order) or 'none'}): e.g. input_shapes=[()] for one "
+                                   f"scalar input u, input_shapes=[3] for one (3,) vector, input_shapes=[(), 2] for "
+                                   f"inputs u0 (scalar) and u1 (2,)", block=self.name) from None
         self.symbolic = self._pass_xp if symbolic is None else bool(symbolic)
         self._shape = block_shape(self, output_shape, "output_shape")
         self.declare_output("y", self._shape, self.calc_y, feedthrough=_feedthrough(self, feedthrough))

@@ -24,8 +24,9 @@ from ..backend import NUMPY
 from ..block import LocalContext
 from ..specs import PeriodicUpdateSpec
 from ..context import Context, layout_of
-from ..errors import UnconnectedInputError
+from ..errors import BlockRuntimeError, ShapeMismatchError, UnconnectedInputError, plain
 from ..flatten import plan_calls
+from .guards import check_value
 
 __all__ = ["Evaluator"]
 
@@ -92,7 +93,13 @@ class Evaluator:
                     port=name)
             value = given[name]
             if not callable(value):
-                arr = np.asarray(value, dtype=float).reshape(lay.input_shapes[name])
+                shape = lay.input_shapes[name]
+                why = check_value(value, shape, f"inputs['{name}']",
+                                  f"diagram input '{name}' has shape {tuple(shape)}: give a value of that shape or a "
+                                  f"function of t returning one", flat_ok=True)
+                if why is not None:
+                    raise ShapeMismatchError(why.replace("returned", "is"), port=name)
+                arr = np.asarray(value, dtype=float).reshape(shape)
                 for (p, n), ext in flat.external.items():
                     if ext == name:
                         self.ctxs[p].u[n] = _param_value(arr)
@@ -173,6 +180,7 @@ class Evaluator:
             for up in block.periodic_updates:
                 self.update_list.append((path, up))
         self.G = np.zeros(len(self.event_list))
+        self._checked_updates: set[int] = set()
 
     def load_held(self) -> None:
         """Give every consumer of a discrete output the value held in ``Z`` (at the start of a run)."""
@@ -323,30 +331,76 @@ class Evaluator:
         new = []
         for k in indices:
             path, up = self.update_list[k]
-            new.append((path, up.update(self.ctxs[path])))
+            try:
+                new.append((k, path, up.update(self.ctxs[path])))
+            except Exception as e:  # noqa: BLE001 - reported with the block's name
+                raise self._update_error(k, f"raised {type(e).__name__}: {e}") from e
         lay = self.layout
         changed = False
-        for path, value in new:
-            s = lay.z_slots[path]
-            value = np.asarray(value, dtype=float).ravel()
-            if not changed and not np.array_equal(self.Z[s.start:s.stop], value):
-                changed = True
-            self.Z[s.start:s.stop] = value
+        for k, path, value in new:
+            s = lay.z_slots.get(path)
+            if k not in self._checked_updates or s is None:  # the first hit of each update is checked in full
+                self._check_update(k, s, value)
+            try:
+                value = np.asarray(value, dtype=float).ravel()
+                if not changed and not np.array_equal(self.Z[s.start:s.stop], value):
+                    changed = True
+                self.Z[s.start:s.stop] = value
+            except (TypeError, ValueError) as e:
+                self._check_update(k, s, value)
+                raise self._update_error(k, f"returned a value that does not fit: {e}") from e
         return changed
+
+    def _update_error(self, k: int, why: str) -> BlockRuntimeError:
+        path, up = self.update_list[k]
+        t = self.ctxs[path].t
+        return BlockRuntimeError(f"block '{path}' failed at t = {t:.9g} s: its periodic update (period {up.period:g} s) "
+                                 f"{why}", time=t, block=path)
+
+    def _check_update(self, k: int, s: Any, value: Any) -> None:
+        path, _ = self.update_list[k]
+        if s is None:
+            raise self._update_error(k, "ran, but the block has no discrete state: declare_discrete_state(shape) "
+                                        "first; the update returns the new discrete state")
+        why = check_value(value, s.shape, "returned",
+                          f"an update returns the new discrete state, shape {tuple(s.shape)} "
+                          f"(declare_discrete_state)", flat_ok=True)
+        if why is not None:
+            raise self._update_error(k, why.replace("returned returned", "returned"))
+        self._checked_updates.add(k)
 
     def apply_reset(self, k: int) -> None:
         """Apply the reset map of event ``k`` to the buffers."""
         path, ev = self.event_list[k]
         if ev.reset is None:
             return
-        x_new, z_new = ev.reset(self.ctxs[path])
+        t = self.ctxs[path].t
+
+        def fail(why: str) -> BlockRuntimeError:
+            return BlockRuntimeError(f"block '{path}' failed at t = {t:.9g} s: the reset of event '{ev.name}' {why}",
+                                     time=t, block=path)
+        try:
+            out = ev.reset(self.ctxs[path])
+        except Exception as e:  # noqa: BLE001 - reported with the block's name
+            raise fail(f"raised {type(e).__name__}: {e}") from e
+        if not isinstance(out, (tuple, list)) or len(out) != 2:
+            raise fail(f"returned {type(out).__name__} {plain(out)}; a reset returns the pair (x_new, z_new), "
+                       f"None for a part it keeps: return (x_new, None)")
+        x_new, z_new = out
         lay = self.layout
-        if x_new is not None:
-            s = lay.x_slots[path]
-            self.E[s.start:s.stop] = np.asarray(x_new, dtype=float).ravel()
-        if z_new is not None:
-            s = lay.z_slots[path]
-            self.Z[s.start:s.stop] = np.asarray(z_new, dtype=float).ravel()
+        for value, slots, buf, what, decl in ((x_new, lay.x_slots, self.E, "continuous", "declare_state"),
+                                              (z_new, lay.z_slots, self.Z, "discrete", "declare_discrete_state")):
+            if value is None:
+                continue
+            s = slots.get(path)
+            if s is None:
+                raise fail(f"returned a new {what} state, but the block has no {what} state: return None "
+                           f"in its place")
+            why = check_value(value, s.shape, f"returned a {what} state that",
+                              f"return the new {what} state with the shape of {decl}", flat_ok=True)
+            if why is not None:
+                raise fail(why.replace("that returned", "of"))
+            buf[s.start:s.stop] = np.asarray(value, dtype=float).ravel()
 
     def start(self, context: Context) -> None:
         for path, block in self.diagram.flat.leaves.items():
@@ -378,7 +432,10 @@ class Evaluator:
         """Find which block produced an exception or a non-finite value at the present buffers.
 
         Re-evaluates the plan one call at a time (slow; used only after a failure).
+        Sets ``diagnosis_kind`` to ``"kind"`` when a function returned something of the wrong
+        shape or type (not merely a non-finite number).
         """
+        self.diagnosis_kind = "value"
         flat = self.diagram.flat
         consumers: dict[tuple[str, str], list[tuple[str, str]]] = {}
         for dst, src in flat.sources.items():
@@ -386,7 +443,11 @@ class Evaluator:
         for c in self.ctxs.values():
             c.t = t
         for fn, targets, shape in self._ext_inputs:
-            e = np.asarray(fn(t), dtype=float).reshape(shape)
+            try:
+                e = np.asarray(fn(t), dtype=float).reshape(shape)
+            except Exception as err:  # noqa: BLE001
+                name = next((x for r, x in flat.external.items() if r == targets[0]), "?")
+                return None, f"the function given as inputs['{name}'] failed ({type(err).__name__}: {err})"
             for p, n in targets:
                 self.ctxs[p].u[n] = float(e) if shape == () else e
         for kind, path, name in plan_calls(flat, list(flat.order), [], all_blocks=True):
@@ -408,6 +469,12 @@ class Evaluator:
                 return ref[0], f"output '{ref[1]}' raised KeyError: {e}"
             except Exception as e:  # noqa: BLE001 - reported with the block's name
                 return ref[0], f"output '{ref[1]}' raised {type(e).__name__}: {e}"
+            shape = block.output_ports[ref[1]].shape
+            why = check_value(v, shape, f"output '{ref[1]}'",
+                              f"return a real array of shape {tuple(shape)} (as declared by declare_output)")
+            if why is not None:
+                self.diagnosis_kind = "kind"
+                return ref[0], why
             if not np.all(np.isfinite(np.asarray(v, dtype=float))):
                 return ref[0], f"output '{ref[1]}' is not finite ({np.asarray(v).tolist()})"
             for p, n in consumers.get(ref, []):
@@ -421,6 +488,12 @@ class Evaluator:
                 d = block.derivatives(c)
             except Exception as e:  # noqa: BLE001
                 return path, f"derivatives() raised {type(e).__name__}: {e}"
+            shape = tuple(self.layout.x_slots[path].shape)
+            why = check_value(d, shape, "derivatives()", f"return dx/dt as a real array of the state's shape {shape}",
+                              flat_ok=True)
+            if why is not None:
+                self.diagnosis_kind = "kind"
+                return path, why
             if not np.all(np.isfinite(np.asarray(d, dtype=float))):
                 return path, f"derivative is not finite ({np.asarray(d).tolist()})"
         if exc is not None:

@@ -26,7 +26,7 @@ __all__ = ["check_first_evaluation", "check_value", "check_recording_size", "fas
 _NUMERIC_KINDS = "fiub"
 
 
-def check_value(value: Any, shape: tuple[int, ...], what: str, fix: str) -> str | None:
+def check_value(value: Any, shape: tuple[int, ...], what: str, fix: str, flat_ok: bool = False) -> str | None:
     """Why ``value`` is not a real array of ``shape`` (``None`` if it is one).
 
     Parameters
@@ -39,6 +39,8 @@ def check_value(value: Any, shape: tuple[int, ...], what: str, fix: str) -> str 
         The function, for the message (``"output 'y'"``).
     fix : str
         How to fix it, appended to the message.
+    flat_ok : bool
+        Also accept a flat vector of the right length (states and inputs are stored flat).
     """
     if value is None:
         return f"{what} returned None; {fix}"
@@ -50,6 +52,8 @@ def check_value(value: Any, shape: tuple[int, ...], what: str, fix: str) -> str 
         return f"{what} returned a complex value ({arr.tolist()!r:.60}); the engine integrates real numbers: {fix}"
     if arr.dtype.kind not in _NUMERIC_KINDS:
         return f"{what} returned {type(value).__name__} {value!r:.60}, not a number; {fix}"
+    if flat_ok and arr.ndim <= 1 and arr.size == math.prod(shape):
+        return None
     if arr.shape != tuple(shape) and not (arr.size == 1 and math.prod(shape) == 1 and arr.ndim <= len(shape)):
         return f"{what} returned shape {arr.shape}, declared {tuple(shape)}; {fix}"
     return None
@@ -123,11 +127,8 @@ def check_first_evaluation(run: Any, t: float) -> None:
         except Exception as e:  # noqa: BLE001
             _fail(run, path, f"derivatives() raised {type(e).__name__}: {e}", t, cause=e)
         shape = tuple(s.shape)
-        why = check_value(d, shape, "derivatives()",
-                          f"return dx/dt as a real array of the state's shape {shape}")
-        if why is not None and d is not None and np.asarray(d).dtype.kind in _NUMERIC_KINDS \
-                and np.size(d) == s.stop - s.start and np.ndim(d) <= 1 and len(shape) <= 1:
-            why = None  # a flat vector of the right length fills a 1-D slot
+        why = check_value(d, shape, "derivatives()", f"return dx/dt as a real array of the state's shape {shape}",
+                          flat_ok=len(shape) <= 1)
         if why is not None:
             _fail(run, path, why, t)
     for path, spec in ev.event_list:

@@ -265,6 +265,9 @@ class Run:
                                f"value, an overflow)")
                 t_bad = nf.t
                 res = self.result("error", why)
+                if self.ev.diagnosis_kind == "kind":  # None or a wrong shape turned into NaN: not a numerical problem
+                    raise BlockRuntimeError(f"block '{block}' failed at t = {t_bad:.9g} s: {why}", time=t_bad,
+                                            result=res, block=block) from None
                 where = f"block '{block}'" if block else "the diagram"
                 raise NonFiniteError(f"non-finite value in {where} at t = {t_bad:.9g} s: {why}. The result up "
                                      f"to the last finite state is attached as err.result; check the block's "
@@ -297,14 +300,19 @@ class Run:
                     if isinstance(e, KeyError) and e.args and e.args[0] in self.diagram.flat.leaves[block].input_ports:
                         why = (f"{what} reads input '{e.args[0]}' before it is available: it does not declare "
                                f"feedthrough from it; declare feedthrough=(..., '{e.args[0]}') or do not read it there")
+                    # an upstream output of the wrong shape or kind fails only where it is used: blame it
+                    up_block, up_why = self.ev.diagnose(t_fail if math.isfinite(t_fail) else self.t)
+                    if up_block is not None and up_block != block and self.ev.diagnosis_kind == "kind":
+                        block, why = up_block, up_why
                 else:
                     t_fail = self.t
                     block, why = self.ev.diagnose(self.t, e)
                 res = self.result("error", why)
                 where = f"block '{block}' failed" if block else "the simulation failed"
                 t_fail = t_fail if math.isfinite(t_fail) else self.t
+                port = why.split("'")[1] if why.startswith("output '") else None
                 raise BlockRuntimeError(f"{where} at t = {t_fail:.9g} s: {why}", time=t_fail, result=res,
-                                        block=block) from e
+                                        block=block, port=port) from e
         finally:
             self.ev.stop()
             if self.progress is not None:
