@@ -24,7 +24,7 @@ from ..backend import NUMPY
 from ..block import LocalContext
 from ..specs import PeriodicUpdateSpec
 from ..context import Context, layout_of
-from ..errors import BlockRuntimeError, ShapeMismatchError, UnconnectedInputError, plain
+from ..errors import BlockRuntimeError, BlocksError, ShapeMismatchError, UnconnectedInputError, plain
 from ..flatten import plan_calls
 from .guards import check_value
 
@@ -333,6 +333,8 @@ class Evaluator:
             path, up = self.update_list[k]
             try:
                 new.append((k, path, up.update(self.ctxs[path])))
+            except BlocksError:  # a block's own typed error says what it means
+                raise
             except Exception as e:  # noqa: BLE001 - reported with the block's name
                 raise self._update_error(k, f"raised {type(e).__name__}: {e}") from e
         lay = self.layout
@@ -381,6 +383,8 @@ class Evaluator:
                                      time=t, block=path)
         try:
             out = ev.reset(self.ctxs[path])
+        except BlocksError:
+            raise
         except Exception as e:  # noqa: BLE001 - reported with the block's name
             raise fail(f"raised {type(e).__name__}: {e}") from e
         if not isinstance(out, (tuple, list)) or len(out) != 2:

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import BlockRuntimeError, ShapeMismatchError, SolverConfigError
+from ..errors import BlockRuntimeError, BlocksError, ShapeMismatchError, SolverConfigError
 from ..flatten import plan_calls
 
 __all__ = ["check_first_evaluation", "check_value", "check_recording_size", "fastest_mode"]
@@ -82,6 +82,8 @@ def check_first_evaluation(run: Any, t: float) -> None:
         name = next((ext for (p, n), ext in flat.external.items() if (p, n) == targets[0]), "?")
         try:
             value = fn(t)
+        except BlocksError:  # a block's own typed error says what it means
+            raise
         except Exception as e:  # noqa: BLE001
             raise BlockRuntimeError(f"the function given as inputs['{name}'] raised {type(e).__name__} at "
                                     f"t = {t:.9g} s: {e}", time=t, port=name) from e
@@ -100,12 +102,16 @@ def check_first_evaluation(run: Any, t: float) -> None:
         if kind == "cache":
             try:
                 c.cache[name] = block.caches[name].calc(c)
+            except BlocksError:  # a block's own typed error says what it means
+                raise
             except Exception as e:  # noqa: BLE001
                 _fail(run, path, f"cache '{name}' raised {type(e).__name__}: {e}", t, cause=e)
             continue
         port = block.output_ports[name]
         try:
             v = port.calc(c)
+        except BlocksError:
+            raise
         except KeyError as e:
             if e.args and e.args[0] in block.input_ports:
                 _fail(run, path, f"output '{name}' reads input '{e.args[0]}' before it is available: it does not "
@@ -124,6 +130,8 @@ def check_first_evaluation(run: Any, t: float) -> None:
         block, c = flat.leaves[path], ev.ctxs[path]
         try:
             d = block.derivatives(c)
+        except BlocksError:  # a block's own typed error says what it means
+            raise
         except Exception as e:  # noqa: BLE001
             _fail(run, path, f"derivatives() raised {type(e).__name__}: {e}", t, cause=e)
         shape = tuple(s.shape)
@@ -134,6 +142,8 @@ def check_first_evaluation(run: Any, t: float) -> None:
     for path, spec in ev.event_list:
         try:
             g = spec.guard(ev.ctxs[path])
+        except BlocksError:  # a block's own typed error says what it means
+            raise
         except Exception as e:  # noqa: BLE001
             _fail(run, path, f"the guard of event '{spec.name}' raised {type(e).__name__}: {e}", t, cause=e)
         why = check_value(g, (), f"the guard of event '{spec.name}'",
