@@ -1,9 +1,11 @@
 """``bfnn check``: the stability claims of Section III checked symbolically and along trajectories.
 
 Prints a readable report (each claim HOLDS / FAILS with its kind, worst
-margin and where) and writes ``DIR/stability.json`` and a Markdown table
-``DIR/stability_summary.md``. The exit code is 1 only
-if a ``property`` fails (a property that must hold for a correct model and
+margin and where) and writes ``DIR/stability.json``, a report for a person,
+``DIR/stability_summary.md`` (one verdict line, each claim in plain words with
+its equation, what failed and why), and one figure per case,
+``DIR/stability_<gains>_<model>.png``. The exit code is 1 only if a
+``property`` fails (a property that must hold for a correct model and
 implementation); a claim of the paper that fails is reported, not an error.
 Without ``--K1/--Kp/--Kr`` two gain sets are checked: the paper's and the
 same with Kp = diag(1000, 1000); with any of them, one set (the others at the
@@ -54,7 +56,9 @@ def run(args: argparse.Namespace) -> int:
         return 2
     out = ensure_folder(args.out)  # before the checks: a bad folder is reported at once
     custom = {g: tuple(getattr(args, g)) for g in ("K1", "Kp", "Kr") if getattr(args, g) is not None}
-    sets = {"custom": {**GAIN_SETS["paper"], **custom}} if custom else None
+    gains = {**GAIN_SETS["paper"], **custom}
+    named = [n for n, g in GAIN_SETS.items() if {k: tuple(v) for k, v in g.items()} == gains]
+    sets = {(named[0] if named else "custom"): gains} if custom else None
     models = (args.model,) if args.model else ("true", "bfnn")
     t0 = time.perf_counter()
 
@@ -65,8 +69,10 @@ def run(args: argparse.Namespace) -> int:
                                   n_points=args.points, seed=args.seed, progress=progress)
     print(report.format())
     path = report.write_json(out / "stability.json")
+    figures = report.write_figures(out)
     md = out / "stability_summary.md"
-    text = report.markdown_summary() + "\n"
+    text = report.markdown_summary(figures) + "\n"
     atomic_write(md, lambda fh: fh.write(text.encode()))
-    print(f"wrote {path} and {md} ({time.perf_counter() - t0:.1f} s)")
+    print(f"wrote {path}, {md} and {len(figures)} figures ({time.perf_counter() - t0:.1f} s)")
+    print(text.splitlines()[2].strip("*"))  # the verdict
     return report.exit_code

@@ -127,40 +127,27 @@ class StabilityReport:
         text = json.dumps(self.to_dict(), indent=1, default=_default)
         return atomic_write(path, lambda fh: fh.write(text.encode()))
 
-    def markdown_summary(self) -> str:
-        """A short Markdown table per gain set and mode: the paper's vs the corrected constants and claims."""
-        rows = ["| gains | model | gamma paper / corrected | nu paper / corrected | (dV1/dt)/V1 on the run [1/s] "
-                "| (28) paper: trajectory, random states | (28) corrected | failing paper claims |",
-                "|---|---|---|---|---|---|---|---|"]
-        for case in self.cases:
-            k = case.constants
-            by = {}
-            for s, c in case.checks:
-                by.setdefault(c.name, []).append((s, c))
+    def markdown_summary(self, figures: Mapping[tuple[str, str], Any] | None = None) -> str:
+        """``stability_summary.md``: verdict, each claim in plain words, what failed and why, figures, legend.
 
-            def verdict(name: str, sections: tuple[str, ...]) -> str:
-                out = []
-                for s, c in by.get(name, []):
-                    if s.split(":")[-1] in sections or s in sections:
-                        lbl = s.split(":")[-1]
-                        out.append(f"{lbl} holds" if c.holds else f"{lbl} FAILS (rel. margin "
-                                   f"{c.details.get('worst_relative_margin', c.margin):.2g}"
-                                   + (f" at t = {c.where['t']:.3g} s" if "t" in c.where else "") + ")")
-                return "; ".join(out)
+        Parameters
+        ----------
+        figures : mapping, optional
+            ``(gain set, model) -> path`` of the figures of :meth:`write_figures`, shown with their case.
+        """
+        from .summary import markdown_summary
+        return markdown_summary(self, figures)
 
-            vr = case.info.get("Vdot_over_V", {})
-            failing = sorted({c.name for _, c in case.checks if not c.holds and c.kind != "property"})
-            rows.append(
-                f"| {case.name} (Kp = {case.gains['Kp'][0]:g}) | {case.mode} | {k.gamma_paper:.4g} / {k.gamma:.4g} | "
-                f"{k.nu_paper:.4g} / {k.nu:.4g} | [{vr.get('min', float('nan')):.3g}, {vr.get('max', float('nan')):.3g}] | "
-                f"{verdict('bound_28_paper', ('trajectory', 'generic', 'z2_zero', 'weights_only'))} | "
-                f"{'holds' if all(c.holds for _, c in by.get('bound_28_corrected', [])) else 'FAILS'} | "
-                f"{', '.join(failing)} |")
-        errs = self.errors()
-        rows.append("")
-        rows.append(f"{len(self.all_checks())} checks, {len(errs)} failed properties"
-                    + (f" ({', '.join(sorted({c.name for _, c in errs}))})" if errs else "") + ".")
-        return "\n".join(rows)
+    def write_figures(self, out: str | Path) -> dict[tuple[str, str], Path]:
+        """Write one figure per case into folder ``out`` (V1 and the bounds (30)); returns their paths.
+
+        Parameters
+        ----------
+        out : str or Path
+            Output folder.
+        """
+        from .summary import write_figures
+        return write_figures(self, out)
 
     def format(self, *, claims: bool = True) -> str:
         """A readable report: one line per claim (HOLDS / FAILS, kind, worst margin, where), then a legend."""
