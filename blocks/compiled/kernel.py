@@ -23,7 +23,9 @@ stacks the whole state at every step.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import pickle
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any, Sequence
 
 import casadi as ca
@@ -33,7 +35,9 @@ from . import abi
 from .batch_driver import CROSSED, DRIVER, LANE_DRIVER
 from ..context import Context
 from ..errors import BlocksError, SymbolicUnsupportedError
-from .compile import compile_source, generate_c, optimisation_flags
+from .compile import cache_dir, compile_source, generate_c, optimisation_flags
+from .declaration import declaration_key
+from ..files import atomic_write
 from ..sim.recorder import resolve_signals
 from .simd_lanes import lane_source, simd_target
 from ..symbolic.step import parametric_parts, step_function
@@ -42,14 +46,40 @@ from ..symbolic.fusion import flat_inputs, flat_params, fuse
 __all__ = ["BatchKernel", "batch_kernel"]
 
 
+@dataclass(frozen=True)
+class Loop:
+    """What running a kernel needs of the fused system it was generated from (known without fusing).
+
+    Attributes
+    ----------
+    nx, nz : int
+        Sizes of the continuous and discrete state.
+    updates : tuple of (period, offset, path, None)
+        The periodic updates, in the order of the step's flags.
+    guards : tuple of (path, EventSpec, None)
+        The event guards, in the order of their rows.
+    """
+
+    nx: int
+    nz: int
+    updates: tuple
+    guards: tuple
+
+    @classmethod
+    def of(cls, fs: Any) -> "Loop":
+        return cls(fs.x.numel(), fs.z.numel(), tuple((a, b, c, None) for a, b, c, _ in fs.updates),
+                   tuple((path, ev, None) for path, ev, _ in fs.guards))
+
+
 @dataclass
 class BatchKernel:
     """A compiled batch kernel of one diagram, method and set of recorded signals.
 
     Attributes
     ----------
-    fs : FusedSystem
-        The fused closed loop the kernel was generated from.
+    loop : Loop
+        Sizes, updates and guards of the fused closed loop the kernel was generated from
+        (``fs``, the fused system itself, is fused on first use: a warm start does not need it).
     signals : dict of str to (slice, shape)
         Rows of each recorded signal in a sample column, and its port shape.
     n_rows : int
@@ -60,7 +90,7 @@ class BatchKernel:
         Runs evaluated together in SIMD lanes (1: the scalar kernel, bit-identical to the fused path).
     """
 
-    fs: Any
+    loop: Loop
     signals: dict[str, tuple[slice, tuple[int, ...]]]
     n_rows: int
     library: str
@@ -69,6 +99,12 @@ class BatchKernel:
     fn: Any = None
     lanes: int = 1
     constants: Any = None
+    diagram: Any = field(default=None, repr=False)
+
+    @property
+    def fs(self) -> Any:
+        """The fused system of the diagram (:func:`blocks.fuse`)."""
+        return fuse(self.diagram)
 
     def run_constants(self, diagram: Any, ctxs: Sequence[Context]) -> np.ndarray:
         """The step's parameter-only values for each context, (runs, n): computed once per run."""
@@ -104,10 +140,51 @@ def batch_kernel(diagram: Any, method: str = "rk4", record: Sequence[str] | None
     k = diagram.cached(("batch_kernel",) + key, build)
     if fresh:
         return k
-    return BatchKernel(k.fs, k.signals, k.n_rows, k.library, 0.0, True, k.fn, k.lanes, k.constants)
+    return replace(k, compile_s=0.0, cached=True)
 
 
 def _build_kernel(diagram: Any, method: str, chosen: dict[str, tuple[str, str]], simd: bool) -> BatchKernel:
+    """The kernel from the disk entry of its declaration (a warm start), or from the fused system."""
+    target = simd_target() if simd else None
+    decl = declaration_key(diagram, "batch kernel", method, tuple(chosen.items()), target)
+    entry = cache_dir() / f"decl_{decl}.pkl" if decl is not None else None
+    if entry is not None and entry.exists():
+        k = _load_entry(diagram, entry)
+        if k is not None:
+            return k
+    k = _generate(diagram, method, chosen, target)
+    if entry is not None:
+        _save_entry(k, entry)
+    return k
+
+
+def _save_entry(k: BatchKernel, entry: Path) -> None:
+    data = {"library": Path(k.library).name, "signals": k.signals, "n_rows": k.n_rows, "lanes": k.lanes,
+            "constants": k.constants.serialize(), "nx": k.loop.nx, "nz": k.loop.nz,
+            "updates": [u[:3] for u in k.loop.updates], "guards": [(p, ev.name) for p, ev, _ in k.loop.guards]}
+    try:
+        atomic_write(entry, lambda fh: pickle.dump(data, fh, protocol=4))
+    except BlocksError:  # an unwritable cache costs the next process a fusion, nothing else
+        pass
+
+
+def _load_entry(diagram: Any, entry: Path) -> BatchKernel | None:
+    try:
+        data = pickle.loads(entry.read_bytes())
+        lib = entry.parent / data["library"]
+        if not lib.exists():
+            return None
+        leaves = diagram.flat.leaves
+        guards = tuple((p, next(ev for ev in leaves[p].events if ev.name == name), None) for p, name in data["guards"])
+        loop = Loop(data["nx"], data["nz"], tuple((a, b, c, None) for a, b, c in data["updates"]), guards)
+        constants = ca.Function.deserialize(data["constants"])
+    except Exception:  # an entry of another version or a damaged file: rebuild it
+        return None
+    return BatchKernel(loop, data["signals"], data["n_rows"], str(lib), 0.0, True, abi.load(str(lib), abi.BATCH),
+                       data["lanes"], constants, diagram)
+
+
+def _generate(diagram: Any, method: str, chosen: dict[str, tuple[str, str]], target: Any) -> BatchKernel:
     fs = fuse(diagram)
     for path, ev, _ in fs.guards:
         if ev.reset is not None:
@@ -136,7 +213,6 @@ def _build_kernel(diagram: Any, method: str, chosen: dict[str, tuple[str, str]],
     fn = ca.Function("bstep", ins[:5] + [e], [xn, zn, sel])
     flags = optimisation_flags(fn.n_instructions())
     c_src = generate_c(fn)
-    target = simd_target() if simd else None
     lane_src = lane_source(c_src, target) if target else None
     lanes = 1
     if lane_src is not None:
@@ -151,4 +227,5 @@ def _build_kernel(diagram: Any, method: str, chosen: dict[str, tuple[str, str]],
     if lane_src is None:
         lib, compile_s, cached = compile_source(c_src + CROSSED + DRIVER, flags, (), "batch",
                                                 f"the C loop of diagram '{diagram.name}'")
-    return BatchKernel(fs, signals, len(rows), lib, compile_s, cached, abi.load(lib, abi.BATCH), lanes, constants)
+    return BatchKernel(Loop.of(fs), signals, len(rows), lib, compile_s, cached, abi.load(lib, abi.BATCH), lanes,
+                       constants, diagram)

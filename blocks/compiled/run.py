@@ -85,7 +85,7 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
     started = _time.perf_counter()
     kernel = batch_kernel(diagram, cfg.solver, record, simd)
     runs_per_call = max(1, -(-runs_per_call // kernel.lanes) * kernel.lanes)
-    fs = kernel.fs
+    loop = kernel.loop
     out: list[Result | BlocksError | None] = [None] * len(params_list)
     ctxs: list[Context] = []
     index: list[int] = []
@@ -103,11 +103,11 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
             continue
         ctxs.append(ctx)
         index.append(i)
-    times, hs, flags = _grid(fs, t_final, cfg.dt)
+    times, hs, flags = _grid(loop, t_final, cfg.dt)
     n_cols = len(times)
     n = len(ctxs)
-    nx, nz = fs.x.numel(), fs.z.numel()
-    nup, ng, nrow = len(fs.updates), len(fs.guards), kernel.n_rows
+    nx, nz = loop.nx, loop.nz
+    nup, ng, nrow = len(loop.updates), len(loop.guards), kernel.n_rows
     X0 = np.array([c.x for c in ctxs], dtype=float).reshape(n, nx)
     Z0 = np.array([c.z for c in ctxs], dtype=float).reshape(n, nz)
     P = kernel.run_constants(diagram, ctxs)  # the compiled step takes these in place of u and p
@@ -116,7 +116,7 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
     ZS = np.empty((n, n_cols, nz)) if record_states else None
     x_last, z_last, x_bad = np.empty((n, nx)), np.empty((n, nz)), np.empty((n, nx))
     n_done, first_bad = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-    term = _terminal_codes(fs)
+    term = _terminal_codes(loop)
     flags_c = np.ascontiguousarray(flags.T) if nup else np.zeros(1)  # one column of flags per sample
     args = dict(n_cols=n_cols, nx=nx, nz=nz, np_=P.shape[1], nup=nup, nrow=nrow, ng=ng, times=times, hs=hs,
                 flags=flags_c, term=term, X0=X0, Z0=Z0, P=P, S=S, XS=XS, ZS=ZS, x_last=x_last, z_last=z_last,
@@ -154,7 +154,7 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
     return out  # type: ignore[return-value]
 
 
-def _grid(fs: Any, t_final: float, h: float, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _grid(loop: Any, t_final: float, h: float, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Sample times from ``t0``, step lengths (0 after the last sample) and update flags, on the step grid."""
     n_steps = int(math.floor((t_final - t0) / h + 1e-9))
     rest = (t_final - t0) - n_steps * h
@@ -164,8 +164,8 @@ def _grid(fs: Any, t_final: float, h: float, t0: float = 0.0) -> tuple[np.ndarra
         times = np.append(times, t_final)
         hs = np.append(hs, rest)
     hs = np.append(hs, 0.0)
-    flags = np.zeros((len(fs.updates), len(times)))
-    for k, (period, offset, path, _) in enumerate(fs.updates):
+    flags = np.zeros((len(loop.updates), len(times)))
+    for k, (period, offset, path, _) in enumerate(loop.updates):
         m = (times - offset) / period
         flags[k] = (np.abs(m - np.round(m)) * period <= 1e-9 * max(1.0, h)) & (m >= -1e-9)
         hits = offset + period * np.arange(0, int((t_final - offset) / period) + 1)
@@ -193,10 +193,10 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
     if kernel.lanes != 1:
         raise ValueError("run_context needs the scalar kernel (batch_kernel(..., simd=False))")
     started = _time.perf_counter()
-    fs = kernel.fs
+    loop = kernel.loop
     t0 = float(ctx.t)
-    times, hs, flags = _grid(fs, float(t_final), cfg.dt, t0)
-    nx, nz, nup, ng, nrow = fs.x.numel(), fs.z.numel(), len(fs.updates), len(fs.guards), kernel.n_rows
+    times, hs, flags = _grid(loop, float(t_final), cfg.dt, t0)
+    nx, nz, nup, ng, nrow = loop.nx, loop.nz, len(loop.updates), len(loop.guards), kernel.n_rows
     if nup and abs(ctx.updates_done_at - t0) <= 1e-12 * max(1.0, abs(t0)):
         flags[:, 0] = 0.0
     n_cols = len(times)
@@ -208,14 +208,15 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
     z0 = np.array(ctx.z, dtype=float).ravel()
     x_last, z_last, x_bad = np.empty(nx), np.empty(nz), np.empty(nx)
     n_done, first_bad = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)
-    term = _terminal_codes(fs)
+    term = _terminal_codes(loop)
     flags_c = np.ascontiguousarray(flags.T) if nup else np.zeros((n_cols, 1))
     bar = None
     if progress:
         from tqdm.auto import tqdm
         bar = tqdm(total=n_cols - 1, unit="step")
-    edges = np.unique(np.linspace(0, n_cols - 1, min(200, n_cols - 1) + 1 if bar is not None else 2).round()
-                      .astype(int)) if n_cols > 1 else np.array([0, 0])
+    # sorted(set()), not np.unique: that imports numpy.ma, a tenth of a warm start
+    edges = (sorted(set(np.linspace(0, n_cols - 1, min(200, n_cols - 1) + 1 if bar is not None else 2).round()
+                        .astype(int).tolist())) if n_cols > 1 else [0, 0])
     t_run = _time.perf_counter()
     n, bad = 0, -1
     for a, b in zip(edges[:-1], edges[1:]):
@@ -244,14 +245,14 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
                      engine="fused")
 
 
-def _terminal_codes(fs: Any) -> np.ndarray:
+def _terminal_codes(loop: Any) -> np.ndarray:
     """Per guard, what the C driver stops on: 0 never (a witness), else direction + 2 (1 falling, 2 either, 3 rising)."""
-    return np.array([(ev.direction + 2) if ev.terminal else 0 for _, ev, _ in fs.guards] or [0], dtype=np.intc)
+    return np.array([(ev.direction + 2) if ev.terminal else 0 for _, ev, _ in loop.guards] or [0], dtype=np.intc)
 
 
 def _terminal_crossed(kernel: BatchKernel, before: np.ndarray, after: np.ndarray, term: np.ndarray) -> bool:
     """Whether a terminal guard crossed between two sample columns (the C driver's rule)."""
-    ng = len(kernel.fs.guards)
+    ng = len(kernel.loop.guards)
     for g in range(ng):
         if term[g]:
             a, b = before[kernel.n_rows - ng + g], after[kernel.n_rows - ng + g]
@@ -264,12 +265,12 @@ def _terminal_crossed(kernel: BatchKernel, before: np.ndarray, after: np.ndarray
 def _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, n, first_bad, info, started,
               engine="batch"):
     """One run's Result from its sample columns; ``engine`` ("batch", "fused") names the caller."""
-    fs = kernel.fs
+    loop = kernel.loop
     t = times[:n]
-    G = S[:n, kernel.n_rows - len(fs.guards):]
+    G = S[:n, kernel.n_rows - len(loop.guards):]
     events: list[EventRecord] = []
     stop_ev = None
-    for k, (path, ev, _) in enumerate(fs.guards):
+    for k, (path, ev, _) in enumerate(loop.guards):
         a, b = G[:-1, k], G[1:, k]
         for i in np.flatnonzero(((a < 0) & (b >= 0) & (a != b)) | ((a > 0) & (b <= 0) & (a != b))):
             d = 1 if b[i] > a[i] else -1
@@ -291,7 +292,7 @@ def _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, 
     solver = dict(cfg.to_dict(), batch=True) if engine == "batch" else cfg.to_dict()
     res = Result(t.copy(), signals, events, ctx.parameter_dict(), solver, ctx, "ok", "", stats,
                  None if XS is None else XS[:n], None if ZS is None else ZS[:n])
-    if len(fs.updates) and np.any(flags[:, n - 1] > 0.5):
+    if len(loop.updates) and np.any(flags[:, n - 1] > 0.5):
         res.context.updates_done_at = float(t[-1])
     if first_bad >= 0:
         block = layout_of(ctx.diagram).nonfinite_block(x_bad)

@@ -52,7 +52,8 @@ def test_a_diagram_pickles_before_and_after_every_kind_of_run():
 
 def test_derived_values_live_in_one_cache_that_pickling_drops():
     d = feedback()
-    blocks.simulate(d, 0.01, dt=1e-3, fused=True)
+    blocks.simulate(d, 0.01, dt=1e-3, fused=True)   # may not fuse: a warm start loads the kernel
+    blocks.fuse(d)
     assert {"layout", "fused"} <= set(d._cache) and any(isinstance(k, tuple) for k in d._cache)
     assert pickle.loads(pickle.dumps(d))._cache == {}
     # nothing else was written onto the diagram by the runs
