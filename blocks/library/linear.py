@@ -5,8 +5,9 @@ from __future__ import annotations
 import functools
 from typing import Any
 
+import sys as _sys
+
 import numpy as np
-import control as ct
 
 from ..block import Block, LocalContext, SampleTime
 from ..errors import DeclarationError, ParameterError
@@ -14,6 +15,20 @@ from ._common import broadcast_values, lift, numeric, reject_unknown
 from .realization import is_proper, realize
 
 __all__ = ["Integrator", "StateSpace", "TransferFunction", "DiscreteStateSpace", "DiscreteTransferFunction"]
+
+
+def _control_isinstance(obj: Any, name: str) -> bool:
+    """``isinstance(obj, control.<name>)`` without importing python-control (slow: scipy.signal, matplotlib).
+
+    An object of that class can only exist once python-control has been imported by its creator.
+    """
+    ct = _sys.modules.get("control")
+    return ct is not None and isinstance(obj, getattr(ct, name))
+
+
+def _ct():
+    import control
+    return control
 
 
 class Integrator(Block):
@@ -134,7 +149,7 @@ class StateSpace(Block):
     # ------------------------------------------------------------------ construction
     def _matrices(self, sys: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
         kind = type(self).__name__
-        if isinstance(sys, ct.StateSpace):
+        if _control_isinstance(sys, "StateSpace"):
             dt = sys.dt
             if dt is True:
                 raise ParameterError(f"{kind} '{self.name}': the system is discrete with an unspecified sample "
@@ -144,7 +159,7 @@ class StateSpace(Block):
                 raise ParameterError(f"{kind} '{self.name}': sample time dt must be > 0 (or 0 for continuous), "
                                      f"got {sys.dt}", block=self.name, parameter="dt")
             mats = [np.asarray(getattr(sys, k), dtype=float) for k in "ABCD"]
-        elif isinstance(sys, ct.TransferFunction):
+        elif _control_isinstance(sys, "TransferFunction"):
             raise DeclarationError(f"{kind} '{self.name}': got a transfer function; use "
                                    "blocks.library.TransferFunction(tf) for it", block=self.name)
         elif isinstance(sys, (tuple, list)) and len(sys) == 4:
@@ -188,9 +203,9 @@ class StateSpace(Block):
         prm = self.parameters
         return tuple(prm[k].default.copy() for k in "ABCD")  # type: ignore[return-value]
 
-    def to_control(self) -> ct.StateSpace:
+    def to_control(self) -> Any:
         """The block's default system as a ``control.StateSpace`` (with its ``dt``)."""
-        return ct.ss(*self.matrices(), self.dt)
+        return _ct().ss(*self.matrices(), self.dt)
 
     # ------------------------------------------------------------------ behaviour
     def derivatives(self, ctx: LocalContext) -> Any:
@@ -253,7 +268,7 @@ class TransferFunction(StateSpace):
     def __init__(self, tf: Any, x0: Any = None, *, name: str | None = None, **unknown: Any) -> None:
         Block.__init__(self, name)
         reject_unknown(self, unknown)
-        if not isinstance(tf, ct.TransferFunction):
+        if not _control_isinstance(tf, "TransferFunction"):
             raise DeclarationError(f"TransferFunction '{self.name}': expected a control.TransferFunction "
                                    f"(e.g. control.tf([1], [1, 2])), got {type(tf).__name__}", block=self.name)
         bad = is_proper(tf)
@@ -267,7 +282,7 @@ class TransferFunction(StateSpace):
                                  "unspecified sample time (dt=True); build it with a numeric dt [s]",
                                  block=self.name, parameter="dt")
         dt = 0 if tf.dt is None else tf.dt
-        StateSpace.__init__(self, ct.ss(*realize(tf), dt), x0, name=self.name)
+        StateSpace.__init__(self, _ct().ss(*realize(tf), dt), x0, name=self.name)
 
 
 class DiscreteStateSpace(StateSpace):
@@ -296,7 +311,7 @@ class DiscreteStateSpace(StateSpace):
                  **unknown: Any) -> None:
         Block.__init__(self, name)
         reject_unknown(self, unknown)
-        sys = _discrete_system(self, lambda: ct.ss(A, B, C, D, dt), dt)
+        sys = _discrete_system(self, lambda: _ct().ss(A, B, C, D, dt), dt)
         StateSpace.__init__(self, sys, x0, name=self.name)
 
 
@@ -327,7 +342,7 @@ class DiscreteTransferFunction(TransferFunction):
                  **unknown: Any) -> None:
         Block.__init__(self, name)
         reject_unknown(self, unknown)
-        tf = _discrete_system(self, lambda: ct.tf(num, den, dt), dt)
+        tf = _discrete_system(self, lambda: _ct().tf(num, den, dt), dt)
         TransferFunction.__init__(self, tf, x0, name=self.name)
 
 

@@ -11,9 +11,9 @@ when numerator and denominator are coprime.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
-import control as ct
-from scipy.linalg import block_diag
 
 __all__ = ["is_proper", "realize"]
 
@@ -24,7 +24,7 @@ def _trim(poly: np.ndarray) -> np.ndarray:
     return poly[nz[0]:] if nz.size else np.zeros(1)
 
 
-def is_proper(tf: ct.TransferFunction) -> list[tuple[int, int]]:
+def is_proper(tf: Any) -> list[tuple[int, int]]:
     """Return the (output, input) index pairs of the entries with deg(num) > deg(den)."""
     bad = []
     for i in range(tf.noutputs):
@@ -35,7 +35,7 @@ def is_proper(tf: ct.TransferFunction) -> list[tuple[int, int]]:
     return bad
 
 
-def realize(tf: ct.TransferFunction) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def realize(tf: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Matrices ``(A, B, C, D)`` with ``C (sI - A)^-1 B + D = tf(s)`` (or ``z`` for discrete time).
 
     Parameters
@@ -50,6 +50,8 @@ def realize(tf: ct.TransferFunction) -> tuple[np.ndarray, np.ndarray, np.ndarray
     C : ndarray, (noutputs, n)
     D : ndarray, (noutputs, ninputs)
     """
+    import control as ct  # heavy (scipy.signal, matplotlib): imported when a transfer function is realised
+    from scipy.linalg import block_diag
     p, m = tf.noutputs, tf.ninputs
     if p == 1 and m == 1:
         ss = ct.tf2ss(tf)
