@@ -332,6 +332,8 @@ class DiagramBuilder:
             when called a second time (a builder is single-use, as Drake's).
         """
         self._check_unbuilt("build()")
+        from .shapes import resolve_shapes  # blocks built without a shape take it from their wiring
+        resolve_shapes(self)
         self._validate()
         d = Diagram(self.name, self._children, self._connections, self._exported_inputs,
                     self._exported_outputs)

@@ -187,3 +187,74 @@ def shapes_argument(block: Block, shapes: int | Sequence[Any], what: str, allow_
         raise DeclarationError(f"{type(block).__name__} '{block.name}': {what} must be a count or a non-empty "
                                f"sequence of shapes, got {shapes!r}", block=block.name)
     return [block_shape(block, s, f"{what}[{i}]") for i, s in enumerate(shapes)]
+
+
+def infer_later(block: Block, cls: type, shape_given: bool, args: dict[str, Any], ports: Iterable[str] | None = None,
+                default: Shape = ()) -> None:
+    """Let ``block`` take its shape from its wiring at ``build()`` (:mod:`blocks.shapes`).
+
+    Only when no ``shape`` was given, the block is exactly ``cls`` (a subclass may declare more
+    than ``cls.__init__`` would rebuild) and the numeric arguments are scalars (``args`` are
+    the keyword arguments that re-create the block; ``shape=`` is added).
+    """
+    if shape_given or type(block) is not cls:
+        return
+    from ..shapes import infer_shape
+
+    def rebuild(shape: Shape) -> None:
+        cls.__init__(block, **args, shape=shape, name=block.name)
+
+    infer_shape(block, rebuild, ports, default)
+
+
+def floor(xp: Any, value: Any) -> Any:
+    """``floor`` on both backends (the namespace has none)."""
+    return ca.floor(value) if xp.symbolic else np.floor(value)
+
+
+def fmod(xp: Any, a: Any, b: Any) -> Any:
+    """C's ``fmod`` (exact, the sign of ``a``) on both backends."""
+    return ca.fmod(a, b) if xp.symbolic else np.fmod(a, b)
+
+
+def scalar(block: Block, name: str, value: Any, *, positive: bool = False, nonnegative: bool = False) -> float:
+    """A finite float argument (a time, a period, a threshold), or :class:`ParameterError` naming it."""
+    arr = numeric(block, name, value)
+    if arr.shape != ():
+        raise ParameterError(f"{type(block).__name__} '{block.name}': {name} must be a scalar, got shape {arr.shape}",
+                             block=block.name, parameter=name)
+    v = float(arr)
+    if positive and not v > 0:
+        raise ParameterError(f"{type(block).__name__} '{block.name}': {name} must be > 0, got {value!r}",
+                             block=block.name, parameter=name)
+    if nonnegative and not v >= 0:
+        raise ParameterError(f"{type(block).__name__} '{block.name}': {name} must be >= 0, got {value!r}",
+                             block=block.name, parameter=name)
+    return v
+
+
+def elementwise(block: Block, cls: type, shape: Any, values: dict[str, Any], args: dict[str, Any],
+                inputs: Sequence[str] = ("u",), docs: dict[str, str] | None = None) -> tuple[Shape, dict[str, np.ndarray]]:
+    """Declare the parameters ``values`` broadcast to one shape, the inputs and nothing else.
+
+    The block's shape is ``shape``, else the broadcast shape of ``values``; when both leave it
+    open (no ``shape``, scalar values) the block takes its shape from its wiring at ``build()``
+    (``args`` re-create it, see :func:`infer_later`). Returns the shape and the broadcast values.
+    The caller declares its outputs and then calls :func:`infer_later` via the returned flag
+    in ``block._infer_args``.
+    """
+    shp, vals = broadcast_values(block, values, shape) if values else (block_shape(block, () if shape is None
+                                                                                      else shape), {})
+    for k, v in vals.items():
+        block.declare_parameter(k, v, doc=(docs or {}).get(k, ""))
+    for n in inputs:
+        block.declare_input(n, shp)
+    open_shape = shape is None and all(np.ndim(v) == 0 for v in values.values())
+    block._infer_args = (cls, not open_shape, args)  # type: ignore[attr-defined]
+    return shp, vals
+
+
+def finish_elementwise(block: Block, ports: Iterable[str] | None = None) -> None:
+    """Register shape inference prepared by :func:`elementwise` (call after declaring the outputs)."""
+    cls, given, args = block._infer_args  # type: ignore[attr-defined]
+    infer_later(block, cls, given, args, ports)

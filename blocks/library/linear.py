@@ -11,7 +11,7 @@ import numpy as np
 
 from ..block import Block, LocalContext, SampleTime
 from ..errors import DeclarationError, ParameterError
-from ._common import broadcast_values, lift, numeric, reject_unknown
+from ._common import broadcast_values, infer_later, lift, numeric, reject_unknown
 from .realization import is_proper, realize
 
 __all__ = ["Integrator", "StateSpace", "TransferFunction", "DiscreteStateSpace", "DiscreteTransferFunction"]
@@ -37,7 +37,8 @@ class Integrator(Block):
     Parameters
     ----------
     shape : int or tuple of int, optional
-        Shape of ``u``, ``x`` and ``y``; default: the shape of ``x0``.
+        Shape of ``u``, ``x`` and ``y``; default: the shape of ``x0``, or for a scalar ``x0``
+        the shape of what the block is wired to (resolved at ``build()``, :mod:`blocks.shapes`).
     x0 : array_like, default 0.0
         Initial state (unit of ``y``); broadcast to ``shape``. Declared as parameter
         ``x0``, so the initial state follows a parameter override.
@@ -58,6 +59,7 @@ class Integrator(Block):
         self.declare_input("u", shp)
         self.declare_state(shp, initial=_initial_from("x0"))
         self.declare_output("y", shp, self.calc_y, feedthrough=())
+        infer_later(self, Integrator, shape is not None or np.ndim(x0) > 0, {"x0": x0})
 
     def calc_y(self, ctx: LocalContext) -> Any:
         return ctx.x

@@ -6,7 +6,7 @@ from typing import Any
 
 from ..block import Block, LocalContext
 from ..errors import DeclarationError, ParameterError
-from ._common import block_shape, numeric, reject_unknown, variadic_names
+from ._common import block_shape, infer_later, numeric, reject_unknown, variadic_names
 
 __all__ = ["Gain", "Sum", "Product"]
 
@@ -22,8 +22,9 @@ class Gain(Block):
         A 1-D ``K`` is refused as ambiguous (write ``K.reshape(1, -1)`` for a row gain or
         ``np.diag(K)`` for an element-wise one). Declared as parameter ``K``.
     shape : int or tuple of int, optional
-        Shape of ``u`` and ``y`` for a scalar ``K`` (default scalar). For a matrix ``K`` it
-        is inferred, and if given must equal ``(n,)``.
+        Shape of ``u`` and ``y`` for a scalar ``K``; if not given, taken from what the block is
+        wired to at ``build()`` (:mod:`blocks.shapes`; a scalar if nothing fixes it). For a
+        matrix ``K`` it follows from ``K``, and if given must equal ``(n,)``.
     name : str, optional
         Block name.
 
@@ -57,6 +58,7 @@ class Gain(Block):
         self.declare_parameter("K", k, doc="gain matrix, y = K @ u")
         self.declare_input("u", u_shape)
         self.declare_output("y", y_shape, calc)
+        infer_later(self, Gain, shape is not None or k.ndim > 0, {"K": K})
 
     def calc_matrix_y(self, ctx: LocalContext) -> Any:
         return ctx.p["K"] @ ctx.u["u"]
@@ -80,8 +82,9 @@ class Sum(Block):
     ----------
     signs : str, default "++"
         One ``'+'`` or ``'-'`` per input, e.g. ``"+-"`` for ``y = u0 - u1``.
-    shape : int or tuple of int, default ()
-        Common shape of every input and of ``y``.
+    shape : int or tuple of int, optional
+        Common shape of every input and of ``y``; if not given, taken from the wiring at
+        ``build()`` (:mod:`blocks.shapes`; a scalar if nothing fixes it).
     name : str, optional
         Block name.
 
@@ -91,10 +94,11 @@ class Sum(Block):
     y : output, ``shape``; direct feedthrough from every input
     """
 
-    def __init__(self, signs: str = "++", shape: Any = (), *, name: str | None = None, **unknown: Any) -> None:
+    def __init__(self, signs: str = "++", shape: Any = None, *, name: str | None = None, **unknown: Any) -> None:
         super().__init__(name)
         reject_unknown(self, unknown)
         self._terms = _declare_chain(self, _operator_string(self, signs, "+-", "signs"), "+", shape)
+        infer_later(self, Sum, shape is not None, {"signs": signs})
 
     def calc_y(self, ctx: LocalContext) -> Any:
         u = ctx.u
@@ -117,8 +121,9 @@ class Product(Block):
     ----------
     ops : str, default "**"
         One ``'*'`` or ``'/'`` per input.
-    shape : int or tuple of int, default ()
-        Common shape of every input and of ``y``.
+    shape : int or tuple of int, optional
+        Common shape of every input and of ``y``; if not given, taken from the wiring at
+        ``build()`` (:mod:`blocks.shapes`; a scalar if nothing fixes it).
     name : str, optional
         Block name.
 
@@ -128,10 +133,11 @@ class Product(Block):
     y : output, ``shape``; direct feedthrough from every input
     """
 
-    def __init__(self, ops: str = "**", shape: Any = (), *, name: str | None = None, **unknown: Any) -> None:
+    def __init__(self, ops: str = "**", shape: Any = None, *, name: str | None = None, **unknown: Any) -> None:
         super().__init__(name)
         reject_unknown(self, unknown)
         self._factors = _declare_chain(self, _operator_string(self, ops, "*/", "ops"), "*", shape)
+        infer_later(self, Product, shape is not None, {"ops": ops})
 
     def calc_y(self, ctx: LocalContext) -> Any:
         u = ctx.u
@@ -144,7 +150,7 @@ class Product(Block):
 
 def _declare_chain(block: Block, ops: str, positive: str, shape: Any) -> list[tuple[str, bool]]:
     """Declare inputs ``u0, u1, ...`` and output ``y`` of one shape; ``(port, op is positive)`` per input."""
-    shp = block_shape(block, shape)
+    shp = block_shape(block, () if shape is None else shape)
     names = variadic_names("u", len(ops))
     for n in names:
         block.declare_input(n, shp)

@@ -12,7 +12,7 @@ import numpy as np
 from ..block import Block, LocalContext
 from ..errors import DeclarationError, ParameterError
 from ._common import (accepts_keyword, block_shape, broadcast_values, check_call_signature, fix_result_shape,
-                      lift, numeric, reject_unknown)
+                      infer_later, lift, numeric, reject_unknown)
 
 __all__ = ["Constant", "Step", "Sine", "Clock", "FromFunction"]
 
@@ -25,6 +25,9 @@ class Constant(Block):
     value : array_like
         The output value (any unit); its shape (scalar, vector or matrix) is the
         shape of ``y``. Declared as parameter ``value``, so it can be swept.
+    shape : int or tuple of int, optional
+        Shape of ``y`` (``value`` broadcast to it). A scalar ``value`` without ``shape``
+        takes the shape of what it is wired to at ``build()`` (:mod:`blocks.shapes`).
     name : str, optional
         Block name.
 
@@ -33,14 +36,18 @@ class Constant(Block):
     y : output, shape of ``value``
     """
 
-    def __init__(self, value: Any, *, name: str | None = None, **unknown: Any) -> None:
+    def __init__(self, value: Any, *, shape: Any = None, name: str | None = None, **unknown: Any) -> None:
         super().__init__(name)
         reject_unknown(self, unknown)
         arr = numeric(self, "value", value)
-        shape = block_shape(self, arr.shape, "value shape")
+        if shape is not None:
+            _, vals = broadcast_values(self, {"value": arr}, shape)
+            arr = vals["value"]
+        shape_ = block_shape(self, arr.shape, "value shape")
         self.declare_parameter("value", arr, doc="output value")
         self.declare_sample_time("constant")  # a Gain after it stays constant; after a hold, discrete
-        self.declare_output("y", shape, self.calc_y, feedthrough=())
+        self.declare_output("y", shape_, self.calc_y, feedthrough=())
+        infer_later(self, Constant, shape is not None or arr.ndim > 0, {"value": value})
 
     def calc_y(self, ctx: LocalContext) -> Any:
         return lift(ctx.xp, ctx.p["value"])
@@ -60,7 +67,8 @@ class Step(Block):
     initial, final : array_like
         Output before and after the step (any unit); broadcast to one shape.
     shape : tuple of int, optional
-        Shape of ``y``; default: the broadcast shape of ``initial`` and ``final``.
+        Shape of ``y``; default: the broadcast shape of ``initial`` and ``final``, or for
+        scalars the shape of what the block is wired to (resolved at ``build()``).
     name : str, optional
         Block name.
 
@@ -83,6 +91,8 @@ class Step(Block):
         self.declare_parameter("final", vals["final"], doc="output from the step on")
         self.declare_output("y", shp, self.calc_y, feedthrough=())
         self.declare_event("step", self.step_guard, direction=1)
+        infer_later(self, Step, shape is not None or np.ndim(initial) > 0 or np.ndim(final) > 0,
+                    {"step_time": step_time, "initial": initial, "final": final})
 
     def calc_y(self, ctx: LocalContext) -> Any:
         p, xp = ctx.p, ctx.xp
@@ -109,7 +119,8 @@ class Sine(Block):
     bias : array_like
         Offset added to the sinusoid (unit of ``y``).
     shape : tuple of int, optional
-        Shape of ``y``; default: the broadcast shape of the four arguments.
+        Shape of ``y``; default: the broadcast shape of the four arguments, or for scalars
+        the shape of what the block is wired to (resolved at ``build()``).
     name : str, optional
         Block name.
 
@@ -129,6 +140,8 @@ class Sine(Block):
         self.declare_parameter("phase", vals["phase"], doc="phase [rad]")
         self.declare_parameter("bias", vals["bias"], doc="offset")
         self.declare_output("y", shp, self.calc_y, feedthrough=())
+        args = {"amplitude": amplitude, "frequency": frequency, "phase": phase, "bias": bias}
+        infer_later(self, Sine, shape is not None or any(np.ndim(v) for v in args.values()), args)
 
     def calc_y(self, ctx: LocalContext) -> Any:
         p = ctx.p
