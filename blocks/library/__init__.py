@@ -1,19 +1,30 @@
 """The standard block library.
 
-Sources (:mod:`.sources`): :class:`Constant`, :class:`Step`, :class:`Sine`, :class:`Clock`,
-:class:`FromFunction`. Arithmetic (:mod:`.math_ops`): :class:`Gain`, :class:`Sum`,
-:class:`Product`; a user callable (:mod:`.user_function`): :class:`Function`. Linear
-dynamics (:mod:`.linear`): :class:`Integrator`, :class:`StateSpace`,
-:class:`TransferFunction`. Nonlinear (:mod:`.nonlinear`): :class:`Saturation`. Sampled
-(:mod:`.discrete`): :class:`ZeroOrderHold`, :class:`UnitDelay` (and the discrete
-:class:`DiscreteStateSpace`, :class:`DiscreteTransferFunction` in :mod:`.linear`). Routing (:mod:`.routing`): :class:`Mux`,
-:class:`Demux`.
+Sources (:mod:`.sources`, :mod:`.waveforms`, :mod:`.noise`): :class:`Constant`, :class:`Step`,
+:class:`Sine`, :class:`Clock`, :class:`FromFunction`, :class:`Ramp`, :class:`Pulse`,
+:class:`Square`, :class:`Chirp`, :class:`RandomSource`, :class:`WhiteNoise`,
+:class:`BandLimitedWhiteNoise`. Arithmetic (:mod:`.math_ops`, :mod:`.math_function`):
+:class:`Gain`, :class:`Sum`, :class:`Product`, :class:`MathFunction`; a user callable
+(:mod:`.user_function`): :class:`Function`. Linear dynamics (:mod:`.linear`):
+:class:`Integrator`, :class:`StateSpace`, :class:`TransferFunction`. Control
+(:mod:`.control`): :class:`PID`, :class:`LeadLag`, :class:`FirstOrderLowPass`,
+:class:`Derivative`, :class:`StateFeedback`, :class:`LQR`. Delays (:mod:`.delays`):
+:class:`TransportDelay`, :class:`VariableTransportDelay`. Nonlinear (:mod:`.nonlinear`,
+:mod:`.memory`, :mod:`.selection`): :class:`Saturation`, :class:`DeadZone`,
+:class:`Quantizer`, :class:`Abs`, :class:`Sign`, :class:`CoulombViscousFriction`,
+:class:`Clamp`, :class:`RateLimiter`, :class:`Backlash`, :class:`Relay`, :class:`Switch`,
+:class:`MinMax`. Tables and data (:mod:`.tables`): :class:`LookupTable1D`,
+:class:`LookupTable2D`, :class:`FromData`. Sampled (:mod:`.discrete`): :class:`ZeroOrderHold`,
+:class:`UnitDelay` (and the discrete :class:`DiscreteStateSpace`, :class:`DiscreteTransferFunction` in
+:mod:`.linear`). Routing (:mod:`.routing`): :class:`Mux`, :class:`Demux`.
 
 Conventions
 -----------
 * Single-input/single-output blocks name their ports ``u`` and ``y``; variadic blocks
   (Sum, Product, Mux, Function) have inputs ``u0, u1, ...`` (``u`` when there is only
   one) and Demux outputs ``y0, y1, ...``.
+* A block built without ``shape`` whose numeric arguments are scalars takes its shape from
+  what it is wired to, resolved at ``build()`` (:mod:`blocks.shapes`).
 * Every numeric argument that could be varied is a declared parameter (it lives in the
   context and can be swept); structural choices (shapes, signs, sample times) are fixed
   at construction.
@@ -24,18 +35,32 @@ Conventions
   naming the block and the argument.
 """
 
+from .control import LQR, PID, Derivative, FirstOrderLowPass, LeadLag, StateFeedback
+from .delays import TransportDelay, VariableTransportDelay
 from .discrete import UnitDelay, ZeroOrderHold
 from .linear import DiscreteStateSpace, DiscreteTransferFunction, Integrator, StateSpace, TransferFunction
+from .math_function import MathFunction
 from .math_ops import Gain, Product, Sum
-from .nonlinear import Saturation
+from .memory import Backlash, RateLimiter, Relay
+from .noise import BandLimitedWhiteNoise, RandomSource, WhiteNoise
+from .nonlinear import Abs, Clamp, CoulombViscousFriction, DeadZone, Quantizer, Saturation, Sign
 from .routing import Demux, Mux
+from .selection import MinMax, Switch
 from .sources import Clock, Constant, FromFunction, Sine, Step
+from .tables import FromData, LookupTable1D, LookupTable2D
 from .user_function import Function
+from .waveforms import Chirp, Pulse, Ramp, Square
 
 __all__ = [
-    "Constant", "Step", "Sine", "Clock", "FromFunction",
-    "Gain", "Sum", "Product", "Function",
+    "Constant", "Step", "Sine", "Clock", "FromFunction", "Ramp", "Pulse", "Square", "Chirp",
+    "RandomSource", "WhiteNoise", "BandLimitedWhiteNoise",
+    "Gain", "Sum", "Product", "Function", "MathFunction",
     "Integrator", "StateSpace", "TransferFunction",
-    "Saturation", "ZeroOrderHold", "Mux", "Demux",
+    "PID", "LeadLag", "FirstOrderLowPass", "Derivative", "StateFeedback", "LQR",
+    "TransportDelay", "VariableTransportDelay",
+    "Saturation", "DeadZone", "Quantizer", "Abs", "Sign", "CoulombViscousFriction", "Clamp",
+    "RateLimiter", "Backlash", "Relay", "Switch", "MinMax",
+    "LookupTable1D", "LookupTable2D", "FromData",
+    "ZeroOrderHold", "Mux", "Demux",
     "UnitDelay", "DiscreteStateSpace", "DiscreteTransferFunction",
 ]

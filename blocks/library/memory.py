@@ -1,0 +1,268 @@
+"""Nonlinearities with memory, refreshed at a period: RateLimiter, Backlash, Relay (hysteresis).
+
+Each keeps the value it needs to remember (the last output, the relay's on/off state) in
+its discrete state, refreshed by a periodic update every ``period`` seconds (the first at
+``t = 0``). Between refreshes the output is computed at every evaluation from that memory
+and the present input, so it is continuous in time like Simulink's continuous versions
+and exact under the conditions stated per block; no reset maps are involved, so the
+blocks run on the interpreted, fused and batch paths alike. Sample time: continuous
+outputs with a periodic update (a hybrid block).
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import Any
+
+import numpy as np
+
+from ..block import Block, LocalContext
+from ..errors import ParameterError
+from ._common import element_indices, elementwise, finish_elementwise, pick, reject_unknown, scalar
+
+__all__ = ["RateLimiter", "Backlash", "Relay"]
+
+
+def _size(shape: tuple[int, ...]) -> int:
+    return int(np.prod(shape)) if shape else 1
+
+
+def _flat(xp: Any, v: Any, shape: tuple[int, ...]) -> Any:
+    if xp.symbolic:
+        return v if len(shape) < 2 else xp.reshape(v, (_size(shape),))
+    return np.reshape(np.asarray(v, dtype=float), (_size(shape),))
+
+
+def _unflat(xp: Any, v: Any, shape: tuple[int, ...]) -> Any:
+    if len(shape) == 0:
+        return v[0]
+    if len(shape) == 1 or xp.symbolic and len(shape) == 1:
+        return v
+    return xp.reshape(v, shape)
+
+
+class RateLimiter(Block):
+    """Limit how fast the output moves: ``falling <= dy/dt <= rising``.
+
+    With ``t_k`` the last refresh and ``y_k`` the output then,
+
+        y(t) = y_k + min(max(u(t) - y_k, falling (t - t_k)), rising (t - t_k)),
+
+    and ``y_{k+1} = y(t_{k+1})``. A step of the input becomes a ramp of slope ``rising``
+    (or ``falling``) exactly, whatever the period; an input that moves slower than the
+    limits passes unchanged. The memory is refreshed every ``period`` seconds, so an input
+    that turns faster than the limits within one period is limited relative to the last
+    refresh (an error of at most one period of slope).
+
+    Parameters
+    ----------
+    rising : array_like, default 1.0
+        Largest rate [unit of u per s], > 0.
+    falling : array_like, default -rising
+        Smallest rate [unit of u per s], < 0.
+    period : float, default 1e-3
+        Refresh period of the memory [s]; use the solver step (or a multiple of it).
+    initial : array_like, default 0.0
+        Output at ``t = 0`` (the ramp starts from it).
+    shape : int or tuple of int, optional
+        Shape of ``u`` and ``y``; default from the arguments, or from the wiring.
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    u : input, ``shape``
+    y : output, ``shape``; direct feedthrough
+    """
+
+    def __init__(self, rising: Any = 1.0, falling: Any = None, *, period: float = 1e-3, initial: Any = 0.0,
+                 shape: Any = None, name: str | None = None, **unknown: Any) -> None:
+        super().__init__(name)
+        reject_unknown(self, unknown)
+        falling = -np.asarray(rising, dtype=float) if falling is None else falling
+        self.period = scalar(self, "period", period, positive=True)
+        shp, vals = elementwise(self, RateLimiter, shape, {"rising": rising, "falling": falling, "initial": initial},
+                                {"rising": rising, "falling": falling, "period": period, "initial": initial},
+                                docs={"rising": "largest rate [1/s]", "falling": "smallest rate [1/s]",
+                                      "initial": "output at t = 0"})
+        self.check_parameters(vals)
+        self._shape = shp
+        n = _size(shp)
+        self.declare_discrete_state((1 + n,), initial=lambda p: np.concatenate([[0.0], np.ravel(p["initial"])]))
+        self.declare_periodic_update(self.period, self.update)
+        self.declare_output("y", shp, self.calc_y)
+        finish_elementwise(self)
+
+    def check_parameters(self, p: dict[str, np.ndarray]) -> None:
+        """Refuse ``rising <= 0`` or ``falling >= 0``.
+
+        Parameters
+        ----------
+        p : dict of str to ndarray
+            Parameter values.
+        """
+        if "rising" in p and np.any(np.asarray(p["rising"]) <= 0):
+            raise ParameterError(f"RateLimiter '{self.name}': rising must be > 0, got {p['rising']!r}",
+                                 block=self.name, parameter="rising")
+        if "falling" in p and np.any(np.asarray(p["falling"]) >= 0):
+            raise ParameterError(f"RateLimiter '{self.name}': falling must be < 0, got {p['falling']!r}",
+                                 block=self.name, parameter="falling")
+
+    def calc_y(self, ctx: LocalContext) -> Any:
+        xp, z, p = ctx.xp, ctx.z, ctx.p
+        y_k = _unflat(xp, z[1:], self._shape)
+        h = ctx.t - z[0]
+        return y_k + xp.minimum(xp.maximum(ctx.u["u"] - y_k, p["falling"] * h), p["rising"] * h)
+
+    def update(self, ctx: LocalContext) -> Any:
+        xp = ctx.xp
+        return xp.concat([xp.stack([ctx.t]) if xp.symbolic else np.array([ctx.t]),
+                          _flat(xp, self.calc_y(ctx), self._shape)])
+
+
+class Backlash(Block):
+    """Play between a driving and a driven part: ``y`` moves only when ``u`` pushes it.
+
+    Equation (Simulink's Backlash): with ``y_k`` the output at the last refresh,
+
+        y(t) = min(max(y_k, u(t) - width/2), u(t) + width/2),
+
+    so ``y`` stays while ``|u - y| < width/2`` and follows ``u`` at distance ``width/2``
+    once engaged. Exact for any input that does not reverse direction within one period.
+
+    Parameters
+    ----------
+    width : array_like, default 1.0
+        Dead band width (unit of ``u``), >= 0.
+    period : float, default 1e-3
+        Refresh period of the memory [s].
+    initial : array_like, default 0.0
+        Output at ``t = 0``.
+    shape : int or tuple of int, optional
+        Shape of ``u`` and ``y``; default from the arguments, or from the wiring.
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    u : input, ``shape``
+    y : output, ``shape``; direct feedthrough
+    """
+
+    def __init__(self, width: Any = 1.0, *, period: float = 1e-3, initial: Any = 0.0, shape: Any = None,
+                 name: str | None = None, **unknown: Any) -> None:
+        super().__init__(name)
+        reject_unknown(self, unknown)
+        if np.any(np.asarray(width, dtype=float) < 0):
+            raise ParameterError(f"Backlash '{self.name}': width must be >= 0, got {width!r}",
+                                 block=self.name, parameter="width")
+        self.period = scalar(self, "period", period, positive=True)
+        shp, _ = elementwise(self, Backlash, shape, {"width": width, "initial": initial},
+                             {"width": width, "period": period, "initial": initial},
+                             docs={"width": "dead band width", "initial": "output at t = 0"})
+        self._shape = shp
+        self.declare_discrete_state((_size(shp),), initial=lambda p: np.ravel(p["initial"]))
+        self.declare_periodic_update(self.period, self.update)
+        self.declare_output("y", shp, self.calc_y)
+        finish_elementwise(self)
+
+    def calc_y(self, ctx: LocalContext) -> Any:
+        xp, u, half = ctx.xp, ctx.u["u"], 0.5 * ctx.p["width"]
+        return xp.minimum(xp.maximum(_unflat(xp, ctx.z, self._shape), u - half), u + half)
+
+    def update(self, ctx: LocalContext) -> Any:
+        return _flat(ctx.xp, self.calc_y(ctx), self._shape)
+
+
+class Relay(Block):
+    """A relay with hysteresis: on above ``on_threshold``, off below ``off_threshold``.
+
+    Equation: with ``s`` the state remembered at the last refresh (1 on, 0 off),
+
+        on(t) = u(t) >= on_threshold  or  (s = 1 and u(t) > off_threshold),
+        y = on_value if on(t) else off_value.
+
+    The output switches at the exact instants the input crosses a threshold (witness
+    events ``on`` and ``off`` let event-locating solvers stop there), provided the input
+    does not travel from one threshold to the other within one refresh period.
+
+    Parameters
+    ----------
+    on_threshold : float, default 0.5
+        Switch-on level (unit of ``u``).
+    off_threshold : float, default -0.5
+        Switch-off level, <= ``on_threshold``.
+    on_value, off_value : float, default 1.0, 0.0
+        Output when on and off.
+    period : float, default 1e-3
+        Refresh period of the on/off memory [s].
+    initially_on : bool, default False
+        State at ``t = 0``.
+    shape : int or tuple of int, optional
+        Shape of ``u`` and ``y`` (each element its own relay); default from the wiring.
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    u : input, ``shape``
+    y : output, ``shape``; direct feedthrough
+    """
+
+    def __init__(self, on_threshold: Any = 0.5, off_threshold: Any = -0.5, on_value: Any = 1.0,
+                 off_value: Any = 0.0, *, period: float = 1e-3, initially_on: bool = False, shape: Any = None,
+                 name: str | None = None, **unknown: Any) -> None:
+        super().__init__(name)
+        reject_unknown(self, unknown)
+        self.period = scalar(self, "period", period, positive=True)
+        vals_in = {"on_threshold": on_threshold, "off_threshold": off_threshold, "on_value": on_value,
+                   "off_value": off_value}
+        shp, vals = elementwise(self, Relay, shape, vals_in, dict(vals_in, period=period, initially_on=initially_on))
+        self.check_parameters(vals)
+        self._shape = shp
+        on0 = 1.0 if initially_on else 0.0
+        self.declare_discrete_state((_size(shp),), initial=on0)
+        self.declare_periodic_update(self.period, self.update)
+        self.declare_output("y", shp, self.calc_y)
+        for label, idx in element_indices(shp):
+            self.declare_event(f"on{label}", partial(self._guard, "on_threshold", idx), direction=1)
+            self.declare_event(f"off{label}", partial(self._guard, "off_threshold", idx), direction=-1)
+        finish_elementwise(self)
+
+    def check_parameters(self, p: dict[str, np.ndarray]) -> None:
+        """Refuse ``off_threshold > on_threshold``.
+
+        Parameters
+        ----------
+        p : dict of str to ndarray
+            Parameter values.
+        """
+        if "on_threshold" in p and "off_threshold" in p and np.any(np.asarray(p["off_threshold"])
+                                                                   > np.asarray(p["on_threshold"])):
+            raise ParameterError(f"Relay '{self.name}': off_threshold must be <= on_threshold, got "
+                                 f"{p['off_threshold']!r} > {p['on_threshold']!r}", block=self.name,
+                                 parameter="off_threshold")
+
+    def _on(self, ctx: LocalContext) -> Any:
+        xp, u, p = ctx.xp, ctx.u["u"], ctx.p
+        s = _unflat(xp, ctx.z, self._shape)
+        if not xp.symbolic and self._shape == ():
+            return bool(u >= p["on_threshold"] or (s > 0.5 and u > p["off_threshold"]))
+        above = xp.where(u >= p["on_threshold"], 1.0, 0.0)
+        held = xp.where(u > p["off_threshold"], s, 0.0)
+        return xp.maximum(above, held)
+
+    def calc_y(self, ctx: LocalContext) -> Any:
+        on, p = self._on(ctx), ctx.p
+        if isinstance(on, bool):
+            return p["on_value"] if on else p["off_value"]
+        return p["off_value"] + (p["on_value"] - p["off_value"]) * on
+
+    def update(self, ctx: LocalContext) -> Any:
+        on = self._on(ctx)
+        if isinstance(on, bool):
+            return np.array([1.0 if on else 0.0])
+        return _flat(ctx.xp, on, self._shape)
+
+    def _guard(self, which: str, index: Any, ctx: LocalContext) -> Any:
+        return pick(ctx.u["u"], index) - pick(ctx.p[which], index)

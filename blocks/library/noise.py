@@ -1,0 +1,245 @@
+"""Seeded random sources: RandomSource (uniform or Gaussian), WhiteNoise, BandLimitedWhiteNoise.
+
+The generator is L'Ecuyer's combined multiplicative congruential generator (1988; period
+about 2.3e18), written in floating-point arithmetic that is exact in IEEE doubles
+(every product is below 2^53, ``fmod`` is exact), so the interpreted engine, the fused C
+loop, the batch kernel and exported FMUs draw bit-identical uniforms; Gaussian samples use
+Box-Muller (``sqrt(-2 ln u1) cos(2 pi u2)``), equal to the last rounding of ``log``/``cos``.
+Each element of the output has its own stream, started from ``numpy.random.SeedSequence
+([seed, element])``; the seed is a declared parameter, so a sweep over seeds is a sweep
+like any other and every run records its seed in ``res.params``.
+
+A new sample is drawn every ``period`` seconds (a periodic update, the first at ``t = 0``)
+and held until the next: the output is piecewise constant, discrete at that rate.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..block import Block, LocalContext
+from ..errors import DeclarationError, ParameterError
+from ._common import broadcast_values, fmod, infer_later, reject_unknown, scalar
+
+__all__ = ["RandomSource", "WhiteNoise", "BandLimitedWhiteNoise", "uniform_stream"]
+
+_M1, _A1 = 2147483563.0, 40014.0
+_M2, _A2 = 2147483399.0, 40692.0
+
+
+def _advance(xp: Any, s1: Any, s2: Any) -> tuple[Any, Any, Any]:
+    s1 = fmod(xp, _A1 * s1, _M1)
+    s2 = fmod(xp, _A2 * s2, _M2)
+    d = s1 - s2
+    d = d + (_M1 - 1.0) * (d < 1.0) if xp.symbolic else np.where(d < 1.0, d + (_M1 - 1.0), d)
+    return s1, s2, d / _M1
+
+
+def _seed_state(seed: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+    s1, s2 = np.empty(n), np.empty(n)
+    for i in range(n):
+        a, b = np.random.SeedSequence([int(seed), i]).generate_state(2, dtype=np.uint64)
+        s1[i] = 1.0 + float(int(a) % int(_M1 - 1))
+        s2[i] = 1.0 + float(int(b) % int(_M2 - 1))
+    return s1, s2
+
+
+def uniform_stream(seed: int, count: int, element: int = 0) -> np.ndarray:
+    """The first ``count`` uniforms in (0, 1) of the stream of ``element`` for ``seed`` (for tests and docs).
+
+    Parameters
+    ----------
+    seed : int
+        The block's seed.
+    count : int
+        Number of draws.
+    element : int, default 0
+        Flat index of the output element.
+    """
+    s1, s2 = _seed_state(seed, element + 1)
+    a, b = s1[element:element + 1], s2[element:element + 1]
+    from ..backend import NUMPY
+    out = np.empty(count)
+    for k in range(count):
+        a, b, u = _advance(NUMPY, a, b)
+        out[k] = u[0]
+    return out
+
+
+def _seed_check(value: np.ndarray) -> str | None:
+    v = float(value)
+    if v < 0 or v != int(v) or v >= 2 ** 53:
+        return "must be a non-negative integer"
+    return None
+
+
+class RandomSource(Block):
+    """Random samples, uniform on ``[low, high)`` or Gaussian ``N(mean, std^2)``, drawn every ``period``.
+
+    Parameters
+    ----------
+    distribution : {"gaussian", "uniform"}, default "gaussian"
+    mean, std : array_like, default 0.0, 1.0
+        Gaussian parameters (unit of ``y``); ``std >= 0``.
+    low, high : array_like, default 0.0, 1.0
+        Uniform bounds, ``low <= high``.
+    period : float, default 1e-3
+        Sample period [s].
+    seed : int, default 0
+        Seed; a declared parameter (sweepable, recorded with every result).
+    shape : int or tuple of int, optional
+        Shape of ``y`` (independent elements); default from the arguments, or from the wiring.
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    y : output, ``shape``; no inputs. Sample time: discrete, ``period`` (held between draws).
+    """
+
+    def __init__(self, distribution: str = "gaussian", *, mean: Any = 0.0, std: Any = 1.0, low: Any = 0.0,
+                 high: Any = 1.0, period: float = 1e-3, seed: int = 0, shape: Any = None, name: str | None = None,
+                 **unknown: Any) -> None:
+        super().__init__(name)
+        reject_unknown(self, unknown)
+        if distribution not in ("gaussian", "uniform"):
+            raise DeclarationError(f"{type(self).__name__} '{self.name}': distribution must be 'gaussian' or "
+                                   f"'uniform', got {distribution!r}", block=self.name, parameter="distribution")
+        self.distribution = distribution
+        self.period = scalar(self, "period", period, positive=True)
+        values = {"mean": mean, "std": std} if distribution == "gaussian" else {"low": low, "high": high}
+        shp, vals = broadcast_values(self, values, shape)
+        self.check_parameters(vals)
+        self.declare_parameter("seed", scalar(self, "seed", seed), check=_seed_check, doc="generator seed")
+        for k, v in vals.items():
+            self.declare_parameter(k, v)
+        self._shape = shp
+        n = self._n = int(np.prod(shp)) if shp else 1
+
+        def initial(p: dict[str, np.ndarray]) -> np.ndarray:
+            s1, s2 = _seed_state(float(p["seed"]), n)
+            return np.concatenate([s1, s2, np.zeros(n)])
+
+        self.declare_discrete_state((3 * n,), initial=initial)
+        self.declare_periodic_update(self.period, self.update)
+        self.declare_output("y", shp, self.calc_y, feedthrough=())
+        args = dict(distribution=distribution, mean=mean, std=std, low=low, high=high, period=period, seed=seed)
+        infer_later(self, RandomSource, shape is not None or any(np.ndim(v) for v in values.values()), args)
+
+    def check_parameters(self, p: dict[str, np.ndarray]) -> None:
+        """Refuse ``std < 0`` and ``low > high``.
+
+        Parameters
+        ----------
+        p : dict of str to ndarray
+            Parameter values.
+        """
+        if "std" in p and np.any(np.asarray(p["std"]) < 0):
+            raise ParameterError(f"{type(self).__name__} '{self.name}': std must be >= 0, got {p['std']!r}",
+                                 block=self.name, parameter="std")
+        if "low" in p and "high" in p and np.any(np.asarray(p["low"]) > np.asarray(p["high"])):
+            raise ParameterError(f"{type(self).__name__} '{self.name}': low must be <= high, got {p['low']!r} > "
+                                 f"{p['high']!r}", block=self.name, parameter="low")
+
+    def _draw(self, ctx: LocalContext) -> tuple[Any, Any, Any]:
+        xp, z, n, p = ctx.xp, ctx.z, self._n, ctx.p
+        s1, s2 = z[:n], z[n:2 * n]
+        s1, s2, u1 = _advance(xp, s1, s2)
+        if self.distribution == "uniform":
+            lo, hi = self._flat(xp, p["low"]), self._flat(xp, p["high"])
+            return s1, s2, lo + (hi - lo) * u1
+        s1, s2, u2 = _advance(xp, s1, s2)
+        g = xp.sqrt(-2.0 * xp.log(u1)) * xp.cos(2.0 * np.pi * u2)
+        return s1, s2, self._flat(xp, p["mean"]) + self._flat(xp, p["std"]) * g
+
+    def _flat(self, xp: Any, v: Any) -> Any:
+        if len(self._shape) == 2:
+            return xp.reshape(v, (self._n,))
+        return v
+
+    def update(self, ctx: LocalContext) -> Any:
+        s1, s2, y = self._draw(ctx)
+        return ctx.xp.concat([s1, s2, y])
+
+    def calc_y(self, ctx: LocalContext) -> Any:
+        y = ctx.z[2 * self._n:]
+        if self._shape == ():
+            return y[0]
+        return y if len(self._shape) == 1 else ctx.xp.reshape(y, self._shape)
+
+
+class WhiteNoise(RandomSource):
+    """Discrete Gaussian white noise: independent ``N(mean, std^2)`` samples every ``period``, held.
+
+    Parameters
+    ----------
+    std : array_like, default 1.0
+        Standard deviation of each sample (unit of ``y``).
+    mean : array_like, default 0.0
+        Mean.
+    period : float, default 1e-3
+        Sample period [s].
+    seed : int, default 0
+        Seed (a declared parameter).
+    shape : int or tuple of int, optional
+        Shape of ``y``; default from the arguments, or from the wiring.
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    y : output, ``shape``. Sample time: discrete, ``period``.
+    """
+
+    def __init__(self, std: Any = 1.0, *, mean: Any = 0.0, period: float = 1e-3, seed: int = 0, shape: Any = None,
+                 name: str | None = None, **unknown: Any) -> None:
+        RandomSource.__init__(self, "gaussian", mean=mean, std=std, period=period, seed=seed, shape=shape,
+                              name=name, **unknown)
+        infer_later(self, WhiteNoise, shape is not None or np.ndim(std) > 0 or np.ndim(mean) > 0,
+                    dict(std=std, mean=mean, period=period, seed=seed))
+
+
+class BandLimitedWhiteNoise(RandomSource):
+    """Simulink's Band-Limited White Noise: samples of variance ``power / period``, every ``period``.
+
+    Continuous white noise of power spectral density ``power`` [unit^2 s] seen through a
+    zero-order hold of period ``T`` has samples of variance ``power / T``; choose ``T``
+    about 1/100 of the smallest time constant of the system it drives.
+
+    Parameters
+    ----------
+    power : array_like, default 0.1
+        Noise power (PSD height) [unit^2 s], >= 0.
+    period : float, default 0.1
+        Sample period [s].
+    seed : int, default 0
+        Seed (a declared parameter).
+    shape : int or tuple of int, optional
+        Shape of ``y``; default from ``power``, or from the wiring.
+    name : str, optional
+        Block name.
+
+    Ports
+    -----
+    y : output, ``shape``. Sample time: discrete, ``period``.
+
+    Notes
+    -----
+    The parameter is ``std = sqrt(power / period)`` (declared as ``std``, the block's
+    ``power`` attribute keeps the argument).
+    """
+
+    def __init__(self, power: Any = 0.1, *, period: float = 0.1, seed: int = 0, shape: Any = None,
+                 name: str | None = None, **unknown: Any) -> None:
+        pw = np.asarray(power, dtype=float)
+        if np.any(pw < 0):
+            raise ParameterError(f"BandLimitedWhiteNoise '{name}': power must be >= 0, got {power!r}", block=name,
+                                 parameter="power")
+        self.power = pw
+        per = float(period) if np.ndim(period) == 0 and float(period) > 0 else period
+        RandomSource.__init__(self, "gaussian", std=np.sqrt(pw / per), period=period, seed=seed, shape=shape,
+                              name=name, **unknown)
+        infer_later(self, BandLimitedWhiteNoise, shape is not None or pw.ndim > 0,
+                    dict(power=power, period=period, seed=seed))
