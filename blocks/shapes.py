@@ -23,7 +23,7 @@ shape differences remain the builder's :class:`~blocks.errors.ShapeMismatchError
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Callable, Iterable
+from typing import TYPE_CHECKING, Any, Iterable
 
 import numpy as np
 
@@ -41,12 +41,16 @@ Shape = tuple[int, ...]
 @dataclass
 class _Inference:
     ports: frozenset[tuple[str, str]]        # ("in" | "out", port name) sharing the group shape
-    rebuild: Callable[[Shape], None]
+    cls: type                                # rebuilt as cls.__init__(block, **args, shape=..., name=...)
+    args: dict[str, Any]                     # (a class and its arguments, not a closure: diagrams pickle)
     default: Shape
     current: Shape
 
+    def rebuild(self, block: Block, shape: Shape) -> None:
+        self.cls.__init__(block, **self.args, shape=shape, name=block.name)
 
-def infer_shape(block: Block, rebuild: Callable[[Shape], None], ports: Iterable[str] | None = None,
+
+def infer_shape(block: Block, cls: type, args: dict[str, Any], ports: Iterable[str] | None = None,
                 default: Shape = ()) -> None:
     """Mark ``block`` as taking its shape from its wiring, resolved at ``build()``.
 
@@ -54,9 +58,11 @@ def infer_shape(block: Block, rebuild: Callable[[Shape], None], ports: Iterable[
     ----------
     block : Block
         The block, already declared with the provisional shape ``default``.
-    rebuild : callable
-        ``rebuild(shape)`` re-declares the block with that shape (the library blocks re-run
-        their ``__init__`` with ``shape=``).
+    cls : type
+        The class whose ``__init__`` re-declares the block: ``cls.__init__(block, **args,
+        shape=shape, name=block.name)``.
+    args : dict
+        The other keyword arguments of that call.
     ports : iterable of str, optional
         Names of the input and output ports whose shape is the group shape; default every
         port of the block.
@@ -68,7 +74,7 @@ def infer_shape(block: Block, rebuild: Callable[[Shape], None], ports: Iterable[
                       + [("out", n) for n in names if n in block.output_ports])
     old = getattr(block, "_shape_inference", None)
     current = old.current if old is not None else tuple(default)
-    block._shape_inference = _Inference(group, rebuild, tuple(default), current)  # type: ignore[attr-defined]
+    block._shape_inference = _Inference(group, cls, dict(args), tuple(default), current)  # type: ignore[attr-defined]
 
 
 def inferred_shape_ports(block: Any) -> frozenset[tuple[str, str]]:
@@ -159,7 +165,7 @@ def resolve_shapes(builder: "DiagramBuilder") -> None:
         rec = children[n]._shape_inference
         shape = chosen[find(n)]
         if rec.current != shape:
-            rec.rebuild(shape)
+            rec.rebuild(children[n], shape)
             rec.current = shape
             children[n]._shape_inference = rec
     _insert_casts(builder)

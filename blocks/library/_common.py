@@ -200,11 +200,7 @@ def infer_later(block: Block, cls: type, shape_given: bool, args: dict[str, Any]
     if shape_given or type(block) is not cls:
         return
     from ..shapes import infer_shape
-
-    def rebuild(shape: Shape) -> None:
-        cls.__init__(block, **args, shape=shape, name=block.name)
-
-    infer_shape(block, rebuild, ports, default)
+    infer_shape(block, cls, args, ports, default)
 
 
 def floor(xp: Any, value: Any) -> Any:

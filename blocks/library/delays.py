@@ -10,9 +10,10 @@ breaks algebraic loops as in Simulink.
 Exactness: when the delay is a multiple of ``period`` and the solver's fixed step is
 ``period`` (or a multiple of it), the output at every step is exactly the input one delay
 earlier. Between samples (the inner stages of RK4, adaptive steps) it is the linear
-interpolation of the two nearest samples: an error of at most ``period^2 / 8 max|u''|``.
-Before ``t = delay`` the output is ``initial`` (the initial history), blended linearly with
-``u(0)`` over the first sample interval.
+interpolation of the two nearest samples: an error of at most ``period^2 / 8 max|u''|``
+(a jump of the input is spread over one period). Before ``t = delay`` the output is
+``initial`` (the history before ``t = 0``) and from ``t = delay`` on the delayed input, so
+a jump at ``t = 0`` (a step reference, a controller's first output) arrives exactly.
 """
 
 from __future__ import annotations
@@ -114,15 +115,21 @@ class TransportDelay(_HistoryBuffer):
 
     def calc_y(self, ctx: LocalContext) -> Any:
         xp, m, f = ctx.xp, self._m, self._f
+        if not xp.symbolic and ctx.t < self.delay - _TOL * self.period:
+            return ctx.p["initial"]
         theta = (ctx.t - ctx.z[0]) / self.period
         newer, mid = self._sample(ctx, m - 1), self._sample(ctx, m)
         late = (theta - f) * newer + (1.0 + f - theta) * mid
         if f == 0.0:
-            return late
-        early = (1.0 - f + theta) * mid + (f - theta) * self._sample(ctx, m + 1)
+            out = late
+        else:
+            early = (1.0 - f + theta) * mid + (f - theta) * self._sample(ctx, m + 1)
+            if not xp.symbolic:
+                return early if theta <= f else late
+            out = xp.where(theta <= f, early, late)
         if not xp.symbolic:
-            return early if theta <= f else late
-        return xp.where(theta <= f, early, late)
+            return out
+        return xp.where(ctx.t < self.delay - _TOL * self.period, ctx.p["initial"], out)
 
 
 class VariableTransportDelay(_HistoryBuffer):
@@ -177,10 +184,12 @@ class VariableTransportDelay(_HistoryBuffer):
         j = (tau - (ctx.t - ctx.z[0])) / self.period
         j = xp.minimum(xp.maximum(j, 0.0), float(self._kmax + 1) - _TOL)
         if not xp.symbolic:
+            if ctx.t - tau < -_TOL * self.period:
+                return ctx.p["initial"]
             i0 = int(np.floor(j))
             w = j - i0
             return (1.0 - w) * self._sample(ctx, i0) + w * self._sample(ctx, i0 + 1)
         out = 0.0
         for k in range(self._kmax + 2):
             out = out + self._sample(ctx, k) * xp.maximum(0.0, 1.0 - xp.abs(j - k))
-        return out
+        return xp.where(ctx.t - tau < -_TOL * self.period, ctx.p["initial"], out)

@@ -49,10 +49,12 @@ class RateLimiter(Block):
         y(t) = y_k + min(max(u(t) - y_k, falling (t - t_k)), rising (t - t_k)),
 
     and ``y_{k+1} = y(t_{k+1})``. A step of the input becomes a ramp of slope ``rising``
-    (or ``falling``) exactly, whatever the period; an input that moves slower than the
-    limits passes unchanged. The memory is refreshed every ``period`` seconds, so an input
-    that turns faster than the limits within one period is limited relative to the last
-    refresh (an error of at most one period of slope).
+    (or ``falling``) exactly, starting from the last refresh at or before the step (for a
+    step at a refresh instant ``t_s``: ``y(t_s) = y_k + rising * period``, as Simulink's
+    ``y(i) = y(i-1) + clip(u(i) - y(i-1), falling dt, rising dt)`` with ``dt = period``); an
+    input that moves slower than the limits passes unchanged. The memory is refreshed
+    every ``period`` seconds, so an input that turns faster than the limits within one
+    period is limited relative to the last refresh (an error of at most one period of slope).
 
     Parameters
     ----------
@@ -128,7 +130,9 @@ class Backlash(Block):
         y(t) = min(max(y_k, u(t) - width/2), u(t) + width/2),
 
     so ``y`` stays while ``|u - y| < width/2`` and follows ``u`` at distance ``width/2``
-    once engaged. Exact for any input that does not reverse direction within one period.
+    once engaged. Exact for any input that does not reverse direction within one period;
+    where it turns between two refreshes the held value is the extreme at a refresh, at
+    most ``period^2 max|u''| / 8`` from the true extreme.
 
     Parameters
     ----------
