@@ -175,7 +175,18 @@ class Diagram:
         return "\n".join(lines)
 
     def to_dot(self) -> str:
-        """Graphviz source of the diagram (subdiagrams as clusters)."""
+        """Graphviz source of the diagram: one record node per leaf block (its input ports on the
+        left, name and class in the middle, outputs on the right), subdiagrams as clusters, one
+        edge per wire between ports.
+
+        Render it with Graphviz (``dot -Tsvg diagram.dot -o diagram.svg``) or any DOT viewer;
+        without Graphviz, :meth:`plot` draws the same diagram with matplotlib.
+
+        Returns
+        -------
+        str
+            The DOT source (``digraph``, left to right).
+        """
         out = [f'digraph "{self.name}" {{', "  rankdir=LR;", "  node [shape=box, fontname=Helvetica];"]
 
         def emit(d: Diagram, prefix: str, indent: str) -> None:
@@ -201,6 +212,33 @@ class Diagram:
 
     def __repr__(self) -> str:
         return f"<Diagram '{self.name}' with {len(self.children)} blocks>"
+
+    def plot(self, ax: Any = None, *, expand: bool = True, title: str | None = None) -> Any:
+        """Draw the blocks and wires with matplotlib (no Graphviz needed); see :func:`blocks.plot.plot_diagram`.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Where to draw; default a new figure.
+        expand : bool, default True
+            Subdiagrams drawn expanded (their blocks in a frame) or collapsed (one box).
+        title : str, optional
+            Title; default the name and block count.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from .plot import plot_diagram
+        return plot_diagram(self, ax, expand=expand, title=title)
+
+    def _repr_svg_(self) -> str:
+        from .plot import diagram_svg  # notebooks: Graphviz when installed, else matplotlib
+        return diagram_svg(self)
+
+    def _repr_html_(self) -> str:
+        return (f"<div><b>Diagram '{self.name}'</b>: {len(self.flat.leaves)} blocks, "
+                f"{len(self.flat.sources)} wires<br>{self._repr_svg_()}</div>")
 
     # -- helpers ---------------------------------------------------------------
     def _walk(self, path: str = ""):
@@ -246,6 +284,14 @@ class DiagramBuilder:
         self._exported_inputs: dict[str, list[tuple[str, str]]] = {}
         self._exported_outputs: dict[str, tuple[str, str]] = {}
         self._built = False
+
+    def __repr__(self) -> str:
+        kinds = ", ".join(f"{n}: {type(c).__name__}" for n, c in list(self._children.items())[:10])
+        more = f", ... {len(self._children) - 10} more" if len(self._children) > 10 else ""
+        state = "built" if self._built else "open"
+        return (f"<DiagramBuilder '{self.name}' ({state}): {len(self._children)} blocks [{kinds}{more}], "
+                f"{len(self._connections)} wires, inputs {sorted(self._exported_inputs) or 'none'}, "
+                f"outputs {sorted(self._exported_outputs) or 'none'}>")
 
     def _check_unbuilt(self, what: str) -> None:
         if self._built:

@@ -192,5 +192,10 @@ class Result:
         return ax
 
     def __repr__(self) -> str:
-        return (f"Result(status={self.status!r}, n={len(self.t)}, t=[{self.t[0] if len(self.t) else '-'}, "
-                f"{self.t[-1] if len(self.t) else '-'}], signals={self.names}, events={len(self.events)})")
+        shown = [f"{n} {tuple(v.shape[1:])}" for n, v in list(self.signals.items())[:8]]
+        if len(self.signals) > 8:
+            shown.append(f"... {len(self.signals) - 8} more")
+        span = f"[{self.t[0]:g}, {self.t[-1]:g}] s" if len(self.t) else "[]"
+        solver = self.solver.get("solver", "?") + (" fused" if self.solver.get("fused") else "")
+        return (f"Result(status={self.status!r}, {len(self.t)} samples over t = {span}, solver={solver}, "
+                f"signals=[{', '.join(shown)}], events={len(self.events)})")
