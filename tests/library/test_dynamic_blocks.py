@@ -31,7 +31,8 @@ def test_ramp_pulse_square_chirp():
 
 
 def run(b, t_final, **kw):
-    kw.setdefault("dt", 1e-3)
+    if kw.get("solver", "rk4") in ("rk4", "euler"):
+        kw.setdefault("dt", 1e-3)
     return blocks.simulate(b.build(), t_final, **kw)
 
 
