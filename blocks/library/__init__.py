@@ -16,7 +16,8 @@ Sources (:mod:`.sources`, :mod:`.waveforms`, :mod:`.noise`): :class:`Constant`, 
 :class:`MinMax`. Tables and data (:mod:`.tables`): :class:`LookupTable1D`,
 :class:`LookupTable2D`, :class:`FromData`. Sampled (:mod:`.discrete`): :class:`ZeroOrderHold`,
 :class:`UnitDelay` (and the discrete :class:`DiscreteStateSpace`, :class:`DiscreteTransferFunction` in
-:mod:`.linear`). Routing (:mod:`.routing`): :class:`Mux`, :class:`Demux`.
+:mod:`.linear`), :class:`DiscretePID`, :class:`DiscreteIntegrator`, :class:`KalmanFilter`
+(:mod:`.discrete_control`). Routing (:mod:`.routing`): :class:`Mux`, :class:`Demux`.
 
 Conventions
 -----------
@@ -37,6 +38,7 @@ Conventions
 
 from .control import LQR, PID, Derivative, FirstOrderLowPass, LeadLag, StateFeedback
 from .delays import TransportDelay, VariableTransportDelay
+from .discrete_control import DiscreteIntegrator, DiscretePID, KalmanFilter
 from .discrete import UnitDelay, ZeroOrderHold
 from .linear import DiscreteStateSpace, DiscreteTransferFunction, Integrator, StateSpace, TransferFunction
 from .math_function import MathFunction
@@ -63,4 +65,5 @@ __all__ = [
     "LookupTable1D", "LookupTable2D", "FromData",
     "ZeroOrderHold", "Mux", "Demux",
     "UnitDelay", "DiscreteStateSpace", "DiscreteTransferFunction",
+    "DiscretePID", "DiscreteIntegrator", "KalmanFilter",
 ]

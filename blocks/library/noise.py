@@ -9,8 +9,9 @@ Each element of the output has its own stream, started from ``numpy.random.SeedS
 ([seed, element])``; the seed is a declared parameter, so a sweep over seeds is a sweep
 like any other and every run records its seed in ``res.params``.
 
-A new sample is drawn every ``period`` seconds (a periodic update, the first at ``t = 0``)
-and held until the next: the output is piecewise constant, discrete at that rate.
+The blocks are discrete (:class:`blocks.SampleTime`): at each hit ``t_k = k period`` the
+output is the k-th draw of the stream (the first at ``t = 0``), held until the next hit;
+the update then advances the generator.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ..block import Block, LocalContext
+from ..block import Block, LocalContext, SampleTime
 from ..errors import DeclarationError, ParameterError
 from ._common import broadcast_values, fmod, infer_later, reject_unknown, scalar
 
@@ -120,11 +121,12 @@ class RandomSource(Block):
 
         def initial(p: dict[str, np.ndarray]) -> np.ndarray:
             s1, s2 = _seed_state(float(p["seed"]), n)
-            return np.concatenate([s1, s2, np.zeros(n)])
+            return np.concatenate([s1, s2])
 
-        self.declare_discrete_state((3 * n,), initial=initial)
-        self.declare_periodic_update(self.period, self.update)
+        self.declare_sample_time(SampleTime.discrete(self.period))
+        self.declare_discrete_state((2 * n,), initial=initial)
         self.declare_output("y", shp, self.calc_y, feedthrough=())
+        self.declare_update(self.update)
         args = dict(distribution=distribution, mean=mean, std=std, low=low, high=high, period=period, seed=seed)
         infer_later(self, RandomSource, shape is not None or any(np.ndim(v) for v in values.values()), args)
 
@@ -160,11 +162,12 @@ class RandomSource(Block):
         return v
 
     def update(self, ctx: LocalContext) -> Any:
-        s1, s2, y = self._draw(ctx)
-        return ctx.xp.concat([s1, s2, y])
+        """The generator state after this hit's draw."""
+        s1, s2, _ = self._draw(ctx)
+        return ctx.xp.concat([s1, s2])
 
     def calc_y(self, ctx: LocalContext) -> Any:
-        y = ctx.z[2 * self._n:]
+        y = self._draw(ctx)[2]
         if self._shape == ():
             return y[0]
         return y if len(self._shape) == 1 else ctx.xp.reshape(y, self._shape)
