@@ -29,7 +29,6 @@ __all__ = [
     "BlockRuntimeError",
     "TerminalEventError",
     "SolverConfigError",
-    "FMUError",
     "OutputFileError",
     "ResultFileError",
     "LinearizationError",
@@ -213,10 +212,6 @@ def terminal_event_error(spec: Any, message: str, *, time: float, result: Any, b
     err.time = time  # type: ignore[attr-defined]
     err.result = result  # type: ignore[attr-defined]
     return err
-
-
-class FMUError(BlocksError):
-    """Base class of errors about FMU files and FMU calls (used by ``fmu``)."""
 
 
 class OutputFileError(BlocksError, OSError):

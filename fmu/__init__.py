@@ -7,6 +7,7 @@ Export::
                               parameters=[...])
     fmu.export_fmu(model, "pendulum.fmu", fmi_version=3, step=1e-3)
     fmu.export_fmu(diagram, "loop.fmu")    # a diagram of symbolic-capable blocks, via fuse()
+    fmu.export_fmu(diagram, "loop_me.fmu", kind="me")    # model exchange
 
 Import::
 
@@ -15,7 +16,9 @@ Import::
 
 from .export.model import Parameter, SymbolicModel, Variable, to_structured_name
 from .export.export import export_fmu
+from .errors import FMUError
 from .export.errors import CompilationError, CompilerNotFoundError, FMUExportError, InvalidModelError
+from .export.errors import NoOutputsError
 from .importer.base import FMUBlockBase
 from .importer.load import FMUBlock, load_fmu
 from .importer.cs import CoSimulationFMUBlock
@@ -27,6 +30,7 @@ from .importer.errors import (FMUCallError, FMUImportError, FMUStateError, FMUTe
 __all__ = [
     "Parameter", "SymbolicModel", "Variable", "to_structured_name", "export_fmu",
     "CompilationError", "CompilerNotFoundError", "FMUExportError", "InvalidModelError",
+    "FMUError", "NoOutputsError",
     "FMUBlock", "load_fmu", "FMUBlockBase", "CoSimulationFMUBlock", "ModelExchangeFMUBlock",
     "FMUCallError", "FMUImportError", "FMUStateError", "FMUTerminatedError", "InvalidModelDescriptionError",
     "MissingModelDescriptionError", "NoBinaryError", "NotAnFMUError", "UnknownVariableError",

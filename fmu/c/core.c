@@ -1,13 +1,10 @@
-/* bfnn-cosim FMU core: variable access, integration inside doStep, FMU state.
+/* bfnn-cosim FMU core: the state machine, variable access, parameter checks, model exchange.
  *
- * Written and owned by the bfnn-cosim project. See core.h.
+ * Written and owned by the bfnn-cosim project. See core.h. The integrator inside doStep is in
+ * step.c, the FMU-state functions in state.c.
  *
- * The model is  xdot = f(t, x, u, p),  y = g(t, x, u, p)  with CasADi-generated
- * f and g (MODEL_F, MODEL_G). Inputs are held constant over a communication step
- * (zero-order hold). The integrator is either classical RK4 with the fixed internal
- * step r[MODEL_VR_H] (whole steps, then one short last step) or, with
- * MODEL_METHOD == 1, Dormand-Prince 5(4) with error control and the maximal step
- * r[MODEL_VR_H].
+ * The model is  xdot = f(t, x, u, p),  y = g(t, x, u, p)  (and, for model exchange, the event
+ * indicators  z = e(t, x, u, p))  with CasADi-generated f, g and e (MODEL_F, MODEL_G, MODEL_E).
  */
 #define BFNN_MODEL_DATA_TABLES
 #include "core.h"
@@ -21,8 +18,14 @@ const char *bfnn_variable_name(unsigned int vr) {
     return vr < MODEL_NR ? bfnn_names[vr] : "?";
 }
 
+int bfnn_variable_kind(unsigned int vr) {
+    return vr < MODEL_NR ? bfnn_kind[vr] : -1;
+}
+
 int bfnn_dependencies(unsigned int vr, unsigned mode, const unsigned int **list, size_t *n) {
-    if (vr >= MODEL_NR || (bfnn_kind[vr] != BFNN_KIND_OUTPUT && bfnn_kind[vr] != BFNN_KIND_DERIVATIVE)) return -1;
+    if (vr >= MODEL_NR || (bfnn_kind[vr] != BFNN_KIND_OUTPUT && bfnn_kind[vr] != BFNN_KIND_DERIVATIVE &&
+                           bfnn_kind[vr] != BFNN_KIND_INDICATOR))
+        return -1;
     if (mode == BFNN_INITIALIZATION) {
         *list = bfnn_init_dep_vr + bfnn_init_dep_offset[vr];
         *n = (size_t)(bfnn_init_dep_offset[vr + 1] - bfnn_init_dep_offset[vr]);
@@ -66,51 +69,63 @@ static const char *mode_name(unsigned mode) {
         case BFNN_INITIALIZATION: return "Initialization Mode";
         case BFNN_STEP: return "Step Mode";
         case BFNN_STEP_FAILED: return "Step Failed (after a discarded doStep)";
+        case BFNN_EVENT: return "Event Mode";
+        case BFNN_CONTINUOUS: return "Continuous-Time Mode";
         case BFNN_TERMINATED: return "Terminated";
-        case BFNN_ERROR_STATE: return "Error";
-        default: return "Fatal";
+        case BFNN_ERROR_STATE: return "Error (a call returned Error: reset the instance or restore an FMU state)";
+        default: return "Fatal (a call returned Fatal: only freeing the instance is left)";
     }
 }
 
-int bfnn_check_mode(BfnnInstance *inst, unsigned allowed, const char *function) {
+int bfnn_begin(BfnnInstance *inst, unsigned allowed, const char *function) {
+    inst->function = function;
     if (inst->s.mode & allowed) return 1;
-    bfnn_log(inst, BFNN_ERROR, "logStatusError",
-             "%s must not be called in state %s (see the FMI state machine).", function,
-             mode_name(inst->s.mode));
+    bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s must not be called in state %s (see the FMI state machine).",
+             function, mode_name(inst->s.mode));
     return 0;
 }
 
-static int all_finite(const double *v, int n) {
-    int i;
-    for (i = 0; i < n; i++)
-        if (!isfinite(v[i])) return 0;
-    return 1;
+int bfnn_end(BfnnInstance *inst, int status) {
+    /* An Error ends the simulation of this instance and a Fatal every use of it (FMI 2 2.1.3, FMI 3 2.2.3). */
+    if (status == BFNN_ERROR && inst->s.mode != BFNN_FATAL_STATE) inst->s.mode = BFNN_ERROR_STATE;
+    else if (status == BFNN_FATAL) inst->s.mode = BFNN_FATAL_STATE;
+    return status;
 }
 
-/* dx = f(t, x, u, p). Returns 0 on success. */
-static int eval_f(BfnnInstance *inst, double t, const double *x, double *dx) {
+int bfnn_not_supported(BfnnInstance *inst, const char *why) {
+    bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s is not supported: %s", inst->function, why);
+    return BFNN_ERROR;
+}
+
+int bfnn_no_variables(BfnnInstance *inst, size_t nvr, const char *type) {
+    if (nvr == 0) return BFNN_OK;
+    bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: this FMU has no %s variables.", inst->function, type);
+    return BFNN_ERROR;
+}
+
+static int model_eval(BfnnInstance *inst, int (*fun)(const double **, double **, long long int *, double *, int),
+                      double t, const double *x, double *out) {
     inst->arg[0] = &t;
     inst->arg[1] = x;
     inst->arg[2] = inst->s.r + MODEL_VR_U;
     inst->arg[3] = inst->s.r + MODEL_VR_P;
-    inst->res[0] = dx;
-    return MODEL_F(inst->arg, inst->res, inst->iw, inst->w, 0);
+    inst->res[0] = out;
+    return fun(inst->arg, inst->res, inst->iw, inst->w, 0);
 }
 
-static int eval_g(BfnnInstance *inst, double t, const double *x, double *y) {
-    inst->arg[0] = &t;
-    inst->arg[1] = x;
-    inst->arg[2] = inst->s.r + MODEL_VR_U;
-    inst->arg[3] = inst->s.r + MODEL_VR_P;
-    inst->res[0] = y;
-    return MODEL_G(inst->arg, inst->res, inst->iw, inst->w, 0);
+int bfnn_eval_f(BfnnInstance *inst, double t, const double *x, double *dx) {
+    return model_eval(inst, MODEL_F, t, x, dx);
 }
 
 int bfnn_update_cache(BfnnInstance *inst) {
     double *r = inst->s.r;
     if (inst->s.cache_valid) return BFNN_OK;
-    if (eval_f(inst, r[0], r + MODEL_VR_X, r + MODEL_VR_DX) != 0 ||
-        eval_g(inst, r[0], r + MODEL_VR_X, r + MODEL_VR_Y) != 0) {
+    if (model_eval(inst, MODEL_F, r[0], r + MODEL_VR_X, r + MODEL_VR_DX) != 0 ||
+        model_eval(inst, MODEL_G, r[0], r + MODEL_VR_X, r + MODEL_VR_Y) != 0
+#if MODEL_NI > 0
+        || model_eval(inst, MODEL_E, r[0], r + MODEL_VR_X, r + MODEL_VR_Z) != 0
+#endif
+    ) {
         bfnn_log(inst, BFNN_ERROR, "logStatusError", "Evaluating the model functions failed at t=%.17g.", r[0]);
         return BFNN_ERROR;
     }
@@ -118,22 +133,29 @@ int bfnn_update_cache(BfnnInstance *inst) {
     return BFNN_OK;
 }
 
-int bfnn_get_real(BfnnInstance *inst, const unsigned int vr[], size_t nvr, double value[]) {
+static int check_vrs(BfnnInstance *inst, const unsigned int vr[], size_t nvr, const void *value) {
     size_t i;
-    int status;
     if (nvr > 0 && (vr == NULL || value == NULL)) {
-        bfnn_log(inst, BFNN_ERROR, "logStatusError", "Getting variables: NULL value-reference or value array.");
+        bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: NULL value-reference or value array.", inst->function);
         return BFNN_ERROR;
     }
     for (i = 0; i < nvr; i++) {
         if (vr[i] >= MODEL_NR) {
-            bfnn_log(inst, BFNN_ERROR, "logStatusError", "Unknown value reference %u of a Float64/Real variable.", vr[i]);
+            bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: unknown value reference %u of a Float64/Real "
+                     "variable.", inst->function, vr[i]);
             return BFNN_ERROR;
         }
     }
+    return BFNN_OK;
+}
+
+int bfnn_get_real(BfnnInstance *inst, const unsigned int vr[], size_t nvr, double value[]) {
+    size_t i;
+    int status = check_vrs(inst, vr, nvr, value);
+    if (status != BFNN_OK) return status;
     for (i = 0; i < nvr; i++) {
         int kind = bfnn_kind[vr[i]];
-        if (kind == BFNN_KIND_DERIVATIVE || kind == BFNN_KIND_OUTPUT) {
+        if (kind == BFNN_KIND_DERIVATIVE || kind == BFNN_KIND_OUTPUT || kind == BFNN_KIND_INDICATOR) {
             status = bfnn_update_cache(inst);
             if (status != BFNN_OK) return status;
             break;
@@ -146,283 +168,236 @@ int bfnn_get_real(BfnnInstance *inst, const unsigned int vr[], size_t nvr, doubl
 static int settable(unsigned mode, int kind) {
     switch (kind) {
         case BFNN_KIND_INPUT:
-        case BFNN_KIND_TUNABLE:
-            return (mode & (BFNN_INSTANTIATED | BFNN_INITIALIZATION | BFNN_STEP)) != 0;
+            return (mode & (BFNN_INSTANTIATED | BFNN_INITIALIZATION | BFNN_STEP | BFNN_EVENT | BFNN_CONTINUOUS)) != 0;
+        case BFNN_KIND_TUNABLE: /* between communication steps, or in Event Mode */
+            return (mode & (BFNN_INSTANTIATED | BFNN_INITIALIZATION | BFNN_STEP | BFNN_EVENT)) != 0;
         case BFNN_KIND_STATE:
         case BFNN_KIND_FIXED:
             return (mode & (BFNN_INSTANTIATED | BFNN_INITIALIZATION)) != 0;
         default:
-            return 0; /* time, derivatives and outputs are calculated */
+            return 0; /* time, derivatives, outputs and event indicators are calculated */
     }
+}
+
+static int element_ok(int check, double v) {
+    return check == BFNN_CHECK_POSITIVE ? v > 0.0 : check == BFNN_CHECK_NONNEGATIVE ? v >= 0.0 : 1;
+}
+
+/* Cholesky of the n x n matrix a (overwritten): 1 if it is symmetric positive definite. */
+static int positive_definite(double *a, int n) {
+    int i, j, k;
+    for (i = 0; i < n; i++)
+        for (j = 0; j < i; j++)
+            if (fabs(a[i * n + j] - a[j * n + i]) > 1e-12 * fmax(1.0, fmax(fabs(a[i * n + j]), fabs(a[j * n + i]))))
+                return 0;
+    for (j = 0; j < n; j++) {
+        double d = a[j * n + j];
+        for (k = 0; k < j; k++) d -= a[j * n + k] * a[j * n + k];
+        if (!(d > 0.0)) return 0;
+        d = sqrt(d);
+        a[j * n + j] = d;
+        for (i = j + 1; i < n; i++) {
+            double s = a[i * n + j];
+            for (k = 0; k < j; k++) s -= a[i * n + k] * a[j * n + k];
+            a[i * n + j] = s / d;
+        }
+    }
+    return 1;
+}
+
+/* Group g (a positive-definite matrix parameter) with the values of this call in place of r[]. */
+static int group_ok(BfnnInstance *inst, int g, const double *r, const unsigned int vr[], size_t nvr,
+                    const double value[]) {
+    unsigned first = bfnn_group_first[g];
+    int n = (int)bfnn_group_dim[g];
+    size_t i;
+    memcpy(inst->scratch, r + first, sizeof(double) * (size_t)(n * n));
+    for (i = 0; i < nvr; i++)
+        if (vr[i] >= first && vr[i] < first + (unsigned)(n * n)) inst->scratch[vr[i] - first] = value[i];
+    return positive_definite(inst->scratch, n);
+}
+
+static const char *check_text(int check) {
+    return check == BFNN_CHECK_POSITIVE ? "must be > 0" : "must be >= 0";
+}
+
+/* The declared checks of the parameters: each element, and each positive-definite matrix touched. */
+static int check_values(BfnnInstance *inst, const double *r, const unsigned int vr[], size_t nvr,
+                        const double value[]) {
+    size_t i, j;
+    for (i = 0; i < nvr; i++) {
+        int check = bfnn_check[vr[i]];
+        if (!isfinite(value[i])) {
+            bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: variable '%s' must be set to a finite value, got %g.",
+                     inst->function, bfnn_names[vr[i]], value[i]);
+            return BFNN_ERROR;
+        }
+        if (!element_ok(check, value[i])) {
+            bfnn_log(inst, BFNN_ERROR, "logStatusError",
+                     "%s: parameter '%s' %s (declared check of its block), got %.17g; the value was not set.",
+                     inst->function, bfnn_names[vr[i]], check_text(check), value[i]);
+            return BFNN_ERROR;
+        }
+    }
+    for (i = 0; i < nvr; i++) {
+        int g = (int)bfnn_group[vr[i]] - 1;
+        if (g < 0) continue;
+        for (j = 0; j < i; j++)
+            if ((int)bfnn_group[vr[j]] - 1 == g) break;
+        if (j < i) continue; /* this matrix was checked already */
+        if (!group_ok(inst, g, r, vr, nvr, value)) {
+            bfnn_log(inst, BFNN_ERROR, "logStatusError",
+                     "%s: parameter '%s' must be a symmetric positive-definite matrix (declared check of its "
+                     "block); setting '%s' would break that, so nothing was set.", inst->function,
+                     bfnn_group_names[g], bfnn_names[vr[i]]);
+            return BFNN_ERROR;
+        }
+    }
+    return BFNN_OK;
 }
 
 int bfnn_set_real(BfnnInstance *inst, const unsigned int vr[], size_t nvr, const double value[]) {
     size_t i;
-    if (nvr > 0 && (vr == NULL || value == NULL)) {
-        bfnn_log(inst, BFNN_ERROR, "logStatusError", "Setting variables: NULL value-reference or value array.");
-        return BFNN_ERROR;
-    }
+    int status = check_vrs(inst, vr, nvr, value);
+    if (status != BFNN_OK) return status;
     /* Check everything first so that a rejected call changes nothing. */
     for (i = 0; i < nvr; i++) {
-        int kind;
-        if (vr[i] >= MODEL_NR) {
-            bfnn_log(inst, BFNN_ERROR, "logStatusError", "Unknown value reference %u of a Float64/Real variable.", vr[i]);
-            return BFNN_ERROR;
-        }
-        kind = bfnn_kind[vr[i]];
-        if (!settable(inst->s.mode, kind)) {
+        if (!settable(inst->s.mode, bfnn_kind[vr[i]])) {
             bfnn_log(inst, BFNN_ERROR, "logStatusError",
-                     "Variable '%s' (value reference %u) cannot be set in state %s: only inputs and tunable "
+                     "%s: variable '%s' (value reference %u) cannot be set in state %s: only inputs and tunable "
                      "parameters can be set after initialization; outputs, derivatives and time never.",
-                     bfnn_names[vr[i]], vr[i], mode_name(inst->s.mode));
-            return BFNN_ERROR;
-        }
-        if (!isfinite(value[i])) {
-            bfnn_log(inst, BFNN_ERROR, "logStatusError", "Variable '%s' must be set to a finite value, got %g.",
-                     bfnn_names[vr[i]], value[i]);
-            return BFNN_ERROR;
-        }
-        if (bfnn_positive[vr[i]] && !(value[i] > 0.0)) {
-            bfnn_log(inst, BFNN_ERROR, "logStatusError", "Variable '%s' must be > 0, got %g.",
-                     bfnn_names[vr[i]], value[i]);
+                     inst->function, bfnn_names[vr[i]], vr[i], mode_name(inst->s.mode));
             return BFNN_ERROR;
         }
     }
+    status = check_values(inst, inst->s.r, vr, nvr, value);
+    if (status != BFNN_OK) return status;
     for (i = 0; i < nvr; i++) inst->s.r[vr[i]] = value[i];
     if (nvr > 0) inst->s.cache_valid = 0;
     return BFNN_OK;
 }
 
-void bfnn_set_tolerance(BfnnInstance *inst, int defined, double tolerance) {
+/* Every parameter of r against its declared checks (a deserialized FMU state). */
+int bfnn_check_all_parameters(BfnnInstance *inst, const double *r) {
+    unsigned int vr;
+    for (vr = 0; vr < MODEL_NR; vr++) {
+        int kind = bfnn_kind[vr];
+        if (kind != BFNN_KIND_FIXED && kind != BFNN_KIND_TUNABLE) continue;
+        if (check_values(inst, r, &vr, 1, r + vr) != BFNN_OK) return BFNN_ERROR;
+    }
+    return BFNN_OK;
+}
+
+int bfnn_setup_experiment(BfnnInstance *inst, int tolerance_defined, double tolerance, double start_time,
+                          int stop_time_defined, double stop_time) {
+    if (!isfinite(start_time)) {
+        bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: startTime must be finite, got %g.", inst->function,
+                 start_time);
+        return BFNN_ERROR;
+    }
+    if (stop_time_defined && !(isfinite(stop_time) && stop_time >= start_time)) {
+        bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: stopTime must be finite and >= startTime %.17g, got %g.",
+                 inst->function, start_time, stop_time);
+        return BFNN_ERROR;
+    }
+    if (tolerance_defined && isnan(tolerance)) {
+        bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: the tolerance is NaN.", inst->function);
+        return BFNN_ERROR;
+    }
 #if MODEL_METHOD == 1
-    if (defined && isfinite(tolerance) && tolerance > 0.0) inst->s.r[MODEL_VR_RTOL] = tolerance;
-#else
-    (void)inst;
-    (void)defined;
-    (void)tolerance;
+    if (tolerance_defined && isfinite(tolerance) && tolerance > 0.0) inst->s.r[MODEL_VR_RTOL] = tolerance;
 #endif
+    inst->s.start_time = start_time;
+    inst->s.r[0] = start_time;
+    inst->s.stop_time_defined = stop_time_defined ? 1 : 0;
+    inst->s.stop_time = stop_time_defined ? stop_time : 0.0;
+    inst->s.cache_valid = 0;
+    return BFNN_OK;
 }
 
 int bfnn_exit_initialization(BfnnInstance *inst) {
+    int i;
     inst->s.cache_valid = 0;
-    if (!all_finite(inst->s.r + MODEL_VR_X, MODEL_NX)) {
-        bfnn_log(inst, BFNN_ERROR, "logStatusError", "The initial state is not finite.");
-        return BFNN_ERROR;
+    for (i = 0; i < MODEL_NX; i++) {
+        if (!isfinite(inst->s.r[MODEL_VR_X + i])) {
+            bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: the initial state '%s' is not finite.", inst->function,
+                     bfnn_names[MODEL_VR_X + i]);
+            return BFNN_ERROR;
+        }
     }
     inst->s.h_next = 0.0;
     inst->s.last_successful_time = inst->s.r[0];
-    return bfnn_update_cache(inst);
+    if (bfnn_update_cache(inst) != BFNN_OK) return BFNN_ERROR;
+    inst->s.mode = inst->model_exchange ? BFNN_EVENT : BFNN_STEP;
+    return BFNN_OK;
 }
 
-#if MODEL_METHOD == 0
-/* One classical RK4 step of size h from (t, x) into xn. */
-static int rk4_step(BfnnInstance *inst, double t, const double *x, double h, double *xn) {
-    int i;
-    double (*k)[BFNN_NX1] = inst->k;
-    double *xt = inst->xt;
-    if (eval_f(inst, t, x, k[0])) return -1;
-    for (i = 0; i < MODEL_NX; i++) xt[i] = x[i] + 0.5 * h * k[0][i];
-    if (eval_f(inst, t + 0.5 * h, xt, k[1])) return -1;
-    for (i = 0; i < MODEL_NX; i++) xt[i] = x[i] + 0.5 * h * k[1][i];
-    if (eval_f(inst, t + 0.5 * h, xt, k[2])) return -1;
-    for (i = 0; i < MODEL_NX; i++) xt[i] = x[i] + h * k[2][i];
-    if (eval_f(inst, t + h, xt, k[3])) return -1;
-    for (i = 0; i < MODEL_NX; i++)
-        xn[i] = x[i] + h / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
-    return 0;
+int bfnn_terminate(BfnnInstance *inst) {
+    inst->s.mode = BFNN_TERMINATED;
+    return BFNN_OK;
 }
 
-#else
-/* Dormand-Prince 5(4) tableau; the 5th-order solution is the 7th stage point (FSAL). */
-static const double DP_C[7] = {0.0, 1.0 / 5, 3.0 / 10, 4.0 / 5, 8.0 / 9, 1.0, 1.0};
-static const double DP_A[7][6] = {
-    {0},
-    {1.0 / 5},
-    {3.0 / 40, 9.0 / 40},
-    {44.0 / 45, -56.0 / 15, 32.0 / 9},
-    {19372.0 / 6561, -25360.0 / 2187, 64448.0 / 6561, -212.0 / 729},
-    {9017.0 / 3168, -355.0 / 33, 46732.0 / 5247, 49.0 / 176, -5103.0 / 18656},
-    {35.0 / 384, 0.0, 500.0 / 1113, 125.0 / 192, -2187.0 / 6784, 11.0 / 84}};
-static const double DP_E[7] = {71.0 / 57600, 0.0, -71.0 / 16695, 71.0 / 1920, -17253.0 / 339200, 22.0 / 525,
-                               -1.0 / 40};
+/* Model exchange: the importer's integrator sets time and states and reads derivatives and indicators. */
 
-/* One Dormand-Prince trial step; returns the scaled RMS error estimate (or INFINITY). */
-static double dp_step(BfnnInstance *inst, double t, const double *x, double h, double *xn, double rtol,
-                      double atol) {
-    int s, j, i;
-    double (*k)[BFNN_NX1] = inst->k;
-    double err = 0.0;
-    for (s = 0; s < 7; s++) {
-        for (i = 0; i < MODEL_NX; i++) {
-            double acc = x[i];
-            for (j = 0; j < s; j++) acc += h * DP_A[s][j] * k[j][i];
-            inst->xt[i] = acc;
-        }
-        if (eval_f(inst, t + DP_C[s] * h, inst->xt, k[s])) return INFINITY;
-        if (s == 6) memcpy(xn, inst->xt, sizeof(double) * MODEL_NX); /* stage 7 point is the 5th order solution */
+static int check_size(BfnnInstance *inst, const void *array, size_t n, size_t expected, const char *what) {
+    if (n != expected || (n > 0 && array == NULL)) {
+        bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: needs an array of the %lu %s, got %lu elements%s.",
+                 inst->function, (unsigned long)expected, what, (unsigned long)n, array ? "" : " (NULL)");
+        return BFNN_ERROR;
     }
-    for (i = 0; i < MODEL_NX; i++) {
-        double e = 0.0, sc;
-        for (s = 0; s < 7; s++) e += h * DP_E[s] * k[s][i];
-        sc = atol + rtol * fmax(fabs(x[i]), fabs(xn[i]));
-        err += (e / sc) * (e / sc);
-    }
-    err = MODEL_NX > 0 ? sqrt(err / MODEL_NX) : 0.0;
-    if (!isfinite(err) || !all_finite(xn, MODEL_NX)) return INFINITY;
-    return err;
+    return BFNN_OK;
 }
 
-#endif
-
-static int report_nonfinite(BfnnInstance *inst, double t) {
-    int i;
-    double *r = inst->s.r;
-    const char *which = "?";
-    for (i = 0; i < MODEL_NX; i++) {
-        if (!isfinite(inst->xt[i])) {
-            which = bfnn_names[MODEL_VR_X + i];
-            break;
-        }
+int bfnn_set_time(BfnnInstance *inst, double t) {
+    if (!isfinite(t)) {
+        bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: time must be finite, got %g.", inst->function, t);
+        return BFNN_ERROR;
     }
-    inst->s.last_successful_time = t;
-    inst->s.terminate_requested = 1;
-    inst->s.mode = BFNN_STEP_FAILED;
+    inst->s.r[0] = t;
     inst->s.cache_valid = 0;
-    r[0] = t;
-    bfnn_log(inst, BFNN_DISCARD, "logStatusDiscard",
-             "The state became non-finite (state '%s') in the internal step after t=%.17g; the FMU keeps the "
-             "last finite state at that time (lastSuccessfulTime). Check the parameters and inputs.",
-             which, t);
-    return BFNN_DISCARD;
+    return BFNN_OK;
 }
 
-int bfnn_do_step(BfnnInstance *inst, double t_comm, double h_comm) {
-    double *r = inst->s.r;
-    double *x = r + MODEL_VR_X;
-    double h = r[MODEL_VR_H];
-    double t_end = t_comm + h_comm;
-    double tol = 1e-9 * fmax(1.0, fabs(r[0]));
-    if (!(h_comm >= 0.0) || !isfinite(h_comm)) {
-        bfnn_log(inst, BFNN_ERROR, "logStatusError", "communicationStepSize must be >= 0 and finite, got %g.", h_comm);
-        return BFNN_ERROR;
-    }
-    if (fabs(t_comm - r[0]) > tol) {
-        bfnn_log(inst, BFNN_ERROR, "logStatusError",
-                 "currentCommunicationPoint %.17g does not match the FMU time %.17g.", t_comm, r[0]);
-        return BFNN_ERROR;
-    }
-    if (inst->s.stop_time_defined && t_end > inst->s.stop_time + 1e-9 * fmax(1.0, fabs(inst->s.stop_time))) {
-        bfnn_log(inst, BFNN_ERROR, "logStatusError", "doStep to t=%.17g would pass the stop time %.17g.", t_end,
-                 inst->s.stop_time);
-        return BFNN_ERROR;
-    }
-    if (h_comm == 0.0) return BFNN_OK;
-#if MODEL_METHOD == 0
-    {
-        /* Whole internal steps, then one short step to land on the communication point. */
-        long n = (long)floor(h_comm / h + 1e-9);
-        double h_last = h_comm - (double)n * h;
-        long i;
-        if (h_last < 1e-9 * h) h_last = 0.0;
-        for (i = 0; i <= n; i++) {
-            double hi = i < n ? h : h_last;
-            double ti = t_comm + (double)i * h;
-            if (hi == 0.0) break;
-            if (rk4_step(inst, ti, x, hi, inst->xt) != 0) goto eval_failed;
-            if (!all_finite(inst->xt, MODEL_NX)) return report_nonfinite(inst, ti);
-            memcpy(x, inst->xt, sizeof(double) * MODEL_NX);
-            inst->s.last_successful_time = ti + hi;
+int bfnn_set_states(BfnnInstance *inst, const double x[], size_t nx) {
+    size_t i;
+    if (check_size(inst, x, nx, MODEL_NX, "continuous states") != BFNN_OK) return BFNN_ERROR;
+    for (i = 0; i < nx; i++) {
+        if (!isfinite(x[i])) {
+            bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: state '%s' must be finite, got %g.", inst->function,
+                     bfnn_names[MODEL_VR_X + i], x[i]);
+            return BFNN_ERROR;
         }
     }
-#else
-    {
-        double rtol = r[MODEL_VR_RTOL], atol = r[MODEL_VR_ATOL];
-        double t = t_comm;
-        double hs = inst->s.h_next > 0.0 ? fmin(inst->s.h_next, h) : fmin(h, h_comm);
-        double h_min = 1e-12 * fmax(1.0, fabs(t_end));
-        while (t_end - t > 1e-12 * fmax(1.0, fabs(t_end))) {
-            double err, fac;
-            int last = 0;
-            if (t + hs >= t_end) { hs = t_end - t; last = 1; }
-            err = dp_step(inst, t, x, hs, inst->xe, rtol, atol);
-            if (err <= 1.0) {
-                memcpy(x, inst->xe, sizeof(double) * MODEL_NX);
-                t = last ? t_end : t + hs;
-                inst->s.last_successful_time = t;
-                fac = err > 0.0 ? 0.9 * pow(err, -0.2) : 5.0;
-                if (fac > 5.0) fac = 5.0;
-                if (!last || fac < 1.0) inst->s.h_next = fmin(h, hs * fac);
-                hs = inst->s.h_next;
-            } else {
-                fac = isfinite(err) ? fmax(0.2, 0.9 * pow(err, -0.2)) : 0.25;
-                hs *= fac;
-                if (hs < h_min) {
-                    if (!isfinite(err)) {
-                        memcpy(inst->xt, inst->xe, sizeof(double) * MODEL_NX);
-                        return report_nonfinite(inst, t);
-                    }
-                    /* A finite-time blow-up or extreme stiffness: keep the last accepted state. */
-                    inst->s.last_successful_time = t;
-                    inst->s.terminate_requested = 1;
-                    inst->s.mode = BFNN_STEP_FAILED;
-                    inst->s.cache_valid = 0;
-                    r[0] = t;
-                    bfnn_log(inst, BFNN_DISCARD, "logStatusDiscard",
-                             "The error-controlled step fell below %g s at t=%.17g (the state grows without "
-                             "bound or the model is too stiff); the FMU keeps the last accepted state at that "
-                             "time (lastSuccessfulTime). Check the parameters and inputs.", h_min, t);
-                    return BFNN_DISCARD;
-                }
-            }
-        }
-    }
-#endif
-    r[0] = t_end;
-    inst->s.last_successful_time = t_end;
+    memcpy(inst->s.r + MODEL_VR_X, x, sizeof(double) * nx);
     inst->s.cache_valid = 0;
-    return bfnn_update_cache(inst);
-#if MODEL_METHOD == 0
-eval_failed:
-    bfnn_log(inst, BFNN_ERROR, "logStatusError", "Evaluating the model derivatives failed near t=%.17g.", r[0]);
-    inst->s.mode = BFNN_ERROR_STATE;
-    return BFNN_ERROR;
+    return BFNN_OK;
+}
+
+int bfnn_get_states(BfnnInstance *inst, double x[], size_t nx) {
+    if (check_size(inst, x, nx, MODEL_NX, "continuous states") != BFNN_OK) return BFNN_ERROR;
+    memcpy(x, inst->s.r + MODEL_VR_X, sizeof(double) * nx);
+    return BFNN_OK;
+}
+
+int bfnn_get_derivatives(BfnnInstance *inst, double dx[], size_t nx) {
+    if (check_size(inst, dx, nx, MODEL_NX, "state derivatives") != BFNN_OK) return BFNN_ERROR;
+    if (bfnn_update_cache(inst) != BFNN_OK) return BFNN_ERROR;
+    memcpy(dx, inst->s.r + MODEL_VR_DX, sizeof(double) * nx);
+    return BFNN_OK;
+}
+
+int bfnn_get_nominals(BfnnInstance *inst, double nominals[], size_t nx) {
+    size_t i;
+    if (check_size(inst, nominals, nx, MODEL_NX, "state nominals") != BFNN_OK) return BFNN_ERROR;
+    for (i = 0; i < nx; i++) nominals[i] = 1.0;
+    return BFNN_OK;
+}
+
+int bfnn_get_indicators(BfnnInstance *inst, double z[], size_t ni) {
+    if (check_size(inst, z, ni, MODEL_NI, "event indicators") != BFNN_OK) return BFNN_ERROR;
+#if MODEL_NI > 0
+    if (bfnn_update_cache(inst) != BFNN_OK) return BFNN_ERROR;
+    memcpy(z, inst->s.r + MODEL_VR_Z, sizeof(double) * ni);
 #endif
-}
-
-/* Serialized layout: magic, layout hash of the model, size of BfnnState, then the BfnnState bytes. */
-typedef struct {
-    unsigned int magic;
-    unsigned int layout;
-    unsigned long long size;
-} BfnnStateHeader;
-
-size_t bfnn_serialized_size(void) {
-    return sizeof(BfnnStateHeader) + sizeof(BfnnState);
-}
-
-void bfnn_serialize(const BfnnState *state, unsigned char *buffer) {
-    BfnnStateHeader head;
-    head.magic = BFNN_STATE_MAGIC;
-    head.layout = MODEL_LAYOUT_HASH;
-    head.size = sizeof(BfnnState);
-    memcpy(buffer, &head, sizeof(head));
-    memcpy(buffer + sizeof(head), state, sizeof(BfnnState));
-}
-
-int bfnn_deserialize(BfnnInstance *inst, const unsigned char *buffer, size_t size, BfnnState *state) {
-    BfnnStateHeader head;
-    if (buffer == NULL || size != bfnn_serialized_size()) {
-        bfnn_log(inst, BFNN_ERROR, "logStatusError",
-                 "Serialized FMU state has %lu bytes, expected %lu: it was not made by this FMU.",
-                 (unsigned long)size, (unsigned long)bfnn_serialized_size());
-        return BFNN_ERROR;
-    }
-    memcpy(&head, buffer, sizeof(head));
-    if (head.magic != BFNN_STATE_MAGIC || head.layout != MODEL_LAYOUT_HASH || head.size != sizeof(BfnnState)) {
-        bfnn_log(inst, BFNN_ERROR, "logStatusError", "Serialized FMU state was not made by this FMU (%s).",
-                 MODEL_IDENTIFIER_STR);
-        return BFNN_ERROR;
-    }
-    memcpy(state, buffer + sizeof(head), sizeof(BfnnState));
     return BFNN_OK;
 }

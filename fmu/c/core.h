@@ -1,12 +1,13 @@
-/* bfnn-cosim FMU core: the model instance, its integrator and its log.
+/* bfnn-cosim FMU core: the model instance, its integrator, its log, the FMI state machine and
+ * the FMU-state functions.
  *
  * Written and owned by the bfnn-cosim project. Shared by the FMI 2.0 wrapper
  * (fmi2.c) and the FMI 3.0 wrapper (fmi3.c). It includes neither FMI
  * header: statuses are plain ints whose values coincide in FMI 2 and FMI 3
  * (OK=0, Warning=1, Discard=2, Error=3, Fatal=4).
  *
- * model_data.h is generated per model by fmu/export_c.py. It defines the sizes,
- * the value-reference layout, start values, names and the CasADi functions.
+ * model_data.h is generated per model by fmu/export/c_sources.py. It defines the sizes,
+ * the value-reference layout, start values, names, parameter checks and the CasADi functions.
  */
 #ifndef BFNN_CORE_H
 #define BFNN_CORE_H
@@ -21,6 +22,12 @@
 #define BFNN_KIND_OUTPUT 4
 #define BFNN_KIND_FIXED 5
 #define BFNN_KIND_TUNABLE 6
+#define BFNN_KIND_INDICATOR 7
+
+/* Element-wise parameter checks (table bfnn_check in model_data.h), from the blocks' declarations. */
+#define BFNN_CHECK_NONE 0
+#define BFNN_CHECK_POSITIVE 1
+#define BFNN_CHECK_NONNEGATIVE 2
 
 #include "model_data.h"
 
@@ -30,19 +37,34 @@
 #define BFNN_ERROR 3
 #define BFNN_FATAL 4
 
-/* One bit per state of the FMI co-simulation state machine (FMI 2 and FMI 3). */
+/* One bit per state of the FMI state machines (FMI 2 and FMI 3, co-simulation and model exchange). */
 #define BFNN_INSTANTIATED     (1u << 0)
 #define BFNN_INITIALIZATION   (1u << 1)
-#define BFNN_STEP             (1u << 2) /* FMI 2 stepComplete, FMI 3 Step Mode */
-#define BFNN_STEP_FAILED      (1u << 3) /* after a doStep that returned Discard */
-#define BFNN_TERMINATED       (1u << 4)
-#define BFNN_ERROR_STATE      (1u << 5)
-#define BFNN_ANY_BUT_FATAL    (BFNN_INSTANTIATED | BFNN_INITIALIZATION | BFNN_STEP | BFNN_STEP_FAILED \
-                               | BFNN_TERMINATED | BFNN_ERROR_STATE)
+#define BFNN_STEP             (1u << 2) /* CS: FMI 2 stepComplete, FMI 3 Step Mode */
+#define BFNN_STEP_FAILED      (1u << 3) /* CS: after a doStep that returned Discard */
+#define BFNN_EVENT            (1u << 4) /* ME: Event Mode */
+#define BFNN_CONTINUOUS       (1u << 5) /* ME: Continuous-Time Mode */
+#define BFNN_TERMINATED       (1u << 6)
+#define BFNN_ERROR_STATE      (1u << 7) /* after any call that returned Error */
+#define BFNN_FATAL_STATE      (1u << 8) /* after any call that returned Fatal: nothing is allowed */
+
+/* The masks shared by both wrappers. In the error state the standard allows only what serves
+   debugging or a restart: getters, the FMU-state functions, reset, free, debug logging. */
+#define BFNN_MASK_ALIVE (BFNN_INSTANTIATED | BFNN_INITIALIZATION | BFNN_STEP | BFNN_STEP_FAILED | BFNN_EVENT \
+                         | BFNN_CONTINUOUS | BFNN_TERMINATED)
+#define BFNN_MASK_ANY_BUT_FATAL (BFNN_MASK_ALIVE | BFNN_ERROR_STATE)
+#define BFNN_MASK_GET (BFNN_INITIALIZATION | BFNN_STEP | BFNN_STEP_FAILED | BFNN_EVENT | BFNN_CONTINUOUS \
+                       | BFNN_TERMINATED | BFNN_ERROR_STATE)
+#define BFNN_MASK_SET (BFNN_INSTANTIATED | BFNN_INITIALIZATION | BFNN_STEP | BFNN_EVENT | BFNN_CONTINUOUS)
+#define BFNN_MASK_FMU_STATE BFNN_MASK_ANY_BUT_FATAL
 
 /* Sizes padded to at least 1: C has no zero-length arrays. */
 #define BFNN_NX1 (MODEL_NX > 0 ? MODEL_NX : 1)
 #define BFNN_NRK 7 /* stages kept for Dormand-Prince; RK4 uses the first four */
+
+/* More internal steps than this in one doStep is refused (a step count must stay exact in a double
+   and a call must return); it also catches doStep(t, 1e20) and an internal step of 1e-300 s. */
+#define BFNN_MAX_INTERNAL_STEPS 1e9
 
 /* Everything that defines the FMU state: plain data, copied by get/set/serialize FMU state. */
 typedef struct {
@@ -57,14 +79,20 @@ typedef struct {
     double h_next;        /* next trial step of the error-controlled method [s] */
 } BfnnState;
 
-typedef void (*BfnnLogFunction)(void *instance, int status, const char *category, const char *message);
+typedef void (*BfnnLogFunction)(void *wrapper, int status, const char *category, const char *message);
+typedef void *(*BfnnAllocFunction)(void *wrapper, size_t size);  /* zero-initialized memory */
+typedef void (*BfnnFreeFunction)(void *wrapper, void *p);
 
 typedef struct {
     BfnnState s;
     char *instance_name;
     int logging_on;
+    int model_exchange;   /* instantiated for model exchange (else co-simulation) */
+    const char *function; /* the FMI function being called, for messages */
     BfnnLogFunction log;  /* set by the FMI wrapper; forwards to its logger callback */
-    void *wrapper;        /* the FMI wrapper's instance (passed to log) */
+    BfnnAllocFunction alloc;
+    BfnnFreeFunction dealloc;
+    void *wrapper;        /* the FMI wrapper's instance (passed to log, alloc, dealloc) */
     /* CasADi work memory, per instance so that instances can run in parallel */
     const double *arg[MODEL_SZ_ARG];
     double *res[MODEL_SZ_RES];
@@ -74,27 +102,53 @@ typedef struct {
     double x0[BFNN_NX1];
     double xt[BFNN_NX1];
     double xe[BFNN_NX1];
+    double scratch[MODEL_CHECK_SCRATCH]; /* a positive-definite parameter matrix under test */
 } BfnnInstance;
 
 /* Magic number and layout tag of a serialized FMU state. */
 #define BFNN_STATE_MAGIC 0x62666e6eu /* "bfnn" */
 
+/* The one entry and exit of every FMI function: the state check, and the standard's error policy
+   (after Error only the calls of the error state, after Fatal none). */
+int bfnn_begin(BfnnInstance *inst, unsigned allowed, const char *function);
+int bfnn_end(BfnnInstance *inst, int status);
+
 void bfnn_reset(BfnnInstance *inst);
 void bfnn_log(BfnnInstance *inst, int status, const char *category, const char *fmt, ...);
-int bfnn_check_mode(BfnnInstance *inst, unsigned allowed, const char *function);
 int bfnn_update_cache(BfnnInstance *inst);
+int bfnn_eval_f(BfnnInstance *inst, double t, const double *x, double *dx);
+int bfnn_check_all_parameters(BfnnInstance *inst, const double *r);
 int bfnn_get_real(BfnnInstance *inst, const unsigned int vr[], size_t nvr, double value[]);
 int bfnn_set_real(BfnnInstance *inst, const unsigned int vr[], size_t nvr, const double value[]);
+int bfnn_no_variables(BfnnInstance *inst, size_t nvr, const char *type);
+int bfnn_not_supported(BfnnInstance *inst, const char *why);
+/* fmi2SetupExperiment / fmi3EnterInitializationMode: tolerance (replaces relativeTolerance of the
+   error-controlled method; ignored by RK4), start and stop time. */
+int bfnn_setup_experiment(BfnnInstance *inst, int tolerance_defined, double tolerance, double start_time,
+                          int stop_time_defined, double stop_time);
 int bfnn_exit_initialization(BfnnInstance *inst);
-/* The importer's tolerance replaces relativeTolerance of the error-controlled method (ignored by RK4). */
-void bfnn_set_tolerance(BfnnInstance *inst, int defined, double tolerance);
 int bfnn_do_step(BfnnInstance *inst, double t_comm, double h_comm);
-size_t bfnn_serialized_size(void);
-void bfnn_serialize(const BfnnState *state, unsigned char *buffer);
-int bfnn_deserialize(BfnnInstance *inst, const unsigned char *buffer, size_t size, BfnnState *state);
+int bfnn_terminate(BfnnInstance *inst);
 const char *bfnn_variable_name(unsigned int vr);
+int bfnn_variable_kind(unsigned int vr); /* BFNN_KIND_*, -1 for an unknown value reference */
 /* Value references an output or derivative depends on: in Initialization Mode the InitialUnknown
    dependencies (inputs, states, parameters, time), otherwise the Step Mode ones (inputs, states, time). */
 int bfnn_dependencies(unsigned int vr, unsigned mode, const unsigned int **list, size_t *n);
+
+/* FMU state, shared by FMI 2 and FMI 3 (an FMU state is a BfnnState allocated by inst->alloc). */
+int bfnn_get_fmu_state(BfnnInstance *inst, void **state);
+int bfnn_set_fmu_state(BfnnInstance *inst, const void *state);
+int bfnn_free_fmu_state(BfnnInstance *inst, void **state);
+int bfnn_serialized_size(BfnnInstance *inst, const void *state, size_t *size);
+int bfnn_serialize(BfnnInstance *inst, const void *state, unsigned char *buffer, size_t size);
+int bfnn_deserialize(BfnnInstance *inst, const unsigned char *buffer, size_t size, void **state);
+
+/* Model exchange. */
+int bfnn_set_time(BfnnInstance *inst, double t);
+int bfnn_set_states(BfnnInstance *inst, const double x[], size_t nx);
+int bfnn_get_states(BfnnInstance *inst, double x[], size_t nx);
+int bfnn_get_derivatives(BfnnInstance *inst, double dx[], size_t nx);
+int bfnn_get_nominals(BfnnInstance *inst, double nominals[], size_t nx);
+int bfnn_get_indicators(BfnnInstance *inst, double z[], size_t ni);
 
 #endif

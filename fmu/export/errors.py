@@ -1,10 +1,10 @@
-"""Typed errors of FMU export (all subclasses of :class:`blocks.errors.FMUError`)."""
+"""Typed errors of FMU export (all subclasses of :class:`fmu.FMUError`)."""
 
 from __future__ import annotations
 
-from blocks.errors import FMUError
+from ..errors import FMUError
 
-__all__ = ["FMUExportError", "InvalidModelError", "CompilerNotFoundError", "CompilationError"]
+__all__ = ["FMUExportError", "InvalidModelError", "NoOutputsError", "CompilerNotFoundError", "CompilationError"]
 
 
 class FMUExportError(FMUError):
@@ -14,6 +14,10 @@ class FMUExportError(FMUError):
 class InvalidModelError(FMUExportError, ValueError):
     """A :class:`fmu.SymbolicModel` is inconsistent: illegal or duplicate names, sizes
     that do not match its CasADi Functions, free symbols, bad export options."""
+
+
+class NoOutputsError(InvalidModelError):
+    """The model (or diagram) to export has no outputs: its FMU would show nothing to an importer."""
 
 
 class CompilerNotFoundError(FMUExportError):

@@ -1,4 +1,5 @@
-"""Export a :class:`fmu.SymbolicModel` as a native, Python-free co-simulation FMU (FMI 2.0 or 3.0)."""
+"""Export a :class:`fmu.SymbolicModel` as a native, Python-free FMU (FMI 2.0 or 3.0, co-simulation or
+model exchange)."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from typing import Any, Literal, Sequence
 
 from blocks.errors import BlocksError, suggest
 
-from .errors import CompilationError, CompilerNotFoundError, FMUExportError, InvalidModelError
+from .errors import CompilationError, CompilerNotFoundError, FMUExportError, InvalidModelError, NoOutputsError
 from .c_sources import C_DIR, casadi_source, model_data_header, model_token
 from .layout import build_layout
 from .xml import build_description, model_description
@@ -22,7 +23,7 @@ from .model import SymbolicModel
 
 __all__ = ["export_fmu", "binary_platform"]
 
-_CORE_SOURCES = ("core.c",)
+_CORE_SOURCES = ("core.c", "step.c", "state.c")
 #: The standard's headers, kept verbatim under ``c/vendor/fmiN/`` and copied flat into ``sources/``.
 _HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
             3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
@@ -82,11 +83,19 @@ def _compile(sources: Sequence[Path], include: Path, output: Path) -> None:
 
 
 def _check_options(model: SymbolicModel, fmi_version: int, step: float, method: str, rtol: float,
-                   atol: float, default_experiment: Sequence[float] | None) -> tuple[float, float, float]:
+                   atol: float, default_experiment: Sequence[float] | None,
+                   kind: str) -> tuple[float, float, float]:
     if not isinstance(model, SymbolicModel):
         raise InvalidModelError(f"export_fmu needs a fmu.SymbolicModel or a blocks.Diagram, got "
                                 f"{type(model).__name__}; build one with fmu.SymbolicModel(...) or "
                                 f"fmu.SymbolicModel.from_diagram(diagram).")
+    if kind not in ("cs", "me"):
+        raise InvalidModelError(f"kind must be 'cs' (co-simulation) or 'me' (model exchange), got {kind!r}."
+                                f"{suggest(str(kind), ['cs', 'me'])}", block=model.name)
+    if model.ny == 0:
+        raise NoOutputsError(f"Model '{model.name}' has no outputs, so its FMU would show nothing to an importer; "
+                             f"export the signals of interest first (DiagramBuilder.export_output(...), or the "
+                             f"outputs= table of fmu.SymbolicModel).", block=model.name)
     if fmi_version not in (2, 3):
         raise InvalidModelError(f"fmi_version must be 2 or 3, got {fmi_version!r}.", block=model.name)
     if method not in ("rk4", "rk45"):
@@ -112,8 +121,14 @@ def export_fmu(model: Any, path: str | os.PathLike, *, fmi_version: Literal[2, 3
                step: float = 1e-3, method: Literal["rk4", "rk45"] = "rk4", rtol: float = 1e-8,
                atol: float = 1e-10, description: str | None = None,
                default_experiment: Sequence[float] | None = None,
-               generation_tool: str = "bfnn-cosim fmu.export_fmu", **unknown: Any) -> Path:
-    """Write a native co-simulation FMU of ``model``; the binary needs only libc and libm.
+               generation_tool: str = "bfnn-cosim fmu.export_fmu", kind: Literal["cs", "me"] = "cs",
+               **unknown: Any) -> Path:
+    """Write a native FMU of ``model`` (co-simulation or model exchange); the binary needs only libc and libm.
+
+    With ``kind="me"`` the FMU is a model-exchange FMU: the importer integrates the states
+    (``fmi2GetDerivatives`` / ``fmi3GetContinuousStateDerivatives``) and watches the event
+    indicators, one per declared witness event of the model (``SymbolicModel.events``); ``step``,
+    ``method``, ``rtol`` and ``atol`` do not apply. The rest of this paragraph is about co-simulation.
 
     Inside ``doStep`` the inputs are held constant and the ODE is integrated with classical
     RK4 at the fixed internal step ``step`` (parameter ``fixedInternalStepSize``, whole steps and
@@ -122,7 +137,15 @@ def export_fmu(model: Any, path: str | os.PathLike, *, fmi_version: Literal[2, 3
     ``absoluteTolerance``). States are exposed as local variables with ``initial="exact"``
     (settable before initialization), together with their derivatives ``der(...)``. With rk45 a
     tolerance passed to ``fmi2SetupExperiment`` / ``fmi3EnterInitializationMode`` replaces
-    ``relativeTolerance``.
+    ``relativeTolerance``. Witness events do not change the trajectory and are stepped over inside
+    ``doStep``, as the engine's fixed-step solvers do.
+
+    The FMU enforces the parameter checks the model declares (``Parameter.check``,
+    ``SymbolicModel.positive_definite``; from a diagram: the blocks' ``blocks.positive``,
+    ``blocks.nonnegative`` and ``blocks.positive_definite`` checks): a value that breaks one is
+    refused by ``fmi2SetReal`` / ``fmi3SetFloat64`` with Error and a log message naming the
+    parameter. After any Error return the instance accepts only what the standard allows in its
+    error state (getters, FMU-state functions, reset, free); after Fatal nothing.
 
     Parameters
     ----------
@@ -145,6 +168,8 @@ def export_fmu(model: Any, path: str | os.PathLike, *, fmi_version: Literal[2, 3
         DefaultExperiment [s]; default ``(0, 10, step)``.
     generation_tool : str
         Written into ``generationTool``.
+    kind : {"cs", "me"}
+        Co-simulation (integrator inside ``doStep``) or model exchange.
 
     Returns
     -------
@@ -155,6 +180,8 @@ def export_fmu(model: Any, path: str | os.PathLike, *, fmi_version: Literal[2, 3
     ------
     InvalidModelError
         Bad options (including unknown keyword arguments).
+    NoOutputsError
+        The model has no outputs (an FMU without outputs shows nothing).
     CompilerNotFoundError
         No C compiler (set ``CC``).
     CompilationError
@@ -162,18 +189,19 @@ def export_fmu(model: Any, path: str | os.PathLike, *, fmi_version: Literal[2, 3
     """
     if unknown:
         accepted = ["fmi_version", "step", "method", "rtol", "atol", "description", "default_experiment",
-                    "generation_tool"]
+                    "generation_tool", "kind"]
         bad = sorted(unknown)
         raise InvalidModelError(f"export_fmu: unknown keyword argument(s) {', '.join(map(repr, bad))}."
                                 f"{suggest(bad[0], accepted)}")
     if _is_diagram(model):
         model = SymbolicModel.from_diagram(model)
-    start, stop, dt = _check_options(model, fmi_version, step, method, rtol, atol, default_experiment)
+    start, stop, dt = _check_options(model, fmi_version, step, method, rtol, atol, default_experiment, kind)
     out = Path(path)
     if not out.parent.is_dir():
         raise InvalidModelError(f"Folder {str(out.parent)!r} of the output FMU does not exist.", block=model.name)
     folder, suffix = binary_platform(fmi_version)
-    layout = build_layout(model, method=method, step=float(step), rtol=float(rtol), atol=float(atol))
+    layout = build_layout(model, method=method, step=float(step), rtol=float(rtol), atol=float(atol),
+                          interface=kind)
     with tempfile.TemporaryDirectory(prefix="bfnn_fmu_") as tmp:
         root = Path(tmp) / "fmu"
         src = root / "sources"

@@ -4,9 +4,10 @@ One :class:`Layout` is computed from a :class:`fmu.SymbolicModel` and the solver
 both the generated C (``model_data.h``) and ``modelDescription.xml`` are written from it.
 
 Value references (identical in FMI 2 and FMI 3): 0 time, then the states x, their
-derivatives der(x), the inputs u, the outputs y, the parameters p and the solver
-parameters. Time is declared only in FMI 3 (FMI 2 has no independent variable
-requirement, and libcosimpy warns about one without a start value).
+derivatives der(x), the inputs u, the outputs y, the parameters p, then the solver
+parameters (co-simulation) or the event indicators (model exchange). Time is declared only
+in FMI 3 (FMI 2 has no independent variable requirement, and libcosimpy warns about one
+without a start value).
 """
 
 from __future__ import annotations
@@ -20,7 +21,9 @@ from .model import SymbolicModel
 __all__ = ["FmuVariable", "Layout", "build_layout", "KINDS"]
 
 #: Kind codes shared with core.h (BFNN_KIND_*).
-KINDS = {"time": 0, "state": 1, "derivative": 2, "input": 3, "output": 4, "fixed": 5, "tunable": 6}
+KINDS = {"time": 0, "state": 1, "derivative": 2, "input": 3, "output": 4, "fixed": 5, "tunable": 6, "indicator": 7}
+#: Element-wise check codes shared with core.h (BFNN_CHECK_*).
+CHECKS = {"": 0, "positive": 1, "nonnegative": 2}
 
 
 @dataclass
@@ -37,7 +40,7 @@ class FmuVariable:
     unit: str = ""
     description: str = ""
     derivative_of: int | None = None  # value reference of the state, for der(x)
-    positive: bool = False
+    check: str = ""                   # element-wise check enforced when set (see CHECKS)
 
 
 @dataclass
@@ -53,10 +56,16 @@ class Layout:
         in Step Mode.
     initial_dependencies : dict
         Same, plus the parameters (the knowns during initialization).
+    groups : list of (first value reference, n, name)
+        Parameter matrices (n x n, consecutive value references) kept positive definite.
+    interface : {"cs", "me"}
+        Co-simulation (integrator inside doStep) or model exchange (event indicators instead).
     """
 
     model: SymbolicModel
     method: str
+    interface: str = "cs"
+    groups: list[tuple[int, int, str]] = field(default_factory=list)
     variables: list[FmuVariable] = field(default_factory=list)
     step_dependencies: dict[int, list[int]] = field(default_factory=dict)
     initial_dependencies: dict[int, list[int]] = field(default_factory=dict)
@@ -68,6 +77,7 @@ class Layout:
     vr_h: int = 0
     vr_rtol: int = -1
     vr_atol: int = -1
+    vr_z: int = 0
 
     def by_kind(self, *kinds: str) -> list[FmuVariable]:
         """Variables of the given kinds, in value-reference order."""
@@ -91,20 +101,30 @@ def _columns(sp: casadi.Sparsity) -> list[list[int]]:
     return out
 
 
-def build_layout(model: SymbolicModel, *, method: str, step: float, rtol: float, atol: float) -> Layout:
-    """Assign value references and compute the dependencies of outputs and derivatives.
+def build_layout(model: SymbolicModel, *, method: str, step: float, rtol: float, atol: float,
+                 interface: str = "cs") -> Layout:
+    """Assign value references and compute the dependencies of outputs, derivatives and indicators.
 
     Parameters
     ----------
     model : SymbolicModel
+        The model to lay out.
     method : {"rk4", "rk45"}
+        Integrator inside doStep (co-simulation only).
     step : float
         Fixed (rk4) or maximal (rk45) internal step [s].
     rtol, atol : float
         Tolerances of rk45 (unused for rk4).
+    interface : {"cs", "me"}
+        Co-simulation or model exchange.
+
+    Returns
+    -------
+    Layout
+        The variable table.
     """
     nx, nu, ny, np_ = model.nx, model.nu, model.ny, model.np
-    lay = Layout(model=model, method=method)
+    lay = Layout(model=model, method=method if interface == "cs" else "none", interface=interface)
     lay.vr_x = 1
     lay.vr_dx = lay.vr_x + nx
     lay.vr_u = lay.vr_dx + nx
@@ -128,25 +148,37 @@ def build_layout(model: SymbolicModel, *, method: str, step: float, rtol: float,
                              s.unit, s.description))
     for i, s in enumerate(model.parameters):
         v.append(FmuVariable(lay.vr_p + i, s.name, s.variability, "parameter", s.variability, "exact",
-                             float(s.start), s.unit, s.description))
-    if method == "rk4":
+                             float(s.start), s.unit, s.description, check=s.check))
+    names = [s.name for s in model.parameters]
+    for group in model.positive_definite:
+        n = round(len(group) ** 0.5)
+        lay.groups.append((lay.vr_p + names.index(group[0]), n, group[0].rsplit("[", 1)[0]))
+    if interface == "me":
+        lay.vr_z = lay.vr_h
+        for i, e in enumerate(model.events):
+            v.append(FmuVariable(lay.vr_z + i, e, "indicator", "local", "continuous", "calculated", None, "",
+                                 "Event indicator (guard of a witness event)"))
+    elif method == "rk4":
         v.append(FmuVariable(lay.vr_h, "fixedInternalStepSize", "fixed", "parameter", "fixed", "exact",
                              float(step), "s", "Step of the classical Runge-Kutta method inside doStep; "
                              "communication steps are split into whole steps and one short last step",
-                             positive=True))
+                             check="positive"))
     else:
         v.append(FmuVariable(lay.vr_h, "maxInternalStepSize", "fixed", "parameter", "fixed", "exact",
                              float(step), "s", "Largest step of the error-controlled Dormand-Prince 5(4) "
-                             "method inside doStep", positive=True))
+                             "method inside doStep", check="positive"))
         lay.vr_rtol, lay.vr_atol = lay.vr_h + 1, lay.vr_h + 2
         v.append(FmuVariable(lay.vr_rtol, "relativeTolerance", "fixed", "parameter", "fixed", "exact",
                              float(rtol), "", "Relative error tolerance of the internal step control",
-                             positive=True))
+                             check="positive"))
         v.append(FmuVariable(lay.vr_atol, "absoluteTolerance", "fixed", "parameter", "fixed", "exact",
                              float(atol), "", "Absolute error tolerance of the internal step control",
-                             positive=True))
+                             check="positive"))
 
-    for fun, n_out, vr0 in ((model.g, ny, lay.vr_y), (model.f, nx, lay.vr_dx)):
+    functions = [(model.g, ny, lay.vr_y), (model.f, nx, lay.vr_dx)]
+    if interface == "me" and model.event_indicators is not None:
+        functions.append((model.event_indicators, model.ni, lay.vr_z))
+    for fun, n_out, vr0 in functions:
         if n_out == 0:
             continue
         dep_t = _columns(fun.jac_sparsity(0, 0))

@@ -100,9 +100,17 @@ class Parameter(Variable):
     variability : {"tunable", "fixed"}
         ``"tunable"`` parameters may be changed between communication steps;
         ``"fixed"`` ones only before initialization ends.
+    check : {"", "positive", "nonnegative"}
+        Range the FMU enforces when the parameter is set (``fmi2SetReal`` / ``fmi3SetFloat64``
+        return Error with a log message naming it); ``""`` for none. Finiteness is always enforced.
     """
 
     variability: Literal["fixed", "tunable"] = "tunable"
+    check: Literal["", "positive", "nonnegative"] = ""
+
+
+#: Element-wise checks an exported FMU can enforce, and the comparison each one means.
+ELEMENT_CHECKS = {"": None, "positive": "> 0", "nonnegative": ">= 0"}
 
 
 def _coerce(items: Iterable[Any] | None, cls: type, role: str, block: str) -> tuple:
@@ -123,23 +131,32 @@ def _coerce(items: Iterable[Any] | None, cls: type, role: str, block: str) -> tu
     return tuple(out)
 
 
-def _four_argument(fz: Any, which: str, name: str) -> casadi.Function:
-    """``fz.f`` / ``fz.g`` as a Function of (t, x, u, p); a (t, x, z, u, p) one needs an empty z."""
-    fun = getattr(fz, which)
-    for attr, what in (("updates", "periodic (discrete-time) updates"), ("guards", "events")):
-        items = list(getattr(fz, attr, None) or [])
-        if items:
-            paths = sorted({str(item[2] if attr == "updates" else item[0]) for item in items})
+def _reject_discrete_parts(fz: Any, name: str) -> None:
+    """Periodic updates and events with a reset map or a terminal flag cannot be exported."""
+    updates = list(getattr(fz, "updates", None) or [])
+    if updates:
+        paths = sorted({str(item[2]) for item in updates})
+        raise InvalidModelError(
+            f"Fused model '{name}' has periodic (discrete-time) updates in block(s) {paths}; an exported FMU is an "
+            f"ODE with outputs. Export the continuous part only, or replace those blocks.", block=paths[0])
+    for path, ev, _ in list(getattr(fz, "guards", None) or []):
+        if ev is None or getattr(ev, "reset", None) is not None or getattr(ev, "terminal", False):
+            what = ("a reset map" if getattr(ev, "reset", None) is not None
+                    else "a terminal flag" if getattr(ev, "terminal", False) else "no event declaration")
             raise InvalidModelError(
-                f"Fused model '{name}' has {what} in block(s) {paths}; an exported FMU is a pure ODE with "
-                f"outputs. Export the continuous part only, or replace those blocks.", block=paths[0])
+                f"Fused model '{name}': event '{getattr(ev, 'name', '?')}' of block '{path}' has {what}; an "
+                f"exported FMU takes witness events only (zero crossings that change nothing). Export the "
+                f"continuous part only, or replace that block.", block=str(path))
+
+
+def _as_four_argument(fun: Any, which: str, name: str, discrete: Sequence[str] = ()) -> casadi.Function:
+    """``fun`` as a Function of (t, x, u, p); a (t, x, z, u, p) one needs an empty z."""
     if not isinstance(fun, casadi.Function) or fun.n_in() != 5:
         return fun
     nz = fun.sparsity_in(2).numel()
     if nz:
-        discrete = list(getattr(fz, "discrete_names", []))
-        raise InvalidModelError(f"Fused model '{name}' has {nz} discrete states {discrete[:4]}; an exported FMU "
-                                f"supports continuous states only.", block=name)
+        raise InvalidModelError(f"Fused model '{name}' has {nz} discrete states {list(discrete)[:4]}; an exported "
+                                f"FMU supports continuous states only.", block=name)
     sym = casadi.SX if fun.is_a("SXFunction") else casadi.MX
     args = [sym.sym("t", fun.sparsity_in(0).size1(), fun.sparsity_in(0).size2()),
             sym.sym("x", fun.sparsity_in(1).numel()), sym(fun.sparsity_in(2).size1(), fun.sparsity_in(2).size2()),
@@ -151,25 +168,64 @@ def _four_argument(fz: Any, which: str, name: str) -> casadi.Function:
     return casadi.Function(which, [args[0], args[1], args[3], args[4]], [out], ["t", "x", "u", "p"], [which])
 
 
-def _without_unused_parameters(f: casadi.Function, g: casadi.Function, p0: np.ndarray):
-    """f, g of (t, x, u, p_kept) and the kept indices; dropped parameters are fixed at p0."""
+def _indicator_function(fz: Any) -> casadi.Function | None:
+    """The witness guards of a fused system as one Function of (t, x, z, u, p), or None."""
+    guards = list(getattr(fz, "guards", None) or [])
+    if not guards:
+        return None
+    exprs = [casadi.SX(expr)[0] for _, _, expr in guards]
+    return casadi.Function("e", list(fz.args), [casadi.vertcat(*exprs)], ["t", "x", "z", "u", "p"], ["e"])
+
+
+def _without_unused_parameters(funs: Sequence[casadi.Function], p0: np.ndarray):
+    """The functions of (t, x, u, p_kept) and the kept indices; dropped parameters are fixed at p0."""
     used: set[int] = set()
-    for fun in (f, g):
+    for fun in funs:
         if fun.sparsity_out(0).numel() and fun.sparsity_in(3).numel():
             used.update(int(c) for c in fun.jac_sparsity(0, 3).get_triplet()[1])
     keep = sorted(used)
     if len(keep) == p0.size:
-        return f, g, keep
-    sym = casadi.SX if f.is_a("SXFunction") and g.is_a("SXFunction") else casadi.MX
+        return list(funs), keep
+    f = funs[0]
+    sym = casadi.SX if all(fun.is_a("SXFunction") for fun in funs) else casadi.MX
     t, x, u = sym.sym("t"), sym.sym("x", f.sparsity_in(1).numel()), sym.sym("u", f.sparsity_in(2).numel())
     pk = sym.sym("p", len(keep))
     slot = {i: j for j, i in enumerate(keep)}
     p_full = casadi.vertcat(*[pk[slot[i]] if i in slot else sym(float(p0[i])) for i in range(p0.size)]) \
         if p0.size else sym(0, 1)
     names = ["t", "x", "u", "p"]
-    f2 = casadi.Function("f", [t, x, u, pk], [f(t, x, u, p_full)], names, ["f"])
-    g2 = casadi.Function("g", [t, x, u, pk], [g(t, x, u, p_full)], names, ["g"])
-    return f2, g2, keep
+    out = [casadi.Function(fun.name(), [t, x, u, pk], [fun(t, x, u, p_full)], names, [fun.name_out(0)])
+           for fun in funs]
+    return out, keep
+
+
+def _declared_checks(leaves: dict[str, Any], param_names: list[str]) -> tuple[dict[str, str], list[list[str]]]:
+    """The blocks' declared parameter checks that an FMU can enforce, by flat element name.
+
+    ``blocks.positive`` and ``blocks.nonnegative`` hold element-wise; ``blocks.positive_definite``
+    is element-wise positive on a scalar or vector (its diagonal) and a matrix check on a square
+    matrix. ``blocks.finite`` is always enforced. Other (custom) checks are not carried into the FMU.
+    """
+    from blocks import checks as declared
+
+    element = {declared.positive: "positive", declared.nonnegative: "nonnegative"}
+    names = set(param_names)
+    checks: dict[str, str] = {}
+    groups: list[list[str]] = []
+    for path, block in leaves.items():
+        for pname, spec in getattr(block, "parameters", {}).items():
+            check = getattr(spec, "check", None)
+            prefix = f"{path}.{pname}"
+            elements = [n for n in param_names if n == prefix or n.startswith(prefix + "[")]
+            shape = tuple(getattr(spec, "shape", ()) or ())
+            if check in element:
+                checks.update({n: element[check] for n in elements})
+            elif check is declared.positive_definite:
+                if len(shape) == 2 and shape[0] == shape[1] and shape[0] > 1:
+                    groups.append(elements)
+                else:
+                    checks.update({n: "positive" for n in elements})
+    return checks, [g for g in groups if set(g) <= names]
 
 
 def _column_size(sp: casadi.Sparsity, what: str, block: str) -> int:
@@ -204,6 +260,15 @@ class SymbolicModel:
         Model description written into ``modelDescription.xml``.
     source_names : dict of str to str
         FMU variable name -> name in the source (set by :meth:`from_fused`).
+    event_indicators : casadi.Function, optional
+        ``e(t, x, u, p) -> z`` (ni, 1): the guards of witness events (zero crossings that change
+        nothing). A model-exchange FMU reports them as event indicators; inside a co-simulation
+        ``doStep`` they are stepped over, as the engine's fixed-step solvers do.
+    events : sequence of str
+        One structured name per element of z (e.g. ``"wall.contact"``).
+    positive_definite : sequence of sequences of str
+        Groups of parameter names, each an n x n matrix in row-major order, that the FMU keeps
+        symmetric positive definite when they are set.
 
     Raises
     ------
@@ -222,8 +287,13 @@ class SymbolicModel:
     parameters: Sequence[Parameter] = field(default_factory=tuple)
     description: str = ""
     source_names: dict[str, str] = field(default_factory=dict, repr=False)
+    event_indicators: casadi.Function | None = None
+    events: Sequence[str] = field(default_factory=tuple)
+    positive_definite: Sequence[Sequence[str]] = field(default_factory=tuple)
 
     def __post_init__(self) -> None:
+        self.events = tuple(str(e) for e in self.events)
+        self.positive_definite = tuple(tuple(str(n) for n in group) for group in self.positive_definite)
         self.states = _coerce(self.states, Variable, "states", str(self.name))
         self.inputs = _coerce(self.inputs, Variable, "inputs", str(self.name))
         self.outputs = _coerce(self.outputs, Variable, "outputs", str(self.name))
@@ -249,6 +319,11 @@ class SymbolicModel:
     def np(self) -> int:
         """Number of parameters."""
         return len(self.parameters)
+
+    @property
+    def ni(self) -> int:
+        """Number of event indicators."""
+        return len(self.events)
 
     def validate(self) -> None:
         """Check names, sizes and start values; raise a typed error naming the culprit."""
@@ -285,8 +360,21 @@ class SymbolicModel:
                 if role == "parameter" and v.variability not in ("fixed", "tunable"):
                     raise InvalidModelError(f"Parameter '{v.name}' of model '{self.name}' has variability "
                                             f"{v.variability!r}; use 'fixed' or 'tunable'.", block=self.name)
+        self._validate_checks()
+        for e in self.events:
+            if not is_structured_name(e) or e.startswith("der(") or e in seen or e in RESERVED_NAMES:
+                raise InvalidModelError(f"Event indicator name {e!r} of model '{self.name}' is not a legal, unused "
+                                        f"FMI structured name (suggestion: {to_structured_name(e)!r}).",
+                                        block=self.name)
+            seen[e] = "event indicator"
+        if (self.event_indicators is None) != (not self.events):
+            raise InvalidModelError(f"Model '{self.name}' needs both event_indicators (a casadi.Function) and "
+                                    f"their names in events, or neither.", block=self.name)
         expected_in = (("t", 1), ("x", self.nx), ("u", self.nu), ("p", self.np))
-        for fname, fun, n_out in (("f", self.f, self.nx), ("g", self.g, self.ny)):
+        functions = [("f", self.f, self.nx), ("g", self.g, self.ny)]
+        if self.event_indicators is not None:
+            functions.append(("event_indicators", self.event_indicators, self.ni))
+        for fname, fun, n_out in functions:
             if not isinstance(fun, casadi.Function):
                 raise InvalidModelError(f"{fname} of model '{self.name}' must be a casadi.Function "
                                         f"{fname}(t, x, u, p), got {type(fun).__name__}.", block=self.name)
@@ -302,12 +390,34 @@ class SymbolicModel:
                         f"declares {n} ({'time' if arg == 't' else 'see its variable table'}).", block=self.name)
             size = _column_size(fun.sparsity_out(0), f"Output of {fname}", self.name)
             if size != n_out:
+                what = {"f": "states", "g": "outputs"}.get(fname, "events")
                 raise InvalidModelError(
                     f"{fname} of model '{self.name}' returns {size} elements but the model declares "
-                    f"{n_out} {'states' if fname == 'f' else 'outputs'}.", block=self.name)
+                    f"{n_out} {what}.", block=self.name)
             if fun.has_free():
                 raise InvalidModelError(f"{fname} of model '{self.name}' has free symbols "
                                         f"{fun.get_free()}; make them parameters.", block=self.name)
+
+    def _validate_checks(self) -> None:
+        names = [v.name for v in self.parameters]
+        for v in self.parameters:
+            if v.check not in ELEMENT_CHECKS:
+                raise InvalidModelError(f"Parameter '{v.name}' of model '{self.name}' has check {v.check!r}; use "
+                                        f"one of {sorted(ELEMENT_CHECKS)}.", block=self.name)
+            start = float(v.start)
+            if (v.check == "positive" and not start > 0) or (v.check == "nonnegative" and not start >= 0):
+                raise ParameterError(f"Start value {v.start!r} of parameter '{v.name}' of model '{self.name}' "
+                                     f"must be {ELEMENT_CHECKS[v.check]}.", block=self.name, parameter=v.name)
+        for group in self.positive_definite:
+            n = math.isqrt(len(group))
+            index = [names.index(g) if g in names else -1 for g in group]
+            if n * n != len(group) or n == 0 or -1 in index or index != list(range(index[0], index[0] + n * n)):
+                raise InvalidModelError(f"positive_definite group {list(group)} of model '{self.name}' must name "
+                                        f"n*n consecutive parameters (an n x n matrix, row-major).", block=self.name)
+            a = np.array([float(self.parameters[i].start) for i in index]).reshape(n, n)
+            if not (np.allclose(a, a.T) and np.linalg.eigvalsh((a + a.T) / 2).min() > 0):
+                raise ParameterError(f"Start values of parameter matrix {list(group)} of model '{self.name}' are not "
+                                     f"symmetric positive definite.", block=self.name, parameter=group[0])
 
     @classmethod
     def from_diagram(cls, diagram: Any, name: str | None = None, *, context: Any = None,
@@ -358,14 +468,18 @@ class SymbolicModel:
             name = re.sub(r"[^A-Za-z0-9_]", "_", str(getattr(diagram, "name", "") or "model"))
             if not (name[:1].isalpha() or name[:1] == "_"):
                 name = "m_" + name
+        checks, groups = _declared_checks(leaves, list(fz.param_names))
         return cls.from_fused(fz, name, description=description, units={**doc_units, **(units or {})},
                               descriptions={**doc_text, **(descriptions or {})}, fixed=fixed,
-                              drop_unused_parameters=drop_unused_parameters)
+                              drop_unused_parameters=drop_unused_parameters, checks=checks,
+                              positive_definite=groups)
 
     @classmethod
     def from_fused(cls, fz: Any, name: str, *, description: str = "",
                    units: dict[str, str] | None = None, descriptions: dict[str, str] | None = None,
-                   fixed: Iterable[str] = (), drop_unused_parameters: bool = True) -> "SymbolicModel":
+                   fixed: Iterable[str] = (), drop_unused_parameters: bool = True,
+                   checks: dict[str, str] | None = None,
+                   positive_definite: Iterable[Sequence[str]] = ()) -> "SymbolicModel":
         """Build a model from the result of ``blocks.symbolic.fuse(diagram)``.
 
         Parameters
@@ -387,12 +501,18 @@ class SymbolicModel:
             Leave out parameters that neither f nor g depends on (structurally), e.g. a block's
             initial-state parameters such as ``arm.q0[0]``: in the FMU the initial state is set
             through the state variables, and such a parameter would silently do nothing.
+        checks : dict of str to str, optional
+            Original parameter element name -> ``"positive"`` or ``"nonnegative"`` (see
+            :class:`Parameter`); :meth:`from_diagram` fills it from the blocks' declared checks.
+        positive_definite : iterable of sequences of str
+            Original names of parameter matrices (n*n elements, row-major) kept positive definite.
 
         Raises
         ------
         InvalidModelError
-            The fused system has discrete states, periodic updates or events (an exported FMU
-            is a pure ODE with outputs), or its tables disagree in size.
+            The fused system has discrete states, periodic updates, events with a reset map or a
+            terminal flag (an exported FMU is an ODE with outputs and witness events), or its
+            tables disagree in size.
 
         Returns
         -------
@@ -421,7 +541,8 @@ class SymbolicModel:
                 kwargs = dict(name=fmi_name, start=float(s), unit=units.get(n, ""),
                               description=descriptions.get(n, n if fmi_name != n else ""))
                 if role == "parameters":
-                    entries.append(Parameter(**kwargs, variability="fixed" if n in fixed else "tunable"))
+                    entries.append(Parameter(**kwargs, variability="fixed" if n in fixed else "tunable",
+                                             check=(checks or {}).get(n, "")))
                 else:
                     entries.append(Variable(**kwargs))
             tables[role] = entries
@@ -429,11 +550,23 @@ class SymbolicModel:
         if unknown:
             raise InvalidModelError(f"fixed names {sorted(unknown)} are not parameters of the fused model "
                                     f"'{name}'.", block=name)
-        f, g = _four_argument(fz, "f", name), _four_argument(fz, "g", name)
+        _reject_discrete_parts(fz, name)
+        discrete = list(getattr(fz, "discrete_names", []))
+        funs = [_as_four_argument(fz.f, "f", name, discrete), _as_four_argument(fz.g, "g", name, discrete)]
+        events = [to_structured_name(f"{path}.{getattr(ev, 'name', 'event')}")
+                  for path, ev, _ in list(getattr(fz, "guards", None) or [])]
+        indicators = _indicator_function(fz) if events else None
+        if indicators is not None:
+            funs.append(_as_four_argument(indicators, "e", name, discrete))
         if drop_unused_parameters and tables["parameters"]:
-            f, g, keep = _without_unused_parameters(f, g, np.asarray(fz.p0, dtype=float).reshape(-1))
+            funs, keep = _without_unused_parameters(funs, np.asarray(fz.p0, dtype=float).reshape(-1))
             dropped = [v.name for i, v in enumerate(tables["parameters"]) if i not in keep]
             tables["parameters"] = [tables["parameters"][i] for i in keep]
             for n in dropped:
                 source_names.pop(n, None)
-        return cls(name=name, f=f, g=g, description=description, source_names=source_names, **tables)
+        kept = {v.name for v in tables["parameters"]}
+        groups = [tuple(to_structured_name(n) for n in group) for group in positive_definite]
+        groups = [g for g in groups if set(g) <= kept]  # a matrix with dropped (constant) elements is not checked
+        return cls(name=name, f=funs[0], g=funs[1], description=description, source_names=source_names,
+                   event_indicators=funs[2] if indicators is not None else None, events=events,
+                   positive_definite=groups, **tables)

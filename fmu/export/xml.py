@@ -11,7 +11,7 @@ from .layout import FmuVariable, Layout
 __all__ = ["model_description", "build_description"]
 
 _LOG_CATEGORIES = (("logStatusWarning", "Warnings"),
-                   ("logStatusDiscard", "Discarded steps (non-finite state)"),
+                   ("logStatusDiscard", "Discarded steps (non-finite state, step size underflow)"),
                    ("logStatusError", "Errors, e.g. calls in the wrong state"))
 
 
@@ -55,6 +55,8 @@ def _common_tail(root: ET.Element, layout: Layout, default_experiment: Sequence[
     attrs = {"startTime": _num(start), "stopTime": _num(stop), "stepSize": _num(step)}
     if layout.method == "rk45":
         attrs["tolerance"] = _num(layout.variables[layout.vr_rtol].start)
+    elif layout.interface == "me":
+        attrs["tolerance"] = "1e-06"
     ET.SubElement(root, "DefaultExperiment", attrs)
 
 
@@ -75,13 +77,19 @@ def _fmi2(layout: Layout, token: str, sources: Sequence[str], generation_tool: s
     _header(root, layout, generation_tool, description)
     keys = list(root.attrib)
     root.attrib = {k: root.attrib[k] for k in keys[:2]} | {"guid": token} | {k: root.attrib[k] for k in keys[2:]}
-    root.set("numberOfEventIndicators", "0")
-    cs = ET.SubElement(root, "CoSimulation", modelIdentifier=layout.model.name, needsExecutionTool="false",
-                       canHandleVariableCommunicationStepSize="true", canInterpolateInputs="false",
-                       maxOutputDerivativeOrder="0", canRunAsynchronuously="false",
-                       canBeInstantiatedOnlyOncePerProcess="false", canNotUseMemoryManagementFunctions="false",
-                       canGetAndSetFMUstate="true", canSerializeFMUstate="true",
-                       providesDirectionalDerivative="false")
+    root.set("numberOfEventIndicators", str(len(layout.by_kind("indicator"))))
+    common = dict(modelIdentifier=layout.model.name, needsExecutionTool="false",
+                  canBeInstantiatedOnlyOncePerProcess="false", canNotUseMemoryManagementFunctions="false",
+                  canGetAndSetFMUstate="true", canSerializeFMUstate="true", providesDirectionalDerivative="false")
+    if layout.interface == "me":
+        cs = ET.SubElement(root, "ModelExchange", {**dict(list(common.items())[:2]),
+                                                   "completedIntegratorStepNotNeeded": "true",
+                                                   **dict(list(common.items())[2:])})
+    else:
+        cs = ET.SubElement(root, "CoSimulation", {**dict(list(common.items())[:2]),
+                                                  "canHandleVariableCommunicationStepSize": "true",
+                                                  "canInterpolateInputs": "false", "maxOutputDerivativeOrder": "0",
+                                                  "canRunAsynchronuously": "false", **dict(list(common.items())[2:])})
     sf = ET.SubElement(cs, "SourceFiles")
     for s in sources:
         ET.SubElement(sf, "File", name=s)
@@ -123,14 +131,21 @@ def _fmi3(layout: Layout, token: str, generation_tool: str, description: str,
     keys = list(root.attrib)
     root.attrib = ({k: root.attrib[k] for k in keys[:2]} | {"instantiationToken": token}
                    | {k: root.attrib[k] for k in keys[2:]})
-    cs_attrs = {"modelIdentifier": layout.model.name, "canHandleVariableCommunicationStepSize": "true",
-                "canGetAndSetFMUState": "true", "canSerializeFMUState": "true",
-                "providesDirectionalDerivatives": "false", "providesAdjointDerivatives": "false",
-                "hasEventMode": "false", "providesIntermediateUpdate": "false",
-                "canReturnEarlyAfterIntermediateUpdate": "false", "maxOutputDerivativeOrder": "0"}
-    if layout.method == "rk4":
-        cs_attrs["fixedInternalStepSize"] = _num(layout.variables[layout.vr_h].start)
-    ET.SubElement(root, "CoSimulation", cs_attrs)
+    if layout.interface == "me":
+        ET.SubElement(root, "ModelExchange", {"modelIdentifier": layout.model.name,
+                                              "canGetAndSetFMUState": "true", "canSerializeFMUState": "true",
+                                              "providesDirectionalDerivatives": "false",
+                                              "providesAdjointDerivatives": "false",
+                                              "needsCompletedIntegratorStep": "false"})
+    else:
+        cs_attrs = {"modelIdentifier": layout.model.name, "canHandleVariableCommunicationStepSize": "true",
+                    "canGetAndSetFMUState": "true", "canSerializeFMUState": "true",
+                    "providesDirectionalDerivatives": "false", "providesAdjointDerivatives": "false",
+                    "hasEventMode": "false", "providesIntermediateUpdate": "false",
+                    "canReturnEarlyAfterIntermediateUpdate": "false", "maxOutputDerivativeOrder": "0"}
+        if layout.method == "rk4":
+            cs_attrs["fixedInternalStepSize"] = _num(layout.variables[layout.vr_h].start)
+        ET.SubElement(root, "CoSimulation", cs_attrs)
     _common_tail(root, layout, default_experiment)
     mv = ET.SubElement(root, "ModelVariables")
     for v in layout.variables:
@@ -145,7 +160,8 @@ def _fmi3(layout: Layout, token: str, generation_tool: str, description: str,
     ms = ET.SubElement(root, "ModelStructure")
     for tag, kinds, table in (("Output", ("output",), layout.step_dependencies),
                               ("ContinuousStateDerivative", ("derivative",), layout.step_dependencies),
-                              ("InitialUnknown", ("derivative", "output"), layout.initial_dependencies)):
+                              ("InitialUnknown", ("derivative", "output"), layout.initial_dependencies),
+                              ("EventIndicator", ("indicator",), layout.step_dependencies)):
         for v in sorted(layout.by_kind(*kinds), key=lambda v: v.vr):
             ET.SubElement(ms, tag, valueReference=str(v.vr),
                           dependencies=" ".join(str(d) for d in table[v.vr]))

@@ -1,4 +1,4 @@
-"""Typed errors of FMU import (all subclasses of :class:`blocks.errors.FMUError`).
+"""Typed errors of FMU import (all subclasses of :class:`fmu.FMUError`).
 
 Each message names the FMU file and says how to fix the problem.
 """
@@ -7,7 +7,9 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from blocks.errors import FMUError, UnknownNameError
+from blocks.errors import UnknownNameError
+
+from ..errors import FMUError
 
 __all__ = ["FMUImportError", "NotAnFMUError", "MissingModelDescriptionError", "InvalidModelDescriptionError",
            "UnsupportedFMIVersionError", "NoBinaryError", "UnsupportedFMUError", "UnknownVariableError",

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import fmu
-from blocks.errors import FMUError, ParameterError
+from blocks.errors import ParameterError
+from fmu import FMUError
 from fmu.export.errors import CompilationError, CompilerNotFoundError, InvalidModelError
 
 import _models as M
@@ -94,10 +95,20 @@ def test_from_fused_rejects_discrete_states_and_events():
                          updates=[], guards=[])
     with pytest.raises(InvalidModelError, match="discrete states"):
         fmu.SymbolicModel.from_fused(fz, "m")
-    fz.guards = [("ball", None, None)]
-    with pytest.raises(InvalidModelError, match="events") as info:
+    from blocks.specs import EventSpec
+
+    fz.f, fz.g = ca.Function("f", [t, x, z[:0], u, p], [-x]), ca.Function("g", [t, x, z[:0], u, p], [x])
+    fz.discrete_names, fz.args = [], [t, x, z[:0], u, p]
+    fz.guards = [("ball", EventSpec("bounce", lambda c: None, reset=lambda c: (None, None)), x[0])]
+    with pytest.raises(InvalidModelError, match="reset map") as info:
         fmu.SymbolicModel.from_fused(fz, "m")
     assert info.value.block == "ball"
+    fz.guards = [("ball", EventSpec("floor", lambda c: None, terminal=True), x[0])]
+    with pytest.raises(InvalidModelError, match="terminal"):
+        fmu.SymbolicModel.from_fused(fz, "m")
+    fz.guards = [("ball", EventSpec("crossing", lambda c: None), x[0] - 0.5)]  # a witness: exported
+    m = fmu.SymbolicModel.from_fused(fz, "m")
+    assert m.events == ("ball.crossing",) and float(m.event_indicators(0, 2.0, [], [])) == 1.5
 
 
 def test_export_option_errors(tmp_path, arm_model):

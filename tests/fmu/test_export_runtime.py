@@ -116,6 +116,12 @@ def test_two_instances_with_different_parameters_do_not_interfere(exported_fmus,
     assert ea <= 1e-8 and eb <= 1e-8 and np.max(np.abs(ra - rb)) > 1e-2
 
 
+def _restart(s):
+    """Reset after an Error: the fresh instance initialized at t = 0."""
+    s.fmu.reset()
+    s.init()
+
+
 @pytest.mark.parametrize("key", ["fmi2", "fmi3"])
 def test_tunable_parameter_changes_between_steps_fixed_ones_cannot(exported_fmus, key):
     path, unzip = exported_fmus[key]
@@ -123,18 +129,44 @@ def test_tunable_parameter_changes_between_steps_fixed_ones_cannot(exported_fmus
     s.init()
     t = _advance(s, 0.0, 10)
     s.set(["damping"], [0.5])  # tunable: allowed in Step Mode
-    with pytest.raises(FMICallException):
-        s.set(["l1"], [0.6])  # fixed
-    with pytest.raises(FMICallException):
-        s.set(["q[0]"], [0.0])  # states only before initialization ends
-    with pytest.raises(FMICallException):
-        s.set(["tip.x"], [0.0])  # outputs are calculated
-    with pytest.raises(FMICallException):
-        s.set(["tau[0]"], [float("nan")])
+    good = s.get_state()
+    for name, value, text in (("l1", 0.6, "'l1'"),  # fixed
+                              ("q[0]", 0.0, "'q[0]'"),  # states only before initialization ends
+                              ("tip.x", 0.0, "'tip.x'"),  # outputs are calculated
+                              ("tau[0]", float("nan"), "finite")):
+        with pytest.raises(FMICallException):
+            s.set([name], [value])
+        assert text in s.log[-1][1]
+        s.set_state(good)  # the standard's way on after an Error: an FMU state saved before it
     assert s.get(["l1"])[0] == 0.5 and s.get(["damping"])[0] == 0.5
-    msgs = " ".join(m for _, m in s.log)
-    assert "'l1'" in msgs and "'tip.x'" in msgs and "finite" in msgs
     _advance(s, t, 5)
+    s.free_state(good)
+    s.close()
+
+
+@pytest.mark.parametrize("key", ["fmi2", "fmi3"])
+def test_after_an_error_only_the_calls_of_the_error_state_are_allowed(exported_fmus, key):
+    """FMI 2 2.1.3 / FMI 3 2.2.3: after Error the simulation cannot go on with this instance; the
+    getters (for debugging), the FMU-state functions, reset and free remain."""
+    path, unzip = exported_fmus[key]
+    s = M.Slave(path, unzip)
+    s.init()
+    t = _advance(s, 0.0, 3)
+    with pytest.raises(FMICallException):
+        s.step(0.5, H_COMM)  # communication point does not match the FMU time
+    assert any("does not match the FMU time" in m for _, m in s.log)
+    with pytest.raises(FMICallException):
+        s.step(t, H_COMM)  # a correct call, refused: the instance is in its error state
+    assert "state Error" in s.log[-1][1]
+    with pytest.raises(FMICallException):
+        s.set(M.INPUT_NAMES, (0.1, 0.2))
+    with pytest.raises(FMICallException):
+        s.fmu.terminate()
+    assert np.all(np.isfinite(s.get(M.STATE_NAMES + M.OUTPUT_NAMES)))  # debugging getters
+    st = s.get_state()
+    s.free_state(st)
+    _restart(s)
+    assert _advance(s, 0.0, 3) == t  # reset gives a usable instance again
     s.close()
 
 
@@ -145,35 +177,40 @@ def test_wrong_state_calls_return_error_with_log_message(exported_fmus, key):
     with pytest.raises(FMICallException):
         s.step(0.0, H_COMM)  # doStep before initialization
     assert any("must not be called in state Instantiated" in m for st, m in s.log if st == 3)
+    s.fmu.reset()
     with pytest.raises(FMICallException):
         s.fmu.exitInitializationMode()
+    s.fmu.reset()
     with pytest.raises(FMICallException):
         s.get(["tip.x"])  # FMI: no get in Instantiated
+    s.fmu.reset()
     s.init()
     with pytest.raises(FMICallException):
         s.fmu.exitInitializationMode()
-    with pytest.raises(FMICallException):
-        s.step(0.5, H_COMM)  # communication point does not match the FMU time
-    assert any("does not match the FMU time" in m for _, m in s.log)
-    s.step(0.0, H_COMM)  # still usable after rejected calls
+    _restart(s)
+    s.step(0.0, H_COMM)
     s.fmu.terminate()
     with pytest.raises(FMICallException):
         s.step(H_COMM, H_COMM)
-    assert s.get(["q[0]"]).shape == (1,)  # get is allowed after terminate
+    assert s.get(["q[0]"]).shape == (1,)  # get is allowed after terminate (and in the error state)
+    _restart(s)
     n_before = len(s.log)
     if s.version == 2:
         with pytest.raises(FMICallException):
             s.fmu.cancelStep()
-        raw = s.fmu.dll.fmi2GetDerivatives  # Model Exchange function: exported, returns fmi2Error
+        _restart(s)
+        raw = s.fmu.dll.fmi2GetDerivatives  # Model Exchange function on a co-simulation instance
         raw.argtypes, raw.restype = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t], ctypes.c_int
         assert raw(s.fmu.component, None, 0) == 3
     else:
         with pytest.raises(FMICallException):
             s.fmu.enterEventMode()
+        _restart(s)
         raw = s.fmu.dll.fmi3SetTime
         raw.argtypes, raw.restype = [ctypes.c_void_p, ctypes.c_double], ctypes.c_int
         assert raw(s.fmu.component, 0.0) == 3
-    assert any("not supported" in m for _, m in s.log[n_before:])
+    msgs = [m for _, m in s.log[n_before:]]
+    assert any("not supported" in m or "must not be called in state Step Mode" in m for m in msgs), msgs
     s.close()
 
 
@@ -231,6 +268,8 @@ def test_non_finite_state_gives_discard_with_log_message(exported_fmus, key):
         assert 0.0 <= last.value < t + H_COMM
         with pytest.raises(FMICallException):
             s.step(t, H_COMM)  # no stepping after a discard
+        s.fmu.reset()  # that refused call was an Error: only reset (or an FMU state) leads on
+        s.init()
     else:
         # FMPy raises on Discard before returning the out arguments: repeat the failing step raw
         s.close()

@@ -291,7 +291,7 @@ def test_wrapper_sources_compile_without_warnings(exported_fmus, key):
     """The project's own C (core and FMI wrapper) is clean under -Wall -Wextra -Wpedantic -std=c99."""
     _, unzip = exported_fmus[key]
     src = unzip / "sources"
-    for name in ("core.c", f"fmi{key[3]}.c"):
+    for name in ("core.c", "step.c", "state.c", f"fmi{key[3]}.c"):
         proc = subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", "-fPIC",
                                "-I", str(src), "-c", str(src / name), "-o", "/dev/null"],
                               capture_output=True, text=True, timeout=120)

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 import blocks
-from blocks.errors import DeclarationError, FMUError
+from blocks.errors import DeclarationError
+from fmu import FMUError
 
 from _import_models import fmus  # noqa: F401  (session fixture)
 from fmu.importer.errors import (FMUCallError, FMUImportError, FMUStateError, InvalidModelDescriptionError,
