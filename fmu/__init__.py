@@ -19,6 +19,7 @@ from .export.export import export_fmu
 from .errors import FMUError
 from .export.errors import CompilationError, CompilerNotFoundError, FMUExportError, InvalidModelError
 from .export.errors import NoOutputsError
+from .export.ssp import SSPError, export_ssp, load_ssp
 from .importer.base import FMUBlockBase
 from .importer.load import FMUBlock, load_fmu
 from .importer.cs import CoSimulationFMUBlock
@@ -30,7 +31,7 @@ from .importer.errors import (FMUCallError, FMUImportError, FMUStateError, FMUTe
 __all__ = [
     "Parameter", "SymbolicModel", "Variable", "to_structured_name", "export_fmu",
     "CompilationError", "CompilerNotFoundError", "FMUExportError", "InvalidModelError",
-    "FMUError", "NoOutputsError",
+    "FMUError", "NoOutputsError", "SSPError", "export_ssp", "load_ssp",
     "FMUBlock", "load_fmu", "FMUBlockBase", "CoSimulationFMUBlock", "ModelExchangeFMUBlock",
     "FMUCallError", "FMUImportError", "FMUStateError", "FMUTerminatedError", "InvalidModelDescriptionError",
     "MissingModelDescriptionError", "NoBinaryError", "NotAnFMUError", "UnknownVariableError",

@@ -122,17 +122,24 @@ def test_me_calls_out_of_their_mode_are_errors_and_cs_is_refused(me_fmus, versio
     from fmpy import extract
     unzip = extract(str(path))
     ident = md.modelExchange.modelIdentifier
-    if version == 2:
+    messages = []
+    if version == 2:  # own callbacks: the refusal is logged through them
+        from fmpy.fmi2 import (calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, st, cat, msg: messages.append(msg.decode()))
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         with pytest.raises(Exception):
-            FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=ident).instantiate()
+            FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=ident).instantiate(callbacks=cb)
+        assert any("Model Exchange only" in m for m in messages), messages
         m = FMU2Model(guid=md.guid, unzipDirectory=unzip, modelIdentifier=ident)
-    else:
-        m = FMU3Model(guid=md.guid, unzipDirectory=unzip, modelIdentifier=ident)
-    m.instantiate()
-    if version == 2:
+        m.instantiate(callbacks=cb)
         m.setupExperiment(startTime=0.0)
         m.enterInitializationMode()
     else:
+        m = FMU3Model(guid=md.guid, unzipDirectory=unzip, modelIdentifier=ident)
+        m.instantiate(logMessage=lambda env, st, cat, msg: messages.append(msg.decode()))
         m.enterInitializationMode(startTime=0.0)
     m.exitInitializationMode()
     z = (ctypes.c_double * 1)()
@@ -143,4 +150,7 @@ def test_me_calls_out_of_their_mode_are_errors_and_cs_is_refused(me_fmus, versio
     raw.argtypes, raw.restype = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t], ctypes.c_int
     x = (ctypes.c_double * 4)(0.0, 0.0, 0.0, 0.0)
     assert raw(m.component, x, 4) == 3  # Event Mode: states are set in Continuous-Time Mode only
+    assert "must not be called in state Event Mode" in messages[-1]
     m.freeInstance()
+    import shutil
+    shutil.rmtree(unzip, ignore_errors=True)
