@@ -248,7 +248,21 @@ class Block:
         self._x_initial = initial if callable(initial) else self._coerce(initial, self._x_shape, "initial state")
 
     def declare_discrete_state(self, shape: int | Sequence[int], initial: Any = 0.0) -> None:
-        """Declare the block's discrete state (changed only by updates and event resets)."""
+        """Declare the block's discrete state (changed only by updates and event resets).
+
+        Parameters
+        ----------
+        shape : int or tuple of int
+            Shape of ``ctx.z``, ``()`` for a scalar.
+        initial : array_like or callable
+            Initial value (broadcast to ``shape``), or ``initial(p) -> array`` computed from the
+            parameter dict. Default zeros.
+
+        Raises
+        ------
+        DeclarationError
+            on a second declaration or an initial value of another shape.
+        """
         if self._z_shape is not None:
             raise DeclarationError(f"block '{self.name}' declares its discrete state twice", block=self.name)
         self._z_shape = as_shape(shape)
@@ -260,11 +274,26 @@ class Block:
 
         Parameters
         ----------
+        name : str
+            Parameter name, the key of ``ctx.p`` and of ``params={"block.name": value}``.
         default : array_like
             Default value; also fixes the shape unless ``shape`` is given.
+        shape : int or tuple of int, optional
+            Shape of the value (a scalar default is broadcast to it). Default: the shape of
+            ``default``.
         check : callable, optional
             ``check(value) -> None or message``, e.g. :func:`positive`,
             :func:`positive_definite`. Run on the default and on every override.
+        doc : str
+            One line saying what the parameter is, with its unit (shown by reports and FMU
+            model descriptions).
+
+        Raises
+        ------
+        DeclarationError
+            on a second declaration of ``name`` or a default of the wrong shape.
+        ParameterError
+            when the default fails ``check`` or is not finite.
         """
         if name in self._params:
             raise DeclarationError(f"block '{self.name}' declares parameter '{name}' twice",
@@ -280,7 +309,22 @@ class Block:
         """Declare ``ctx.cache[name] = calc(ctx)``, computed once per evaluation (Drake's cache entries).
 
         Use it for work that several outputs and the derivatives share (kinematics,
-        a network's activations). ``depends_on`` names the inputs ``calc`` reads.
+        a network's activations).
+
+        Parameters
+        ----------
+        name : str
+            Key of the entry in ``ctx.cache``.
+        calc : callable
+            ``calc(ctx) -> value``, any value (array, tuple, dict) the block's functions read.
+        depends_on : iterable of str
+            The input ports ``calc`` reads (default none: time, state and parameters only).
+            The entry is computed as soon as these inputs are available in the evaluation order.
+
+        Raises
+        ------
+        DeclarationError
+            for an unknown input in ``depends_on`` or a second entry named ``name``.
         """
         deps = tuple(depends_on)
         for d in deps:
@@ -380,9 +424,34 @@ class Block:
                       error: str | None = None, error_type: type | None = None) -> None:
         """Declare a zero-crossing event (see :class:`EventSpec`).
 
-        ``error`` makes the event terminal and the run's end an error with that text; ``error_type``
-        (a :class:`~blocks.errors.BlocksError` subclass, default
-        :class:`~blocks.errors.TerminalEventError`) is the type raised for it on every path.
+        Parameters
+        ----------
+        name : str
+            Event name, as recorded in ``res.events`` (``"block.name"``).
+        guard : callable
+            ``guard(ctx) -> scalar``; the event fires where it crosses zero, located to the
+            simulator's ``event_tol`` [s].
+        direction : {0, 1, -1}
+            ``+1`` rising crossings only, ``-1`` falling only, ``0`` both.
+        reset : callable, optional
+            ``reset(ctx) -> (x_new, z_new)`` applied at the event (either may be None: unchanged),
+            of the declared state shapes. Without a reset and not terminal, the event is a witness:
+            its time is recorded and the trajectory untouched.
+        terminal : bool
+            Stop the run at the event (``res.status == "terminated"``).
+        error : str, optional
+            Makes the event terminal and the run's end an error with this text (say what went
+            wrong and how to fix it).
+        error_type : type, optional
+            A :class:`~blocks.errors.BlocksError` subclass raised for it on every path
+            (interpreted, fused, batch); default :class:`~blocks.errors.TerminalEventError`.
+            Needs ``error``.
+
+        Raises
+        ------
+        DeclarationError
+            for a direction other than -1, 0, +1, an ``error_type`` that is not a
+            ``BlocksError`` subclass, or an ``error_type`` without ``error``.
         """
         if direction not in (-1, 0, 1):
             raise DeclarationError(f"block '{self.name}': event '{name}' direction must be -1, 0 or +1",
@@ -407,6 +476,14 @@ class Block:
 
         Numeric-only blocks that wrap an external resource (an FMU instance)
         acquire or reset it here. Pure blocks do nothing.
+
+        Parameters
+        ----------
+        p : dict of str to ndarray
+            The block's parameter values for this run (defaults with the run's overrides),
+            each of its declared shape.
+        t0 : float
+            Start time of the run [s].
         """
 
     def stop(self) -> None:
@@ -478,6 +555,18 @@ class Block:
         return self._coerce(value, port.shape, f"initial value of output '{name}'")
 
     def input_port(self, name: str) -> InputPort:
+        """The declared input port ``name``.
+
+        Parameters
+        ----------
+        name : str
+            Input port name.
+
+        Raises
+        ------
+        UnknownNameError
+            when the block has no such input (the message lists the ones it has).
+        """
         try:
             return self._inputs[name]
         except KeyError:
@@ -486,6 +575,18 @@ class Block:
                                    block=self.name, port=name) from None
 
     def output_port(self, name: str) -> OutputPort:
+        """The declared output port ``name``.
+
+        Parameters
+        ----------
+        name : str
+            Output port name.
+
+        Raises
+        ------
+        UnknownNameError
+            when the block has no such output (the message lists the ones it has).
+        """
         try:
             return self._outputs[name]
         except KeyError:
@@ -494,15 +595,39 @@ class Block:
                                    block=self.name, port=name) from None
 
     def initial_state(self, p: dict[str, np.ndarray]) -> np.ndarray | None:
-        """Initial continuous state for parameter values ``p``."""
+        """Initial continuous state for parameter values ``p`` (None without a continuous state).
+
+        Parameters
+        ----------
+        p : dict of str to ndarray
+            The block's parameter values, by name.
+        """
         return self._initial(self._x_shape, self._x_initial, p, "initial state")
 
     def initial_discrete_state(self, p: dict[str, np.ndarray]) -> np.ndarray | None:
-        """Initial discrete state for parameter values ``p``."""
+        """Initial discrete state for parameter values ``p`` (None without a discrete state).
+
+        Parameters
+        ----------
+        p : dict of str to ndarray
+            The block's parameter values, by name.
+        """
         return self._initial(self._z_shape, self._z_initial, p, "initial discrete state")
 
     def validate_parameter(self, name: str, value: Any) -> np.ndarray:
         """Coerce ``value`` to the declared shape and run the declared check.
+
+        Parameters
+        ----------
+        name : str
+            A declared parameter's name.
+        value : array_like
+            The proposed value (a scalar is broadcast to the declared shape).
+
+        Returns
+        -------
+        ndarray
+            The value as a float array of the declared shape.
 
         Raises
         ------
@@ -526,7 +651,15 @@ class Block:
         return arr
 
     def check_parameters(self, p: dict[str, np.ndarray]) -> None:
-        """Cross-parameter checks; override to raise :class:`ParameterError` for inconsistent sets."""
+        """Cross-parameter checks; override to raise :class:`ParameterError` for inconsistent sets.
+
+        Called before a run with the complete set, after each value passed its own check.
+
+        Parameters
+        ----------
+        p : dict of str to ndarray
+            The block's parameter values for the run, by name, each of its declared shape.
+        """
 
     def __repr__(self) -> str:
         return f"<{type(self).__name__} '{self.name}'>"

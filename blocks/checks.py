@@ -62,22 +62,79 @@ def reject_unknown(block: Any, unknown: dict[str, Any], cls: type | None = None)
 
 
 def positive(value: np.ndarray) -> str | None:
-    """Parameter check: every element > 0."""
+    """Parameter check: every element > 0.
+
+    Parameters
+    ----------
+    value : ndarray
+        The parameter's value, any shape.
+
+    Returns
+    -------
+    str or None
+        None when the value passes, else what it must be (the block adds its name and the value).
+
+    Examples
+    --------
+    >>> positive(np.array([1.0, 2.0])) is None, positive(np.array([1.0, 0.0]))
+    (True, 'must be > 0')
+    """
     return None if np.all(np.asarray(value) > 0) else "must be > 0"
 
 
 def nonnegative(value: np.ndarray) -> str | None:
-    """Parameter check: every element >= 0."""
+    """Parameter check: every element >= 0.
+
+    Parameters
+    ----------
+    value : ndarray
+        The parameter's value, any shape.
+
+    Returns
+    -------
+    str or None
+        None when the value passes, else what it must be (the block adds its name and the value).
+    """
     return None if np.all(np.asarray(value) >= 0) else "must be >= 0"
 
 
 def finite(value: np.ndarray) -> str | None:
-    """Parameter check: every element finite."""
+    """Parameter check: every element finite.
+
+    Parameters
+    ----------
+    value : ndarray
+        The parameter's value, any shape.
+
+    Returns
+    -------
+    str or None
+        None when the value passes, else what it must be (the block adds its name and the value).
+    """
     return None if np.all(np.isfinite(np.asarray(value, dtype=float))) else "must be finite"
 
 
 def positive_definite(value: np.ndarray) -> str | None:
-    """Parameter check: a symmetric positive-definite matrix (a vector means its diagonal)."""
+    """Parameter check: a symmetric positive-definite matrix (a vector means its diagonal).
+
+    Parameters
+    ----------
+    value : ndarray, shape (n, n) or (n,)
+        A square matrix, or the diagonal of a diagonal one.
+
+    Returns
+    -------
+    str or None
+        None when positive definite, else what is wrong (not square, not symmetric to
+        1e-12 relative, or the smallest eigenvalue).
+
+    Examples
+    --------
+    >>> positive_definite(np.array([[2.0, 1.0], [1.0, 2.0]])) is None
+    True
+    >>> positive_definite(np.array([[1.0, 2.0], [2.0, 1.0]]))
+    'must be positive definite (smallest eigenvalue -1)'
+    """
     a = np.asarray(value, dtype=float)
     if a.ndim <= 1:
         return None if np.all(a > 0) else "must be positive definite (all diagonal entries > 0)"

@@ -90,6 +90,8 @@ class Context:
 
     Attributes
     ----------
+    diagram : Diagram
+        The diagram whose values these are (its layout fixes where each leaf's state lives).
     t : float
         Time [s].
     x : ndarray, shape (nx,)
@@ -171,7 +173,24 @@ class Context:
             self.reset_states()
 
     def get_parameter(self, path: str) -> np.ndarray:
-        """Value of parameter ``"leaf.path.name"``."""
+        """Value of parameter ``"leaf.path.name"``.
+
+        Parameters
+        ----------
+        path : str
+            ``"leaf.path.name"``, e.g. ``"plant.k"`` or ``"sub.plant.k"`` in a nested diagram.
+
+        Returns
+        -------
+        ndarray
+            The value, of the parameter's declared shape (the context's own array: copy it
+            before changing it in place).
+
+        Raises
+        ------
+        ParameterError
+            for an unknown block or parameter (with the nearest name).
+        """
         block_path, name = self._split_param(path)
         return self.params[block_path][name]
 
@@ -187,17 +206,54 @@ class Context:
 
     # -- states ----------------------------------------------------------------
     def state(self, path: str) -> np.ndarray:
-        """Continuous state of leaf ``path`` (a view into :attr:`x`, declared shape)."""
+        """Continuous state of leaf ``path`` (a view into :attr:`x`, declared shape).
+
+        Parameters
+        ----------
+        path : str
+            Path of a leaf block with a continuous state, ``"plant"`` or ``"sub.plant"``.
+
+        Raises
+        ------
+        UnknownNameError
+            when no block with a continuous state has that path.
+        """
         slot = self._slot(path, layout_of(self.diagram).x_slots, "continuous")
         return self.x[slot.start:slot.stop].reshape(slot.shape)
 
     def discrete_state(self, path: str) -> np.ndarray:
-        """Discrete state of leaf ``path`` (a view into :attr:`z`)."""
+        """Discrete state of leaf ``path`` (a view into :attr:`z`, declared shape).
+
+        Parameters
+        ----------
+        path : str
+            Path of a leaf block with a discrete state.
+
+        Raises
+        ------
+        UnknownNameError
+            when no block with a discrete state has that path.
+        """
         slot = self._slot(path, layout_of(self.diagram).z_slots, "discrete")
         return self.z[slot.start:slot.stop].reshape(slot.shape)
 
     def set_state(self, path: str, value: Any) -> None:
-        """Set the continuous state of leaf ``path``."""
+        """Set the continuous state of leaf ``path``.
+
+        Parameters
+        ----------
+        path : str
+            Path of a leaf block with a continuous state.
+        value : array_like
+            The new state, of the declared shape (or as many elements).
+
+        Raises
+        ------
+        UnknownNameError
+            for an unknown path.
+        ParameterError
+            for a value with another number of elements.
+        """
         view = self.state(path)
         arr = np.asarray(value, dtype=float)
         if arr.size != view.size:
@@ -206,7 +262,20 @@ class Context:
         view[...] = arr.reshape(view.shape)
 
     def set_discrete_state(self, path: str, value: Any) -> None:
-        """Set the discrete state of leaf ``path``."""
+        """Set the discrete state of leaf ``path``.
+
+        Parameters
+        ----------
+        path : str
+            Path of a leaf block with a discrete state.
+        value : array_like
+            The new discrete state, of the declared shape (or as many elements).
+
+        Raises
+        ------
+        UnknownNameError
+            for an unknown path.
+        """
         view = self.discrete_state(path)
         view[...] = np.asarray(value, dtype=float).reshape(view.shape)
 

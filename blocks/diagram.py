@@ -28,7 +28,19 @@ _OWNER: "weakref.WeakKeyDictionary[Any, str]" = weakref.WeakKeyDictionary()
 
 @dataclass(frozen=True)
 class Connection:
-    """One wire at one diagram level: ``src`` output of child ``src_block`` to input ``dst`` of ``dst_block``."""
+    """One wire at one diagram level: ``src`` output of child ``src_block`` to input ``dst`` of ``dst_block``.
+
+    Attributes
+    ----------
+    src_block : str
+        Name of the child (block or subdiagram) whose output drives the wire.
+    src : str
+        Name of that output port.
+    dst_block : str
+        Name of the child whose input the wire feeds.
+    dst : str
+        Name of that input port.
+    """
 
     src_block: str
     src: str
@@ -58,6 +70,13 @@ class Diagram:
         The direct children by name.
     connections : list of Connection
         The wires at this level.
+    exported_inputs : dict of str to list of (str, str)
+        Each diagram input by name, with the ``(child, input port)`` pairs it feeds.
+    exported_outputs : dict of str to (str, str)
+        Each diagram output by name, with the ``(child, output port)`` it forwards.
+
+    The constructor is :meth:`DiagramBuilder.build`'s: it takes the builder's validated
+    children and wires as they are.
     """
 
     symbolic = True
@@ -131,6 +150,18 @@ class Diagram:
         return dict(self._outputs)
 
     def input_port(self, name: str) -> InputPort:
+        """The exported input ``name`` (a port of the diagram used as a block).
+
+        Parameters
+        ----------
+        name : str
+            Name given to :meth:`DiagramBuilder.export_input`.
+
+        Raises
+        ------
+        UnknownNameError
+            when the diagram exports no such input (the message lists those it exports).
+        """
         if name not in self._inputs:
             raise UnknownNameError(f"diagram '{self.name}' exports no input '{name}'" + suggest(name, self._inputs)
                                    + f" (exported inputs: {sorted(self._inputs) or 'none'})",
@@ -138,6 +169,18 @@ class Diagram:
         return self._inputs[name]
 
     def output_port(self, name: str) -> OutputPort:
+        """The exported output ``name`` (a port of the diagram used as a block).
+
+        Parameters
+        ----------
+        name : str
+            Name given to :meth:`DiagramBuilder.export_output`.
+
+        Raises
+        ------
+        UnknownNameError
+            when the diagram exports no such output (the message lists those it exports).
+        """
         if name not in self._outputs:
             raise UnknownNameError(f"diagram '{self.name}' exports no output '{name}'" + suggest(name, self._outputs)
                                    + f" (exported outputs: {sorted(self._outputs) or 'none'})",
@@ -303,6 +346,12 @@ class DiagramBuilder:
     def add(self, block: Any) -> Any:
         """Add a block or a built diagram; returns it (so ``k = b.add(L.Gain(...))`` reads well).
 
+        Parameters
+        ----------
+        block : Block or Diagram
+            A new block, or a built diagram to nest (its exported ports become the
+            child's ports). Its ``name`` is its name in this diagram.
+
         Raises
         ------
         DuplicateNameError
@@ -339,6 +388,23 @@ class DiagramBuilder:
         """Wire output ``src`` ("block.port" or an OutputPort) to input ``dst``.
 
         Fan-out (one output to several inputs) is allowed; an input accepts one wire.
+        Shapes, double wiring and unconnected inputs are checked by :meth:`build`.
+
+        Parameters
+        ----------
+        src : str or OutputPort
+            The driving output, ``"block.port"`` (a child of this builder) or the port object.
+        dst : str or InputPort
+            The driven input, ``"block.port"`` or the port object.
+
+        Raises
+        ------
+        UnknownNameError
+            for a block or port this builder does not have (with the nearest name).
+        WiringError
+            for an input given as ``src``, an output as ``dst``, or a malformed reference.
+        BuilderUsedError
+            after :meth:`build`.
         """
         self._check_unbuilt("connect()")
         sb, sp = self._ref(src, "output")
@@ -346,7 +412,27 @@ class DiagramBuilder:
         self._connections.append(Connection(sb, sp, db, dp))
 
     def export_input(self, dst: PortRef | Sequence[PortRef], name: str | None = None) -> str:
-        """Make child input(s) ``dst`` a diagram input called ``name`` (one diagram input may feed several)."""
+        """Make child input(s) ``dst`` a diagram input called ``name`` (one diagram input may feed several).
+
+        Parameters
+        ----------
+        dst : str, InputPort or sequence of them
+            The child input(s) the diagram input feeds (``"block.port"``); all must have the
+            same shape.
+        name : str, optional
+            Name of the diagram input (the key of ``simulate(..., inputs=)``). Default: the
+            first target's port name.
+
+        Returns
+        -------
+        str
+            The name of the diagram input.
+
+        Raises
+        ------
+        DuplicateNameError
+            when the diagram already exports an input of that name.
+        """
         self._check_unbuilt("export_input()")
         targets = [dst] if isinstance(dst, (str, InputPort)) else list(dst)
         refs = [self._ref(t, "input") for t in targets]
@@ -358,7 +444,25 @@ class DiagramBuilder:
         return name
 
     def export_output(self, src: PortRef, name: str | None = None) -> str:
-        """Make child output ``src`` a diagram output called ``name``."""
+        """Make child output ``src`` a diagram output called ``name``.
+
+        Parameters
+        ----------
+        src : str or OutputPort
+            The child output forwarded (``"block.port"``).
+        name : str, optional
+            Name of the diagram output (``res[name]``). Default: the port's name.
+
+        Returns
+        -------
+        str
+            The name of the diagram output.
+
+        Raises
+        ------
+        DuplicateNameError
+            when the diagram already exports an output of that name.
+        """
         self._check_unbuilt("export_output()")
         ref = self._ref(src, "output")
         name = name or ref[1]

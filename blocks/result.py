@@ -19,7 +19,19 @@ __all__ = ["Result", "EventRecord", "atomic_write"]
 
 @dataclass(frozen=True)
 class EventRecord:
-    """One event that fired: time [s], block path, event name, crossing direction (+1/-1)."""
+    """One event that fired.
+
+    Attributes
+    ----------
+    time : float
+        When the guard crossed zero [s] (located to the run's ``event_tol``).
+    block : str
+        Path of the leaf block that declares the event (``"sub.plant"``).
+    name : str
+        The event's declared name.
+    direction : int
+        ``+1`` for a rising crossing, ``-1`` for a falling one.
+    """
 
     time: float
     block: str
@@ -90,7 +102,14 @@ class Result:
         return list(self.signals)
 
     def events_named(self, name: str) -> list[EventRecord]:
-        """Events called ``name`` (or ``"block.name"``)."""
+        """Events called ``name`` (or ``"block.name"``), in time order.
+
+        Parameters
+        ----------
+        name : str
+            An event's declared name (every block's event of that name) or ``"block.name"``
+            (one block's).
+        """
         return [e for e in self.events if e.name == name or f"{e.block}.{e.name}" == name]
 
     def metadata(self) -> dict[str, Any]:
@@ -116,6 +135,17 @@ class Result:
     def to_csv(self, path: str | os.PathLike) -> Path:
         """Write all signals as CSV (atomically); the metadata goes to ``<path>.json`` beside it.
 
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The CSV file: a header ``t,plant.y[0],...`` (see :meth:`columns`), then one row per
+            sample at 17 significant digits.
+
+        Returns
+        -------
+        Path
+            The file written.
+
         Raises
         ------
         OutputFileError
@@ -132,7 +162,25 @@ class Result:
         return out
 
     def to_npz(self, path: str | os.PathLike) -> Path:
-        """Write signals, time, recorded states and metadata to a compressed ``.npz`` (atomically)."""
+        """Write signals, time, recorded states and metadata to a compressed ``.npz`` (atomically).
+
+        :meth:`from_npz` reads it back (everything but the context).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The ``.npz`` file (numpy appends ``.npz`` to a name without it).
+
+        Returns
+        -------
+        Path
+            The file written.
+
+        Raises
+        ------
+        OutputFileError
+            ``path`` is a folder, or the file cannot be written.
+        """
         arrays = {"t": self.t, **{f"signal:{k}": v for k, v in self.signals.items()}}
         arrays.update({f"state:{k}": v for k, v in (("x", self.x), ("z", self.z)) if v is not None})
         meta = json.dumps(self.metadata())
@@ -176,7 +224,21 @@ class Result:
                                   path=p) from None
 
     def plot(self, names: Sequence[str] | None = None, ax=None, **kwargs):
-        """Plot signals against time on one axes (returns it)."""
+        """Plot signals against time on one axes (returns it); event times are thin vertical lines.
+
+        Parameters
+        ----------
+        names : sequence of str, optional
+            Signals to plot (every component of each); default every recorded signal.
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw on; default a new figure's.
+        **kwargs
+            Passed to ``ax.plot`` for every line (``lw=``, ``ls=``...).
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
         import matplotlib.pyplot as plt
         if ax is None:
             _, ax = plt.subplots()

@@ -158,7 +158,20 @@ def as_sample_time(value: "SampleTime | float | Sequence[float] | str") -> Sampl
 
 @dataclass(frozen=True)
 class InputPort:
-    """A declared input port. ``default`` (or None) is used when left unconnected."""
+    """A declared input port (made by :meth:`Block.declare_input`).
+
+    Attributes
+    ----------
+    block : Block
+        The block that declares it.
+    name : str
+        Port name (``u`` for single-input blocks).
+    shape : tuple of int
+        Shape of the value, ``()`` for a scalar.
+    default : ndarray or None
+        Value used when the port is left unconnected (of ``shape``); None: the port must be
+        connected.
+    """
 
     block: "Block"
     name: str
@@ -172,10 +185,24 @@ class InputPort:
 
 @dataclass(frozen=True)
 class OutputPort:
-    """A declared output port; ``feedthrough`` lists the inputs it depends on directly.
+    """A declared output port (made by :meth:`Block.declare_output`).
 
-    ``initial`` (array or ``initial(p)``) is the held value of a discrete block's output
-    before its first hit (zeros when None).
+    Attributes
+    ----------
+    block : Block
+        The block that declares it.
+    name : str
+        Port name (``y`` for single-output blocks).
+    shape : tuple of int
+        Shape of the value, ``()`` for a scalar.
+    calc : callable
+        ``calc(ctx) -> value`` of ``shape``.
+    feedthrough : tuple of str or "all"
+        The inputs it depends on directly (at the same instant); ``()`` for an output of state
+        and time only.
+    initial : ndarray, callable or None
+        The held value of a discrete block's output before its first hit, or ``initial(p)``
+        from the parameters; None: zeros.
     """
 
     block: "Block"
@@ -192,7 +219,21 @@ class OutputPort:
 
 @dataclass(frozen=True)
 class ParameterSpec:
-    """A declared parameter: default value (as a float array), shape and optional check."""
+    """A declared parameter (made by :meth:`Block.declare_parameter`).
+
+    Attributes
+    ----------
+    name : str
+        Parameter name, the key of ``ctx.p``.
+    default : ndarray
+        Default value as a float array of ``shape``.
+    shape : tuple of int
+        Shape of every value of the parameter.
+    check : callable or None
+        ``check(value) -> None or message`` run on the default and every override.
+    doc : str
+        What the parameter is, with its unit.
+    """
 
     name: str
     default: np.ndarray
@@ -217,7 +258,17 @@ class CacheSpec:
 
 @dataclass(frozen=True)
 class PeriodicUpdateSpec:
-    """A discrete update ``z <- update(ctx)`` at ``t = offset + k * period``."""
+    """A discrete update ``z <- update(ctx)`` at ``t = offset + k * period``.
+
+    Attributes
+    ----------
+    period : float
+        Update period [s], > 0.
+    offset : float
+        Time of the first update [s].
+    update : callable
+        ``update(ctx) -> z_next`` of the discrete state's shape.
+    """
 
     period: float
     offset: float
@@ -235,6 +286,24 @@ class EventSpec:
     with that text, or ``error_type`` (a :class:`~blocks.errors.BlocksError` subclass) when the
     event stands for a failure with a type of its own: every path (interpreted, fused, batch)
     then raises that type for it.
+
+    Attributes
+    ----------
+    name : str
+        Event name (recorded as ``"block.name"``).
+    guard : callable
+        ``guard(ctx) -> scalar`` whose zero crossings are the event.
+    direction : int
+        ``+1`` rising, ``-1`` falling, ``0`` both.
+    reset : callable or None
+        ``reset(ctx) -> (x_new, z_new)``; None: no reset (a witness unless terminal).
+    terminal : bool
+        The run stops at the event.
+    error : str or None
+        With a text, stopping at the event is an error with that message.
+    error_type : type or None
+        The :class:`~blocks.errors.BlocksError` subclass raised for ``error`` (default
+        :class:`~blocks.errors.TerminalEventError`).
     """
 
     name: str
@@ -247,7 +316,28 @@ class EventSpec:
 
 
 class LocalContext:
-    """The view of the simulator's context that one block function sees."""
+    """The view of the simulator's context that one block function sees.
+
+    Built by the engines, one per block and evaluation; a block author reads it, and builds
+    one only to call a block function by hand (a test, a notebook).
+
+    Parameters
+    ----------
+    block : str
+        Name of the block the view belongs to (used in error messages).
+    xp : module-like
+        The array namespace, :data:`blocks.backend.NUMPY` or :data:`blocks.backend.CASADI`.
+    t : float or casadi.SX
+        Time [s].
+    x : ndarray or casadi.SX, optional
+        The block's continuous state, of its declared shape (None without one).
+    z : ndarray or casadi.SX, optional
+        The block's discrete state, of its declared shape (None without one).
+    u : dict of str to array, optional
+        Input values by port name, each of the port's shape.
+    p : dict of str to array, optional
+        Parameter values by name, each of its declared shape.
+    """
 
     __slots__ = ("t", "x", "z", "u", "p", "xp", "block", "cache")
 

@@ -193,7 +193,21 @@ class StateSpace(Block):
         return self.calc_y_static if self._feedthrough else self.calc_y_zero
 
     def check_parameters(self, p: dict[str, np.ndarray]) -> None:
-        """Refuse a nonzero ``D`` override when the block was built without feedthrough."""
+        """Refuse a nonzero ``D`` override when the block was built without feedthrough.
+
+        A block built with ``D = 0`` declares no feedthrough from ``u`` to ``y`` (so it breaks
+        algebraic loops); a later nonzero ``D`` would break that promise.
+
+        Parameters
+        ----------
+        p : dict of str to ndarray
+            The block's parameter values: ``A`` (n, n), ``B`` (n, m), ``C`` (p, n), ``D`` (p, m).
+
+        Raises
+        ------
+        ParameterError
+            naming ``D``.
+        """
         if not self._feedthrough and np.any(np.asarray(p.get("D", 0.0)) != 0):
             raise ParameterError(f"{type(self).__name__} '{self.name}': D was zero at construction, so the block "
                                  "declares no feedthrough from u to y and a nonzero D cannot be set later; "

@@ -69,7 +69,18 @@ class Saturation(Block):
                     {"lower": lower, "upper": upper})
 
     def check_parameters(self, p: dict[str, np.ndarray]) -> None:
-        """Refuse ``lower > upper`` in any element."""
+        """Refuse ``lower > upper`` in any element.
+
+        Parameters
+        ----------
+        p : dict of str to ndarray
+            The block's parameter values: ``lower`` and/or ``upper``, of the port's shape (or scalars).
+
+        Raises
+        ------
+        ParameterError
+            naming ``lower`` and the first element where it exceeds ``upper``.
+        """
         if "lower" in p and "upper" in p:
             lo, hi = np.asarray(p["lower"]), np.asarray(p["upper"])
             bad = np.argwhere(np.atleast_1d(lo > hi))

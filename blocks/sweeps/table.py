@@ -61,7 +61,18 @@ class SweepTable:
         return [{c: r.get(c) for c in self.columns} for r in self.rows]
 
     def column(self, name: str) -> np.ndarray:
-        """One numeric column as floats (NaN where missing or not a number), shape (n_rows,)."""
+        """One numeric column as floats (NaN where missing or not a number), shape (n_rows,).
+
+        Parameters
+        ----------
+        name : str
+            A column: a swept parameter (``"plant.k"``), a metric, ``"run"`` or ``"runtime_s"``.
+
+        Raises
+        ------
+        UnknownNameError
+            for a column the table does not have (with the nearest name).
+        """
         if name not in self.columns:
             from ..errors import UnknownNameError, suggest
             raise UnknownNameError(f"sweep table has no column '{name}'" + suggest(name, self.columns)
@@ -78,6 +89,21 @@ class SweepTable:
 
         Floats are written with 17 significant digits, so :meth:`from_csv` reads back the same values;
         non-scalar parameter values are JSON.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The CSV file: one row per run, the columns of :attr:`columns`.
+
+        Returns
+        -------
+        Path
+            The file written.
+
+        Raises
+        ------
+        OutputFileError
+            ``path`` is a folder, or the file cannot be written.
         """
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
@@ -118,6 +144,24 @@ class SweepTable:
         """One panel per metric against parameter ``x``; one line per value of ``group``; returns the figure.
 
         Failed runs are marked with a red x at the bottom of each panel.
+
+        Parameters
+        ----------
+        x : str
+            The parameter column on the horizontal axis.
+        metrics : sequence of str, optional
+            Metric columns, one panel each; default every metric.
+        group : str, optional
+            A second parameter column: one line per value of it.
+        logx : bool, optional
+            Logarithmic horizontal axis; default when every ``x`` is positive and they span
+            more than a factor of 50.
+        fig : matplotlib.figure.Figure, optional
+            Figure to draw in (it should be empty); default a new one.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
         """
         import matplotlib.pyplot as plt
         names = list(metrics or self.metric_names)
