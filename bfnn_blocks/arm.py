@@ -95,7 +95,18 @@ class TwoLinkArm(Block):
         return np.concatenate([p["q0"], p["qdot0"]])
 
     def check_parameters(self, p: dict[str, np.ndarray]) -> None:
-        """A Cartesian-driven arm must not start at a kinematic singularity (det J = l1 l2 sin q2)."""
+        """A Cartesian-driven arm must not start at a kinematic singularity (det J = l1 l2 sin q2).
+
+        Parameters
+        ----------
+        p : dict of str to ndarray
+            The arm's parameter values by name; ``q0`` (2,) [rad] is the one checked.
+
+        Raises
+        ------
+        ParameterError
+            naming ``q0`` when ``|sin q0[1]| < 1e-6`` and the arm takes Cartesian forces.
+        """
         if self.input_kind == "cartesian" and abs(math.sin(float(p["q0"][1]))) < 1e-6:
             raise ParameterError(
                 f"block '{self.name}': parameter 'q0' puts the arm at a kinematic singularity "

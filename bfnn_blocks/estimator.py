@@ -269,8 +269,24 @@ class BFNNEstimator(Block):
 class InertiaEstimator(BFNNEstimator):
     """Estimator of D_x(q) (22) with input ``q``; adapted with ``alpha1dot`` (26).
 
-    Defaults from Section IV: ``Theta = 0.3``, ``delta = 1.5``. Other keywords
-    as :class:`BFNNEstimator`.
+    Defaults from Section IV: ``Theta = 0.3``, ``delta = 1.5``.
+
+    Parameters
+    ----------
+    Theta : float
+        Growth threshold (11) on the distance from the input ``q`` (2,) [rad] to the nearest centre
+        (parameter, > 0; default 0.3). Also the default membership width ``eta``.
+    delta : float
+        Sigma-modification gain of (26) [1/s] (parameter, >= 0; default 1.5).
+    **kwargs
+        The other keywords of :class:`BFNNEstimator` (``Gamma``, ``eta``, ``N_max``, ``period``,
+        ``capacity_policy``, ``c0``, ``w0``, ``name``); ``inputs``, ``output_shape`` and
+        ``multiplier`` are fixed by this class.
+
+    Ports
+    -----
+    inputs: ``q`` (2,) [rad], ``z2`` (2,) [m/s], ``alpha1dot`` (2,) [m/s^2].
+    outputs: ``estimate`` (2, 2) [kg] and those of :class:`BFNNEstimator`.
     """
 
     def __init__(self, *, Theta: float = 0.3, delta: float = 1.5, **kwargs: Any) -> None:
@@ -282,6 +298,23 @@ class CoriolisEstimator(BFNNEstimator):
     """Estimator of C_x(q, qdot) (22) with inputs ``q``, ``qdot``; adapted with ``alpha1`` (26).
 
     Defaults from Section IV: ``Theta = 0.5``, ``delta = 1.5``.
+
+    Parameters
+    ----------
+    Theta : float
+        Growth threshold (11) on the distance from the input ``xi = (q, qdot)`` (4,) [rad, rad/s] to the nearest centre
+        (parameter, > 0; default 0.5). Also the default membership width ``eta``.
+    delta : float
+        Sigma-modification gain of (26) [1/s] (parameter, >= 0; default 1.5).
+    **kwargs
+        The other keywords of :class:`BFNNEstimator` (``Gamma``, ``eta``, ``N_max``, ``period``,
+        ``capacity_policy``, ``c0``, ``w0``, ``name``); ``inputs``, ``output_shape`` and
+        ``multiplier`` are fixed by this class.
+
+    Ports
+    -----
+    inputs: ``q`` (2,) [rad], ``qdot`` (2,) [rad/s], ``z2`` (2,) [m/s], ``alpha1`` (2,) [m/s].
+    outputs: ``estimate`` (2, 2) [kg/s] and those of :class:`BFNNEstimator`.
     """
 
     def __init__(self, *, Theta: float = 0.5, delta: float = 1.5, **kwargs: Any) -> None:
@@ -293,6 +326,23 @@ class GravityEstimator(BFNNEstimator):
     """Estimator of G_x(q) (22) with input ``q`` (26).
 
     Defaults from Section IV: ``Theta = 0.2``, ``delta = 2.0``.
+
+    Parameters
+    ----------
+    Theta : float
+        Growth threshold (11) on the distance from the input ``q`` (2,) [rad] to the nearest centre
+        (parameter, > 0; default 0.2). Also the default membership width ``eta``.
+    delta : float
+        Sigma-modification gain of (26) [1/s] (parameter, >= 0; default 2.0).
+    **kwargs
+        The other keywords of :class:`BFNNEstimator` (``Gamma``, ``eta``, ``N_max``, ``period``,
+        ``capacity_policy``, ``c0``, ``w0``, ``name``); ``inputs``, ``output_shape`` and
+        ``multiplier`` are fixed by this class.
+
+    Ports
+    -----
+    inputs: ``q`` (2,) [rad], ``z2`` (2,) [m/s].
+    outputs: ``estimate`` (2,) [N] and those of :class:`BFNNEstimator`.
     """
 
     def __init__(self, *, Theta: float = 0.2, delta: float = 2.0, **kwargs: Any) -> None:

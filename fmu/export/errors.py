@@ -27,6 +27,13 @@ class CompilerNotFoundError(FMUExportError):
 class CompilationError(FMUExportError):
     """The C compiler failed on the generated sources.
 
+    Parameters
+    ----------
+    message : str
+        What failed (the FMU or model, the first compiler error) and how to fix it.
+    stderr, command
+        As the attributes below.
+
     Attributes
     ----------
     stderr : str

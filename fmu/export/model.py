@@ -51,6 +51,21 @@ def to_structured_name(name: str) -> str:
     Legal names are kept as they are. Otherwise every character outside
     ``[A-Za-z0-9_.[],]`` becomes ``_`` and a path component that starts with a
     digit gets a ``_`` prefix.
+
+    Parameters
+    ----------
+    name : str
+        A flat element name: a port or parameter path, with ``[i]`` or ``[i,j]`` indices.
+
+    Returns
+    -------
+    str
+        A name :func:`is_structured_name` accepts.
+
+    Examples
+    --------
+    >>> to_structured_name("arm.q[0]"), to_structured_name("sum 1.y"), to_structured_name("2nd.y")
+    ('arm.q[0]', 'sum_1.y', '_2nd.y')
     """
     if is_structured_name(name) and not name.startswith("der("):
         return name
@@ -97,6 +112,14 @@ class Parameter(Variable):
 
     Parameters
     ----------
+    name : str
+        Structured FMI name, e.g. ``"arm.m1"`` or ``"ctrl.K[0,1]"``.
+    start : float
+        Value the FMU starts with (the block's default).
+    unit : str
+        Unit string, e.g. ``"kg"``; ``""`` for none.
+    description : str
+        Free text shown by FMU tools (the block's parameter ``doc``).
     variability : {"tunable", "fixed"}
         ``"tunable"`` parameters may be changed between communication steps;
         ``"fixed"`` ones only before initialization ends.

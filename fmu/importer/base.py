@@ -217,6 +217,19 @@ class FMUBlockBase(Block):
 
         After :meth:`set_state` the FMU is not re-initialized: the run continues from the
         restored state (once).
+
+        Parameters
+        ----------
+        p : dict of str to ndarray
+            The block's parameter values for the run (one per FMU parameter the block exposes),
+            set on the FMU before initialization ends.
+        t0 : float
+            Start time of the run [s] (the FMU's ``startTime``).
+
+        Raises
+        ------
+        FMUCallError
+            when the FMU refuses a parameter or its initialization (with the FMU's log).
         """
         if self._resume:
             self._resume = False
@@ -273,6 +286,12 @@ class FMUBlockBase(Block):
 
     def set_state(self, state: bytes) -> None:
         """Restore a state from :meth:`get_state`; the next run continues from it instead of re-initializing.
+
+        Parameters
+        ----------
+        state : bytes
+            Bytes returned by :meth:`get_state` of a block on the same FMU file and interface kind
+            (possibly in another process).
 
         Raises
         ------

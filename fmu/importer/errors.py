@@ -19,6 +19,19 @@ __all__ = ["FMUImportError", "NotAnFMUError", "MissingModelDescriptionError", "I
 class FMUImportError(FMUError):
     """Base class of the importer's errors.
 
+    Parameters
+    ----------
+    message : str
+        What went wrong and how to fix it, naming the FMU file.
+    path : str, optional
+        The FMU file (or unpacked folder) involved.
+    block : str, optional
+        Path of the :class:`fmu.FMUBlock` involved, if the error arose in one.
+    port : str, optional
+        The block port involved, if any.
+    parameter : str, optional
+        The block parameter (FMU variable) involved, if any.
+
     Attributes
     ----------
     path : str or None
@@ -42,6 +55,15 @@ class MissingModelDescriptionError(FMUImportError, ValueError):
 class InvalidModelDescriptionError(FMUImportError, ValueError):
     """``modelDescription.xml`` is not well-formed XML or violates the FMI schema.
 
+    Parameters
+    ----------
+    message : str
+        What went wrong and how to fix it, naming the FMU file.
+    path : str, optional
+        The FMU file (or unpacked folder) involved.
+    problems : sequence of str
+        The parser's or schema validator's messages.
+
     Attributes
     ----------
     problems : list of str
@@ -56,6 +78,15 @@ class InvalidModelDescriptionError(FMUImportError, ValueError):
 class UnsupportedFMIVersionError(FMUImportError, ValueError):
     """The FMU is of an FMI version other than 2.0 or 3.0 (e.g. FMI 1.0).
 
+    Parameters
+    ----------
+    message : str
+        What went wrong and how to fix it, naming the FMU file.
+    path : str, optional
+        The FMU file (or unpacked folder) involved.
+    version : str, optional
+        The ``fmiVersion`` attribute found.
+
     Attributes
     ----------
     version : str or None
@@ -69,6 +100,15 @@ class UnsupportedFMIVersionError(FMUImportError, ValueError):
 
 class NoBinaryError(FMUImportError):
     """The FMU contains no shared library for this platform.
+
+    Parameters
+    ----------
+    message : str
+        What went wrong and how to fix it, naming the FMU file.
+    path : str, optional
+        The FMU file (or unpacked folder) involved.
+    platform, platforms, has_sources
+        As the attributes below.
 
     Attributes
     ----------
@@ -95,6 +135,17 @@ class UnsupportedFMUError(FMUImportError):
 class UnknownVariableError(FMUImportError, UnknownNameError):
     """A variable name given to :class:`fmu.FMUBlock` does not exist in the FMU (or has the wrong kind).
 
+    Parameters
+    ----------
+    message : str
+        What went wrong and how to fix it, naming the FMU file.
+    name : str
+        The name that was given.
+    path : str, optional
+        The FMU file (or unpacked folder) involved.
+    block : str, optional
+        Path of the :class:`fmu.FMUBlock` involved, if the error arose in one.
+
     Attributes
     ----------
     name : str
@@ -108,6 +159,17 @@ class UnknownVariableError(FMUImportError, UnknownNameError):
 
 class FMUCallError(FMUImportError):
     """An FMI function of the FMU returned an error status (or failed to instantiate).
+
+    Parameters
+    ----------
+    message : str
+        What went wrong and how to fix it, naming the FMU file.
+    function, status, log, time
+        As the attributes below.
+    path : str, optional
+        The FMU file (or unpacked folder) involved.
+    block : str, optional
+        Path of the :class:`fmu.FMUBlock` involved, if the error arose in one.
 
     Attributes
     ----------

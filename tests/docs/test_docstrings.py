@@ -102,25 +102,10 @@ def _undocumented(fn, doc) -> list[str]:
     return [p.name for p in params if p.name not in have]
 
 
-#: Public names whose parameters are not yet all documented (written before this check existed).
-#: The list only shrinks: a name documented since must leave it (checked below), a new name never enters.
-KNOWN_GAPS = {
-    "bfnn_blocks.CoriolisEstimator",
-    "bfnn_blocks.GravityEstimator",
-    "bfnn_blocks.InertiaEstimator",
-    "bfnn_blocks.TwoLinkArm.check_parameters",
-    "fmu.CompilationError",
-    "fmu.FMUBlockBase.set_state",
-    "fmu.FMUBlockBase.start",
-    "fmu.FMUCallError",
-    "fmu.FMUImportError",
-    "fmu.InvalidModelDescriptionError",
-    "fmu.NoBinaryError",
-    "fmu.Parameter",
-    "fmu.UnknownVariableError",
-    "fmu.UnsupportedFMIVersionError",
-    "fmu.to_structured_name",
-}
+#: Public names whose parameters are not yet all documented. Empty: every public parameter is documented,
+#: and it stays so (a new public name is checked like the others). Should a name ever have to be listed here,
+#: the test below fails as soon as it is documented, so the set only shrinks.
+KNOWN_GAPS: set[str] = set()
 
 CALLABLES = sorted(_public_callables(), key=lambda c: c[0])
 
@@ -151,6 +136,18 @@ def test_the_parameter_parser_reads_numpydoc():
     x : float
     """
     assert documented_parameters(doc) == {"a", "b", "c", "kwargs"}
+
+
+def test_an_undocumented_parameter_is_found():
+    def f(a, b, *, c=1, _private=None, **unknown):
+        """Summary.
+
+        Parameters
+        ----------
+        a : float
+            Documented [m].
+        """
+    assert _undocumented(f, f.__doc__) == ["b", "c"]
 
 
 def test_known_gaps_name_existing_callables():
