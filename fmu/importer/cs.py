@@ -9,6 +9,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .errors import FMUImportError, FMUTerminatedError
+from .fast import StepIO, supports
 from .archive import FMUArchive
 from .base import FMUBlockBase
 
@@ -99,6 +100,8 @@ class CoSimulationFMUBlock(FMUBlockBase):
         stop = 2 * ny + 1
         self.declare_event("terminated", lambda ctx: ctx.t - ctx.z[stop], direction=1, terminal=True)
         self._stopped_at: float | None = None
+        self._io: StepIO | None = None
+        self._z = np.empty(2 * ny + 2)  # the update's result (the engine copies it into the context)
         self._t_fmu = 0.0
         self._fresh_run = True
         self._first_step = False
@@ -145,6 +148,15 @@ class CoSimulationFMUBlock(FMUBlockBase):
         self._fresh_run = True
         self._first_step = True
         self._stopped_at = None
+        self._io = self._make_io(fmu)
+
+    def _make_io(self, fmu: Any) -> StepIO | None:
+        """Direct C calls for the step loop when every input and output is Real / Float64."""
+        ins = [(g.name, g.shape, g.variables) for g in self.input_groups]
+        outs = [v for g in self.output_groups for v in g.variables]
+        if not supports([v for _, _, vs in ins for v in vs] + outs, self.fmi_major):
+            return None
+        return StepIO(fmu, self.fmi_major, ins, outs)
 
     def _read_initial(self) -> np.ndarray:
         return self._guard(self._out_acc.get, self._inst.fmu, what="get outputs", time=0.0)
@@ -161,32 +173,50 @@ class CoSimulationFMUBlock(FMUBlockBase):
 
     def _do_step(self, fmu: Any, t: float, h: float) -> float | None:
         """``doStep(t, h)``; None, or the time at which the FMU ended the simulation itself."""
+        from fmpy.fmi1 import FMICallException
+
         if self._stopped_at is not None:
             raise FMUTerminatedError(f"block '{self.name}': '{self.archive.path}' ended the simulation at "
                                      f"t = {self._stopped_at:.9g} s and cannot step on; start a new run.",
                                      path=self.archive.path, block=self.name)
-        if self.fmi_major == 3:
-            res = self._inst.call("doStep", t, h, time=t)
-            if res is not None and res[1]:
-                self._stopped_at = float(res[3])
-            return self._stopped_at
-        from fmpy.fmi1 import FMICallException
-        from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
-
-        try:
-            fmu.doStep(t, h)
-            return None
-        except FMICallException as exc:
-            if exc.status == 2:  # Discard: ended by the FMU (fmi2Terminated), or a step it rejects
-                try:
-                    ended = bool(fmu.getBooleanStatus(fmi2Terminated))
-                    t_last = float(fmu.getRealStatus(fmi2LastSuccessfulTime)) if ended else t
-                except Exception:
-                    ended = False
-                if ended:
+        function = f"fmi{self.fmi_major}DoStep"
+        exc = None
+        if self._io is not None:
+            status, term, last = self._io.do_step(t, h)
+        else:
+            status, term, last = 0, False, t + h
+            try:
+                res = fmu.doStep(t, h)
+                if self.fmi_major == 3 and res is not None:
+                    term, last = bool(res[1]), float(res[3])
+            except FMICallException as e:
+                status, exc = int(e.status), e
+        if status > 1:  # Discard, Error, Fatal
+            if status == 2 and self.fmi_major == 2:  # ended by the FMU (fmi2Terminated), or a step it rejects
+                t_last = self._fmi2_terminated(fmu)
+                if t_last is not None:
                     self._stopped_at = t_last
                     return t_last
-            raise self._inst.error(exc, "fmi2DoStep", t) from None
+            raise self._inst.error(exc or FMICallException(function=function, status=status), function, t)
+        if term:
+            self._stopped_at = last
+            return last
+        return None
+
+    @staticmethod
+    def _fmi2_terminated(fmu: Any) -> float | None:
+        from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
+        try:
+            if fmu.getBooleanStatus(fmi2Terminated):
+                return float(fmu.getRealStatus(fmi2LastSuccessfulTime))
+        except Exception:  # an FMU without the status functions did not terminate
+            pass
+        return None
+
+    def _check(self, status: int, what: str, t: float) -> None:
+        if status > 1:
+            from fmpy.fmi1 import FMICallException
+            raise self._inst.error(FMICallException(function=what, status=status), what, t)
 
     def _update(self, ctx: Any) -> np.ndarray:
         """Write u(t_k), doStep(t_k, h); new state [y_FMU(t_k), y_FMU(t_{k+1}), t_{k+1}, t_s]."""
@@ -207,15 +237,19 @@ class CoSimulationFMUBlock(FMUBlockBase):
             raise FMUImportError(f"block '{self.name}': the FMU is at t = {self._t_fmu:.9g} s but the diagram "
                                  f"asks for a step from t = {t:.9g} s; {why}.", path=self.archive.path,
                                  block=self.name)
-        inst = self._inst
-        fmu = inst.fmu
-        for name in self._input_names:
-            self._guard(self._in_acc[name].set, fmu, ctx.u[name], what=f"set input '{name}'", time=t)
+        fmu = self._inst.fmu
+        io = self._io
+        pre = f"fmi{self.fmi_major}"
+        if io is not None:
+            self._check(io.set_inputs(ctx.u), f"{pre}SetReal" if self.fmi_major == 2 else f"{pre}SetFloat64", t)
+        else:
+            for name in self._input_names:
+                self._guard(self._in_acc[name].set, fmu, ctx.u[name], what=f"set input '{name}'", time=t)
         ny = self._ny
-        z = np.empty(2 * ny + 2)
+        z = self._z
         if self._first_step:  # y(t_0) with u(t_0) applied, as simulate_fmu sets the inputs before initializing
             self._first_step = False
-            z[:ny] = self._guard(self._out_acc.get, fmu, what="get outputs", time=t)
+            z[:ny] = self._read_outputs(fmu, t)
         else:
             z[:ny] = ctx.z[ny:2 * ny]
         t_stop = self._do_step(fmu, t, t_next - t)
@@ -225,6 +259,13 @@ class CoSimulationFMUBlock(FMUBlockBase):
         else:
             z[2 * ny + 1] = NO_STOP
         self._t_fmu = t_next
-        z[ny:2 * ny] = self._guard(self._out_acc.get, fmu, what="get outputs", time=t_next)
+        z[ny:2 * ny] = self._read_outputs(fmu, t_next)
         z[2 * ny] = t_next
         return z
+
+    def _read_outputs(self, fmu: Any, t: float) -> np.ndarray:
+        io = self._io
+        if io is None:
+            return self._guard(self._out_acc.get, fmu, what="get outputs", time=t)
+        self._check(io.get_outputs(), "fmi2GetReal" if self.fmi_major == 2 else "fmi3GetFloat64", t)
+        return io.y
