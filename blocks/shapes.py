@@ -49,6 +49,14 @@ class _Inference:
     def rebuild(self, block: Block, shape: Shape) -> None:
         self.cls.__init__(block, **self.args, shape=shape, name=block.name)
 
+    # a set pickles in hash order, which varies between processes: the compiled loop's disk-cache key
+    # (a hash of the pickled diagram) must not
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "ports": tuple(sorted(self.ports))}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state, ports=frozenset(state["ports"]))
+
 
 def infer_shape(block: Block, cls: type, args: dict[str, Any], ports: Iterable[str] | None = None,
                 default: Shape = ()) -> None:

@@ -104,6 +104,8 @@ def test_the_key_is_the_same_in_a_fresh_process():
         from test_warm_start import loop
         print(declaration_key(loop(), "rk4"))
     """)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert out.stdout.strip() == declaration_key(loop(), "rk4")
+    for seed in ("1", "3"):  # string hashes, hence set orders, differ between these two seeds
+        env = dict(os.environ, PYTHONHASHSEED=seed)
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
+        assert out.returncode == 0, out.stderr[-2000:]
+        assert out.stdout.strip() == declaration_key(loop(), "rk4")
