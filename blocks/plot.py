@@ -82,10 +82,10 @@ def _columns(names: list[str], edges: list[tuple[str, str]]) -> dict[str, int]:
 
 
 def _layout(diagram: Any, expand: bool) -> _Level:
-    from .diagram import Diagram
+    # a nested diagram is a child of the diagram's own class (no import of .diagram, which imports this module)
     boxes: dict[str, _Box] = {}
     for name, child in diagram.children.items():
-        if isinstance(child, Diagram) and expand:
+        if isinstance(child, type(diagram)) and expand:
             inner = _layout(child, expand)
             boxes[name] = _Box(name, child, inner.w + 2 * _PAD, inner.h + 2 * _PAD + 0.3, inner=inner)
         else:

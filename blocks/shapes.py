@@ -22,6 +22,7 @@ shape differences remain the builder's :class:`~blocks.errors.ShapeMismatchError
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Iterable
 
@@ -31,7 +32,7 @@ from .block import Block, LocalContext
 from .errors import ShapeMismatchError
 
 if TYPE_CHECKING:
-    from .diagram import DiagramBuilder
+    from .diagram import Connection, DiagramBuilder
 
 __all__ = ["infer_shape", "inferred_shape_ports", "resolve_shapes", "ShapeCast"]
 
@@ -180,7 +181,6 @@ def resolve_shapes(builder: "DiagramBuilder") -> None:
 
 
 def _insert_casts(builder: "DiagramBuilder") -> None:
-    from .diagram import Connection
     children = builder._children
     new: list[Connection] = []
     for c in builder._connections:
@@ -192,7 +192,8 @@ def _insert_casts(builder: "DiagramBuilder") -> None:
             while name in children:
                 name, k = f"{c.dst_block}_{c.dst}_cast{k}", k + 1
             children[name] = ShapeCast(src, dst, name=name)
-            new += [Connection(c.src_block, c.src, name, "u"), Connection(name, "y", c.dst_block, c.dst)]
+            # the wire split in two around the cast (replace: no import of .diagram, which imports this module)
+            new += [dataclasses.replace(c, dst_block=name, dst="u"), dataclasses.replace(c, src_block=name, src="y")]
         else:
             new.append(c)
     builder._connections[:] = new

@@ -1,2 +1,2 @@
-"""The Section IV scenario: the run and its metrics (:mod:`.run`), the figures (:mod:`.plots`) and the
-FMU co-simulation variant (:mod:`.cosim`)."""
+"""The Section IV scenario: the run (:mod:`.run`), its figures of merit (:mod:`.metrics`), the figures
+(:mod:`.plots`) and the FMU co-simulation variant (:mod:`.cosim`)."""

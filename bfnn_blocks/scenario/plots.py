@@ -10,7 +10,7 @@ import numpy as np
 from blocks.files import atomic_write
 
 from ..arm_model import TABLE_I
-from .run import NODES, contact_phases, joint_torques
+from .metrics import NODES, contact_phases, joint_torques
 
 __all__ = ["paper_figures"]
 
