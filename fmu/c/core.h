@@ -99,7 +99,6 @@ typedef struct {
     long long int iw[MODEL_SZ_IW];
     double w[MODEL_SZ_W];
     double k[BFNN_NRK][BFNN_NX1];
-    double x0[BFNN_NX1];
     double xt[BFNN_NX1];
     double xe[BFNN_NX1];
     double scratch[MODEL_CHECK_SCRATCH]; /* a positive-definite parameter matrix under test */

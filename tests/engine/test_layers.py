@@ -1,6 +1,9 @@
-"""Layer seams: one Lie derivative, import without CasADi as documented, CC with a launcher."""
+"""Layer seams: one Lie derivative, import without CasADi as documented, CC with a launcher, private names, the
+import graph (no cycles, one direction)."""
 
+import ast
 import os
+import pathlib
 import stat
 import subprocess
 import sys
@@ -116,3 +119,142 @@ def test_no_private_names_cross_a_package_boundary():
                             p.startswith("_") and not p.startswith("__") for p in path):
                         found.append(f"{f.relative_to(root)}:{node.lineno}: {'.'.join(path)}")
     assert not found, found
+
+
+# -- the import graph of the three packages, read from the source with ast -----------------------------------
+PACKAGES = ("blocks", "fmu", "bfnn_blocks")
+
+
+def _is_type_checking(test):
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+
+
+def _imports(body):
+    """Every import a module can run: at module level and inside functions, classes, with/try/if blocks;
+    not those under ``if TYPE_CHECKING:`` (annotations only, never run)."""
+    for node in body:
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            yield node
+        elif isinstance(node, ast.If):
+            if not _is_type_checking(node.test):
+                yield from _imports(node.body)
+            yield from _imports(node.orelse)
+        elif isinstance(node, ast.Try):
+            for part in (node.body, *(h.body for h in node.handlers), node.orelse, node.finalbody):
+                yield from _imports(part)
+        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef, ast.With, ast.For, ast.While)):
+            yield from _imports(node.body)
+            yield from _imports(getattr(node, "orelse", []))
+
+
+def import_graph(root):
+    """``{module: set of modules of the packages it imports}``; an import names the most specific module
+    it loads (``from blocks.symbolic import fusion`` -> ``blocks.symbolic.fusion``)."""
+    mods = {}
+    for pkg in PACKAGES:
+        for f in sorted((root / pkg).rglob("*.py")):
+            parts = list(f.relative_to(root).with_suffix("").parts)
+            is_pkg = parts[-1] == "__init__"
+            mods[".".join(parts[:-1] if is_pkg else parts)] = (f, is_pkg)
+
+    def module_of(name):
+        while name and name not in mods:
+            name = name.rpartition(".")[0]
+        return name
+
+    graph = {}
+    for m, (f, is_pkg) in mods.items():
+        here = m.split(".") if is_pkg else m.split(".")[:-1]
+        deps = set()
+        for node in _imports(ast.parse(f.read_text()).body):
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            else:
+                base = ".".join(here[:len(here) - node.level + 1] + [node.module or ""]).strip(".") \
+                    if node.level else node.module
+                targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in mods else base for a in node.names]
+            deps |= {t for t in map(module_of, targets) if t and t != m}
+        graph[m] = deps
+    return graph
+
+
+def cycles(graph):
+    """The strongly connected components with more than one module (Tarjan)."""
+    index, low, stack, on, found = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while not comp or comp[-1] != v:
+                comp.append(stack.pop())
+                on.discard(comp[-1])
+            if len(comp) > 1:
+                found.append(sorted(comp))
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_the_cycle_finder_finds_a_lazy_circle_and_ignores_type_checking(tmp_path):
+    """Truth: a small package written here (a lazy import inside a function closes a circle; one under
+    TYPE_CHECKING does not)."""
+    pkg = tmp_path / "blocks"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from .b import g\n")
+    (pkg / "b.py").write_text("def g():\n    from . import a\n")
+    (pkg / "c.py").write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from .a import x\n")
+    (pkg / "d.py").write_text("from blocks.c import y\nimport numpy\n")
+    graph = import_graph(tmp_path)
+    assert graph["blocks.a"] == {"blocks.b"} and graph["blocks.b"] == {"blocks.a"}
+    assert graph["blocks.c"] == set() and graph["blocks.d"] == {"blocks.c"}
+    assert cycles(graph) == [["blocks.a", "blocks.b"]]
+
+
+def test_no_import_cycles_and_imports_point_one_way():
+    """No circle of modules in blocks, fmu, bfnn_blocks (a lazy import inside a function counts: it is a
+    circle of files all the same), and bfnn_blocks -> fmu -> blocks: blocks imports neither, fmu not
+    bfnn_blocks."""
+    root = pathlib.Path(blocks.__file__).resolve().parent.parent
+    graph = import_graph(root)
+    assert {"blocks.simulator", "fmu.importer.base", "bfnn_blocks.scenario.run"} <= set(graph)
+    assert cycles(graph) == []
+    upward = sorted(f"{m} -> {d}" for m, deps in graph.items() for d in deps
+                    if PACKAGES.index(d.split(".")[0]) > PACKAGES.index(m.split(".")[0]))
+    assert not upward, upward
+    # and at run time: importing blocks with its library, symbolic and compiled paths loads neither
+    script = ("import sys, blocks, blocks.library, blocks.symbolic, blocks.compiled, blocks.sweeps; "
+              "print(sorted(m for m in sys.modules if m.split('.')[0] in ('fmu', 'bfnn_blocks')))")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr[-2000:]
+
+
+def test_fmu_errors_live_in_fmu_and_every_module_is_a_plain_module():
+    """FMUError belongs to fmu (blocks knows nothing of FMUs); no module swaps its own class to become
+    callable (blocks.sweep is a function, blocks.sweeps a package)."""
+    import importlib
+    import inspect
+    import pkgutil
+    import types
+
+    import fmu
+    assert not hasattr(blocks.errors, "FMUError") and fmu.FMUError.__module__ == "fmu.errors"
+    assert issubclass(fmu.FMUError, blocks.errors.BlocksError)
+    assert inspect.isfunction(blocks.sweep) and not callable(blocks.sweeps)
+    names = list(PACKAGES)
+    for p in PACKAGES:
+        names += [i.name for i in pkgutil.walk_packages(importlib.import_module(p).__path__, prefix=p + ".")]
+    odd = [n for n in names if type(importlib.import_module(n)) is not types.ModuleType]
+    assert not odd, odd
