@@ -14,7 +14,7 @@ import numpy as np
 from .errors import ResultFileError, UnknownNameError, suggest
 from .files import atomic_write
 
-__all__ = ["Result", "EventRecord", "atomic_write"]
+__all__ = ["Result", "EventRecord"]
 
 
 @dataclass(frozen=True)

@@ -75,14 +75,14 @@ def paper_factory(**overrides: Any):
 
 
 def paper_sweep_metrics(res) -> dict[str, float]:
-    """The Section IV figures of merit of :func:`bfnn_blocks.scenario.paper_metrics`, as flat floats.
+    """The Section IV figures of merit of :func:`bfnn_blocks.scenario.metrics.paper_metrics`, as flat floats.
 
     Vector entries get suffixes (``max_abs_z1_x``, ``torque_peak_Nm_1``, ``nodes_final_D``); an entry the
     run has no value for (no contact phase, for instance) is NaN.
     """
     from ..arm_model import TABLE_I
     from ..diagram import PAPER_DEFAULTS
-    from ..scenario.run import paper_metrics
+    from ..scenario.metrics import paper_metrics
     p = res.params
     params = {**PAPER_DEFAULTS, "x_w": p["wall.x_w"], "mu": p["blf.mu"], **{k: p[f"arm.{k}"] for k in TABLE_I}}
     out: dict[str, float] = {}

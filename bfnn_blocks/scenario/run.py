@@ -21,9 +21,9 @@ from blocks.files import atomic_write, ensure_folder
 
 from ..arm_model import TABLE_I
 from ..diagram import PAPER_DEFAULTS, paper_diagram
-from .metrics import NODES, RECORD, contact_phases, joint_torques, paper_metrics
+from .metrics import NODES, RECORD, joint_torques, paper_metrics
 
-__all__ = ["run_paper", "paper_metrics", "contact_phases", "RECORD"]
+__all__ = ["run_paper"]
 
 
 def _json_ready(value: Any) -> Any:

@@ -63,7 +63,10 @@ def test_without_casadi_the_interpreted_engine_works_and_the_symbolic_parts_say_
         assert abs(res["i.y"][-1] - np.exp(-1.0)) < 1e-8
         for what, call in [("fuse", lambda: blocks.fuse(d)), ("linearize", lambda: blocks.linearize(d)),
                            ("fused", lambda: blocks.simulate(d, 1.0, fused=True)),
-                           ("batch", lambda: blocks.batch_simulate(d, [{}], 1.0))]:
+                           ("batch", lambda: blocks.batch_simulate(d, [{}], 1.0)),
+                           ("lie_derivative", lambda: blocks.lie_derivative(d, lambda fs: fs.state("i") ** 2)),
+                           ("blocks.symbolic", lambda: __import__("blocks.symbolic")),
+                           ("blocks.compiled", lambda: __import__("blocks.compiled"))]:
             try:
                 call()
             except ImportError as e:

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from bfnn_blocks.cli.main import main
-from bfnn_blocks.scenario.run import contact_phases, run_paper
+from bfnn_blocks.scenario.metrics import contact_phases
+from bfnn_blocks.scenario.run import run_paper
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +76,7 @@ def test_cli_rejects_bad_input_with_a_typed_message(tmp_path, capsys):
 def test_joint_torques_are_jacobian_transpose_times_force():
     from blocks.backend import NUMPY
     from bfnn_blocks.arm_model import TABLE_I, jacobian
-    from bfnn_blocks.scenario.run import joint_torques
+    from bfnn_blocks.scenario.metrics import joint_torques
     rng = np.random.default_rng(3)
     q, f = rng.uniform(-3, 3, (40, 2)), rng.normal(size=(40, 2))
     ref = np.array([jacobian(NUMPY, q[k], TABLE_I).T @ f[k] for k in range(40)])
