@@ -345,9 +345,12 @@ class Evaluator:
                 self._check_update(k, s, value)
             try:
                 value = np.asarray(value, dtype=float).ravel()
-                if not changed and not np.array_equal(self.Z[s.start:s.stop], value):
+                old = self.Z[s.start:s.stop]
+                # equal bytes are equal values (NaN included); unequal bytes of equal values (-0.0) only
+                # cost a re-evaluation. Much cheaper than np.array_equal on the small states of a step.
+                if not changed and (value.shape != old.shape or value.tobytes() != old.tobytes()):
                     changed = True
-                self.Z[s.start:s.stop] = value
+                old[...] = value
             except (TypeError, ValueError) as e:
                 self._check_update(k, s, value)
                 raise self._update_error(k, f"returned a value that does not fit: {e}") from e

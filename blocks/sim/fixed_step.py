@@ -186,11 +186,12 @@ class FixedStep(Run):
             if n_events:  # event location restarts the step from here; nothing else needs the copies
                 np.copyto(K1_prev, K1)
                 np.copyto(self.last_good, X)
-            self._step(t, X, hstep, K1, Xn)
-            self.check_finite(target, Xn)
+            if self.nx:  # a diagram of discrete blocks has nothing to integrate
+                self._step(t, X, hstep, K1, Xn)
+                self.check_finite(target, Xn)
+                np.copyto(X, Xn)
             t_prev = t
-            self.eval_all(target, Xn, K1)
-            np.copyto(X, Xn)
+            self.eval_all(target, X, K1)
             t = target
             self.t = t
             self.n_steps += 1

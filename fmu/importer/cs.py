@@ -156,7 +156,8 @@ class CoSimulationFMUBlock(FMUBlockBase):
         outs = [v for g in self.output_groups for v in g.variables]
         if not supports([v for _, _, vs in ins for v in vs] + outs, self.fmi_major):
             return None
-        return StepIO(fmu, self.fmi_major, ins, outs)
+        ny = self._ny
+        return StepIO(fmu, self.fmi_major, ins, outs, out=self._z[ny:2 * ny])  # outputs land in the new state
 
     def _read_initial(self) -> np.ndarray:
         return self._guard(self._out_acc.get, self._inst.fmu, what="get outputs", time=0.0)
@@ -179,25 +180,28 @@ class CoSimulationFMUBlock(FMUBlockBase):
             raise FMUTerminatedError(f"block '{self.name}': '{self.archive.path}' ended the simulation at "
                                      f"t = {self._stopped_at:.9g} s and cannot step on; start a new run.",
                                      path=self.archive.path, block=self.name)
-        function = f"fmi{self.fmi_major}DoStep"
-        exc = None
         if self._io is not None:
             status, term, last = self._io.do_step(t, h)
-        else:
-            status, term, last = 0, False, t + h
-            try:
-                res = fmu.doStep(t, h)
-                if self.fmi_major == 3 and res is not None:
-                    term, last = bool(res[1]), float(res[3])
-            except FMICallException as e:
-                status, exc = int(e.status), e
+            return self._step_outcome(fmu, t, status, term, last)
+        status, term, last, exc = 0, False, t + h, None
+        try:
+            res = fmu.doStep(t, h)
+            if self.fmi_major == 3 and res is not None:
+                term, last = bool(res[1]), float(res[3])
+        except FMICallException as e:
+            status, exc = int(e.status), e
+        return self._step_outcome(fmu, t, status, term, last, exc)
+
+    def _step_outcome(self, fmu: Any, t: float, status: int, term: bool, last: float,
+                      exc: BaseException | None = None) -> float | None:
+        """None after a step that went well, the FMU's last time if it ended the simulation; else raise."""
         if status > 1:  # Discard, Error, Fatal
             if status == 2 and self.fmi_major == 2:  # ended by the FMU (fmi2Terminated), or a step it rejects
                 t_last = self._fmi2_terminated(fmu)
                 if t_last is not None:
                     self._stopped_at = t_last
                     return t_last
-            raise self._inst.error(exc or FMICallException(function=function, status=status), function, t)
+            self._check(status, f"fmi{self.fmi_major}DoStep", t, exc)
         if term:
             self._stopped_at = last
             return last
@@ -213,13 +217,36 @@ class CoSimulationFMUBlock(FMUBlockBase):
             pass
         return None
 
-    def _check(self, status: int, what: str, t: float) -> None:
+    def _check(self, status: int, what: str, t: float, exc: BaseException | None = None) -> None:
+        """Raise the typed error of a failing status (Discard, Error, Fatal) of FMI function ``what``."""
         if status > 1:
             from fmpy.fmi1 import FMICallException
-            raise self._inst.error(FMICallException(function=what, status=status), what, t)
+            raise self._inst.error(exc or FMICallException(function=what, status=status), what, t)
 
     def _update(self, ctx: Any) -> np.ndarray:
         """Write u(t_k), doStep(t_k, h); new state [y_FMU(t_k), y_FMU(t_{k+1}), t_{k+1}, t_s]."""
+        io = self._io
+        if io is None or self._fresh_run or self._first_step:
+            return self._update_general(ctx)
+        t = ctx.t
+        h = self.step
+        t_next = (round(t / h) + 1) * h
+        tol = 1e-9 * max(1.0, abs(t))
+        if abs(self._t_fmu - t) > tol or abs(t_next - h - t) > tol:
+            return self._update_general(ctx)
+        # the step loop's usual case in as few Python operations as it takes: this is the coupling's cost
+        status = io.set_inputs(ctx.u)
+        if status > 1:
+            self._check(status, io.set_function, t)
+        ny = self._ny
+        z = self._z
+        z[:ny] = ctx.z[ny:2 * ny]
+        status, term, last = io.do_step(t, t_next - t)
+        t_stop = self._step_outcome(self._inst.fmu, t, status, term, last) if status > 1 or term else None
+        return self._finish(z, t, t_next, t_stop)
+
+    def _update_general(self, ctx: Any) -> np.ndarray:
+        """The update in every case: fresh and continued runs, the first step, off-grid times, other types."""
         t = float(ctx.t)
         h = self.step
         k = round(t / h)
@@ -239,9 +266,8 @@ class CoSimulationFMUBlock(FMUBlockBase):
                                  block=self.name)
         fmu = self._inst.fmu
         io = self._io
-        pre = f"fmi{self.fmi_major}"
         if io is not None:
-            self._check(io.set_inputs(ctx.u), f"{pre}SetReal" if self.fmi_major == 2 else f"{pre}SetFloat64", t)
+            self._check(io.set_inputs(ctx.u), io.set_function, t)
         else:
             for name in self._input_names:
                 self._guard(self._in_acc[name].set, fmu, ctx.u[name], what=f"set input '{name}'", time=t)
@@ -252,14 +278,24 @@ class CoSimulationFMUBlock(FMUBlockBase):
             z[:ny] = self._read_outputs(fmu, t)
         else:
             z[:ny] = ctx.z[ny:2 * ny]
-        t_stop = self._do_step(fmu, t, t_next - t)
+        return self._finish(z, t, t_next, self._do_step(fmu, t, t_next - t))
+
+    def _finish(self, z: np.ndarray, t: float, t_next: float, t_stop: float | None) -> np.ndarray:
+        """The new state after the step from ``t``: the outputs at its end, its end time, the stop time."""
+        ny = self._ny
         if t_stop is not None:  # the FMU ended the simulation at t_stop: show its last outputs from there
-            t_next = t_stop if t_stop > t else t + 1e-12 * h
+            t_next = t_stop if t_stop > t else t + 1e-12 * self.step
             z[2 * ny + 1] = t_next
         else:
             z[2 * ny + 1] = NO_STOP
         self._t_fmu = t_next
-        z[ny:2 * ny] = self._read_outputs(fmu, t_next)
+        io = self._io
+        if io is not None:  # StepIO reads into z[ny:2 ny]
+            status = io.get_outputs()
+            if status > 1:
+                self._check(status, io.get_function, t_next)
+        else:
+            z[ny:2 * ny] = self._read_outputs(self._inst.fmu, t_next)
         z[2 * ny] = t_next
         return z
 
@@ -267,5 +303,5 @@ class CoSimulationFMUBlock(FMUBlockBase):
         io = self._io
         if io is None:
             return self._guard(self._out_acc.get, fmu, what="get outputs", time=t)
-        self._check(io.get_outputs(), "fmi2GetReal" if self.fmi_major == 2 else "fmi3GetFloat64", t)
-        return io.y
+        self._check(io.get_outputs(), io.get_function, t)
+        return io.y.copy()

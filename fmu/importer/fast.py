@@ -40,15 +40,20 @@ class StepIO:
         Input port name, its shape and its FMU variables, in the order the ports are written.
     outputs : list
         The output variables, in the order of the block's output vector.
+    out : ndarray, shape (ny,), optional
+        A contiguous float buffer for :attr:`y` (the caller's own storage, so that reading the
+        outputs needs no copy); default a new one.
 
     Attributes
     ----------
     y : ndarray, shape (ny,)
         Buffer :meth:`get_outputs` fills.
+    set_function, get_function : str
+        Names of the FMI functions that write the inputs and read the outputs (for messages).
     """
 
     def __init__(self, fmu: Any, fmi_major: int, inputs: list[tuple[str, tuple[int, ...], list]],
-                 outputs: list) -> None:
+                 outputs: list, out: np.ndarray | None = None) -> None:
         dll, self._comp = fmu.dll, fmu.component
         three = fmi_major == 3
         self._three = three
@@ -56,7 +61,9 @@ class StepIO:
         self._nu = sum(size_of(v) for v in in_vars)
         self._ny = sum(size_of(v) for v in outputs)
         self._u = np.zeros(self._nu)
-        self.y = np.zeros(self._ny)
+        self.y = np.zeros(self._ny) if out is None else out
+        if self.y.shape != (self._ny,) or self.y.dtype != np.float64 or not self.y.flags.c_contiguous:
+            raise ValueError(f"out must be a contiguous float64 buffer of shape ({self._ny},)")
         self._in_vr = (ctypes.c_uint32 * max(1, len(in_vars)))(*[v.valueReference for v in in_vars])
         self._out_vr = (ctypes.c_uint32 * max(1, len(outputs)))(*[v.valueReference for v in outputs])
         self._n_in_vr, self._n_out_vr = len(in_vars), len(outputs)
@@ -70,8 +77,10 @@ class StepIO:
             self.views.append((name, self._u[k:k + n].reshape(shape)))
             k += n
         pre = "fmi3" if three else "fmi2"
-        self._set = getattr(dll, f"{pre}SetFloat64" if three else "fmi2SetReal")
-        self._get = getattr(dll, f"{pre}GetFloat64" if three else "fmi2GetReal")
+        self.set_function = "fmi3SetFloat64" if three else "fmi2SetReal"
+        self.get_function = "fmi3GetFloat64" if three else "fmi2GetReal"
+        self._set = getattr(dll, self.set_function)
+        self._get = getattr(dll, self.get_function)
         self._step = getattr(dll, f"{pre}DoStep")
         if three:
             self._event, self._term = ctypes.c_bool(), ctypes.c_bool()

@@ -330,3 +330,21 @@ def test_fmu_that_ends_the_simulation_ends_the_run_cleanly(fmus, key):
     # the block runs again from the start after a terminated run
     again = blocks.simulate(d, 5.0, solver="rk4", dt=0.2, record=["stair.counter"])
     assert again.status == "ok" and again["stair.counter"][-1] == 6.0 and st.instantiations == 1
+
+
+@pytest.mark.parametrize("key", ["arm2", "arm3"])
+def test_a_call_failing_mid_run_names_the_function_and_time(fmus, key):
+    """The step loop's direct C calls keep the typed error: the FMU rejects a NaN torque at t = 0.5 s."""
+    from fmu.importer.errors import FMUCallError
+
+    arm = FMUBlock(fmus[key], name="arm")
+    b = blocks.DiagramBuilder(name="d")
+    b.add(arm)
+    b.export_input("arm.tau", name="tau")
+    d = b.build()
+    with pytest.raises(FMUCallError) as info:
+        blocks.simulate(d, 1.0, dt=0.01, inputs={"tau": lambda t: _torque(t) if t < 0.5 - 1e-9 else np.full(2, np.nan)})
+    err = info.value
+    assert err.function == ("fmi2SetReal" if key == "arm2" else "fmi3SetFloat64") and err.status == 3
+    assert abs(err.time - 0.5) < 1e-12 and any("finite" in line for line in err.log)
+    assert err.result is not None and abs(err.result.t[-1] - 0.49) < 1e-12
