@@ -8,7 +8,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .errors import FMUImportError, FMUTerminatedError
+from .errors import FMUImportError, FMUTerminatedError, UnsupportedFMUError
 from .archive import FMUArchive
 from .base import FMUBlockBase
 from .variables import Accessor
@@ -41,6 +41,15 @@ class ModelExchangeFMUBlock(FMUBlockBase):
       states. Time events: the discrete state ``z = [t_next]`` holds the next time event the
       FMU announced (:data:`NO_TIME_EVENT` if none); event ``time_event`` has guard
       ``t - t_next`` and the same reset.
+    * An FMU that asks to terminate in an event iteration (``terminateSimulation``) ends the run
+      there, as ``simulate_fmu`` does: its values are frozen and the terminal event
+      ``terminated`` fires a picosecond later; the result has status ``"terminated"``.
+    * Discrete-variability inputs (``variability="discrete"``, and every Integer, Boolean and
+      Enumeration input) are set in event mode, as the standard requires: when such an input
+      shows a new value (at t = 0, or at a hit of the discrete block feeding it), the block
+      enters event mode, sets it and runs the event iteration there; continuous inputs are set
+      in continuous-time mode. A discrete input fed by a continuous signal makes every
+      evaluation an event (it belongs behind a ``ZeroOrderHold``).
 
     Parameters
     ----------
@@ -102,6 +111,10 @@ class ModelExchangeFMUBlock(FMUBlockBase):
             self.declare_state((self.nx,), initial=lambda p: self._initial_values(p)[0])
         self.declare_discrete_state((1,), initial=lambda p: self._initial_values(p)[1])
         self._input_names = list(self._in_acc)
+        # discrete-variability inputs may change only in event mode (FMI 2 4.2.4, FMI 3 3.2.1): the block
+        # sets them in an event iteration of their own when their value changes
+        self._discrete_inputs = {g.name for g in self.input_groups if any(
+            v.variability != "continuous" or v.type not in ("Real", "Float32", "Float64") for v in g.variables)}
         ft = self._feedthrough()
         for g in self.output_groups:
             self.declare_output(g.name, g.shape, self._make_output(g.name, g.shape, ft[g.name]),
@@ -109,6 +122,7 @@ class ModelExchangeFMUBlock(FMUBlockBase):
         for i in range(self.nz):
             self.declare_event(f"indicator{i}", self._make_guard(i), direction=0, reset=self._event_reset)
         self.declare_event("time_event", self._time_guard, direction=1, reset=self._event_reset)
+        self.declare_event("terminated", self._stop_guard, direction=1, terminal=True)
 
     # ------------------------------------------------------------------ structure
     def _feedthrough(self) -> dict[str, tuple[str, ...]]:
@@ -144,9 +158,16 @@ class ModelExchangeFMUBlock(FMUBlockBase):
             return self._indicators(ctx.t)[i]
         return guard
 
-    @staticmethod
-    def _time_guard(ctx) -> float:
-        return ctx.t - ctx.z[0]
+    def _stop_guard(self, ctx) -> float:
+        # crosses just after the instant at which the FMU asked to end the simulation (the event that
+        # asked cannot itself stop the run: a reset never does)
+        if self._stop_at is None:
+            return -1.0
+        return ctx.t - (self._stop_at + 1e-12 * max(1.0, abs(self._stop_at)))
+
+    def _time_guard(self, ctx) -> float:
+        # an input event may have moved the FMU's next time event since the last reset wrote z
+        return ctx.t - (ctx.z[0] if self._input_event_next is None else self._input_event_next)
 
     # ------------------------------------------------------------------ setting (t, x, u) with caching
     def _invalidate(self) -> None:
@@ -155,6 +176,9 @@ class ModelExchangeFMUBlock(FMUBlockBase):
         self._u_set: dict[str, Any] = {}
         self._version = 0
         self._z_version = -1
+        self._input_event_next: float | None = None
+        self._terminated = False
+        self._stop_at: float | None = None
 
     def _raw(self, key: str, *args: Any, time: float | None = None) -> None:
         fmu = self._inst.fmu
@@ -164,6 +188,8 @@ class ModelExchangeFMUBlock(FMUBlockBase):
             raise self._inst.error(exc, self._fn[key], time) from None
 
     def _sync(self, ctx: Any, inputs: Sequence[str]) -> None:
+        if self._terminated:  # the FMU ended the simulation: it keeps its last values until the run stops
+            return
         t = float(ctx.t)
         if t != self._t_set:
             self._raw("time", t, time=t)
@@ -176,13 +202,40 @@ class ModelExchangeFMUBlock(FMUBlockBase):
                 self._x_key = self._buf_x.tobytes()
                 self._raw("set_x", self._ptr["x"], self.nx, time=t)
                 self._version += 1
+        events = None
         for name in inputs:
             u = ctx.u[name]
             key = u if isinstance(u, float) else np.asarray(u, dtype=float).tobytes()
             if self._u_set.get(name, _UNSET) != key:
+                if name in self._discrete_inputs:
+                    events = (events or []) + [name]
+                    continue
                 self._guard(self._in_acc[name].set, self._inst.fmu, u, what=f"set input '{name}'", time=t)
                 self._u_set[name] = key
                 self._version += 1
+        if events:
+            self._input_event(ctx, t, events)
+
+    def _input_event(self, ctx: Any, t: float, names: list[str]) -> None:
+        """Discrete inputs ``names`` changed: set them in event mode and run the event iteration.
+
+        Continuous states the FMU changes in that iteration cannot reach the solver from here (an
+        evaluation returns no state), so such an FMU is refused with a typed error.
+        """
+        self._inst.call("enterEventMode", time=t)
+        for name in names:
+            u = ctx.u[name]
+            self._guard(self._in_acc[name].set, self._inst.fmu, u, what=f"set discrete input '{name}'", time=t)
+            self._u_set[name] = u if isinstance(u, float) else np.asarray(u, dtype=float).tobytes()
+        x_before = self._buf_x.copy()
+        changed, next_time = self._event_iteration(t, enter=False)
+        self._input_event_next = next_time
+        if changed and self.nx and not np.array_equal(self._read_states(t), x_before):
+            raise UnsupportedFMUError(
+                f"block '{self.name}': '{self.archive.path}' re-initialized its continuous states in the event "
+                f"its discrete input(s) {', '.join(names)} caused at t = {t:.9g} s; the block takes such events "
+                f"only from its own event indicators and time events. Use the FMU as co-simulation "
+                f"(kind='cs') instead.", path=self.archive.path, block=self.name)
 
     def _set_states(self, x: np.ndarray, t: float) -> None:
         self._buf_x[:] = x
@@ -199,14 +252,19 @@ class ModelExchangeFMUBlock(FMUBlockBase):
     def derivatives(self, ctx: Any) -> np.ndarray:
         """``getDerivatives`` at (t, x, u)."""
         self._sync(ctx, self._input_names)
+        if self._terminated:
+            return np.zeros(self.nx)
         self._raw("dx", self._ptr["dx"], self.nx, time=ctx.t)
         return self._buf_dx.copy()
 
     # ------------------------------------------------------------------ events
-    def _event_iteration(self, t: float, enter: bool = True) -> tuple[bool, float]:
+    def _event_iteration(self, t: float, enter: bool = True, initial: bool = False) -> tuple[bool, float]:
         """enterEventMode, discrete-state iteration, enterContinuousTimeMode; (values changed, next time event).
 
-        ``enter=False`` after ``exitInitializationMode``, which already leaves the FMU in event mode.
+        ``enter=False`` when the FMU is in event mode already (after ``exitInitializationMode``,
+        ``initial=True``). An FMU that asks to terminate (``terminateSimulation``) stays in event mode
+        with its values frozen, and the run ends at ``t`` through the event ``terminated``, as
+        ``simulate_fmu`` ends it.
         """
         inst = self._inst
         if enter:
@@ -218,9 +276,13 @@ class ModelExchangeFMUBlock(FMUBlockBase):
             need, terminate, _, values_changed, defined, t_next = inst.call(update, time=t)
             changed = changed or bool(values_changed)
             next_time = float(t_next) if defined else NO_TIME_EVENT
-            if terminate:
+            if terminate and initial:  # there is no run to end yet
                 raise FMUTerminatedError(f"block '{self.name}': '{self.archive.path}' asked to terminate the "
                                          f"simulation at t = {t:.9g} s.", path=self.archive.path, block=self.name)
+            if terminate:
+                self._terminated, self._stop_at = True, t
+                self._version += 1
+                return changed, NO_TIME_EVENT
             if not need:
                 break
         else:
@@ -242,9 +304,10 @@ class ModelExchangeFMUBlock(FMUBlockBase):
         self._sync(ctx, self._input_names)
         z_before = self._indicators(t).copy() if self.nz else None
         changed, next_time = self._event_iteration(t)
-        if not changed and self.nz and self.nx:
+        if not changed and self.nz and self.nx and not self._terminated:
             changed, next_time = self._cross_and_retry(ctx, t, z_before, next_time)
         x_new = self._read_states(t)
+        self._input_event_next = None  # the iteration just run gave the FMU's next time event
         return (x_new if self.nx else None), np.array([next_time])
 
     def _cross_and_retry(self, ctx: Any, t: float, z: np.ndarray, next_time: float) -> tuple[bool, float]:
@@ -275,7 +338,7 @@ class ModelExchangeFMUBlock(FMUBlockBase):
     # ------------------------------------------------------------------ initialization
     def _after_initialization(self, fmu: Any, t0: float) -> None:
         self._invalidate()
-        changed, next_time = self._event_iteration(t0, enter=False)
+        changed, next_time = self._event_iteration(t0, enter=False, initial=True)
         self._next_time0 = next_time
         self._invalidate()
 

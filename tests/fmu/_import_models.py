@@ -11,6 +11,8 @@
 * :func:`build_c_stair` -- a hand-written FMI 2.0 / 3.0 co-simulation FMU that terminates itself at 9 s
   (like the Reference FMU ``Stair``).
 * :func:`build_exported_arm` -- the export tests' two-link arm through :func:`fmu.export_fmu` (FMI 2/3 CS).
+* :func:`build_c_discrete_inputs` -- a hand-written FMI 2.0 / 3.0 model-exchange FMU with discrete Real and
+  Integer inputs that refuses them in continuous-time mode (like the Reference FMU ``Feedthrough``).
 """
 
 from __future__ import annotations
@@ -803,6 +805,264 @@ class FMUFactory:
 
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory) -> FMUFactory:
-    """Test FMUs by key ("bb", "sq", "pylag", "lagme3", "arm2", "arm3", "vec3", "stair2", "stair3"), each built once per session
+    """Test FMUs by key ("bb", "sq", "pylag", "lagme3", "arm2", "arm3", "vec3", "stair2", "stair3", "di2", "di3"), each built once per session
     (import this fixture into a test module: ``from _import_models import fmus``)."""
     return FMUFactory(tmp_path_factory.mktemp("import_fmus"))
+
+
+DISCRETE_IN_SOURCE = r"""/* A model-exchange FMU with discrete inputs that keeps the standard's rule (test model of the FMU importer):
+ * discrete-variability inputs (ud, Real; k, Integer) may be set in initialization and event mode only; in
+ * continuous-time mode setting them is an Error with a log message, as in the Reference FMU Feedthrough.
+ * x' = ud, yc = uc (continuous input, direct feedthrough), yd = ud, ko = k; x is an output. */
+#include <stdlib.h>
+#include <string.h>
+#ifdef FMI3
+#include "fmi3Functions.h"
+#define OK fmi3OK
+#define ERR fmi3Error
+#else
+#include "fmi2Functions.h"
+#define OK fmi2OK
+#define ERR fmi2Error
+#endif
+
+enum { INSTANTIATED, INIT, EVENT, CT };
+enum { VR_X = 0, VR_DX = 1, VR_UC = 2, VR_UD = 3, VR_YC = 4, VR_YD = 5, VR_K = 7, VR_KO = 8 };
+typedef struct {
+    double time, x, uc, ud;
+    int k, mode;
+#ifdef FMI3
+    fmi3LogMessageCallback log;
+    fmi3InstanceEnvironment env;
+#else
+    const fmi2CallbackFunctions *cb;
+#endif
+} State;
+
+static void error(State *s, const char *msg) {
+#ifdef FMI3
+    if (s->log) s->log(s->env, fmi3Error, "logStatusError", msg);
+#else
+    if (s->cb && s->cb->logger) s->cb->logger(s->cb->componentEnvironment, "di", fmi2Error, "logStatusError", "%s", msg);
+#endif
+}
+
+static void reset(State *s) { s->time = 0.0; s->x = 0.0; s->uc = 0.0; s->ud = 0.0; s->k = 0; s->mode = INSTANTIATED; }
+
+static int set_real(State *s, unsigned vr, double v) {
+    if (vr == VR_UC) { s->uc = v; return OK; }
+    if (vr == VR_UD) {
+        if (s->mode == CT) { error(s, "ud is a discrete input: set it in event mode, not in continuous-time mode"); return ERR; }
+        s->ud = v; return OK;
+    }
+    if (vr == VR_X && s->mode != CT) { s->x = v; return OK; }
+    return ERR;
+}
+
+static int get_real(State *s, unsigned vr, double *v) {
+    switch (vr) {
+    case VR_X: *v = s->x; return OK;
+    case VR_DX: *v = s->ud; return OK;
+    case VR_UC: case VR_YC: *v = s->uc; return OK;
+    case VR_UD: case VR_YD: *v = s->ud; return OK;
+    }
+    return ERR;
+}
+
+static int set_int(State *s, unsigned vr, int v) {
+    if (vr != VR_K) return ERR;
+    if (s->mode == CT) { error(s, "k is a discrete input: set it in event mode, not in continuous-time mode"); return ERR; }
+    s->k = v; return OK;
+}
+
+static int get_int(State *s, unsigned vr, int *v) {
+    if (vr == VR_K || vr == VR_KO) { *v = s->k; return OK; }
+    return ERR;
+}
+
+#ifdef FMI3
+const char *fmi3GetVersion(void) { return fmi3Version; }
+fmi3Status fmi3SetDebugLogging(fmi3Instance i, fmi3Boolean on, size_t n, const fmi3String c[]) { return fmi3OK; }
+fmi3Instance fmi3InstantiateModelExchange(fmi3String name, fmi3String token, fmi3String res, fmi3Boolean visible,
+    fmi3Boolean logging, fmi3InstanceEnvironment env, fmi3LogMessageCallback log) {
+    State *s = (State *)calloc(1, sizeof(State));
+    if (s) { reset(s); s->log = log; s->env = env; }
+    return s;
+}
+void fmi3FreeInstance(fmi3Instance i) { free(i); }
+fmi3Status fmi3EnterInitializationMode(fmi3Instance i, fmi3Boolean tolDef, fmi3Float64 tol, fmi3Float64 t0,
+                                       fmi3Boolean stopDef, fmi3Float64 t1) {
+    State *s = (State *)i; s->time = t0; s->mode = INIT; return fmi3OK; }
+fmi3Status fmi3ExitInitializationMode(fmi3Instance i) { ((State *)i)->mode = EVENT; return fmi3OK; }
+fmi3Status fmi3EnterEventMode(fmi3Instance i) { ((State *)i)->mode = EVENT; return fmi3OK; }
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance i) { ((State *)i)->mode = CT; return fmi3OK; }
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance i, fmi3Boolean *need, fmi3Boolean *term, fmi3Boolean *nominals,
+                                    fmi3Boolean *values, fmi3Boolean *defined, fmi3Float64 *next) {
+    *need = fmi3False; *term = fmi3False; *nominals = fmi3False; *values = fmi3False; *defined = fmi3False;
+    *next = 0.0; return fmi3OK;
+}
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance i, fmi3Boolean noSet, fmi3Boolean *enter, fmi3Boolean *term) {
+    *enter = fmi3False; *term = fmi3False; return fmi3OK; }
+fmi3Status fmi3Terminate(fmi3Instance i) { return fmi3OK; }
+fmi3Status fmi3Reset(fmi3Instance i) { reset((State *)i); return fmi3OK; }
+fmi3Status fmi3SetTime(fmi3Instance i, fmi3Float64 t) { ((State *)i)->time = t; return fmi3OK; }
+fmi3Status fmi3SetContinuousStates(fmi3Instance i, const fmi3Float64 x[], size_t n) { ((State *)i)->x = x[0]; return fmi3OK; }
+fmi3Status fmi3GetContinuousStates(fmi3Instance i, fmi3Float64 x[], size_t n) { x[0] = ((State *)i)->x; return fmi3OK; }
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance i, fmi3Float64 d[], size_t n) { d[0] = ((State *)i)->ud; return fmi3OK; }
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance i, fmi3Float64 v[], size_t n) { v[0] = 1.0; return fmi3OK; }
+fmi3Status fmi3GetEventIndicators(fmi3Instance i, fmi3Float64 z[], size_t n) { return fmi3OK; }
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance i, size_t *n) { *n = 1; return fmi3OK; }
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance i, size_t *n) { *n = 0; return fmi3OK; }
+fmi3Status fmi3SetFloat64(fmi3Instance i, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 v[], size_t nv) {
+    for (size_t k = 0; k < nvr; k++) if (set_real((State *)i, vr[k], v[k]) != OK) return fmi3Error;
+    return fmi3OK;
+}
+fmi3Status fmi3GetFloat64(fmi3Instance i, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 v[], size_t nv) {
+    for (size_t k = 0; k < nvr; k++) if (get_real((State *)i, vr[k], &v[k]) != OK) return fmi3Error;
+    return fmi3OK;
+}
+fmi3Status fmi3SetInt32(fmi3Instance i, const fmi3ValueReference vr[], size_t nvr, const fmi3Int32 v[], size_t nv) {
+    for (size_t k = 0; k < nvr; k++) if (set_int((State *)i, vr[k], v[k]) != OK) return fmi3Error;
+    return fmi3OK;
+}
+fmi3Status fmi3GetInt32(fmi3Instance i, const fmi3ValueReference vr[], size_t nvr, fmi3Int32 v[], size_t nv) {
+    for (size_t k = 0; k < nvr; k++) if (get_int((State *)i, vr[k], &v[k]) != OK) return fmi3Error;
+    return fmi3OK;
+}
+#else
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]) { return fmi2OK; }
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String res,
+                              const fmi2CallbackFunctions *cb, fmi2Boolean visible, fmi2Boolean logging) {
+    State *s;
+    if (type != fmi2ModelExchange) return NULL;
+    s = (State *)calloc(1, sizeof(State));
+    if (s) { reset(s); s->cb = cb; }
+    return s;
+}
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real t0, fmi2Boolean stopDef,
+                               fmi2Real t1) { ((State *)c)->time = t0; return fmi2OK; }
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { ((State *)c)->mode = INIT; return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { ((State *)c)->mode = EVENT; return fmi2OK; }
+fmi2Status fmi2EnterEventMode(fmi2Component c) { ((State *)c)->mode = EVENT; return fmi2OK; }
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { ((State *)c)->mode = CT; return fmi2OK; }
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *e) {
+    memset(e, 0, sizeof(*e)); return fmi2OK; }
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSet, fmi2Boolean *enter, fmi2Boolean *term) {
+    *enter = fmi2False; *term = fmi2False; return fmi2OK; }
+fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component c) { reset((State *)c); return fmi2OK; }
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real t) { ((State *)c)->time = t; return fmi2OK; }
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t n) { ((State *)c)->x = x[0]; return fmi2OK; }
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t n) { x[0] = ((State *)c)->x; return fmi2OK; }
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real d[], size_t n) { d[0] = ((State *)c)->ud; return fmi2OK; }
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real v[], size_t n) { v[0] = 1.0; return fmi2OK; }
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real z[], size_t n) { return fmi2OK; }
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
+    for (size_t k = 0; k < n; k++) if (set_real((State *)c, vr[k], v[k]) != OK) return fmi2Error;
+    return fmi2OK;
+}
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
+    for (size_t k = 0; k < n; k++) if (get_real((State *)c, vr[k], &v[k]) != OK) return fmi2Error;
+    return fmi2OK;
+}
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) {
+    for (size_t k = 0; k < n; k++) if (set_int((State *)c, vr[k], v[k]) != OK) return fmi2Error;
+    return fmi2OK;
+}
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
+    for (size_t k = 0; k < n; k++) if (get_int((State *)c, vr[k], &v[k]) != OK) return fmi2Error;
+    return fmi2OK;
+}
+#endif
+"""
+
+_DI_DONE = {"fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate", "fmi2FreeInstance",
+            "fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode", "fmi2EnterEventMode",
+            "fmi2EnterContinuousTimeMode", "fmi2NewDiscreteStates", "fmi2CompletedIntegratorStep", "fmi2Terminate",
+            "fmi2Reset", "fmi2SetTime", "fmi2SetContinuousStates", "fmi2GetContinuousStates", "fmi2GetDerivatives",
+            "fmi2GetNominalsOfContinuousStates", "fmi2GetEventIndicators", "fmi2SetReal", "fmi2GetReal",
+            "fmi2SetInteger", "fmi2GetInteger",
+            "fmi3GetVersion", "fmi3SetDebugLogging", "fmi3InstantiateModelExchange", "fmi3FreeInstance",
+            "fmi3EnterInitializationMode", "fmi3ExitInitializationMode", "fmi3EnterEventMode",
+            "fmi3EnterContinuousTimeMode", "fmi3UpdateDiscreteStates", "fmi3CompletedIntegratorStep", "fmi3Terminate",
+            "fmi3Reset", "fmi3SetTime", "fmi3SetContinuousStates", "fmi3GetContinuousStates",
+            "fmi3GetContinuousStateDerivatives", "fmi3GetNominalsOfContinuousStates", "fmi3GetEventIndicators",
+            "fmi3GetNumberOfContinuousStates", "fmi3GetNumberOfEventIndicators", "fmi3SetFloat64", "fmi3GetFloat64",
+            "fmi3SetInt32", "fmi3GetInt32"}
+
+_DI2_XML = """<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="di" guid="{di2-test-guid}" generationTool="bfnn-cosim tests"
+    variableNamingConvention="structured" numberOfEventIndicators="0">
+  <ModelExchange modelIdentifier="di2" completedIntegratorStepNotNeeded="true"/>
+  <ModelVariables>
+    <ScalarVariable name="x" valueReference="0" causality="output" variability="continuous" initial="exact"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="der(x)" valueReference="1" causality="local" variability="continuous"><Real derivative="1"/></ScalarVariable>
+    <ScalarVariable name="uc" valueReference="2" causality="input" variability="continuous"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="ud" valueReference="3" causality="input" variability="discrete"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="yc" valueReference="4" causality="output" variability="continuous"><Real/></ScalarVariable>
+    <ScalarVariable name="yd" valueReference="5" causality="output" variability="discrete"><Real/></ScalarVariable>
+    <ScalarVariable name="k" valueReference="7" causality="input" variability="discrete"><Integer start="0"/></ScalarVariable>
+    <ScalarVariable name="ko" valueReference="8" causality="output" variability="discrete"><Integer/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>
+      <Unknown index="1" dependencies=""/>
+      <Unknown index="5" dependencies="3"/>
+      <Unknown index="6" dependencies="4"/>
+      <Unknown index="8" dependencies="7"/>
+    </Outputs>
+    <Derivatives><Unknown index="2" dependencies="4"/></Derivatives>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+_DI3_XML = """<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="di" instantiationToken="{di3-test-token}"
+    generationTool="bfnn-cosim tests" variableNamingConvention="structured">
+  <ModelExchange modelIdentifier="di3"/>
+  <ModelVariables>
+    <Float64 name="time" valueReference="9" causality="independent" variability="continuous"/>
+    <Float64 name="x" valueReference="0" causality="output" variability="continuous" initial="exact" start="0"/>
+    <Float64 name="der(x)" valueReference="1" causality="local" variability="continuous" derivative="0"/>
+    <Float64 name="uc" valueReference="2" causality="input" variability="continuous" start="0"/>
+    <Float64 name="ud" valueReference="3" causality="input" variability="discrete" start="0"/>
+    <Float64 name="yc" valueReference="4" causality="output" variability="continuous"/>
+    <Float64 name="yd" valueReference="5" causality="output" variability="discrete"/>
+    <Int32 name="k" valueReference="7" causality="input" start="0"/>
+    <Int32 name="ko" valueReference="8" causality="output"/>
+  </ModelVariables>
+  <ModelStructure>
+    <Output valueReference="0" dependencies=""/>
+    <Output valueReference="4" dependencies="2"/>
+    <Output valueReference="5" dependencies="3"/>
+    <Output valueReference="8" dependencies="7"/>
+    <ContinuousStateDerivative valueReference="1" dependencies="3"/>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def build_c_discrete_inputs(out_dir: Path, fmi_version: int) -> Path:
+    """Compile the discrete-input model-exchange FMU (FMI 2 or 3) into ``out_dir/di<v>.fmu``."""
+    out_dir = Path(out_dir)
+    ident = f"di{fmi_version}"
+    root = out_dir / f"{ident}_src"
+    plat = "linux64" if fmi_version == 2 else "x86_64-linux"
+    (root / "binaries" / plat).mkdir(parents=True, exist_ok=True)
+    (root / "sources").mkdir(exist_ok=True)
+    (root / "modelDescription.xml").write_text(_DI2_XML if fmi_version == 2 else _DI3_XML)
+    (root / "sources" / "di.c").write_text(DISCRETE_IN_SOURCE)
+    (root / "sources" / "stubs.c").write_text(_stubs(fmi_version, _DI_DONE))
+    cmd = ["gcc", "-std=c99", "-O2", "-fPIC", "-shared", "-I", str(FMPY_HEADERS)]
+    cmd += ["-DFMI3"] if fmi_version == 3 else []
+    cmd += [str(root / "sources" / "di.c"), str(root / "sources" / "stubs.c"), "-o",
+            str(root / "binaries" / plat / f"{ident}.so")]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    return _zip_dir(root, out_dir / f"{ident}.fmu")
+
+
+_BUILDERS["di2"] = lambda d: build_c_discrete_inputs(d, 2)
+_BUILDERS["di3"] = lambda d: build_c_discrete_inputs(d, 3)

@@ -280,3 +280,40 @@ def test_missing_dependencies_attribute_means_all_inputs(fmus, tmp_path):
     b.connect("k.y", "lag.u")
     with pytest.raises(AlgebraicLoopError):
         b.build()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("solver", [dict(solver="rk4", dt=0.01), dict(TIGHT)])
+def test_discrete_inputs_are_set_in_event_mode(fmus, version, solver):
+    """Discrete inputs (a Real and an Integer) reach the FMU in event mode, at t = 0 and at each hit of the hold
+    feeding them; the FMU (like the Reference FMU Feedthrough) refuses them in continuous-time mode.
+
+    Truth: x' = ud with ud held at 0.5 + sin(0.25 j) on [0.25 j, 0.25 (j + 1)), so x(0.25 k) is the sum of
+    0.25 ud_j; yc = uc = sin(2 t) (continuous input); ko = k, the hold of 2 t at 0.5 s."""
+    di = FMUBlock(fmus[f"di{version}"], kind="me", name="di")
+    assert isinstance(di, ModelExchangeFMUBlock)
+    b = blocks.DiagramBuilder(name="d")
+    b.add(di)
+    b.add(L.Sine(frequency=2.0, name="s2"))
+    b.add(L.Sine(bias=0.5, name="s1"))
+    b.add(L.ZeroOrderHold(0.25, name="hold_d"))
+    b.add(L.Clock(name="clock"))
+    b.add(L.Gain(2.0, name="two"))
+    b.add(L.ZeroOrderHold(0.5, name="hold_k"))
+    b.connect("s2.y", "di.uc")
+    b.connect("s1.y", "hold_d.u")
+    b.connect("hold_d.y", "di.ud")
+    b.connect("clock.y", "two.u")
+    b.connect("two.y", "hold_k.u")
+    b.connect("hold_k.y", "di.k")
+    d = b.build()
+    res = blocks.simulate(d, 2.0, record_dt=0.05, record=["di.x", "di.yc", "di.yd", "di.ko"], **solver)
+    assert res.status == "ok"
+    t = res.t
+    j = np.floor(t / 0.25 + 1e-9)
+    ud = 0.5 + np.sin(0.25 * j)
+    x = np.array([0.25 * np.sum(0.5 + np.sin(0.25 * np.arange(int(jj)))) for jj in j]) + (t - 0.25 * j) * ud
+    assert np.max(np.abs(res["di.yd"] - ud)) <= 1e-15
+    assert np.max(np.abs(res["di.x"] - x)) <= 1e-9
+    assert np.max(np.abs(res["di.yc"] - np.sin(2.0 * t))) <= 1e-15
+    assert np.array_equal(res["di.ko"], np.floor(t / 0.5 + 1e-9))
