@@ -12,6 +12,11 @@ Export::
 Import::
 
     plant = builder.add(fmu.load_fmu("arm.fmu", name="arm"))   # co-simulation or model exchange (alias fmu.FMUBlock)
+
+Co-simulation of several FMUs::
+
+    res = fmu.cosimulate(diagram, 10.0, cosim_order="gauss_seidel", extrapolation={"mass1.F": "linear"},
+                         step_control=fmu.StepControl(rtol=1e-4, atol=1e-6))
 """
 
 from .export.model import Parameter, SymbolicModel, Variable, to_structured_name
@@ -24,6 +29,7 @@ from .importer.base import FMUBlockBase
 from .importer.load import FMUBlock, load_fmu
 from .importer.cs import CoSimulationFMUBlock
 from .importer.me import ModelExchangeFMUBlock
+from .master import CosimError, CosimLoopError, CosimStepError, StepControl, cosimulate
 from .importer.errors import (FMUCallError, FMUImportError, FMUStateError, FMUTerminatedError, InvalidModelDescriptionError,
                             MissingModelDescriptionError, NoBinaryError, NotAnFMUError, UnknownVariableError,
                             UnsupportedFMIVersionError, UnsupportedFMUError)
@@ -36,4 +42,5 @@ __all__ = [
     "FMUCallError", "FMUImportError", "FMUStateError", "FMUTerminatedError", "InvalidModelDescriptionError",
     "MissingModelDescriptionError", "NoBinaryError", "NotAnFMUError", "UnknownVariableError",
     "UnsupportedFMIVersionError", "UnsupportedFMUError",
+    "cosimulate", "StepControl", "CosimError", "CosimLoopError", "CosimStepError",
 ]
