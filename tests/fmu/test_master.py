@@ -231,3 +231,31 @@ def test_diverging_loop_is_a_typed_error(lag_fmus):
     with pytest.raises(fmu.CosimLoopError, match="did not converge") as exc:
         fmu.cosimulate(d, 1.0, params={"A.s_D": np.full(shape, 2.0)})      # loop gain -1.6
     assert exc.value.time == 0.0 and exc.value.residual > 1e-3
+
+
+# --------------------------------------------------------------------------- step-size control with rollback
+def test_step_control_reaches_the_tolerance_in_fewer_steps_than_the_fixed_step(two_mass_fmus):
+    """Linear extrapolation, error from the extrapolation (rejected steps rolled back with getFMUstate /
+    setFMUstate): against the exact solution, better than a fixed step with as many doSteps (rejected ones
+    counted), so the fixed step needs more steps for the same error."""
+    t_final = 2.0
+    ctl = fmu.StepControl(rtol=1e-3, atol=1e-3)
+    res = fmu.cosimulate(cosim_diagram(two_mass_fmus, 0.01), t_final, extrapolation="linear", step_control=ctl)
+    cost = res.stats["do_steps"]["mass1"]
+    assert cost == res.stats["steps"] + res.stats["rejected"] and res.stats["rejected"] > 0
+    assert res.t[-1] == pytest.approx(t_final) and np.ptp(np.diff(res.t)) > 1e-3      # the step varied
+    err = float(np.max(np.abs(res["mass1.xv1"] - tm.exact(res.t)[:, :2])))
+    fixed = fmu.cosimulate(cosim_diagram(two_mass_fmus, t_final / cost), t_final, extrapolation="linear")
+    err_fixed = float(np.max(np.abs(fixed["mass1.xv1"] - tm.exact(fixed.t)[:, :2])))
+    print(f"step control: {res.stats['steps']} steps + {res.stats['rejected']} rejected, error {err:.2e}; "
+          f"fixed step {t_final / cost:.2e} s ({cost} steps): error {err_fixed:.2e}")
+    assert err < err_fixed
+
+
+def test_step_control_that_cannot_meet_its_tolerance_stops_with_the_result(two_mass_fmus):
+    ctl = fmu.StepControl(rtol=1e-12, atol=1e-12, h_min=1e-3, initial=1e-2)
+    with pytest.raises(fmu.CosimStepError, match="h_min") as exc:
+        fmu.cosimulate(cosim_diagram(two_mass_fmus, 0.01), 1.0, step_control=ctl)
+    assert exc.value.time == 0.0 and exc.value.result.t[0] == 0.0
+    with pytest.raises(fmu.CosimError, match="estimate"):
+        fmu.StepControl(estimate="richardson")
