@@ -1,4 +1,4 @@
-"""The ``bfnn`` command: ``paper``, ``check``, ``export-fmu`` and ``sweep``.
+"""The ``bfnn`` command: ``paper``, ``check``, ``export-fmu``, ``sweep`` and ``study``.
 
 Each subcommand lives in its own module with ``add_arguments(parser)`` and
 ``run(args) -> int``; this file only assembles them and turns what goes wrong into one line on
@@ -27,6 +27,7 @@ SUBCOMMANDS = {
     "check": ("bfnn_blocks.cli.check", "check the paper's stability claims symbolically and along trajectories"),
     "export-fmu": ("bfnn_blocks.cli.export_fmu", "export the two-link arm as a Python-free FMU (FMI 2 or 3)"),
     "sweep": ("bfnn_blocks.cli.sweep", "sweep parameters (k_w, Gamma, ...) locally or on a Dask cluster"),
+    "study": ("bfnn_blocks.cli.study", "map the paper's scenario over (Gamma, delta) in one batch: heat maps, CSV"),
 }
 
 

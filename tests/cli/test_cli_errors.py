@@ -18,7 +18,7 @@ def test_version():
     assert proc.returncode == 0 and proc.stdout.strip() == f"bfnn (bfnn-cosim) {version('bfnn-cosim')}"
 
 
-@pytest.mark.parametrize("command", ["paper", "sweep", "check", "export-fmu"])
+@pytest.mark.parametrize("command", ["paper", "sweep", "check", "export-fmu", "study"])
 def test_unknown_flag_prints_the_subcommand_usage(tmp_path, command):
     args = ("arm", "x.fmu") if command == "export-fmu" else ("--out", "x")
     proc = bfnn(command, *args, "--no-such-flag", cwd=tmp_path)
