@@ -15,7 +15,7 @@ def main() -> None:
     figures = {}
     import arm_wall_pd
     figures["arm_wall_pd"] = arm_wall_pd.main()
-    for name in ("double_integrator", "paper_scenario", "sweep_kw", "fmu_step"):
+    for name in ("double_integrator", "paper_scenario", "sweep_kw", "fmu_step", "paper_study"):
         if (HERE / f"{name}.py").exists():
             mod = __import__(name)
             print()

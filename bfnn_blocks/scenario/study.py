@@ -48,6 +48,9 @@ STUDY_RECORD = ["arm.x", "arm.q", "traj.x_d", "imp.x_r", "wall.f", "ctrl.tau_x",
                 "est_D.nodes", "est_C.nodes", "est_G.nodes"]
 """Signals each run records (the same as ``bfnn paper``'s, so both share one compiled kernel)."""
 
+SETTLE_S = 2.0
+"""Samples before this time [s] are the start-up transient (as for the free-space error)."""
+
 PEAK_PROMINENCE_N = 1.0
 """A wall-force maximum counts as an oscillation when it stands out by at least this much [N]."""
 
@@ -123,13 +126,21 @@ def study_metrics(res: Any) -> dict[str, float]:
     dict
         :func:`bfnn_blocks.cli.sweep.paper_sweep_metrics` (``free_rms_mm``, ``contact_rms_xr_mm``,
         ``contact_force_peak_N`` [N], ``torque_peak_Nm_1``, ``nodes_final_D`` ...) and
-        ``torque_peak_Nm`` (either joint) [N m], ``nodes_total`` (the three networks at the end),
+        ``torque_peak_Nm`` (either joint) [N m], ``torque_peak_settled_Nm`` (the same for t >= 2 s),
+        ``nodes_total`` (the three networks at the end),
         ``contact_force_peaks`` (wall-force oscillations in the worst contact interval, see
         :class:`Claims`); NaN where the run has no such phase.
     """
     from ..cli.sweep import paper_sweep_metrics
     m = paper_sweep_metrics(res)
     m["torque_peak_Nm"] = max(m["torque_peak_Nm_1"], m["torque_peak_Nm_2"])
+    # the start-up transient (t < 2 s) apart: with fast learning the whole-run peak is in the first 0.1 s
+    from ..arm_model import TABLE_I
+    from .run import joint_torques
+    late = res.t >= SETTLE_S
+    tau = joint_torques(res["arm.q"][late], res["ctrl.tau_x"][late],
+                        {k: float(res.params[f"arm.{k}"]) for k in TABLE_I})
+    m["torque_peak_settled_Nm"] = float(np.abs(tau).max()) if tau.size else math.nan
     m["nodes_total"] = m["nodes_final_D"] + m["nodes_final_C"] + m["nodes_final_G"]
     x_w = float(res.params["wall.x_w"])
     m["contact_force_peaks"] = _force_peaks(res.t, res["wall.f"][:, 0], res["traj.x_d"][:, 0] > x_w)

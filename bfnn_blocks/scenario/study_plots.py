@@ -74,13 +74,15 @@ def study_figure(result: Any, path: str | Path) -> Path:
     ng, ns = len(result.gammas), len(result.delta_scales)
     hold = result.grid("claims_all") > 0.5
     failed = np.isnan(result.grid("free_rms_mm")) & np.isnan(result.grid("torque_peak_Nm"))
+    count = sum((result.grid(f"claims_{k}") > 0.5).astype(int) for k in CLAIM_LETTERS)
     fig, axs = plt.subplots(2, 3, figsize=(16, 10), constrained_layout=True)
     c = result.claims
     fig.suptitle(f"Section IV over (Γ, δ), {len(result.rows)} runs of {result.settings['t_final']:g} s "
-                 f"(RK4, h = {result.settings['dt']:g} s); δ = s · (1.5, 1.5, 2.0) 1/s for D, C, G; "
-                 f"black outline: the paper's claims hold (free ≤ {c.max_free_mm:g} mm, contact ≤ "
-                 f"{c.max_contact_mm:g} mm, ≤ {c.max_force_peaks:g} force oscillations per contact, "
-                 f"torque ≤ {c.max_torque_Nm:g} N m)", fontsize=10)
+                 f"(RK4, h = {result.settings['dt']:g} s); δ = s · (1.5, 1.5, 2.0) 1/s for D, C, G; hatched: "
+                 f"the run ended with an error (study.csv says which)\nsolid outline: all the paper's claims hold (free ≤ "
+                 f"{c.max_free_mm:g} mm, contact ≤ {c.max_contact_mm:g} mm, ≤ {c.max_force_peaks:g} force "
+                 f"oscillations per contact, torque ≤ {c.max_torque_Nm:g} N m): {int(hold.sum())} points; "
+                 f"dashed: all but one hold", fontsize=10)
     for ax, (name, title, scale) in zip(axs.flat, PANELS):
         z = result.grid(name)
         finite = z[np.isfinite(z)]
@@ -92,9 +94,8 @@ def study_figure(result: Any, path: str | Path) -> Path:
                        interpolation="nearest")
         fig.colorbar(im, ax=ax, shrink=0.9)
         ax.set_title(title)
-        _decorate(ax, result, hold, failed)
+        _decorate(ax, result, hold, failed, count)
     ax = axs.flat[len(PANELS)]
-    count = sum((result.grid(f"claims_{k}") > 0.5).astype(int) for k in CLAIM_LETTERS)
     im = ax.imshow(np.where(failed, np.nan, count), origin="lower", aspect="auto", cmap="RdYlGn", vmin=0, vmax=4,
                    interpolation="nearest")
     fig.colorbar(im, ax=ax, shrink=0.9, ticks=range(5))
@@ -107,19 +108,20 @@ def study_figure(result: Any, path: str | Path) -> Path:
             ax.text(j, i, miss, ha="center", va="center", fontsize=5.5)
     ax.set_title("claims that hold (of 4); letters: failed\nF free error, C contact error, O oscillations, "
                  "T torque", fontsize=9)
-    _decorate(ax, result, hold, failed)
+    _decorate(ax, result, hold, failed, count)
     axs.flat[0].legend(loc="upper right", fontsize=8, framealpha=0.8)
     atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110))
     plt.close(fig)
     return Path(path)
 
 
-def _decorate(ax, result: Any, hold: np.ndarray, failed: np.ndarray) -> None:
+def _decorate(ax, result: Any, hold: np.ndarray, failed: np.ndarray, count: np.ndarray) -> None:
     from matplotlib.patches import Rectangle
     ng, ns = len(result.gammas), len(result.delta_scales)
     for i, j in zip(*np.nonzero(failed)):  # a run that ended with an error: hatched grey
         ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, facecolor="lightgrey", edgecolor="grey", hatch="xx", lw=0))
-    _outline(ax, hold, color="black", lw=2.2)
+    _outline(ax, (count >= len(CLAIM_LETTERS) - 1) & ~failed, color="black", lw=1.3, ls="--")
+    _outline(ax, hold, color="black", lw=2.6)
     _marks(ax, result)
     ax.set_xticks(range(ng), _ticks(result.gammas), rotation=90, fontsize=7)
     ax.set_yticks(range(ns), _ticks(result.delta_scales), fontsize=7)
