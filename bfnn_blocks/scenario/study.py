@@ -108,7 +108,7 @@ class Claims:
 def _force_peaks(t: np.ndarray, f: np.ndarray, beyond: np.ndarray) -> float:
     """Most wall-force maxima of prominence >= :data:`PEAK_PROMINENCE_N` in one interval of ``beyond``."""
     from scipy.signal import find_peaks
-    from .run import contact_phases
+    from .metrics import contact_phases
     counts = [len(find_peaks(f[a:b], prominence=PEAK_PROMINENCE_N)[0]) for a, b in contact_phases(t, beyond)]
     return float(max(counts)) if counts else math.nan
 
@@ -136,7 +136,7 @@ def study_metrics(res: Any) -> dict[str, float]:
     m["torque_peak_Nm"] = max(m["torque_peak_Nm_1"], m["torque_peak_Nm_2"])
     # the start-up transient (t < 2 s) apart: with fast learning the whole-run peak is in the first 0.1 s
     from ..arm_model import TABLE_I
-    from .run import joint_torques
+    from .metrics import joint_torques
     late = res.t >= SETTLE_S
     tau = joint_torques(res["arm.q"][late], res["ctrl.tau_x"][late],
                         {k: float(res.params[f"arm.{k}"]) for k in TABLE_I})
