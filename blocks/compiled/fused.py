@@ -13,6 +13,10 @@ Differences from the interpreted path (documented, tested):
 * terminal events and non-finite states are detected at step resolution; witness events are
   located by linear interpolation of the guard between steps;
 * update periods must lie on the step grid.
+
+What is the same: ``record_dt`` keeps the interpreted fixed-step driver's samples (the grid
+``t0 + k record_dt`` and the final instant; every step is still computed), ``max_steps`` and
+``max_wall_time`` stop the run with :class:`~blocks.errors.RunLimitError` and the result so far.
 """
 
 from __future__ import annotations

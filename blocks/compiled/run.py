@@ -23,7 +23,7 @@ import numpy as np
 
 from . import abi
 from ..context import Context, layout_of
-from ..errors import BlocksError, NonFiniteError, SolverConfigError, SymbolicUnsupportedError, terminal_event_error
+from ..errors import BlocksError, NonFiniteError, RunLimitError, SolverConfigError, SymbolicUnsupportedError, terminal_event_error
 from .kernel import BatchKernel, batch_kernel
 from ..result import EventRecord, Result
 from ..solver_config import SolverConfig
@@ -32,8 +32,8 @@ __all__ = ["batch_simulate", "run_context"]
 
 
 def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final: float, *, solver: str = "rk4",
-                   dt: float | None = None, record: Sequence[str] | None = None, record_states: bool = False,
-                   inputs: dict[str, Any] | None = None, threads: int | None = None,
+                   dt: float | None = None, record: Sequence[str] | None = None, record_dt: float | None = None,
+                   record_states: bool = False, inputs: dict[str, Any] | None = None, threads: int | None = None,
                    runs_per_call: int = 8, simd: bool = True, progress: Any = False) -> list[Result | BlocksError]:
     """Simulate ``diagram`` once per parameter set through one compiled kernel.
 
@@ -51,6 +51,10 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
         Step [s] (default 1e-3).
     record : list of str, optional
         Output ports to keep; default every output (memory: runs x samples x rows x 8 bytes).
+    record_dt : float, optional
+        Interval between the samples a result keeps [s], a multiple of ``dt`` (default: every step):
+        the samples ``blocks.simulate(..., record_dt=...)`` keeps, and the final instant. The
+        kernel still computes every step (witness events are located from them).
     record_states : bool
         Also keep ``result.x`` and ``result.z``.
     inputs : dict, optional
@@ -73,7 +77,7 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
         raised (:class:`ParameterError`, :class:`NonFiniteError`, :class:`TerminalEventError`,
         with ``.result`` holding the samples up to the stop where the run started).
     """
-    cfg = SolverConfig(solver=solver, dt=dt, fused=True)
+    cfg = SolverConfig(solver=solver, dt=dt, record_dt=record_dt, fused=True)
     t_final = float(t_final)
     if not (t_final >= 0.0 and math.isfinite(t_final)):
         raise SolverConfigError(f"t_final must be a finite time >= 0 s, got {t_final}", parameter="t_final")
@@ -183,7 +187,10 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
     A context whose ``updates_done_at`` is its time (a continued run) does not apply the updates of
     its start instant again. With ``progress`` the grid is run in about 200 calls, each continuing
     from the last (the updates of a call's first instant were applied by the call before), with the
-    same arithmetic as one call.
+    same arithmetic as one call; so it is with ``cfg.max_wall_time``, looked at between calls.
+    ``cfg.max_steps`` runs that many steps; either limit returns a :class:`RunLimitError` carrying
+    the result so far, as the interpreted drivers raise it. ``cfg.record_dt`` keeps the samples
+    of the interpreted fixed-step driver.
 
     Returns
     -------
@@ -199,7 +206,12 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
     nx, nz, nup, ng, nrow = loop.nx, loop.nz, len(loop.updates), len(loop.guards), kernel.n_rows
     if nup and abs(ctx.updates_done_at - t0) <= 1e-12 * max(1.0, abs(t0)):
         flags[:, 0] = 0.0
-    n_cols = len(times)
+    n_cols = n_grid = len(times)
+    if cfg.max_steps is not None and n_cols - 1 > cfg.max_steps:  # the interpreted drivers' limit: run that many
+        n_cols = cfg.max_steps + 1
+        times, hs, flags = times[:n_cols].copy(), hs[:n_cols].copy(), flags[:, :n_cols]
+        hs[-1] = 0.0
+    limited = n_cols < n_grid
     P = kernel.run_constants(diagram, [ctx])
     S = np.empty((n_cols, nrow))
     XS = np.empty((n_cols, nx)) if record_states else None
@@ -215,11 +227,15 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
         from tqdm.auto import tqdm
         bar = tqdm(total=n_cols - 1, unit="step")
     # sorted(set()), not np.unique: that imports numpy.ma, a tenth of a warm start
-    edges = (sorted(set(np.linspace(0, n_cols - 1, min(200, n_cols - 1) + 1 if bar is not None else 2).round()
+    chunked = bar is not None or cfg.max_wall_time is not None  # the wall-time limit is looked at between calls
+    edges = (sorted(set(np.linspace(0, n_cols - 1, min(200, n_cols - 1) + 1 if chunked else 2).round()
                         .astype(int).tolist())) if n_cols > 1 else [0, 0])
     t_run = _time.perf_counter()
-    n, bad = 0, -1
+    n, bad, over = 0, -1, None
     for a, b in zip(edges[:-1], edges[1:]):
+        if cfg.max_wall_time is not None and a > 0 and _time.perf_counter() - started >= cfg.max_wall_time:
+            over = "max_wall_time"
+            break
         fl = flags_c[a:b + 1]
         if a > 0 and nup:  # the previous call applied the updates of this call's first instant
             fl = fl.copy()
@@ -241,8 +257,18 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
         bar.close()
     info = {"compile_s": kernel.compile_s, "cached": kernel.cached, "run_s": _time.perf_counter() - t_run,
             "setup_s": t_run - started}
-    return _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, n, bad, info, started,
-                     engine="fused")
+    out = _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, n, bad, info, started,
+                    engine="fused")
+    if over is None and limited and n == n_cols and isinstance(out, Result) and out.status == "ok":
+        over = "max_steps"
+    if over is None or not isinstance(out, Result):
+        return out
+    what = (f"{n - 1} steps (max_steps={cfg.max_steps})" if over == "max_steps" else
+            f"{_time.perf_counter() - started:.3g} s of wall time (max_wall_time={cfg.max_wall_time:g})")
+    out.status, out.message = "error", f"stopped at {over}"
+    return RunLimitError(f"the run stopped after {what} at t = {out.t[-1]:.9g} s of t_final = {t_final:g} s "
+                         f"(fused path). The result so far is attached as err.result.", limit=over,
+                         time=float(out.t[-1]), result=out)
 
 
 def _terminal_codes(loop: Any) -> np.ndarray:
@@ -260,6 +286,21 @@ def _terminal_crossed(kernel: BatchKernel, before: np.ndarray, after: np.ndarray
             if (rise, rise or fall, fall)[3 - int(term[g])]:
                 return True
     return False
+
+
+def _kept_columns(cfg: SolverConfig, n: int) -> slice | np.ndarray:
+    """Indices of the ``n`` columns done that a result keeps: every ``record_dt / dt``-th and the last.
+
+    The interpreted fixed-step driver's rule (samples on the grid ``t0 + k record_dt``, and the
+    instant the run ended at), so both paths give the same samples.
+    """
+    every = int(round(cfg.record_dt / cfg.dt)) if cfg.record_dt else 1
+    if every == 1:
+        return slice(0, n)  # a view: the batch's signals stay views into its one buffer
+    keep = np.arange(0, n, every)
+    if n and keep[-1] != n - 1:
+        keep = np.append(keep, n - 1)
+    return keep
 
 
 def _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, n, first_bad, info, started,
@@ -283,15 +324,19 @@ def _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, 
     events.sort(key=lambda e: e.time)
     if stop_ev is not None:
         events = [e for e in events if e.time <= stop_ev[0].time]
-    signals = {name: S[:n, sl].reshape((n,) + shape) for name, (sl, shape) in kernel.signals.items()}
+    keep = _kept_columns(cfg, n)
+    t = t[keep]
+    m = len(t)
+    signals = {name: S[keep, sl].reshape((m,) + shape) for name, (sl, shape) in kernel.signals.items()}
+    if XS is not None:
+        XS, ZS = XS[keep], ZS[keep]
     ctx = ctx.copy()
     ctx.t = float(t[-1])
     ctx.x[:] = x_last
     ctx.z[:] = z_last
     stats = {"steps": int(n - 1), "wall_time_s": _time.perf_counter() - started, "path": engine, **info}
     solver = dict(cfg.to_dict(), batch=True) if engine == "batch" else cfg.to_dict()
-    res = Result(t.copy(), signals, events, ctx.parameter_dict(), solver, ctx, "ok", "", stats,
-                 None if XS is None else XS[:n], None if ZS is None else ZS[:n])
+    res = Result(t.copy(), signals, events, ctx.parameter_dict(), solver, ctx, "ok", "", stats, XS, ZS)
     if len(loop.updates) and np.any(flags[:, n - 1] > 0.5):
         res.context.updates_done_at = float(t[-1])
     if first_bad >= 0:

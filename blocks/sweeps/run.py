@@ -172,7 +172,7 @@ def _run_point(task: tuple) -> dict[str, Any]:
         return {"status": "error", "error": _error_text(e), "runtime_s": _time.perf_counter() - t0, "metrics": {}}
 
 
-_BATCH_KEYS = {"solver", "dt", "record", "record_states", "inputs", "fused"}
+_BATCH_KEYS = {"solver", "dt", "record", "record_dt", "record_states", "inputs", "fused"}
 
 
 def _simulate_keys() -> set[str]:

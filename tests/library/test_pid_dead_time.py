@@ -60,6 +60,6 @@ def test_pid_dead_time_loop_is_small_and_matches_the_delay_equation():
     at_1 = np.argmin(np.abs(res.t - 1.0))
     assert abs(res["lag.y"][at_1, 0] - truth[at_1] - 0.8e-3 / 6) < 1e-7   # that stage is the whole difference
     assert np.max(res["pid.u"]) <= HI
-    fused = blocks.simulate(d, 8.0, dt=1e-3, fused=True, record=["lag.y"])   # (the fused path records every step)
-    rows = np.searchsorted(fused.t, res.t - 1e-9)
-    np.testing.assert_allclose(fused["lag.y"][rows], res["lag.y"], rtol=0, atol=1e-12)
+    fused = blocks.simulate(d, 8.0, dt=1e-3, record_dt=0.1, fused=True, record=["lag.y"])
+    np.testing.assert_allclose(fused.t, res.t, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fused["lag.y"], res["lag.y"], rtol=0, atol=1e-12)
