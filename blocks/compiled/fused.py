@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import time as _time
 
-from ..errors import BlocksError, SymbolicUnsupportedError
+from ..errors import SymbolicUnsupportedError
 from ..result import Result
 
 __all__ = ["simulate_fused"]
@@ -42,9 +42,9 @@ def simulate_fused(diagram, ctx, t_final, cfg, record, record_states, inputs, pr
     started = _time.perf_counter()
     kernel = batch_kernel(diagram, cfg.solver, record, simd=False)
     res = run_context(kernel, diagram, ctx, t_final, cfg, record_states=record_states, progress=bool(progress))
-    out = res.result if isinstance(res, BlocksError) else res
+    out = res.result if isinstance(res, BaseException) else res  # an error (or Ctrl-C) carries the run so far
     out.stats["wall_time_s"] = _time.perf_counter() - started
     out.stats["setup_s"] = out.stats["wall_time_s"] - out.stats["run_s"]  # fusion, compile or load, assembly
-    if isinstance(res, BlocksError):
+    if isinstance(res, BaseException):
         raise res
     return res

@@ -23,12 +23,16 @@ import numpy as np
 
 from . import abi
 from ..context import Context, layout_of
-from ..errors import BlocksError, NonFiniteError, RunLimitError, SolverConfigError, SymbolicUnsupportedError, terminal_event_error
+from ..errors import (BlocksError, NonFiniteError, RunLimitError, SimulationInterrupted, SolverConfigError,
+                      SymbolicUnsupportedError, terminal_event_error)
 from .kernel import BatchKernel, batch_kernel
 from ..result import EventRecord, Result
 from ..solver_config import SolverConfig
 
 __all__ = ["batch_simulate", "run_context"]
+
+#: Columns per call of the scalar kernel at least, in a run cut into calls (Ctrl-C is seen between calls).
+CALL_COLUMNS = 4096
 
 
 def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final: float, *, solver: str = "rk4",
@@ -181,7 +185,7 @@ def _grid(loop: Any, t_final: float, h: float, t0: float = 0.0) -> tuple[np.ndar
 
 
 def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float, cfg: SolverConfig, *,
-                record_states: bool = False, progress: bool = False) -> Result | BlocksError:
+                record_states: bool = False, progress: bool = False) -> Result | BlocksError | SimulationInterrupted:
     """One run of the scalar kernel from ``ctx`` (its time, state and parameters): the fused path.
 
     A context whose ``updates_done_at`` is its time (a continued run) does not apply the updates of
@@ -190,12 +194,14 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
     same arithmetic as one call; so it is with ``cfg.max_wall_time``, looked at between calls.
     ``cfg.max_steps`` runs that many steps; either limit returns a :class:`RunLimitError` carrying
     the result so far, as the interpreted drivers raise it. ``cfg.record_dt`` keeps the samples
-    of the interpreted fixed-step driver.
+    of the interpreted fixed-step driver. A long run is cut into calls of at least
+    :data:`CALL_COLUMNS` columns, so that Ctrl-C (seen when a call returns) ends it with
+    :class:`SimulationInterrupted` carrying the run so far.
 
     Returns
     -------
-    Result or BlocksError
-        As an entry of :func:`batch_simulate`.
+    Result or BlocksError or SimulationInterrupted
+        As an entry of :func:`batch_simulate`, or the interrupted run.
     """
     if kernel.lanes != 1:
         raise ValueError("run_context needs the scalar kernel (batch_kernel(..., simd=False))")
@@ -227,40 +233,55 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
         from tqdm.auto import tqdm
         bar = tqdm(total=n_cols - 1, unit="step")
     # sorted(set()), not np.unique: that imports numpy.ma, a tenth of a warm start
-    chunked = bar is not None or cfg.max_wall_time is not None  # the wall-time limit is looked at between calls
-    edges = (sorted(set(np.linspace(0, n_cols - 1, min(200, n_cols - 1) + 1 if chunked else 2).round()
+    # the wall-time limit and Ctrl-C are looked at between calls: a long run is cut into calls of
+    # CALL_COLUMNS columns or more (about 200 with a limit or a progress bar)
+    calls = 200 if bar is not None or cfg.max_wall_time is not None else (n_cols - 1) // CALL_COLUMNS
+    edges = (sorted(set(np.linspace(0, n_cols - 1, max(1, min(200, calls, n_cols - 1)) + 1).round()
                         .astype(int).tolist())) if n_cols > 1 else [0, 0])
     t_run = _time.perf_counter()
-    n, bad, over = 0, -1, None
-    for a, b in zip(edges[:-1], edges[1:]):
-        if cfg.max_wall_time is not None and a > 0 and _time.perf_counter() - started >= cfg.max_wall_time:
-            over = "max_wall_time"
-            break
-        fl = flags_c[a:b + 1]
-        if a > 0 and nup:  # the previous call applied the updates of this call's first instant
-            fl = fl.copy()
-            fl[0] = 0.0
-        abi.call(kernel.fn, abi.BATCH, r0=0, r1=1, n_cols=b - a + 1, nx=nx, nz=nz, np_=P.shape[1], nup=nup,
-                 nrow=nrow, ng=ng, times=times[a:], hs=hs[a:], flags=fl, term=term, X0=x0, Z0=z0, P=P, S=S[a:],
-                 XS=None if XS is None else XS[a:], ZS=None if ZS is None else ZS[a:], x_last=x_last,
-                 z_last=z_last, x_bad=x_bad, n_done=n_done, first_bad=first_bad)
-        n = a + int(n_done[0])
-        if first_bad[0] >= 0:
-            bad = a + int(first_bad[0])
-            break
-        if n < b + 1 or (b > a and _terminal_crossed(kernel, S[b - 1], S[b], term)):
-            break  # a terminal event: the call stopped at it, or at its last instant
-        x0, z0 = x_last.copy(), z_last.copy()
+    n, bad, over, a = 0, -1, None, 0
+    try:
+        for a, b in zip(edges[:-1], edges[1:]):
+            if cfg.max_wall_time is not None and a > 0 and _time.perf_counter() - started >= cfg.max_wall_time:
+                over = "max_wall_time"
+                break
+            fl = flags_c[a:b + 1]
+            if a > 0 and nup:  # the previous call applied the updates of this call's first instant
+                fl = fl.copy()
+                fl[0] = 0.0
+            n_done[0] = -1  # stays so if Ctrl-C comes before the call
+            abi.call(kernel.fn, abi.BATCH, r0=0, r1=1, n_cols=b - a + 1, nx=nx, nz=nz, np_=P.shape[1], nup=nup,
+                     nrow=nrow, ng=ng, times=times[a:], hs=hs[a:], flags=fl, term=term, X0=x0, Z0=z0, P=P,
+                     S=S[a:], XS=None if XS is None else XS[a:], ZS=None if ZS is None else ZS[a:], x_last=x_last,
+                     z_last=z_last, x_bad=x_bad, n_done=n_done, first_bad=first_bad)
+            n = a + int(n_done[0])
+            if first_bad[0] >= 0:
+                bad = a + int(first_bad[0])
+                break
+            if n < b + 1 or (b > a and _terminal_crossed(kernel, S[b - 1], S[b], term)):
+                break  # a terminal event: the call stopped at it, or at its last instant
+            x0, z0 = x_last.copy(), z_last.copy()
+            if bar is not None:
+                bar.update(int(b - a))
+    except KeyboardInterrupt:  # a call that had started finished (C does not look at signals): keep it
+        if n_done[0] >= 0:
+            n = a + int(n_done[0])
+        over = "interrupted"
+    finally:
         if bar is not None:
-            bar.update(int(b - a))
-    if bar is not None:
-        bar.close()
+            bar.close()
     info = {"compile_s": kernel.compile_s, "cached": kernel.cached, "run_s": _time.perf_counter() - t_run,
             "setup_s": t_run - started}
     out = _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, n, bad, info, started,
                     engine="fused")
     if over is None and limited and n == n_cols and isinstance(out, Result) and out.status == "ok":
         over = "max_steps"
+    if over == "interrupted":
+        res = out.result if isinstance(out, BlocksError) else out
+        res.status, res.message = "interrupted", "interrupted (Ctrl-C)"
+        return SimulationInterrupted(f"interrupted (Ctrl-C) at t = {res.t[-1]:.9g} s of t_final = {t_final:g} s "
+                                     f"after {n - 1} steps (fused path); the run so far is attached as err.result",
+                                     time=float(res.t[-1]), result=res)
     if over is None or not isinstance(out, Result):
         return out
     what = (f"{n - 1} steps (max_steps={cfg.max_steps})" if over == "max_steps" else

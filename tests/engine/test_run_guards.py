@@ -232,3 +232,56 @@ def test_sigint_stops_a_run_with_the_result_so_far(tmp_path, solver):
     assert info["n"] > 10 and 0 < info["t_last"] <= info["time"] + 1e-9 and "Ctrl-C" in info["msg"]
     assert abs(info["ctx_t"] - info["time"]) < 0.02
     assert info["err"] < 1e-3  # the samples kept are the true solution cos t
+
+
+CHILD_FUSED = textwrap.dedent("""
+    import json, sys
+    import numpy as np
+    import blocks
+    from blocks import library as L
+    from blocks.errors import SimulationInterrupted
+
+    n = 40  # a chain of lags: enough work per step that the run lasts seconds
+    A = -np.eye(n) + np.diag(np.ones(n - 1), -1) * 0.5
+    B = np.zeros((n, 1)); B[0, 0] = 1.0
+    C = np.zeros((1, n)); C[0, -1] = 1.0
+    b = blocks.DiagramBuilder()
+    b.add(L.Constant([1.0], name="r"))
+    b.add(L.StateSpace((A, B, C, np.zeros((1, 1))), name="chain"))
+    b.connect("r.y", "chain.u")
+    d = b.build()
+    kw = dict(dt=1e-3, fused=True, record=["chain.y"])
+    blocks.simulate(d, 0.01, **kw)  # fusion and compilation out of the way
+    print("running", flush=True)
+    try:
+        blocks.simulate(d, 2000.0, **kw)
+        out = {"caught": "nothing"}
+    except SimulationInterrupted as e:
+        r = e.result
+        again = blocks.simulate(d, float(r.t[-1]), **kw)  # the same run, stopped there: the same samples
+        out = {"caught": type(e).__name__, "keyboard": isinstance(e, KeyboardInterrupt), "status": r.status,
+               "n": len(r.t), "t_last": float(r.t[-1]), "time": e.time, "ctx_t": r.context.t,
+               "same": bool(np.array_equal(again["chain.y"], r["chain.y"]) and np.array_equal(again.t, r.t)
+                            and np.array_equal(again.context.x, r.context.x)), "msg": str(e)}
+    print(json.dumps(out), flush=True)
+""")
+
+
+def test_sigint_stops_a_fused_run_with_the_result_so_far(tmp_path):
+    # the compiled loop does not look at signals: the run is cut into calls and Ctrl-C is seen between them
+    script = tmp_path / "child_fused.py"
+    script.write_text(CHILD_FUSED)
+    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout.readline().strip() == "running"
+        time.sleep(1.0)
+        os.kill(p.pid, signal.SIGINT)
+        out, errtext = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 0, errtext
+    info = json.loads(out.strip().splitlines()[-1])
+    assert info["caught"] == "SimulationInterrupted" and info["keyboard"] and info["status"] == "interrupted"
+    assert info["n"] > 10 and 0 < info["t_last"] < 2000.0 and "fused path" in info["msg"]
+    assert info["ctx_t"] == info["t_last"] == info["time"] and info["same"]
