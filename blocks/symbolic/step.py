@@ -18,7 +18,39 @@ from ..context import layout_of
 from ..errors import BlocksError
 from .fusion import FusedSystem
 
-__all__ = ["step_function", "parametric_parts"]
+__all__ = ["discrete_work", "step_function", "parametric_parts"]
+
+
+def discrete_work(fs: FusedSystem, flags: Any) -> Any:
+    """The discrete state after the discrete work of an instant, as an expression of ``flags``.
+
+    With discrete rates, every output in the sorted order (the flagged rates computed and held),
+    then the flagged updates; without, the flagged updates from one evaluation.
+
+    Parameters
+    ----------
+    fs : FusedSystem
+        The fused diagram; the result is an expression of its ``t, x, z, u, p``.
+    flags : casadi.SX
+        One entry per ``fs.updates`` entry, 1 where it hits at ``t`` (shape (len(fs.updates), 1)).
+
+    Returns
+    -------
+    casadi.SX
+        The discrete state after the instant's work, shape (nz, 1).
+    """
+    x, z, u, p, t = fs.x, fs.z, fs.u, fs.p, fs.t
+    if fs.hit is not None:
+        return fs.hit(t, x, z, u, p, flags)
+    if not fs.updates:
+        return z
+    pieces = [z[i] for i in range(z.numel())]
+    z_slots = layout_of(fs.diagram).z_slots
+    for k, (_, _, path, znew) in enumerate(fs.updates):
+        s = z_slots[path]
+        for i in range(s.start, s.stop):
+            pieces[i] = ca.if_else(flags[k] > 0.5, znew[i], pieces[i])
+    return ca.vertcat(*pieces)
 
 
 def step_function(fs: FusedSystem, method: str) -> Any:
@@ -31,19 +63,7 @@ def step_function(fs: FusedSystem, method: str) -> Any:
     h = ca.SX.sym("h")
     n_up = len(fs.updates)
     flags = ca.SX.sym("flags", n_up)
-    # the discrete work at t: with discrete rates, every output in the sorted order (the flagged rates
-    # computed and held) and then the flagged updates; without, the updates from one evaluation
-    z_after = z
-    if fs.hit is not None:
-        z_after = fs.hit(t, x, z, u, p, flags)
-    elif n_up:
-        pieces = [z[i] for i in range(z.numel())]
-        z_slots = layout_of(fs.diagram).z_slots
-        for k, (_, _, path, znew) in enumerate(fs.updates):
-            s = z_slots[path]
-            for i in range(s.start, s.stop):
-                pieces[i] = ca.if_else(flags[k] > 0.5, znew[i], pieces[i])
-        z_after = ca.vertcat(*pieces)
+    z_after = discrete_work(fs, flags)  # the discrete work at t
     f = ca.Function("rhs", [t, x, z, u, p], [fs.xdot])
     if method == "euler":
         x_next = x + h * f(t, x, z_after, u, p)

@@ -3,8 +3,9 @@
  * Written and owned by the bfnn-cosim project. See core.h. The integrator inside doStep is in
  * step.c, the FMU-state functions in state.c.
  *
- * The model is  xdot = f(t, x, u, p),  y = g(t, x, u, p)  (and, for model exchange, the event
- * indicators  z = e(t, x, u, p))  with CasADi-generated f, g and e (MODEL_F, MODEL_G, MODEL_E).
+ * The model is  xdot = f(t, x, u, p, d),  y = g(t, x, u, p, d)  (and, for model exchange, the event
+ * indicators  z = e(t, x, u, p, d))  with CasADi-generated f, g and e (MODEL_F, MODEL_G, MODEL_E); the
+ * discrete states d change only at the hits of their timers, d = update(t, x, u, p, d, flags).
  */
 #define BFNN_MODEL_DATA_TABLES
 #include "core.h"
@@ -109,8 +110,55 @@ static int model_eval(BfnnInstance *inst, int (*fun)(const double **, double **,
     inst->arg[1] = x;
     inst->arg[2] = inst->s.r + MODEL_VR_U;
     inst->arg[3] = inst->s.r + MODEL_VR_P;
+    inst->arg[4] = inst->s.r + MODEL_VR_D;
     inst->res[0] = out;
     return fun(inst->arg, inst->res, inst->iw, inst->w, 0);
+}
+
+#if MODEL_NT > 0
+/* Two instants closer than this are one (communication points are sums of steps). */
+static double hit_tol(double t) { return 1e-9 * fmax(1.0, fabs(t)); }
+#endif
+
+double bfnn_next_hit(double t) {
+    double best = INFINITY;
+#if MODEL_NT > 0
+    int j;
+    for (j = 0; j < MODEL_NT; j++) {
+        double period = bfnn_timer_period[j], offset = bfnn_timer_offset[j];
+        double k = ceil((t + hit_tol(t) - offset) / period), hit;
+        if (k < 0.0) k = 0.0;
+        hit = offset + k * period;
+        if (hit <= t + hit_tol(t)) hit += period;
+        if (hit < best) best = hit;
+    }
+#else
+    (void)t;
+#endif
+    return best;
+}
+
+int bfnn_discrete_update(BfnnInstance *inst, double t) {
+#if MODEL_NT > 0
+    int j, any = 0;
+    for (j = 0; j < MODEL_NT; j++) {
+        double period = bfnn_timer_period[j], offset = bfnn_timer_offset[j];
+        double k = floor((t - offset) / period + 0.5);
+        inst->flags[j] = (k >= 0.0 && fabs(offset + k * period - t) <= hit_tol(t)) ? 1.0 : 0.0;
+        any |= inst->flags[j] > 0.5;
+    }
+    if (!any) return BFNN_OK;
+    inst->arg[5] = inst->flags;
+    if (model_eval(inst, MODEL_UPDATE, t, inst->s.r + MODEL_VR_X, inst->zn) != 0) {
+        bfnn_log(inst, BFNN_ERROR, "logStatusError", "Evaluating the discrete update failed at t=%.17g.", t);
+        return BFNN_ERROR;
+    }
+    memcpy(inst->s.r + MODEL_VR_D, inst->zn, sizeof(double) * MODEL_ND);
+    inst->s.cache_valid = 0;
+#else
+    (void)inst; (void)t;
+#endif
+    return BFNN_OK;
 }
 
 int bfnn_eval_f(BfnnInstance *inst, double t, const double *x, double *dx) {
@@ -327,6 +375,7 @@ int bfnn_exit_initialization(BfnnInstance *inst) {
     }
     inst->s.h_next = 0.0;
     inst->s.last_successful_time = inst->s.r[0];
+    if (bfnn_discrete_update(inst, inst->s.r[0]) != BFNN_OK) return BFNN_ERROR; /* the hits at the start time */
     if (bfnn_update_cache(inst) != BFNN_OK) return BFNN_ERROR;
     inst->s.mode = inst->model_exchange ? BFNN_EVENT : BFNN_STEP;
     return BFNN_OK;

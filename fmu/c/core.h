@@ -23,6 +23,7 @@
 #define BFNN_KIND_FIXED 5
 #define BFNN_KIND_TUNABLE 6
 #define BFNN_KIND_INDICATOR 7
+#define BFNN_KIND_DISCRETE 8 /* a discrete state: changed only by the update at its timers' hits */
 
 /* Element-wise parameter checks (table bfnn_check in model_data.h), from the blocks' declarations. */
 #define BFNN_CHECK_NONE 0
@@ -61,6 +62,8 @@
 /* Sizes padded to at least 1: C has no zero-length arrays. */
 #define BFNN_NX1 (MODEL_NX > 0 ? MODEL_NX : 1)
 #define BFNN_NRK 7 /* stages kept for Dormand-Prince; RK4 uses the first four */
+#define BFNN_ND1 (MODEL_ND > 0 ? MODEL_ND : 1)
+#define BFNN_NT1 (MODEL_NT > 0 ? MODEL_NT : 1)
 
 /* More internal steps than this in one doStep is refused (a step count must stay exact in a double
    and a call must return); it also catches doStep(t, 1e20) and an internal step of 1e-300 s. */
@@ -102,6 +105,8 @@ typedef struct {
     double xt[BFNN_NX1];
     double xe[BFNN_NX1];
     double scratch[MODEL_CHECK_SCRATCH]; /* a positive-definite parameter matrix under test */
+    double zn[BFNN_ND1];    /* the discrete state after an update */
+    double flags[BFNN_NT1]; /* the timers that hit at an update's instant */
 } BfnnInstance;
 
 /* Magic number and layout tag of a serialized FMU state. */
@@ -127,6 +132,10 @@ int bfnn_setup_experiment(BfnnInstance *inst, int tolerance_defined, double tole
                           int stop_time_defined, double stop_time);
 int bfnn_exit_initialization(BfnnInstance *inst);
 int bfnn_do_step(BfnnInstance *inst, double t_comm, double h_comm);
+/* Periodic updates (MODEL_NT timers): the first hit after t (inf without timers), and the discrete work of
+   the timers that hit at t (the discrete states, from the values at t; nothing if none hits). */
+double bfnn_next_hit(double t);
+int bfnn_discrete_update(BfnnInstance *inst, double t);
 int bfnn_terminate(BfnnInstance *inst);
 const char *bfnn_variable_name(unsigned int vr);
 int bfnn_variable_kind(unsigned int vr); /* BFNN_KIND_*, -1 for an unknown value reference */

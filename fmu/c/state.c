@@ -94,7 +94,7 @@ static int valid_state(BfnnInstance *inst, const BfnnState *s) {
     for (i = 0; i < MODEL_NR; i++) {
         int kind = bfnn_variable_kind(i);
         if (kind == BFNN_KIND_STATE || kind == BFNN_KIND_INPUT || kind == BFNN_KIND_FIXED ||
-            kind == BFNN_KIND_TUNABLE) {
+            kind == BFNN_KIND_TUNABLE || kind == BFNN_KIND_DISCRETE) {
             if (!isfinite(s->r[i])) {
                 bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: the serialized FMU state has a non-finite value "
                          "%g of '%s'; it was not restored.", inst->function, s->r[i], bfnn_variable_name(i));

@@ -223,8 +223,26 @@ int bfnn_do_step(BfnnInstance *inst, double t_comm, double h_comm) {
                  bfnn_variable_name(MODEL_VR_H), h, h_comm / h, BFNN_MAX_INTERNAL_STEPS);
         return BFNN_ERROR;
     }
+#if MODEL_NT > 0
+    {   /* the integration is split at the hits inside the step; the updates of a hit run when the time
+           reaches it, so the outputs at a communication point that is a hit are those after its updates */
+        double t = t_comm;
+        while (t_end - t > tol) {
+            double t_next = bfnn_next_hit(t);
+            if (t_next > t_end - tol) t_next = t_end;
+            status = integrate(inst, t, t_next - t);
+            if (status != BFNN_OK) return status;
+            t = t_next;
+            r[0] = t;
+            inst->s.cache_valid = 0;
+            status = bfnn_discrete_update(inst, t);
+            if (status != BFNN_OK) return status;
+        }
+    }
+#else
     status = integrate(inst, t_comm, h_comm);
     if (status != BFNN_OK) return status;
+#endif
     r[0] = t_end;
     inst->s.last_successful_time = t_end;
     inst->s.cache_valid = 0;

@@ -22,16 +22,22 @@ __all__ = ["C_DIR", "casadi_source", "model_data_header", "model_token"]
 C_DIR = Path(__file__).parents[1] / "c"
 
 
-def _wrap(fun: casadi.Function, name: str, nx: int, nu: int, np_: int) -> casadi.Function:
-    """Same function under a model-specific C name, with a dense output (C code writes every element)."""
+def _wrap(fun: casadi.Function, name: str, nx: int, nu: int, np_: int, nd: int = 0,
+          nflags: int | None = None) -> casadi.Function:
+    """Same function under a model-specific C name, with a dense output (C code writes every element).
+
+    Every model function takes (t, x, u, p, z) in C (z: the discrete states, read by a function of
+    four arguments not at all); the update function also takes the timer flags.
+    """
     sym = casadi.SX if fun.is_a("SXFunction") else casadi.MX
-    t, x, u, p = sym.sym("t"), sym.sym("x", nx), sym.sym("u", nu), sym.sym("p", np_)
-    args = [t, x, u, p]
+    t, x, u, p, z = sym.sym("t"), sym.sym("x", nx), sym.sym("u", nu), sym.sym("p", np_), sym.sym("z", nd)
+    params = [t, x, u, p, z] + ([sym.sym("flags", nflags)] if nflags is not None else [])
+    args = list(params[:fun.n_in()])
     for i, a in enumerate(args):  # match an input declared as 0x0 instead of 0x1
         if fun.sparsity_in(i).numel() == 0:
             args[i] = sym(fun.sparsity_in(i).size1(), fun.sparsity_in(i).size2())
     out = casadi.densify(fun(*args))
-    return casadi.Function(name, [t, x, u, p], [out], ["t", "x", "u", "p"], ["out"])
+    return casadi.Function(name, params, [out], ["t", "x", "u", "p", "z", "flags"][:len(params)], ["out"])
 
 
 def casadi_source(layout: Layout, directory: Path) -> tuple[str, dict[str, int]]:
@@ -44,18 +50,20 @@ def casadi_source(layout: Layout, directory: Path) -> tuple[str, dict[str, int]]
         Work sizes (``sz_arg``, ``sz_res``, ``sz_iw``, ``sz_w``): maxima over f and g.
     """
     m = layout.model
-    f = _wrap(m.f, f"{m.name}_ode", m.nx, m.nu, m.np)
-    g = _wrap(m.g, f"{m.name}_out", m.nx, m.nu, m.np)
+    f = _wrap(m.f, f"{m.name}_ode", m.nx, m.nu, m.np, m.nd)
+    g = _wrap(m.g, f"{m.name}_out", m.nx, m.nu, m.np, m.nd)
     filename = "model_functions.c"
     gen = casadi.CodeGenerator(filename, {"with_header": False, "with_export": False, "casadi_real": "double",
                                           "casadi_int": "long long int", "prefix": f"{m.name}_casadi_"})
     funs = [f, g]
     if layout.interface == "me" and m.event_indicators is not None:
-        funs.append(_wrap(m.event_indicators, f"{m.name}_events", m.nx, m.nu, m.np))
+        funs.append(_wrap(m.event_indicators, f"{m.name}_events", m.nx, m.nu, m.np, m.nd))
+    if m.update is not None:
+        funs.append(_wrap(m.update, f"{m.name}_update", m.nx, m.nu, m.np, m.nd, len(m.timers)))
     for fun in funs:
         gen.add(fun)
     gen.generate(str(directory) + "/")
-    work = {"sz_arg": max(4, *(fun.sz_arg() for fun in funs)), "sz_res": max(1, *(fun.sz_res() for fun in funs)),
+    work = {"sz_arg": max(6, *(fun.sz_arg() for fun in funs)), "sz_res": max(1, *(fun.sz_res() for fun in funs)),
             "sz_iw": max(1, *(fun.sz_iw() for fun in funs)), "sz_w": max(1, *(fun.sz_w() for fun in funs))}
     return filename, work
 
@@ -79,6 +87,7 @@ def model_token(layout: Layout, casadi_code: str) -> tuple[str, int]:
     for v in layout.variables:
         h.update(f"{v.vr}|{v.name}|{v.kind}|{v.start!r}|{v.unit}\n".encode())
     h.update(layout.method.encode())
+    h.update(repr(list(layout.model.timers)).encode())
     h.update(layout.interface.encode())
     h.update(repr([(v.vr, v.check) for v in layout.variables if v.check]).encode())
     h.update(repr(layout.groups).encode())
@@ -123,6 +132,10 @@ def model_data_header(layout: Layout, work: dict[str, int], token: str, layout_h
         f"#define MODEL_HAS_CS {int(layout.interface == 'cs')}",
         f"#define MODEL_HAS_ME {int(layout.interface == 'me')}",
         f"#define MODEL_NI {ni}",
+        f"#define MODEL_ND {m.nd}",
+        f"#define MODEL_VR_D {layout.vr_d if m.nd else 0}",
+        f"#define MODEL_NT {len(m.timers)}",
+        f"#define MODEL_UPDATE {m.name}_update",
         f"#define MODEL_VR_Z {layout.vr_z}",
         f"#define MODEL_NGROUP {len(layout.groups)}",
         f"#define MODEL_CHECK_SCRATCH {max([1] + [n * n for _, n, _ in layout.groups])}",
@@ -150,6 +163,8 @@ def model_data_header(layout: Layout, work: dict[str, int], token: str, layout_h
         "int MODEL_F(const double **arg, double **res, long long int *iw, double *w, int mem);",
         "int MODEL_G(const double **arg, double **res, long long int *iw, double *w, int mem);",
         *(["int MODEL_E(const double **arg, double **res, long long int *iw, double *w, int mem);"] if ni else []),
+        *(["int MODEL_UPDATE(const double **arg, double **res, long long int *iw, double *w, int mem);"]
+          if m.timers else []),
         "",
         "#ifdef BFNN_MODEL_DATA_TABLES",
         "/* Start values by value reference (0.0 where the variable is calculated). */",
@@ -163,6 +178,10 @@ def model_data_header(layout: Layout, work: dict[str, int], token: str, layout_h
         f"static const unsigned int bfnn_group_dim[] = {{{', '.join(str(g[1]) for g in groups)}}};",
         f"static const char *const bfnn_group_names[] = {{{', '.join(_c_string(g[2]) for g in groups)}}};",
         f"static const char *const bfnn_names[MODEL_NR] = {{\n    {names}}};",
+        *(["/* The hits offset + k period (k = 0, 1, ...) [s] of each flag of MODEL_UPDATE. */",
+           f"static const double bfnn_timer_period[MODEL_NT] = {{{', '.join(_c_double(a) for a, _ in m.timers)}}};",
+           f"static const double bfnn_timer_offset[MODEL_NT] = {{{', '.join(_c_double(b) for _, b in m.timers)}}};"]
+          if m.timers else []),
         "/* Dependencies of outputs and derivatives, CSR by value reference: in Step Mode (inputs,",
         "   states, time) and in Initialization Mode (also the parameters). */",
         f"static const unsigned int bfnn_dep_offset[MODEL_NR + 1] = {{{step_offsets}}};",

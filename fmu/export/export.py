@@ -138,7 +138,11 @@ def export_fmu(model: Any, path: str | os.PathLike, *, fmi_version: Literal[2, 3
     (settable before initialization), together with their derivatives ``der(...)``. With rk45 a
     tolerance passed to ``fmi2SetupExperiment`` / ``fmi3EnterInitializationMode`` replaces
     ``relativeTolerance``. Witness events do not change the trajectory and are stepped over inside
-    ``doStep``, as the engine's fixed-step solvers do.
+    ``doStep``, as the engine's fixed-step solvers do. A diagram with periodic updates (sample
+    times: holds, discrete transfer functions) exports its held outputs and discrete states as
+    local discrete variables: the updates due at the start time run when initialization ends, and
+    ``doStep`` splits its integration at the hits inside it and runs their updates there, so the
+    outputs at a communication point are those after its updates, as in the engine's results.
 
     The FMU enforces the parameter checks the model declares (``Parameter.check``,
     ``SymbolicModel.positive_definite``; from a diagram: the blocks' ``blocks.positive``,

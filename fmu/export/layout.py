@@ -5,7 +5,8 @@ both the generated C (``model_data.h``) and ``modelDescription.xml`` are written
 
 Value references (identical in FMI 2 and FMI 3): 0 time, then the states x, their
 derivatives der(x), the inputs u, the outputs y, the parameters p, then the solver
-parameters (co-simulation) or the event indicators (model exchange). Time is declared only
+parameters (co-simulation) or the event indicators (model exchange), then the discrete
+states z (co-simulation). Time is declared only
 in FMI 3 (FMI 2 has no independent variable requirement, and libcosimpy warns about one
 without a start value).
 """
@@ -16,12 +17,14 @@ from dataclasses import dataclass, field
 
 import casadi
 
+from .errors import InvalidModelError
 from .model import SymbolicModel
 
 __all__ = ["FmuVariable", "Layout", "build_layout", "KINDS"]
 
 #: Kind codes shared with core.h (BFNN_KIND_*).
-KINDS = {"time": 0, "state": 1, "derivative": 2, "input": 3, "output": 4, "fixed": 5, "tunable": 6, "indicator": 7}
+KINDS = {"time": 0, "state": 1, "derivative": 2, "input": 3, "output": 4, "fixed": 5, "tunable": 6, "indicator": 7,
+         "discrete": 8}
 #: Element-wise check codes shared with core.h (BFNN_CHECK_*).
 CHECKS = {"": 0, "positive": 1, "nonnegative": 2}
 
@@ -78,6 +81,7 @@ class Layout:
     vr_rtol: int = -1
     vr_atol: int = -1
     vr_z: int = 0
+    vr_d: int = 0
 
     def by_kind(self, *kinds: str) -> list[FmuVariable]:
         """Variables of the given kinds, in value-reference order."""
@@ -174,6 +178,17 @@ def build_layout(model: SymbolicModel, *, method: str, step: float, rtol: float,
         v.append(FmuVariable(lay.vr_atol, "absoluteTolerance", "fixed", "parameter", "fixed", "exact",
                              float(atol), "", "Absolute error tolerance of the internal step control",
                              check="positive"))
+
+    if model.nd and interface == "me":
+        raise InvalidModelError(f"Model '{model.name}' has {model.nd} discrete states (periodic updates: held "
+                                f"outputs, discrete controllers); a model-exchange FMU of it would need clocks. "
+                                f"Export it for co-simulation (kind='cs'), which applies the updates at their "
+                                f"hits inside doStep.", block=model.name)
+    lay.vr_d = len(v)
+    for i, s in enumerate(model.discrete):
+        v.append(FmuVariable(lay.vr_d + i, s.name, "discrete", "local", "discrete", "exact", float(s.start),
+                             s.unit, s.description or "Discrete state (a held output or a discrete block's "
+                             "state), updated at its hits"))
 
     functions = [(model.g, ny, lay.vr_y), (model.f, nx, lay.vr_dx)]
     if interface == "me" and model.event_indicators is not None:

@@ -155,13 +155,7 @@ def _coerce(items: Iterable[Any] | None, cls: type, role: str, block: str) -> tu
 
 
 def _reject_discrete_parts(fz: Any, name: str) -> None:
-    """Periodic updates and events with a reset map or a terminal flag cannot be exported."""
-    updates = list(getattr(fz, "updates", None) or [])
-    if updates:
-        paths = sorted({str(item[2]) for item in updates})
-        raise InvalidModelError(
-            f"Fused model '{name}' has periodic (discrete-time) updates in block(s) {paths}; an exported FMU is an "
-            f"ODE with outputs. Export the continuous part only, or replace those blocks.", block=paths[0])
+    """Events with a reset map or a terminal flag cannot be exported (periodic updates can)."""
     for path, ev, _ in list(getattr(fz, "guards", None) or []):
         if ev is None or getattr(ev, "reset", None) is not None or getattr(ev, "terminal", False):
             what = ("a reset map" if getattr(ev, "reset", None) is not None
@@ -191,6 +185,28 @@ def _as_four_argument(fun: Any, which: str, name: str, discrete: Sequence[str] =
     return casadi.Function(which, [args[0], args[1], args[3], args[4]], [out], ["t", "x", "u", "p"], [which])
 
 
+def _as_five_argument(fun: Any, which: str, name: str, discrete: Sequence[str] = ()) -> casadi.Function:
+    """A Function of (t, x, z, u, p), as :class:`blocks.symbolic.FusedSystem` has them, as one of (t, x, u, p, z)."""
+    if not isinstance(fun, casadi.Function) or fun.n_in() != 5:
+        return fun
+    sym = casadi.SX if fun.is_a("SXFunction") else casadi.MX
+    t = sym.sym("t", fun.sparsity_in(0).size1(), fun.sparsity_in(0).size2())
+    x, z, u, p = (sym.sym(n, fun.sparsity_in(i).numel()) for n, i in (("x", 1), ("z", 2), ("u", 3), ("p", 4)))
+    shaped = [casadi.reshape(a, fun.sparsity_in(i).size1(), fun.sparsity_in(i).size2())
+              for a, i in ((x, 1), (z, 2), (u, 3), (p, 4))]
+    out = casadi.vec(fun(t, shaped[0], shaped[1], shaped[2], shaped[3]))
+    return casadi.Function(which, [t, x, u, p, z], [out], ["t", "x", "u", "p", "z"], [which])
+
+
+def _update_function(fz: Any) -> casadi.Function:
+    """``update(t, x, u, p, z, flags) -> z``: the discrete work of an instant (one flag per ``fz.updates`` entry)."""
+    from blocks.symbolic.step import discrete_work
+    flags = casadi.SX.sym("flags", len(fz.updates))
+    z_next = casadi.vec(casadi.densify(discrete_work(fz, flags)))
+    return casadi.Function("update", [fz.t, fz.x, fz.u, fz.p, fz.z, flags], [z_next],
+                           ["t", "x", "u", "p", "z", "flags"], ["update"])
+
+
 def _indicator_function(fz: Any) -> casadi.Function | None:
     """The witness guards of a fused system as one Function of (t, x, z, u, p), or None."""
     guards = list(getattr(fz, "guards", None) or [])
@@ -209,16 +225,20 @@ def _without_unused_parameters(funs: Sequence[casadi.Function], p0: np.ndarray):
     keep = sorted(used)
     if len(keep) == p0.size:
         return list(funs), keep
-    f = funs[0]
     sym = casadi.SX if all(fun.is_a("SXFunction") for fun in funs) else casadi.MX
-    t, x, u = sym.sym("t"), sym.sym("x", f.sparsity_in(1).numel()), sym.sym("u", f.sparsity_in(2).numel())
     pk = sym.sym("p", len(keep))
     slot = {i: j for j, i in enumerate(keep)}
     p_full = casadi.vertcat(*[pk[slot[i]] if i in slot else sym(float(p0[i])) for i in range(p0.size)]) \
         if p0.size else sym(0, 1)
-    names = ["t", "x", "u", "p"]
-    out = [casadi.Function(fun.name(), [t, x, u, pk], [fun(t, x, u, p_full)], names, [fun.name_out(0)])
-           for fun in funs]
+    out = []
+    for fun in funs:  # (t, x, u, p[, z[, flags]]): p is the fourth argument of each
+        names = [fun.name_in(i) for i in range(fun.n_in())]
+        args = [sym.sym(names[i], fun.sparsity_in(i).numel()) for i in range(fun.n_in())]
+        args[0] = sym.sym("t")
+        call = list(args)
+        call[3] = p_full
+        args[3] = pk
+        out.append(casadi.Function(fun.name(), args, [fun(*call)], names, [fun.name_out(0)]))
     return out, keep
 
 
@@ -292,6 +312,17 @@ class SymbolicModel:
     positive_definite : sequence of sequences of str
         Groups of parameter names, each an n x n matrix in row-major order, that the FMU keeps
         symmetric positive definite when they are set.
+    discrete : sequence of Variable (or names / tuples / dicts)
+        One entry per element of the discrete state z (held outputs, controller states), with its
+        start value. With a discrete state, f, g and event_indicators take it as a fifth argument,
+        ``f(t, x, u, p, z)``.
+    update : casadi.Function, optional
+        ``update(t, x, u, p, z, flags) -> z_next`` (nd, 1): the discrete work of an instant, where
+        ``flags`` (one per timer) is 1 for the timers that hit. A co-simulation FMU applies it at
+        every hit: at the start time when it leaves initialization, and inside ``doStep``, whose
+        integration it splits there (inputs are those of the communication step).
+    timers : sequence of (period, offset)
+        The hits ``offset + k period`` (k = 0, 1, ...) [s] of each flag of ``update``.
 
     Raises
     ------
@@ -313,6 +344,9 @@ class SymbolicModel:
     event_indicators: casadi.Function | None = None
     events: Sequence[str] = field(default_factory=tuple)
     positive_definite: Sequence[Sequence[str]] = field(default_factory=tuple)
+    discrete: Sequence[Variable] = field(default_factory=tuple)
+    update: casadi.Function | None = None
+    timers: Sequence[tuple[float, float]] = field(default_factory=tuple)
 
     def __post_init__(self) -> None:
         self.events = tuple(str(e) for e in self.events)
@@ -321,6 +355,8 @@ class SymbolicModel:
         self.inputs = _coerce(self.inputs, Variable, "inputs", str(self.name))
         self.outputs = _coerce(self.outputs, Variable, "outputs", str(self.name))
         self.parameters = _coerce(self.parameters, Parameter, "parameters", str(self.name))
+        self.discrete = _coerce(self.discrete, Variable, "discrete", str(self.name))
+        self.timers = tuple((float(a), float(b)) for a, b in self.timers)
         self.validate()
 
     @property
@@ -344,6 +380,11 @@ class SymbolicModel:
         return len(self.parameters)
 
     @property
+    def nd(self) -> int:
+        """Number of discrete states."""
+        return len(self.discrete)
+
+    @property
     def ni(self) -> int:
         """Number of event indicators."""
         return len(self.events)
@@ -356,7 +397,7 @@ class SymbolicModel:
                 f"([A-Za-z_][A-Za-z0-9_]*); it becomes the FMU's modelIdentifier.", block=str(self.name))
         seen: dict[str, str] = {}
         for role, table in (("state", self.states), ("input", self.inputs), ("output", self.outputs),
-                            ("parameter", self.parameters)):
+                            ("parameter", self.parameters), ("discrete state", self.discrete)):
             for v in table:
                 if not isinstance(v.name, str) or not is_structured_name(v.name) or v.name.startswith("der("):
                     raise InvalidModelError(
@@ -393,19 +434,26 @@ class SymbolicModel:
         if (self.event_indicators is None) != (not self.events):
             raise InvalidModelError(f"Model '{self.name}' needs both event_indicators (a casadi.Function) and "
                                     f"their names in events, or neither.", block=self.name)
-        expected_in = (("t", 1), ("x", self.nx), ("u", self.nu), ("p", self.np))
-        functions = [("f", self.f, self.nx), ("g", self.g, self.ny)]
+        self._validate_discrete()
+        expected_in = (("t", 1), ("x", self.nx), ("u", self.nu), ("p", self.np)) + ((("z", self.nd),) if self.nd
+                                                                                    else ())
+        signature = "(t, x, u, p, z)" if self.nd else "(t, x, u, p)"
+        functions = [("f", self.f, self.nx, expected_in), ("g", self.g, self.ny, expected_in)]
         if self.event_indicators is not None:
-            functions.append(("event_indicators", self.event_indicators, self.ni))
-        for fname, fun, n_out in functions:
+            functions.append(("event_indicators", self.event_indicators, self.ni, expected_in))
+        if self.update is not None:
+            functions.append(("update", self.update, self.nd, expected_in[:4] + (("z", self.nd),
+                                                                                ("flags", len(self.timers)))))
+        for fname, fun, n_out, expected in functions:
+            sig = "(t, x, u, p, z, flags)" if fname == "update" else signature
             if not isinstance(fun, casadi.Function):
                 raise InvalidModelError(f"{fname} of model '{self.name}' must be a casadi.Function "
-                                        f"{fname}(t, x, u, p), got {type(fun).__name__}.", block=self.name)
-            if fun.n_in() != 4 or fun.n_out() != 1:
+                                        f"{fname}{sig}, got {type(fun).__name__}.", block=self.name)
+            if fun.n_in() != len(expected) or fun.n_out() != 1:
                 raise InvalidModelError(
                     f"{fname} of model '{self.name}' has {fun.n_in()} inputs and {fun.n_out()} outputs; it must "
-                    f"be {fname}(t, x, u, p) with one output.", block=self.name)
-            for i, (arg, n) in enumerate(expected_in):
+                    f"be {fname}{sig} with one output.", block=self.name)
+            for i, (arg, n) in enumerate(expected):
                 size = _column_size(fun.sparsity_in(i), f"Input {arg} of {fname}", self.name)
                 if size != n:
                     raise InvalidModelError(
@@ -413,13 +461,22 @@ class SymbolicModel:
                         f"declares {n} ({'time' if arg == 't' else 'see its variable table'}).", block=self.name)
             size = _column_size(fun.sparsity_out(0), f"Output of {fname}", self.name)
             if size != n_out:
-                what = {"f": "states", "g": "outputs"}.get(fname, "events")
+                what = {"f": "states", "g": "outputs", "update": "discrete states"}.get(fname, "events")
                 raise InvalidModelError(
                     f"{fname} of model '{self.name}' returns {size} elements but the model declares "
                     f"{n_out} {what}.", block=self.name)
             if fun.has_free():
                 raise InvalidModelError(f"{fname} of model '{self.name}' has free symbols "
                                         f"{fun.get_free()}; make them parameters.", block=self.name)
+
+    def _validate_discrete(self) -> None:
+        if (self.update is None) != (not self.timers) or (self.nd and self.update is None):
+            raise InvalidModelError(f"Model '{self.name}' needs an update function, its timers and its discrete "
+                                    f"states together, or none of them.", block=self.name)
+        for period, offset in self.timers:
+            if not (math.isfinite(period) and period > 0 and 0 <= offset < period):
+                raise InvalidModelError(f"Timer (period {period}, offset {offset}) of model '{self.name}' needs a "
+                                        f"finite period > 0 [s] and 0 <= offset < period.", block=self.name)
 
     def _validate_checks(self) -> None:
         names = [v.name for v in self.parameters]
@@ -509,9 +566,11 @@ class SymbolicModel:
         ----------
         fz : object
             Has ``f``, ``g`` (casadi.Function of (t, x, u, p), or of (t, x, z, u, p) as
-            :class:`blocks.symbolic.FusedSystem` has them: then the discrete state z must be empty), ``state_names``, ``input_names``,
+            :class:`blocks.symbolic.FusedSystem` has them), ``state_names``, ``input_names``,
             ``output_names``, ``param_names`` (one str per flat element, e.g. ``"arm.q[0]"``) and
-            ``x0``, ``u0``, ``p0`` (numpy arrays of the defaults).
+            ``x0``, ``u0``, ``p0`` (numpy arrays of the defaults). A FusedSystem with periodic
+            updates (``updates``) gives a model with discrete states (``discrete_names``, ``z0``),
+            its ``update`` function and one timer per update.
         name : str
             Model identifier (a C identifier).
         description : str
@@ -533,9 +592,9 @@ class SymbolicModel:
         Raises
         ------
         InvalidModelError
-            The fused system has discrete states, periodic updates, events with a reset map or a
-            terminal flag (an exported FMU is an ODE with outputs and witness events), or its
-            tables disagree in size.
+            The fused system has events with a reset map or a terminal flag (an exported FMU
+            takes witness events only), discrete states without periodic updates, or its tables
+            disagree in size.
 
         Returns
         -------
@@ -575,12 +634,25 @@ class SymbolicModel:
                                     f"'{name}'.", block=name)
         _reject_discrete_parts(fz, name)
         discrete = list(getattr(fz, "discrete_names", []))
-        funs = [_as_four_argument(fz.f, "f", name, discrete), _as_four_argument(fz.g, "g", name, discrete)]
+        updates = list(getattr(fz, "updates", None) or [])
+        with_z = bool(updates)  # a discrete state without updates stays at its start value: folded in below
+        if with_z:
+            z0 = np.asarray(fz.z0, dtype=float).reshape(-1)
+            tables["discrete"] = []
+            for n, z_start in zip(discrete, z0):
+                fmi_name = to_structured_name(n)
+                source_names[fmi_name] = n
+                tables["discrete"].append(Variable(fmi_name, float(z_start), units.get(n, ""),
+                                                   descriptions.get(n, n if fmi_name != n else "")))
+        convert = _as_five_argument if with_z else _as_four_argument
+        funs = [convert(fz.f, "f", name, discrete), convert(fz.g, "g", name, discrete)]
         events = [to_structured_name(f"{path}.{getattr(ev, 'name', 'event')}")
                   for path, ev, _ in list(getattr(fz, "guards", None) or [])]
         indicators = _indicator_function(fz) if events else None
         if indicators is not None:
-            funs.append(_as_four_argument(indicators, "e", name, discrete))
+            funs.append(convert(indicators, "e", name, discrete))
+        if with_z:
+            funs.append(_update_function(fz))
         if drop_unused_parameters and tables["parameters"]:
             funs, keep = _without_unused_parameters(funs, np.asarray(fz.p0, dtype=float).reshape(-1))
             dropped = [v.name for i, v in enumerate(tables["parameters"]) if i not in keep]
@@ -592,4 +664,5 @@ class SymbolicModel:
         groups = [g for g in groups if set(g) <= kept]  # a matrix with dropped (constant) elements is not checked
         return cls(name=name, f=funs[0], g=funs[1], description=description, source_names=source_names,
                    event_indicators=funs[2] if indicators is not None else None, events=events,
-                   positive_definite=groups, **tables)
+                   positive_definite=groups, update=funs[-1] if with_z else None,
+                   timers=[(float(per), float(off)) for per, off, _, _ in updates], **tables)
