@@ -81,3 +81,41 @@ def test_full_disk_in_process(tmp_path, monkeypatch, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("bfnn paper: OutputFileError: cannot write file") and "no space is left" in err[-1]
     assert "signals.csv" in err[-1] and sorted(p.name for p in out.iterdir()) == []
+
+
+FULL_DISK = r"""
+import errno, os, sys
+import blocks.files as files
+real = os.fdopen
+
+class Full:
+    def __init__(self, fh):
+        self.fh, self.room = fh, 1000
+    def write(self, data):
+        if len(data) > self.room:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        self.room -= len(data)
+        return self.fh.write(data)
+    def __getattr__(self, name):
+        return getattr(self.fh, name)
+    def __enter__(self):
+        return self
+    def __exit__(self, *exc):
+        self.fh.close()
+
+files.os.fdopen = lambda fd, mode: Full(real(fd, mode))  # every result file runs out of space after 1000 bytes
+from bfnn_blocks.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_full_disk_in_a_subprocess(tmp_path):
+    """ENOSPC while `bfnn paper` writes its results, as a user sees it: exit 1, one line, nothing left."""
+    import subprocess
+    import sys
+    from cli_run import env
+    out = tmp_path / "o"
+    proc = subprocess.run([sys.executable, "-c", FULL_DISK, "paper", "--out", str(out), *FAST], cwd=tmp_path,
+                          env=env(), capture_output=True, text=True, timeout=120)
+    last = assert_one_line_error(proc, 1, "bfnn paper: OutputFileError: cannot write file", "no space is left")
+    assert "signals.csv" in last and sorted(p.name for p in out.iterdir()) == []
