@@ -428,8 +428,11 @@ class Evaluator:
         while tb is not None:
             code = tb.tb_frame.f_code
             if code.co_filename.startswith("<blocks evaluator"):
-                key = (code.co_filename[len("<blocks evaluator "):-1], tb.tb_lineno - 1)  # line 1: the factory
-                if key in self._owners:
+                mode, line = code.co_filename[len("<blocks evaluator "):-1], tb.tb_lineno - 1  # line 1: the factory
+                # a line that stores the value of a call (into a held slot, a consumer's input) is the call's
+                owned = [k for k in self._owners if k[0] == mode and k[1] <= line]
+                key = max(owned, key=lambda k: k[1]) if owned else None
+                if key is not None:
                     path, what = self._owners[key]
                     found = (path, what, float(tb.tb_frame.f_locals.get("t", float("nan"))))
             tb = tb.tb_next

@@ -6,7 +6,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..errors import UnknownNameError, suggest
+from ..errors import BlockRuntimeError, UnknownNameError, suggest
 
 __all__ = ["resolve_signals", "Recorder"]
 
@@ -65,6 +65,7 @@ class Recorder:
     def __init__(self, evaluator: Any, signals: dict[str, tuple[str, str]], capacity: int,
                  record_states: bool = False) -> None:
         self.ev = evaluator
+        self.refs = dict(signals)
         self.names = list(signals)
         self.index = [evaluator.port_index[signals[n]] for n in self.names]
         self.shapes = [evaluator.shapes[i] for i in self.index]
@@ -94,12 +95,27 @@ class Recorder:
             self._grow()
         self.t[k] = t
         V = self.ev.V
-        for buf, i in self.pairs:
-            buf[k] = V[i]
+        try:
+            for buf, i in self.pairs:
+                buf[k] = V[i]
+        except np.exceptions.ComplexWarning:  # raised as an error during a run (see Run.run)
+            self._complex(t)
         if self.record_states:
             self.x[k] = self.ev.E if X is None else X
             self.z[k] = self.ev.Z
         self.n = k + 1
+
+    def _complex(self, t: float) -> None:
+        """Name the recorded output that turned complex at ``t``."""
+        for name, i, shape in zip(self.names, self.index, self.shapes):
+            if np.iscomplexobj(self.ev.V[i]):
+                block, port = self.refs[name]
+                raise BlockRuntimeError(
+                    f"block '{block}' failed at t = {t:.9g} s: output '{port}' returned a complex value, whose "
+                    f"imaginary part would be dropped: return a real array of shape {tuple(shape)} (as declared "
+                    f"by declare_output; take .real or abs() where a complex intermediate is meant)",
+                    time=t, block=block, port=port)
+        raise
 
     def replace_last(self, t: float, X: np.ndarray | None = None) -> None:
         """Re-take the last sample if it was at ``t`` (after updates changed the values there)."""

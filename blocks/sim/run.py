@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time as _time
+import warnings
 
 import numpy as np
 
@@ -229,6 +230,13 @@ class Run:
         return res
 
     def run(self) -> Result:
+        # a complex value written into the real buffers would lose its imaginary part with only a warning
+        # (status "ok"); as an error it is named like any exception of a block function
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", np.exceptions.ComplexWarning)
+            return self._run_guarded()
+
+    def _run_guarded(self) -> Result:
         started = self._started = _time.perf_counter()
         self.t = self.t0
         try:
@@ -297,6 +305,10 @@ class Run:
                 if hit is not None:
                     block, what, t_fail = hit
                     why = f"{what} raised {type(e).__name__}: {e}"
+                    if isinstance(e, np.exceptions.ComplexWarning):
+                        why = (f"{what} returned a complex value, whose imaginary part would be dropped: return a "
+                               f"real array of its declared shape (as declared by declare_output or "
+                               f"declare_state; take .real or abs() where a complex intermediate is meant)")
                     if isinstance(e, KeyError) and e.args and e.args[0] in self.diagram.flat.leaves[block].input_ports:
                         why = (f"{what} reads input '{e.args[0]}' before it is available: it does not declare "
                                f"feedthrough from it; declare feedthrough=(..., '{e.args[0]}') or do not read it there")

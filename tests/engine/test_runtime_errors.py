@@ -44,8 +44,7 @@ class Out(Block):
 ])
 @pytest.mark.parametrize("t_bad", [0.0, 0.35])
 def test_output_of_the_wrong_kind_names_block_and_port(calc, says, t_bad):
-    if t_bad and says == "complex":
-        pytest.skip("a value that turns complex after the start is cast by numpy (checked at the start only)")
+    # a value that turns complex after the start used to be cast by numpy: a ComplexWarning, status "ok"
     d = diagram(Out(calc, t_bad), lag(n=2), connect=[("bad.y", "plant.u")])
     with pytest.raises(E.BlockRuntimeError) as ei:
         blocks.simulate(d, 1.0, dt=0.1)
@@ -79,6 +78,21 @@ def test_derivative_of_the_wrong_kind_is_reported_not_integrated(value, says, so
         blocks.simulate(diagram(Deriv(value)), 1.0, solver=solver)
     assert ei.value.block == "odd" and "derivatives()" in str(ei.value) and says in str(ei.value)
     assert "state's shape (2,)" in str(ei.value)
+
+
+@pytest.mark.parametrize("solver", ["rk4", "rk45"])
+def test_values_that_turn_complex_later_are_named(solver):
+    # they used to lose their imaginary part with only a ComplexWarning, status "ok"
+    late = diagram(Deriv(lambda c: -c.x * (1 + 1e-3j) if c.t > 0.3 else -c.x))
+    with pytest.raises(E.BlockRuntimeError) as ei:
+        blocks.simulate(late, 1.0, solver=solver)
+    assert ei.value.block == "odd" and "derivatives() returned a complex value" in str(ei.value)
+    assert 0.3 < ei.value.time <= 0.4 and ei.value.result is not None
+    recorded_only = diagram(Out(lambda c: np.array([1j, 0.0]), t_bad=0.35))  # an output no block reads
+    with pytest.raises(E.BlockRuntimeError) as ei:
+        blocks.simulate(recorded_only, 1.0, solver=solver)
+    assert ei.value.block == "bad" and ei.value.port == "y" and "complex" in str(ei.value)
+    assert 0.35 < ei.value.time <= (0.45 if solver == "rk4" else 1.0) and ei.value.result is not None  # rk45: one step
 
 
 def test_derivative_that_turns_none_later_is_named():
