@@ -21,8 +21,9 @@ demo: $(STAMP)
 test: $(STAMP)
 	MPLBACKEND=Agg $(PY) -m pytest -q
 
+# BENCH="imports arm_wall_pd" runs only those modules of benchmarks/
 bench: $(STAMP)
-	MPLBACKEND=Agg $(PY) benchmarks/run_all.py
+	MPLBACKEND=Agg $(PY) benchmarks/run_all.py $(BENCH)
 
 clean:
 	rm -rf $(VENV) $(OUT) build *.egg-info

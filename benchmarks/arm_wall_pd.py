@@ -309,6 +309,7 @@ def main(repeat: int = 3) -> dict:
         "engine_floor_eval_us": floor_us, "engine_floor_per_block_eval_us": floor_us / 4,
         "fused_s": t_fused, "fused_run_only_s": loop_fused,
         "fused_first_call_s": t_first, "fused_compile_s": first.stats["compile_s"],
+        "fused_first_call_cached": bool(first.stats["cached"]),
         "fused_over_numpy": t_fused / t_mono,
         "max_abs_diff_engine_vs_numpy": float(err_eng), "max_abs_diff_fused_vs_numpy": float(err_fused),
     }
@@ -326,6 +327,16 @@ def main(repeat: int = 3) -> dict:
           f"cached: {first.stats['cached']})")
     print(f"  max |q - q_numpy|         : engine {err_eng:.2e}, fused {err_fused:.2e}")
     return figures
+
+
+def targets(figures: dict) -> list:
+    """Issue 15's cold compile of arm-wall-pd (<= 0.3 s): the first fused call in this run (fusion, C
+    generation, compiler, one run), against the monolithic numpy loop of the same run."""
+    import targets as T
+    cached = "" if not figures["fused_first_call_cached"] else "; the library was already on disk"
+    return [T.Target(T.COLD_COMPILE_ARM_WALL_PD, figures["fused_first_call_s"], 0.3, "s",
+                     baseline=figures["monolithic_numpy_s"], baseline_label="monolithic numpy loop, 20 s",
+                     note=f"first fused call; compiler {figures['fused_compile_s']:.2f} s of it{cached}")]
 
 
 if __name__ == "__main__":

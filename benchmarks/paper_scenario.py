@@ -391,5 +391,22 @@ def main(repeat: int = 3, t_final: float = T_FINAL) -> dict:
     return figures
 
 
+def targets(figures: dict) -> list:
+    """Issue 15's paper-loop targets: the fused run (<= 50 ms for 20 s simulated) and its cold compile
+    (<= 3 s: the first fused call in this run, fusion, C generation, compiler and one run), against the
+    monolithic numpy/Python loop of the same run."""
+    import targets as T
+    base = dict(baseline=figures["monolithic_s"], baseline_label=f"monolithic loop, {figures['t_final_s']:g} s")
+    agree = (f"x vs monolithic {figures['fused_vs_monolithic']['x_m']:.1e} m, node counts "
+             f"{'equal' if figures['fused_vs_monolithic']['nodes_equal'] else 'DIFFER'}")
+    cached = "; the library was already on disk" if figures["fused_first_call_cached_on_disk"] else ""
+    rows = [T.Target(T.COLD_COMPILE_PAPER, figures["fused_first_call_s"], 3.0, "s",
+                     note=f"first fused call; compiler {figures['fused_compile_s']:.2f} s of it{cached}", **base)]
+    if figures["t_final_s"] == T_FINAL:
+        rows.append(T.Target(T.PAPER_FUSED, figures["fused_s"] * 1e3, 50.0, "ms",
+                             **{**base, "baseline": base["baseline"] * 1e3}, note=agree))
+    return rows
+
+
 if __name__ == "__main__":
     main(int(sys.argv[1]) if len(sys.argv) > 1 else 3, float(sys.argv[2]) if len(sys.argv) > 2 else T_FINAL)
