@@ -3,26 +3,48 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
+TSTAMP := $(VENV)/.installed-test
 OUT    ?= out
+JOBS   ?= 2
+# the installer: uv (yours if it is on PATH, else one put into the venv), or pip when uv cannot be had
+install = if [ -x $(VENV)/bin/uv ]; then $(VENV)/bin/uv pip install --quiet --python $(PY) $(1); \
+          else $(PY) -m pip install --quiet $(1); fi
+
+# Bytecode caches (in .venv and the gitignored __pycache__ folders) let every later interpreter start skip
+# compiling the sources it imports; with PYTHONDONTWRITEBYTECODE set, each test subprocess would recompile
+# numpy's, scipy's and CasADi's Python files.
+unexport PYTHONDONTWRITEBYTECODE
 
 .PHONY: demo test bench clean venv
 
 venv: $(STAMP)
 
-# Re-install when the project metadata changes (a stale .venv is rebuilt in place).
-$(STAMP): pyproject.toml
-	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet -e '.[test]'
+# An empty venv, then uv into it (seconds, where pip takes most of a minute); without uv, pip.
+$(VENV)/bin/python:
+	$(PYTHON) -m venv --without-pip $(VENV)
+	@if command -v uv >/dev/null 2>&1; then ln -sf "$$(command -v uv)" $(VENV)/bin/uv; \
+	elif $(PYTHON) -m pip --python $(PY) install --quiet uv; then :; \
+	else echo "uv not available: installing with pip"; $(PY) -m ensurepip --upgrade --default-pip >/dev/null; fi
+
+# The package and its dependencies (what make demo needs); re-installed when the project metadata changes.
+$(STAMP): pyproject.toml | $(VENV)/bin/python
+	$(call install,-e .)
 	touch $(STAMP)
+
+# The test extras on top (make test).
+$(TSTAMP): $(STAMP)
+	$(call install,-e '.[test]')
+	touch $(TSTAMP)
 
 demo: $(STAMP)
 	MPLBACKEND=Agg $(VENV)/bin/bfnn paper --out $(OUT)/paper
 
-test: $(STAMP)
-	MPLBACKEND=Agg $(PY) -m pytest -q
+# JOBS test processes (pytest-xdist; JOBS=0 runs in this process): the suite is mostly single-threaded
+test: $(TSTAMP)
+	MPLBACKEND=Agg $(PY) -m pytest -q -n $(JOBS) --dist worksteal
 
 # BENCH="imports arm_wall_pd" runs only those modules of benchmarks/
-bench: $(STAMP)
+bench: $(TSTAMP)
 	MPLBACKEND=Agg $(PY) benchmarks/run_all.py $(BENCH)
 
 clean:

@@ -1,7 +1,9 @@
 """Many instantiate/reset/free cycles through FMUBlock do not grow the process's memory (RSS, psutil).
 
 A leak of even 2 kB per cycle would show as 2 MB over 1000 cycles; the bounds below are that
-tight after a warm-up (allocator pools, first imports).
+tight after a warm-up (allocator pools, first imports). Each loop runs twice and the smaller growth
+counts: a leak grows both, while a one-off allocation elsewhere in the process (a test-runner
+thread, as in a pytest-xdist worker) shows in one of them only.
 """
 
 from __future__ import annotations
@@ -23,6 +25,16 @@ def _rss() -> int:
     return psutil.Process().memory_info().rss
 
 
+def _growth(loop) -> int:
+    """The smaller RSS growth [bytes] of two calls of ``loop()`` (after the caller's warm-up)."""
+    grown = []
+    for _ in range(2):
+        before = _rss()
+        loop()
+        grown.append(_rss() - before)
+    return min(grown)
+
+
 @pytest.mark.parametrize("key", ["bb", "arm3"])
 def test_1000_instantiate_reset_free_cycles(fmus, key):
     """Native FMI 2 ME and FMI 3 CS FMUs: 1000 x (instantiate + init, reset + init, freeInstance)."""
@@ -36,11 +48,8 @@ def test_1000_instantiate_reset_free_cycles(fmus, key):
 
     for _ in range(50):
         cycle()
-    before = _rss()
-    for _ in range(1000):
-        cycle()
-    grown = _rss() - before
-    assert blk.instantiations == 1050
+    grown = _growth(lambda: [cycle() for _ in range(1000)])
+    assert blk.instantiations == 2050
     assert grown < 2_000_000, f"RSS grew by {grown / 1e6:.2f} MB over 1000 cycles"
     blk.close()
 
@@ -55,10 +64,14 @@ def test_repeated_diagram_runs_reuse_one_instance(fmus):
     first = blocks.simulate(d, 0.02, solver="rk4", dt=0.005, context=ctx, record=["ball.h"])
     for _ in range(20):
         blocks.simulate(d, 0.02, solver="rk4", dt=0.005, context=ctx)
-    before = _rss()
-    for _ in range(300):
-        last = blocks.simulate(d, 0.02, solver="rk4", dt=0.005, context=ctx, record=["ball.h"])
-    grown = _rss() - before
+    box = {}
+
+    def runs():
+        for _ in range(300):   # only the last result is kept, as a user's loop would
+            box["last"] = blocks.simulate(d, 0.02, solver="rk4", dt=0.005, context=ctx, record=["ball.h"])
+
+    grown = _growth(runs)
+    last = box["last"]
     assert ball.instantiations == 1
     assert (last["ball.h"] == first["ball.h"]).all()
     assert grown < 1_000_000, f"RSS grew by {grown / 1e6:.2f} MB over 300 runs"
@@ -76,9 +89,8 @@ def test_create_and_close_blocks(fmus):
 
     for _ in range(20):
         cycle()
-    before = _rss()
-    for _ in range(60):
-        unzip = cycle()
-    grown = _rss() - before
+    unzips = []
+    grown = _growth(lambda: unzips.extend(cycle() for _ in range(60)))
+    unzip = unzips[-1]
     assert unzip is not None and not os.path.exists(unzip)
     assert grown < 1_500_000, f"RSS grew by {grown / 1e6:.2f} MB over 60 create/close cycles"
