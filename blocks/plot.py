@@ -6,8 +6,11 @@ drawn as return wires below the blocks), ordered within a column by the mean hei
 their sources. A subdiagram is either drawn expanded (a framed group laid out the same way,
 its exported ports on the frame) or collapsed (one box with its exported ports). Each box
 shows the block's name and class and its port names; each wire runs from an output port
-(right edge) to an input port (left edge). :func:`diagram_svg` renders the same picture as
-SVG text (for notebooks), through Graphviz's ``dot`` when it is installed.
+(right edge) to an input port (left edge). Every source port has its own colour (dashed, then
+dotted, after ten) and its own vertical trunk in each gap it crosses, shared by its branches (a
+dot where they split), so crossing wires of different signals stay apart and can be followed.
+:func:`diagram_svg` renders the same picture as SVG text (for notebooks), through Graphviz's
+``dot`` when it is installed.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from typing import Any
 
 __all__ = ["plot_diagram", "diagram_svg"]
 
-_W, _ROW, _PAD, _GAP_X, _GAP_Y = 1.9, 0.32, 0.35, 1.1, 0.45
+_W, _ROW, _PAD, _GAP_X, _GAP_Y, _LANE = 1.9, 0.32, 0.35, 1.3, 0.45, 0.2
 
 
 @dataclass
@@ -42,6 +45,14 @@ class _Level:
     h: float
     ins: list[str] = field(default_factory=list)
     outs: list[str] = field(default_factory=list)
+    col: dict[str, int] = field(default_factory=dict)                  # column of each child
+    spans: list[tuple[float, float]] = field(default_factory=list)     # (left, right) of each column
+    bottom: float = 0.0                                                # lowest return lane's room
+
+
+# matplotlib's tab10, mutually distinct colours: one per source port, so a wire can be followed across crossings
+_PALETTE = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf",
+            "#7f7f7f", "#bcbd22"]
 
 
 def _ports_height(n_in: int, n_out: int) -> float:
@@ -111,12 +122,17 @@ def _layout(diagram: Any, expand: bool) -> _Level:
             centre[n] = y + bx.h / 2
             y -= _GAP_Y
         x += widths[k] + _GAP_X
-    n_back = sum(1 for c in diagram.connections if col[c.dst_block] <= col[c.src_block])
-    margin = 0.25 * n_back          # room below for the return wires
+    spans, x = [], 0.0
+    for w in widths:
+        spans.append((x, x + w))
+        x += w + _GAP_X
+    # one lane below the blocks per source port with a wire that runs back (right to left)
+    n_lanes = len({(c.src_block, c.src) for c in diagram.connections if col[c.dst_block] <= col[c.src_block]})
+    margin = _LANE * n_lanes + (0.15 if n_lanes else 0.0)
     for bx in boxes.values():
         bx.y += margin
     return _Level(diagram, boxes, max(x - _GAP_X, _W), total_h + margin,
-                  list(diagram.exported_inputs), list(diagram.exported_outputs))
+                  list(diagram.exported_inputs), list(diagram.exported_outputs), col, spans)
 
 
 def _port_y(box_y: float, h: float, names: list[str], name: str) -> float:
@@ -133,20 +149,98 @@ def _anchors(box: _Box, ox: float, oy: float) -> dict[tuple[str, str], tuple[flo
     return out
 
 
-def _wire(ax: Any, p: tuple[float, float], q: tuple[float, float], bottom: float, lane: int, color: str,
-          k: int = 0) -> None:
+def _arrow(ax: Any, xs: list[float], ys: list[float], color: str, lw: float = 1.1, ls: Any = "-") -> None:
+    ax.plot(xs, ys, color=color, lw=lw, ls=ls, solid_joinstyle="round", zorder=1)
+    ax.annotate("", xy=(xs[-1], ys[-1]), xytext=(xs[-1] - 0.12, ys[-1]),
+                arrowprops=dict(arrowstyle="-|>", color=color, lw=lw, shrinkA=0, shrinkB=0), zorder=2)
+
+
+def _wire(ax: Any, p: tuple[float, float], q: tuple[float, float], color: str) -> None:
+    """A short wire (to or from a frame's port): straight, or one step half-way."""
     (x0, y0), (x1, y1) = p, q
-    if x1 > x0 + 0.05:
-        # the vertical run in the middle, staggered per wire so parallel wires stay apart
-        xm = x0 + 0.5 * (x1 - x0) + 0.09 * ((k % 7) - 3) * min(1.0, (x1 - x0) / 1.5)
-        xs, ys = [x0, xm, xm, x1], [y0, y0, y1, y1]
-    else:  # a return wire: out to the right, along its own lane below the blocks, back in from the left
-        yb = bottom + 0.12 + 0.22 * lane
-        dx = 0.12 + 0.08 * (lane % 6)
-        xs, ys = [x0, x0 + dx, x0 + dx, x1 - dx, x1 - dx, x1], [y0, y0, yb, yb, y1, y1]
-    ax.plot(xs, ys, color=color, lw=1.1, solid_joinstyle="round", zorder=1)
-    ax.annotate("", xy=(x1, y1), xytext=(x1 - 0.12, y1),
-                arrowprops=dict(arrowstyle="-|>", color=color, lw=1.1, shrinkA=0, shrinkB=0), zorder=2)
+    xm = 0.5 * (x0 + x1)
+    _arrow(ax, [x0, xm, xm, x1], [y0, y0, y1, y1], color)
+
+
+def _hits_a_box(level: _Level, ox: float, oy: float, y: float, xa: float, xb: float) -> bool:
+    lo, hi = min(xa, xb) + 1e-6, max(xa, xb) - 1e-6
+    for bx in level.boxes.values():
+        x, by = ox + bx.x, oy + bx.y
+        if by - 0.04 < y < by + bx.h + 0.04 and x < hi and x + bx.w > lo:
+            return True
+    return False
+
+
+def _route(ax: Any, level: _Level, ox: float, oy: float, anchors: dict, colors: dict) -> None:
+    """Wires of one level. Every source port gets one colour and, in each gap between columns it
+    crosses, one vertical trunk of its own (its branches share it, with a dot where they split), so
+    wires of different signals never run on top of each other. Wires that go back (right to left)
+    drop into a lane of their own below the blocks."""
+    conns = list(level.diagram.connections)
+    col, spans = level.col, level.spans
+    ncol = len(spans)
+
+    def gap(g: int) -> tuple[float, float]:        # gap g lies left of column g (g = ncol: right of all)
+        left = ox + (spans[g - 1][1] if g > 0 else spans[0][0] - 0.9)
+        right = ox + (spans[g][0] if g < ncol else spans[-1][1] + 0.9)
+        return left, right
+
+    plan = []          # (connection, p, q, kind, gaps)
+    users: dict[int, list[tuple]] = {}
+    lanes: dict[tuple, int] = {}
+    for c in conns:
+        key = (c.src_block, c.src)
+        p, q = anchors[(c.src_block, "out", c.src)], anchors[(c.dst_block, "in", c.dst)]
+        cs, cd = col[c.src_block], col[c.dst_block]
+        if cd > cs:
+            g = cs + 1
+            for cand in range(cs + 1, cd + 1):           # the first gap whose two horizontals are clear
+                xg = sum(gap(cand)) / 2
+                if not _hits_a_box(level, ox, oy, p[1], p[0], xg) and not _hits_a_box(level, ox, oy, q[1], xg, q[0]):
+                    g = cand
+                    break
+            plan.append((c, p, q, "fwd", (g,)))
+            users.setdefault(g, []).append((key, p[1]))
+        else:
+            lanes.setdefault(key, len(lanes))
+            plan.append((c, p, q, "back", (cs + 1, cd)))
+            users.setdefault(cs + 1, []).append((key, p[1]))
+            users.setdefault(cd, []).append((key, q[1]))
+    slot: dict[tuple[int, tuple], float] = {}
+    for g, us in users.items():
+        keys: list[tuple] = []
+        for k, y in sorted(us, key=lambda t: -t[1]):     # higher sources take the left of the gap
+            if k not in keys:
+                keys.append(k)
+        left, right = gap(g)
+        a, b = left + 0.15, right - 0.25
+        for i, k in enumerate(keys):
+            slot[(g, k)] = a + (b - a) * ((i + 0.5) / len(keys)) if len(keys) > 1 else 0.5 * (a + b)
+    trunks: dict[tuple[int, tuple, float], list[float]] = {}
+    for c, (x0, y0), (x1, y1), kind, gs in plan:
+        key = (c.src_block, c.src)
+        if key not in colors:     # after ten sources the colours repeat dashed, then dotted
+            n = len(colors)
+            colors[key] = (_PALETTE[n % len(_PALETTE)], ["-", (0, (5, 2)), (0, (1, 1.5))][n // len(_PALETTE) % 3])
+        color, ls = colors[key]
+        if kind == "fwd":
+            xv = slot[(gs[0], key)]
+            xs, ys = [x0, xv, xv, x1], [y0, y0, y1, y1]
+            trunks.setdefault((gs[0], key, xv), []).extend([y0, y1])
+        else:
+            yl = oy + 0.12 + _LANE * lanes[key]
+            xa, xb = slot[(gs[0], key)], slot[(gs[1], key)]
+            xs, ys = [x0, xa, xa, xb, xb, x1], [y0, y0, yl, yl, y1, y1]
+            trunks.setdefault((gs[0], key, xa), []).extend([y0, yl])
+            trunks.setdefault((gs[1], key, xb), []).extend([yl, y1])
+        _arrow(ax, xs, ys, color, ls=ls)
+    # a dot where a trunk branches (a point strictly inside the trunk's extent)
+    dots = [(xv, y) for (_, _, xv), yy in trunks.items() for y in set(yy) if min(yy) + 1e-9 < y < max(yy) - 1e-9]
+    if dots:
+        ax.scatter([d[0] for d in dots], [d[1] for d in dots], s=9, c=[colors[k][0] for (_, k, xv), yy in trunks.items()
+                                                                      for y in set(yy)
+                                                                      if min(yy) + 1e-9 < y < max(yy) - 1e-9],
+                   zorder=3)
 
 
 def _draw(ax: Any, level: _Level, ox: float, oy: float, depth: int) -> dict[tuple[str, str, str], tuple]:
@@ -167,12 +261,12 @@ def _draw(ax: Any, level: _Level, ox: float, oy: float, depth: int) -> dict[tupl
                 anchors[(name, "in", pname)] = (x, py)
                 ax.text(x + 0.05, py + 0.08, pname, fontsize=6.5, color="#33407a", ha="left")
                 for b, p in refs:
-                    _wire(ax, (x, py), inner[(b, "in", p)], y, 0, "#5b6fb3")
+                    _wire(ax, (x, py), inner[(b, "in", p)], "#5b6fb3")
             for pname, (b, p) in bx.child.exported_outputs.items():
                 py = _port_y(y, bx.h, list(bx.child.exported_outputs), pname)
                 anchors[(name, "out", pname)] = (x + bx.w, py)
                 ax.text(x + bx.w - 0.05, py + 0.08, pname, fontsize=6.5, color="#33407a", ha="right")
-                _wire(ax, inner[(b, "out", p)], (x + bx.w, py), y, 0, "#5b6fb3")
+                _wire(ax, inner[(b, "out", p)], (x + bx.w, py), "#5b6fb3")
             continue
         kind = type(bx.child).__name__
         collapsed = kind == "Diagram"
@@ -185,12 +279,7 @@ def _draw(ax: Any, level: _Level, ox: float, oy: float, depth: int) -> dict[tupl
             anchors[(name, side, pname)] = (px, py)
             ax.text(px + (0.06 if side == "in" else -0.06), py, pname, fontsize=6.5, va="center",
                     ha="left" if side == "in" else "right", color="#222222", zorder=3)
-    lane = 0
-    for k, c in enumerate(level.diagram.connections):
-        p, q = anchors[(c.src_block, "out", c.src)], anchors[(c.dst_block, "in", c.dst)]
-        back = q[0] <= p[0] + 0.05
-        _wire(ax, p, q, oy, lane, "#1f3a93" if depth == 0 else "#3b5bb5", k)
-        lane += back
+    _route(ax, level, ox, oy, anchors, {})
     return anchors
 
 
@@ -223,11 +312,11 @@ def plot_diagram(diagram: Any, ax: Any = None, *, expand: bool = True, title: st
     for pname, refs in diagram.exported_inputs.items():
         for b, p in refs:
             x, y = anchors[(b, "in", p)]
-            _wire(ax, (-0.6, y), (x, y), 0, 0, "#2e7d32")
+            _wire(ax, (-0.6, y), (x, y), "#2e7d32")
             ax.text(-0.65, y, pname, fontsize=7.5, ha="right", va="center", color="#2e7d32")
     for pname, (b, p) in diagram.exported_outputs.items():
         x, y = anchors[(b, "out", p)]
-        _wire(ax, (x, y), (level.w + 0.6, y), 0, 0, "#2e7d32")
+        _wire(ax, (x, y), (level.w + 0.6, y), "#2e7d32")
         ax.text(level.w + 0.65, y, pname, fontsize=7.5, ha="left", va="center", color="#2e7d32")
     n_leaf = len(diagram.flat.leaves) if getattr(diagram, "flat", None) is not None else len(diagram.children)
     ax.set_title(title if title is not None else f"diagram '{diagram.name}': {n_leaf} blocks", fontsize=10)

@@ -403,7 +403,7 @@ class LQR(StateFeedback):
         from ..diagram import Diagram
         from .linear import StateSpace
         if isinstance(model, Diagram):
-            from ..symbolic.fusion import linearize
+            from ..symbolic.linearization import linearize
             model = linearize(model, **(linearize_kw or {}))
         elif isinstance(model, StateSpace):
             model = model.to_control()

@@ -164,3 +164,18 @@ def test_lqr_gain_is_python_controls_and_regulates():
     np.testing.assert_allclose(res["plant.y"].T, truth, atol=1e-8)
     with pytest.raises(DeclarationError, match="model must be"):
         L.LQR("plant", Q, R)
+
+
+def test_lqr_on_a_diagram_designs_on_its_exact_linearization():
+    # a pendulum about its upright equilibrium, written as a nonlinear Function: A = [[0, 1], [g/l, 0]]
+    g_l = 9.81 / 0.5
+    b = blocks.DiagramBuilder("pend")
+    b.add(L.Integrator(shape=(2,), name="x"))
+    b.add(L.Function(lambda x, u, xp: xp.stack([x[1], g_l * xp.sin(x[0]) + u]), {"x": (2,), "u": ()}, (2,),
+                     name="f"))
+    b.connect("x.y", "f.x"); b.connect("f.y", "x.u")
+    b.export_input("f.u", "u"); b.export_output("x.y", "x")
+    Q, R = np.diag([5.0, 1.0]), np.array([[0.2]])
+    k = L.LQR(b.build(), Q, R, name="k")
+    K, _, _ = ct.lqr(np.array([[0.0, 1.0], [g_l, 0.0]]), np.array([[0.0], [1.0]]), Q, R)
+    np.testing.assert_allclose(k.K, K, rtol=1e-10)
