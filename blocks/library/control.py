@@ -377,6 +377,12 @@ class LQR(StateFeedback):
     name : str, optional
         Block name.
 
+    Ports
+    -----
+    x : input, state ``(n,)`` (the plant's state, in its order)
+    r : input, ``(n,)`` (with ``reference=True``)
+    u : output, ``(m,)``; direct feedthrough. Sample time: inherited.
+
     Attributes
     ----------
     S : ndarray

@@ -157,6 +157,7 @@ class VariableTransportDelay(_HistoryBuffer):
     u : input, ``shape``
     tau : input, delay [s], scalar
     y : output, ``shape``; direct feedthrough from ``tau`` only
+    Sample time: continuous; the history buffer is refreshed every ``period``.
     """
 
     def __init__(self, max_delay: float, *, period: float = 1e-3, initial: Any = 0.0, shape: Any = None,

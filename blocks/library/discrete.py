@@ -50,6 +50,7 @@ class ZeroOrderHold(Block):
     -----
     u : input, ``shape``
     y : output, ``shape``; direct feedthrough from ``u`` at the hits
+    Sample time: discrete, ``(period, offset)``.
     """
 
     def __init__(self, period: float, shape: Any = None, offset: float = 0.0, *, initial: Any = 0.0,
@@ -97,6 +98,7 @@ class UnitDelay(Block):
     -----
     u : input, ``shape``
     y : output, ``shape``; no direct feedthrough
+    Sample time: inherited by default, discrete ``(period, offset)`` when a period is given.
     """
 
     def __init__(self, period: float | None = None, shape: Any = None, offset: float = 0.0, *,

@@ -49,6 +49,7 @@ class Integrator(Block):
     -----
     u : input, ``shape`` (unit of ``y`` per second)
     y : output, ``shape``; no direct feedthrough (it breaks algebraic loops)
+    Sample time: continuous.
     """
 
     def __init__(self, shape: Any = None, x0: Any = 0.0, *, name: str | None = None, **unknown: Any) -> None:
@@ -321,6 +322,7 @@ class DiscreteStateSpace(StateSpace):
     -----
     u : input, ``(m,)``
     y : output, ``(p,)``; direct feedthrough exactly when ``D != 0``
+    Sample time: discrete at ``dt``.
     """
 
     def __init__(self, A: Any, B: Any, C: Any, D: Any, dt: float, x0: Any = None, *, name: str | None = None,
@@ -352,6 +354,7 @@ class DiscreteTransferFunction(TransferFunction):
     -----
     u : input, ``(1,)``
     y : output, ``(1,)``; direct feedthrough exactly when ``deg num == deg den``
+    Sample time: discrete at ``dt``.
     """
 
     def __init__(self, num: Any, den: Any, dt: float, x0: Any = None, *, name: str | None = None,

@@ -32,6 +32,7 @@ class Gain(Block):
     -----
     u : input, ``(n,)`` (matrix ``K``) or ``shape`` (scalar ``K``)
     y : output, ``(m,)`` (matrix ``K``) or ``shape`` (scalar ``K``); direct feedthrough from ``u``
+    Sample time: inherited (discrete after a hold, continuous after a plant).
     """
 
     def __init__(self, K: Any, *, shape: Any = None, name: str | None = None, **unknown: Any) -> None:
@@ -92,6 +93,7 @@ class Sum(Block):
     -----
     u0, u1, ... : inputs, ``shape`` (a single input is named ``u``)
     y : output, ``shape``; direct feedthrough from every input
+    Sample time: inherited (discrete after a hold, continuous after a plant).
     """
 
     def __init__(self, signs: str = "++", shape: Any = None, *, name: str | None = None, **unknown: Any) -> None:
@@ -131,6 +133,7 @@ class Product(Block):
     -----
     u0, u1, ... : inputs, ``shape`` (a single input is named ``u``)
     y : output, ``shape``; direct feedthrough from every input
+    Sample time: inherited (discrete after a hold, continuous after a plant).
     """
 
     def __init__(self, ops: str = "**", shape: Any = None, *, name: str | None = None, **unknown: Any) -> None:

@@ -75,6 +75,7 @@ class RateLimiter(Block):
     -----
     u : input, ``shape``
     y : output, ``shape``; direct feedthrough
+    Sample time: continuous; the memory is refreshed every ``period``.
     """
 
     def __init__(self, rising: Any = 1.0, falling: Any = None, *, period: float = 1e-3, initial: Any = 0.0,
@@ -151,6 +152,7 @@ class Backlash(Block):
     -----
     u : input, ``shape``
     y : output, ``shape``; direct feedthrough
+    Sample time: continuous; the memory is refreshed every ``period``.
     """
 
     def __init__(self, width: Any = 1.0, *, period: float = 1e-3, initial: Any = 0.0, shape: Any = None,
@@ -211,6 +213,7 @@ class Relay(Block):
     -----
     u : input, ``shape``
     y : output, ``shape``; direct feedthrough
+    Sample time: continuous; the on/off memory is refreshed every ``period``.
     """
 
     def __init__(self, on_threshold: Any = 0.5, off_threshold: Any = -0.5, on_value: Any = 1.0,

@@ -44,6 +44,7 @@ class Saturation(Block):
     -----
     u : input, ``shape``
     y : output, ``shape``; direct feedthrough from ``u``
+    Sample time: continuous (its corner events).
     """
 
     def __init__(self, lower: Any = None, upper: Any = None, *, shape: Any = None, name: str | None = None,

@@ -36,6 +36,7 @@ class Mux(Block):
     -----
     u0, u1, ... : inputs, ``shapes[i]`` (a single input is named ``u``)
     y : output, ``(sum of input sizes,)``; direct feedthrough from every input
+    Sample time: inherited.
     """
 
     def __init__(self, shapes: int | Sequence[Any], *, name: str | None = None, **unknown: Any) -> None:
@@ -75,6 +76,7 @@ class Demux(Block):
     -----
     u : input, ``(sum of output sizes,)``
     y0, y1, ... : outputs, ``sizes[i]`` (a single output is named ``y``); direct feedthrough
+    Sample time: inherited.
     """
 
     def __init__(self, sizes: int | Sequence[Any], *, name: str | None = None, **unknown: Any) -> None:

@@ -34,6 +34,7 @@ class Constant(Block):
     Ports
     -----
     y : output, shape of ``value``
+    Sample time: constant (``inf``): computed once; a block fed only by constants is constant too.
     """
 
     def __init__(self, value: Any, *, shape: Any = None, name: str | None = None, **unknown: Any) -> None:
@@ -75,6 +76,7 @@ class Step(Block):
     Ports
     -----
     y : output, ``shape``
+    Sample time: continuous (no inputs).
     """
 
     def __init__(self, step_time: float = 1.0, initial: Any = 0.0, final: Any = 1.0, *,
@@ -127,6 +129,7 @@ class Sine(Block):
     Ports
     -----
     y : output, ``shape``
+    Sample time: continuous (no inputs).
     """
 
     def __init__(self, amplitude: Any = 1.0, frequency: Any = 1.0, phase: Any = 0.0, bias: Any = 0.0, *,
@@ -159,6 +162,7 @@ class Clock(Block):
     Ports
     -----
     y : output, scalar, [s]
+    Sample time: continuous (no inputs).
     """
 
     def __init__(self, *, name: str | None = None, **unknown: Any) -> None:
@@ -201,6 +205,7 @@ class FromFunction(Block):
     Ports
     -----
     y : output, ``shape``
+    Sample time: continuous (no inputs).
     """
 
     def __init__(self, fn: Callable[..., Any], shape: Any = (), *, params: Mapping[str, Any] | None = None,

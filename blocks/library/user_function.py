@@ -55,6 +55,7 @@ class Function(Block):
     -----
     inputs : as given by ``input_shapes``
     y : output, ``output_shape``
+    Sample time: inherited.
     """
 
     def __init__(self, fn: Callable[..., Any], input_shapes: int | Sequence[Any] | Mapping[str, Any] = (),

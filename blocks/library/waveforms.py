@@ -57,6 +57,7 @@ class Ramp(Block):
     Ports
     -----
     y : output, ``shape``; no inputs
+    Sample time: continuous (no inputs).
     """
 
     def __init__(self, slope: Any = 1.0, start_time: float = 0.0, initial: Any = 0.0, *, shape: Any = None,
@@ -102,6 +103,7 @@ class Pulse(Block):
     Ports
     -----
     y : output, ``shape``; no inputs
+    Sample time: continuous (no inputs).
     """
 
     def __init__(self, amplitude: Any = 1.0, period: float = 1.0, duty: float = 0.5, delay: float = 0.0, *,
@@ -148,6 +150,7 @@ class Square(Block):
     Ports
     -----
     y : output, ``shape``; no inputs
+    Sample time: continuous (no inputs).
     """
 
     def __init__(self, amplitude: Any = 1.0, frequency: float = 1.0, bias: Any = 0.0, *, shape: Any = None,
@@ -191,6 +194,7 @@ class Chirp(Block):
     Ports
     -----
     y : output, ``shape``; no inputs
+    Sample time: continuous (no inputs).
     """
 
     def __init__(self, amplitude: Any = 1.0, f0: float = 0.1, f1: float = 10.0, t1: float = 10.0,

@@ -133,3 +133,19 @@ def root_diagram() -> blocks.Diagram:
     b = blocks.DiagramBuilder("root")
     b.add(RootOfFalling())
     return b.build()
+
+
+def noise_diagram() -> blocks.Diagram:
+    """White noise at 10 ms (seed a parameter) into an integrator: the sweep's seed test."""
+    from blocks import library as L
+    b = blocks.DiagramBuilder("noise")
+    b.add(L.WhiteNoise(0.5, period=1e-2, seed=0, name="w"))
+    b.add(L.Integrator(name="acc"))
+    b.connect("w.y", "acc.u")
+    return b.build()
+
+
+def noise_metrics(res) -> dict:
+    y = np.asarray(res["w.y"], dtype=float)
+    return {"y1": float(y[1]), "y7": float(y[7]), "y_last": float(y[-1]), "sum_sq": float(np.sum(y * y)),
+            "acc_end": float(res["acc.y"][-1])}

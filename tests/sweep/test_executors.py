@@ -63,3 +63,20 @@ def test_batch_equals_serial_to_1e9_relative(serial):
         np.testing.assert_allclose(b, a, rtol=1e-9, atol=0)
         worst = max(worst, float(np.max(np.abs(b - a) / np.abs(a))))
     print(f"batch vs serial: largest relative metric difference {worst:.1e}")
+
+
+def test_noise_seed_is_a_parameter_and_every_executor_draws_the_same_samples():
+    grid = {"w.seed": [1.0, 2.0, 3.0]}
+    kw = dict(metrics=M.noise_metrics, t_final=1.0, simulate_kwargs={"dt": 1e-2, "record": ["w.y", "acc.y"]},
+              progress=False)
+    serial = sweep(M.noise_diagram, grid, **kw)
+    assert [r["status"] for r in serial.rows] == ["ok"] * 3
+    assert len({r["y1"] for r in serial.rows}) == 3                    # different seeds, different draws
+    assert _strip(sweep(M.noise_diagram, grid, executor="processes", workers=2, **kw)) == _strip(serial)
+    batch = sweep(M.noise_diagram, grid, executor="batch", **kw)
+    for name in ("y1", "y7", "y_last", "sum_sq", "acc_end"):     # the same samples (C's log/cos: to rounding)
+        np.testing.assert_allclose(batch.column(name), serial.column(name), rtol=1e-14, atol=0)
+    # and one run with that seed gives the same samples again
+    import blocks
+    one = blocks.simulate(M.noise_diagram(), 1.0, dt=1e-2, params={"w.seed": 2.0})
+    assert float(one["w.y"][7]) == serial.rows[1]["y7"]
