@@ -9,6 +9,13 @@ compiled with it into one shared library, cached on disk under a hash of the sou
 entry point is loaded through the table of :mod:`.abi`. :mod:`.run` runs it
 (:func:`~blocks.compiled.run.batch_simulate`, :func:`~blocks.compiled.run.run_context`).
 
+A right-hand side with call nodes (functions that are never inlined, such as the switches on
+the active slots of the BFNN networks) takes the structured step of
+:func:`blocks.symbolic.step.structured_step` instead: one right-hand side called at each stage,
+the stages combined in loops, each update evaluated only at its hits. Same IEEE operations as
+the flat step; on the paper loop (168 states, 342 discrete entries, three 16-slot networks) its C
+is 0.78 MB instead of 1.6 MB and gcc -O1 takes 4.7 s of CPU instead of 20 s.
+
 On CPUs with AVX2/AVX-512 the batch kernel evaluates 4 or 8 runs at once in vector lanes: the
 CasADi statements are rewritten lane-wise (same IEEE operations per run) and sin/cos/exp/log come
 from glibc's libmvec, within 4 ulp of libm; the scalar kernel (``simd=False``) is the fused path's,
@@ -40,7 +47,7 @@ from .declaration import declaration_key
 from ..files import atomic_write
 from ..sim.recorder import resolve_signals
 from .simd_lanes import lane_source, simd_target
-from ..symbolic.step import parametric_parts, step_function
+from ..symbolic.step import has_calls, parametric_parts, step_function, structured_step
 from ..symbolic.fusion import flat_inputs, flat_params, fuse
 
 __all__ = ["BatchKernel", "batch_kernel"]
@@ -200,19 +207,17 @@ def _generate(diagram: Any, method: str, chosen: dict[str, tuple[str, str]], tar
         rows += list(range(sl.start, sl.stop))
     n_sig = sum(e.numel() for e in fs.signals.values())
     rows += [n_sig + g for g in range(len(fs.guards))]
-    step = step_function(fs, method)
-    ins = [ca.SX.sym(f"i{i}", step.sparsity_in(i)) for i in range(step.n_in())]
-    xn, zn, out = step(*ins)
-    sel = out[rows] if rows else ca.SX(0, 1)
-    xn, zn, sel = ca.cse([xn, zn, sel])
-    # what depends on parameters and constant inputs only is computed once per run, not at every stage;
-    # the compiled step takes those values in place of u and p
-    (xn, zn, sel), symbols, parametric = parametric_parts([xn, zn, sel], ca.vertcat(ins[5], ins[6]))
-    e = ca.vertcat(*symbols) if symbols else ca.SX.sym("e", 0)
-    constants = ca.Function("constants", [ins[5], ins[6]], [ca.vertcat(*parametric) if parametric else ca.SX(0, 1)])
-    fn = ca.Function("bstep", ins[:5] + [e], [xn, zn, sel])
-    flags = optimisation_flags(fn.n_instructions())
+    structured = has_calls(fs.f)
+    if structured:
+        # call nodes (switches of active slots...) rule out SIMD lanes and make the flat step huge:
+        # the step calls one right-hand side per stage and combines the stages in loops
+        fn, constants = structured_step(fs, method, rows)
+        target = None
+    else:
+        fn, constants = _flat_step(fs, method, rows)
     c_src = generate_c(fn)
+    # the size the compiler sees: SX instructions of the flat step, statements of a structured one's C
+    flags = optimisation_flags(c_src.count(";") if structured else fn.n_instructions())
     lane_src = lane_source(c_src, target) if target else None
     lanes = 1
     if lane_src is not None:
@@ -229,3 +234,19 @@ def _generate(diagram: Any, method: str, chosen: dict[str, tuple[str, str]], tar
                                                 f"the C loop of diagram '{diagram.name}'")
     return BatchKernel(Loop.of(fs), signals, len(rows), lib, compile_s, cached, abi.load(lib, abi.BATCH), lanes,
                        constants, diagram)
+
+
+def _flat_step(fs: Any, method: str, rows: list[int]) -> tuple[Any, Any]:
+    """The step as one SX function (the form the SIMD lanes rewrite), and the per-run constants."""
+    step = step_function(fs, method)
+    ins = [ca.SX.sym(f"i{i}", step.sparsity_in(i)) for i in range(step.n_in())]
+    xn, zn, out = step(*ins)
+    sel = out[rows] if rows else ca.SX(0, 1)
+    xn, zn, sel = ca.cse([xn, zn, sel])
+    # what depends on parameters and constant inputs only is computed once per run, not at every stage;
+    # the compiled step takes those values in place of u and p
+    (xn, zn, sel), symbols, parametric = parametric_parts([xn, zn, sel], ca.vertcat(ins[5], ins[6]))
+    e = ca.vertcat(*symbols) if symbols else ca.SX.sym("e", 0)
+    constants = ca.Function("constants", [ins[5], ins[6]], [ca.vertcat(*parametric) if parametric else ca.SX(0, 1)])
+    return ca.Function("bstep", ins[:5] + [e], [xn, zn, sel]), constants
+

@@ -18,7 +18,7 @@ from ..context import layout_of
 from ..errors import BlocksError
 from .fusion import FusedSystem
 
-__all__ = ["discrete_work", "step_function", "parametric_parts"]
+__all__ = ["discrete_work", "step_function", "structured_step", "has_calls", "parametric_parts"]
 
 
 def discrete_work(fs: FusedSystem, flags: Any) -> Any:
@@ -57,13 +57,13 @@ def step_function(fs: FusedSystem, method: str) -> Any:
     """(x, z, t, h, flags, u, p) -> (x_next, z_next, signals and guards at t after the updates).
 
     ``flags`` has one entry per ``fs.updates`` entry (its hit at ``t``); every update due at ``t``
-    reads the values of the instant's outputs, from the state before any update.
+    reads the values of the instant's outputs, from the state before any update. One SX function:
+    every RK4 stage is a copy of the right-hand side (see :func:`structured_step` for large loops).
     """
     x, z, u, p, t = fs.x, fs.z, fs.u, fs.p, fs.t
     h = ca.SX.sym("h")
-    n_up = len(fs.updates)
-    flags = ca.SX.sym("flags", n_up)
-    z_after = discrete_work(fs, flags)  # the discrete work at t
+    flags = ca.SX.sym("flags", len(fs.updates))
+    z_after = discrete_work(fs, flags)
     f = ca.Function("rhs", [t, x, z, u, p], [fs.xdot])
     if method == "euler":
         x_next = x + h * f(t, x, z_after, u, p)
@@ -73,14 +73,76 @@ def step_function(fs: FusedSystem, method: str) -> Any:
         k3 = f(t + h / 2, x + h / 2 * k2, z_after, u, p)
         k4 = f(t + h, x + h * k3, z_after, u, p)
         x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    sig = ca.Function("sig", [t, x, z, u, p], [ca.vertcat(ca.vertcat(*fs.signals.values()) if fs.signals
-                                                          else ca.SX(0, 1),
-                                                          ca.vertcat(*[g for _, _, g in fs.guards]) if fs.guards
-                                                          else ca.SX(0, 1))])
-    out = sig(t, x, z_after, u, p)
+    out = signals_and_guards(fs)
+    sig = ca.Function("sig", [t, x, z, u, p], [out])
     # the signals and the first RK4 stage are evaluated at the same point: merge what they share
-    outs = ca.cse([x_next, z_after, out]) if hasattr(ca, "cse") else [x_next, z_after, out]
+    outs = ca.cse([x_next, z_after, sig(t, x, z_after, u, p)])
     return ca.Function("step", [x, z, t, h, flags, u, p], outs)
+
+
+def signals_and_guards(fs: FusedSystem) -> Any:
+    """Every signal, then every event guard, as one SX column in ``t, x, z, u, p``."""
+    return ca.vertcat(ca.vertcat(*fs.signals.values()) if fs.signals else ca.SX(0, 1),
+                      ca.vertcat(*[g for _, _, g in fs.guards]) if fs.guards else ca.SX(0, 1))
+
+
+def has_calls(fn: Any) -> bool:
+    """Whether SX Function ``fn`` calls other functions (call nodes: e.g. a switch of active slots)."""
+    return any(fn.instruction_id(k) == ca.OP_CALL for k in range(fn.n_instructions()))
+
+
+def structured_step(fs: FusedSystem, method: str, rows: list[int]) -> tuple[Any, Any]:
+    """The step as an MX function over one right-hand side, and the per-run constants.
+
+    Returns ``(bstep, constants)``: ``bstep(x, z, t, h, flags, e) -> (x_next, z_next, sel)`` with
+    ``sel`` the rows ``rows`` of :func:`signals_and_guards` after the discrete work, and
+    ``constants(u, p) -> e``, the parameter-only values the step takes in place of ``u, p``.
+
+    The right-hand side (with the signals, evaluated at the first stage's point) and the discrete
+    work are SX functions generated once; the step calls the right-hand side at each RK4 stage and
+    combines the stages with vector operations, which CasADi generates as loops. The flat step
+    (:func:`step_function`) has four inlined copies of the right-hand side and one statement per
+    state element and stage: the same IEEE operations in the same order, so both give the same
+    numbers, but for a loop of a few hundred states with call nodes the flat C is megabytes long
+    (the compiler's time) and copies every stage's state into each call's arguments (the run's).
+    """
+    x, z, u, p, t = fs.x, fs.z, fs.u, fs.p, fs.t
+    flags = ca.SX.sym("flags", len(fs.updates))
+    sel = signals_and_guards(fs)
+    sel = sel[rows] if rows else ca.SX(0, 1)
+    z_slots = layout_of(fs.diagram).z_slots
+    if fs.hit is not None:  # discrete rates: the instant's work as one SX function of the flags
+        pieces = [discrete_work(fs, flags)]
+    else:  # each update alone, on its block's slot: an update not due is not evaluated
+        pieces = [znew[z_slots[path].start:z_slots[path].stop] for _, _, path, znew in fs.updates]
+    # what depends on parameters and constant inputs only is computed once per run
+    (xdot, sel, *pieces), symbols, parametric = parametric_parts([fs.xdot, sel] + pieces, ca.vertcat(u, p))
+    e = ca.vertcat(*symbols) if symbols else ca.SX.sym("e", 0)
+    constants = ca.Function("constants", [u, p], [ca.vertcat(*parametric) if parametric else ca.SX(0, 1)])
+    rhs = ca.Function("rhs", [t, x, z, e], ca.cse([xdot, sel]))
+    X, Z = ca.MX.sym("x", x.sparsity()), ca.MX.sym("z", z.sparsity())
+    T, H, F, E = ca.MX.sym("t"), ca.MX.sym("h"), ca.MX.sym("flags", flags.sparsity()), ca.MX.sym("e", e.sparsity())
+    if fs.hit is not None:
+        za = ca.Function("disc", [t, x, z, flags, e], pieces)(T, X, Z, F, E)
+    elif fs.updates:
+        slots = {path: Z[z_slots[path].start:z_slots[path].stop] for path in z_slots}
+        for k, ((_, _, path, _), new) in enumerate(zip(fs.updates, pieces)):
+            upd = ca.Function(f"update_{k}", [t, x, z, e], [new])
+            # short-circuit: the update runs only at its hits; a later update of the same block wins
+            slots[path] = ca.if_else(F[k] > 0.5, upd(T, X, Z, E), slots[path], True)
+        n_slots = sum(sl.stop - sl.start for sl in z_slots.values())
+        za = ca.vertcat(*[slots[path] for path in z_slots], Z[n_slots:z.numel()])
+    else:
+        za = Z
+    k1, out = rhs(T, X, za, E)
+    if method == "euler":
+        x_next = X + H * k1
+    else:
+        k2 = rhs(T + H / 2, X + H / 2 * k1, za, E)[0]
+        k3 = rhs(T + H / 2, X + H / 2 * k2, za, E)[0]
+        k4 = rhs(T + H, X + H * k3, za, E)[0]
+        x_next = X + H / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("bstep", [X, Z, T, H, F, E], [x_next, za, out]), constants
 
 
 def parametric_parts(exprs: list[Any], par: Any) -> tuple[list[Any], list[Any], list[Any]]:

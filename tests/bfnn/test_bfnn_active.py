@@ -102,3 +102,19 @@ def test_the_generated_code_gives_the_interpreted_values():
         x, z = _state(lay, k, p)
         for a, b in zip(compiled(x, z, p, 0.4), fn(x, z, p, 0.4)):
             assert np.abs(np.array(a) - np.array(b)).max() == 0.0
+
+
+def test_a_count_outside_the_slots_gives_nan_not_a_silent_value():
+    """Growth never produces count 0 or > N (the numpy path raises on it); the compiled switch gives NaN."""
+    lay = LAYOUTS[0]
+    X, Z, xi, eta, theta, sig, delta, gamma = _symbols(lay)
+    f, th = bfnn_active.network_call(lay, X, Z, xi, eta)
+    fn = ca.Function("a", [X, Z, xi, eta, theta, sig, delta, gamma],
+                     [f, bfnn_active.rate_call(lay, th, X, Z, sig, delta, gamma),
+                      bfnn_active.grow_call(lay, X, Z, xi, eta, theta)])
+    p = RNG.uniform(-1, 1, lay.n)
+    x, z = _state(lay, 2, p)
+    for count in (0.0, lay.N + 1.0):
+        z[lay.N * (lay.n + lay.m + 1)] = count
+        for out in fn(x, z, p, 0.4, 0.5, RNG.normal(size=lay.m), 1.5, 0.7):
+            assert np.all(np.isnan(np.array(out)))
