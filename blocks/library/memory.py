@@ -190,7 +190,12 @@ class Relay(Block):
 
     The output switches at the exact instants the input crosses a threshold (witness
     events ``on`` and ``off`` let event-locating solvers stop there), provided the input
-    does not travel from one threshold to the other within one refresh period.
+    does not travel from one threshold to the other within one refresh period. Between
+    refreshes the memory is that of the last refresh, so in a feedback loop whose output
+    drives the input back across the band (a thermostat) choose ``period`` well below the
+    time the loop takes to cross the band: with a longer one the relay acts as a plain
+    comparator near a threshold and chatters (an adaptive solver then crawls, a fixed-step
+    one misses switchings).
 
     Parameters
     ----------
