@@ -23,7 +23,7 @@ that says so and how to install it. They are loaded on first use.
 
 from . import backend, errors
 from .block import (ALL, Block, EventSpec, InputPort, LocalContext, OutputPort, ParameterSpec,
-                    PeriodicUpdateSpec, finite, nonnegative, positive, positive_definite)
+                    PeriodicUpdateSpec, StopTimeSpec, finite, nonnegative, positive, positive_definite)
 from .checks import reject_unknown
 from .context import Context
 from .diagram import Connection, Diagram, DiagramBuilder
@@ -55,7 +55,7 @@ def __getattr__(name):
 
 __all__ = [
     "backend", "errors", "ALL", "Block", "EventSpec", "InputPort", "LocalContext", "OutputPort",
-    "ParameterSpec", "PeriodicUpdateSpec", "finite", "nonnegative", "positive", "positive_definite",
+    "ParameterSpec", "PeriodicUpdateSpec", "StopTimeSpec", "finite", "nonnegative", "positive", "positive_definite",
     "reject_unknown",
     "Context", "Connection", "Diagram", "DiagramBuilder", "EventRecord", "Result", "simulate", "SolverConfig",
     "library", "linearize", "fuse", "lie_derivative", "sweep", "SweepTable", "batch_simulate",

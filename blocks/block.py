@@ -91,7 +91,7 @@ import numpy as np
 from .checks import finite, nonnegative, positive, positive_definite
 from .errors import (BlockNotInitializedError, BlocksError, DeclarationError, ParameterError, UnknownNameError,
                      plain, suggest)
-from .specs import (ALL, CacheSpec, EventSpec, InputPort, LocalContext, OutputPort, ParameterSpec,
+from .specs import (ALL, CacheSpec, EventSpec, StopTimeSpec, InputPort, LocalContext, OutputPort, ParameterSpec,
                     PeriodicUpdateSpec, SampleTime, Shape, as_sample_time, as_shape)
 
 __all__ = [
@@ -101,6 +101,7 @@ __all__ = [
     "OutputPort",
     "ParameterSpec",
     "EventSpec",
+    "StopTimeSpec",
     "PeriodicUpdateSpec",
     "CacheSpec",
     "SampleTime",
@@ -117,7 +118,7 @@ _counter = itertools.count()
 
 
 _BASE_ATTRIBUTES = frozenset({"name", "_inputs", "_outputs", "_params", "_x_shape", "_x_initial", "_z_shape",
-                              "_z_initial", "_updates", "_events", "_caches"})
+                              "_z_initial", "_updates", "_events", "_caches", "_stop_time"})
 
 
 class Block:
@@ -159,6 +160,7 @@ class Block:
         self._caches: dict[str, CacheSpec] = {}
         self._sample_time: SampleTime | None = None
         self._hit_update: Callable[[LocalContext], Any] | None = None
+        self._stop_time: StopTimeSpec | None = None
 
     def __getattr__(self, name: str) -> Any:
         # only reached when normal lookup fails: a subclass that skipped Block.__init__ lacks these
@@ -466,6 +468,37 @@ class Block:
             terminal = True
         self._events.append(EventSpec(name, guard, direction, reset, terminal, error, error_type))
 
+    def declare_stop_time(self, stop_time: Callable[[LocalContext], Any], name: str = "stop") -> None:
+        """Declare the time at which the block ends the run (see :class:`StopTimeSpec`).
+
+        For a block that learns in an update that the run must end, at a time it knows then (a
+        co-simulation FMU that reports ``terminateSimulation`` at its last successful time): a
+        time event, cheaper and exact where a zero-crossing guard ``t - t_stop`` would be located
+        by root finding and evaluated at every step.
+
+        Parameters
+        ----------
+        stop_time : callable
+            ``stop_time(ctx) -> float``: the stop time [s] from the block's discrete state and
+            parameters, ``math.inf`` while the block does not ask to stop. Read at the start of a
+            run and after every instant with discrete updates; a time not after the present one
+            ends the run at the present instant.
+        name : str, default "stop"
+            Name recorded in ``res.events`` and the result's message (``"block.name"``).
+
+        Raises
+        ------
+        DeclarationError
+            if the block declares a stop time twice or has no discrete state to hold it.
+        """
+        if self._stop_time is not None:
+            raise DeclarationError(f"block '{self.name}' declares its stop time twice", block=self.name)
+        if self._z_shape is None:
+            raise DeclarationError(f"block '{self.name}': declare_discrete_state before declare_stop_time (the "
+                                   f"stop time is a function of the discrete state, set by an update)",
+                                   block=self.name)
+        self._stop_time = StopTimeSpec(str(name), stop_time)
+
     # ------------------------------------------------------------------ behaviour
     def derivatives(self, ctx: LocalContext) -> Any:
         """Time derivative of the continuous state (same shape as ``ctx.x``)."""
@@ -522,6 +555,11 @@ class Block:
     def periodic_updates(self) -> list[PeriodicUpdateSpec]:
         """The updates declared with :meth:`declare_periodic_update`."""
         return list(self._updates)
+
+    @property
+    def stop_time(self) -> StopTimeSpec | None:
+        """The stop time declared with :meth:`declare_stop_time`, or None."""
+        return self._stop_time
 
     @property
     def hit_update(self) -> Callable[[LocalContext], Any] | None:

@@ -13,7 +13,7 @@ if TYPE_CHECKING:
     from .block import Block
 
 __all__ = ["ALL", "Shape", "as_shape", "InputPort", "OutputPort", "ParameterSpec", "CacheSpec",
-           "PeriodicUpdateSpec", "EventSpec", "LocalContext", "SampleTime", "as_sample_time"]
+           "PeriodicUpdateSpec", "EventSpec", "StopTimeSpec", "LocalContext", "SampleTime", "as_sample_time"]
 
 ALL = "all"
 """Feedthrough marker: the output depends directly on every input."""
@@ -273,6 +273,32 @@ class PeriodicUpdateSpec:
     period: float
     offset: float
     update: Callable[["LocalContext"], Any]
+
+
+@dataclass(frozen=True)
+class StopTimeSpec:
+    """The time at which a block ends the run (Simulink's Stop Simulation, FMI's ``terminateSimulation``).
+
+    ``stop_time(ctx)`` returns that time [s] (``math.inf``: not now) from the block's discrete state
+    and parameters. It is read at the start of a run and after every instant with discrete updates,
+    so a block sets it from an update: the run goes on to that time, evaluates the outputs of that
+    instant (the block gets a last hit there if it is discrete, without its update), records the
+    sample and ends with status ``"terminated"`` and the event ``"block.name"``.
+
+    Attributes
+    ----------
+    name : str
+        Name recorded in ``res.events`` and the result's message (``"block.name"``).
+    stop_time : callable
+        ``stop_time(ctx) -> float`` [s].
+    """
+
+    name: str
+    stop_time: Callable[["LocalContext"], Any]
+    # what the drivers read of a terminal event (class attributes, not fields): a stop is one, never an error
+    error = None
+    terminal = True
+    reset = None
 
 
 @dataclass(frozen=True)

@@ -41,8 +41,13 @@ class Adaptive(Run):
         t = t0
         self.t = t
         self.eval_all(t, X, D)
+        self.refresh_stop()
+        if self.stop_due(t):
+            self.final_instant(t, X, D)
         if self.do_updates(t):
             self.eval_all(t, X, D)
+            if self.stop_due(t):  # an update asked for the end of the run now
+                self.final_instant(t, X, D)
         self.rec.sample(t, X)
         self._next_rec = t0 + cfg.record_dt if cfg.record_dt else None
         self._rec_k = 1
@@ -123,8 +128,12 @@ class Adaptive(Run):
                 self.rec.sample(te, X)
             if abs(t - self.next_hit()) <= self.tol:
                 self.eval_all(t, X, D)
+                if self.stop_due(t):
+                    self.final_instant(t, X, D)
                 if self.do_updates(t):
                     self.eval_all(t, X, D)
+                    if self.stop_due(t):
+                        self.final_instant(t, X, D)
                     # samples are taken after the updates of their instant, as in the fixed-step driver
                     if self.rec.n and abs(self.rec.t[self.rec.n - 1] - t) <= self.tol:
                         self.rec.replace_last(t, X)

@@ -160,6 +160,10 @@ class Evaluator:
         self.rates = list(flat.rates)
         self.held = [(flat.order.index(ref), ref, slot) for ref, slot in lay.held_slots.items()]
         self.H = [False] * len(self.rates)  # which rates hit at the instant eval_hit evaluates
+        # blocks that can end the run (declare_stop_time), and a flag each: a last hit at its stop time
+        self.stop_list = [(path, block.stop_time) for path, block in flat.leaves.items()
+                          if block.stop_time is not None]
+        self.S = [False] * len(self.stop_list)
 
         self._owners: dict[tuple[str, int], tuple[str, str]] = {}
         self.eval_all = self._generate("all")
@@ -179,8 +183,18 @@ class Evaluator:
                 self.update_list.append((path, PeriodicUpdateSpec(st.period, st.offset, block.hit_update)))
             for up in block.periodic_updates:
                 self.update_list.append((path, up))
+        # every update is a discrete block's, so an instant with an update due is a hit of its rate, whose
+        # evaluation (eval_hit) computes every output: nothing needs evaluating before it
+        self.hits_cover_updates = all(block.hit_update is not None or not block.periodic_updates
+                                      for block in flat.leaves.values())
         self.G = np.zeros(len(self.event_list))
         self._checked_updates: set[int] = set()
+        # per update, made once: its function, its block's context, its slot and a view of it in Z
+        self._update_calls = []
+        for path, up in self.update_list:
+            s = lay.z_slots.get(path)
+            self._update_calls.append((up.update, self.ctxs[path], s,
+                                       None if s is None else self.Z[s.start:s.stop]))
 
     def load_held(self) -> None:
         """Give every consumer of a discrete output the value held in ``Z`` (at the start of a run)."""
@@ -208,6 +222,23 @@ class Evaluator:
         self.H[:] = rates
         self._eval_hit(t, None)
 
+    def eval_final(self, t: float, rates: list[bool], stopper: int) -> None:
+        """The outputs of the instant at which block ``stop_list[stopper]`` ends the run.
+
+        As :meth:`eval_hit` for the ``rates`` that hit at ``t``, and the stopping block's
+        discrete outputs computed there too (its last hit, without its update)."""
+        if self._eval_hit is None:
+            return
+        self.S[stopper] = True
+        try:
+            self.eval_hit(t, rates)
+        finally:
+            self.S[stopper] = False
+
+    def stop_times(self) -> list[float]:
+        """Every block's declared stop time at the present state [s] (``inf``: not asked)."""
+        return [float(spec.stop_time(self.ctxs[path])) for path, spec in self.stop_list]
+
     # ------------------------------------------------------------------ code generation
     def _generate(self, mode: str) -> Callable[[float, np.ndarray], None]:
         """Straight-line code of one evaluation: ``"all"`` (recorded outputs, guards, updates and
@@ -217,7 +248,8 @@ class Evaluator:
         lay = self.layout
         all_outputs = mode != "deriv"
         hit = mode == "hit"
-        env: dict[str, Any] = {"V": self.V, "Z": self.Z, "H": self.H}
+        env: dict[str, Any] = {"V": self.V, "Z": self.Z, "H": self.H, "S": self.S}
+        stopper = {path: j for j, (path, _) in enumerate(self.stop_list)}
         rate_of = {st: k for k, st in enumerate(self.rates)}
         held = {ref: slot for ref, slot in lay.held_slots.items()}
         lines = ["def _eval(t, D):"]
@@ -252,7 +284,10 @@ class Evaluator:
             if flat.is_discrete(path):
                 if not hit:
                     continue  # a discrete block computes (and caches) nothing between its hits
-                lines.append(f"    if H[{rate_of[flat.sample_times[path]]}]:")
+                hit_flag = f"H[{rate_of[flat.sample_times[path]]}]"
+                if path in stopper:
+                    hit_flag += f" or S[{stopper[path]}]"
+                lines.append(f"    if {hit_flag}:")
                 ind = "        "
             if kind == "cache":
                 fname = f"k_{cname}_{name}"
@@ -273,8 +308,10 @@ class Evaluator:
                         lines.append(f"{ind}Z[{s_.start}] = v")
                         lines.append(f"{ind}v = float(Z[{s_.start}])")
                     else:
-                        lines.append(f"{ind}Z[{s_.start}:{s_.stop}] = _ravel(v)")
-                        lines.append(f"{ind}v = Z[{s_.start}:{s_.stop}].reshape({s_.shape!r}).copy()")
+                        # a view of the slot in the port's shape, made once (Z is never reallocated)
+                        env[f"hz{i}"] = self.Z[s_.start:s_.stop].reshape(s_.shape)
+                        lines.append(f"{ind}hz{i}[...] = v")
+                        lines.append(f"{ind}v = hz{i}.copy()")
                 if all_outputs:  # only full evaluations are recorded or read by guards
                     lines.append(f"{ind}V[{i}] = v")
                 for p, n in consumers.get(ref, []):
@@ -328,24 +365,23 @@ class Evaluator:
 
         Returns True if the discrete state changed (outputs must then be recomputed).
         """
+        calls = self._update_calls
         new = []
         for k in indices:
-            path, up = self.update_list[k]
             try:
-                new.append((k, path, up.update(self.ctxs[path])))
+                new.append((k, calls[k][0](calls[k][1])))
             except BlocksError:  # a block's own typed error says what it means
                 raise
             except Exception as e:  # noqa: BLE001 - reported with the block's name
                 raise self._update_error(k, f"raised {type(e).__name__}: {e}") from e
-        lay = self.layout
         changed = False
-        for k, path, value in new:
-            s = lay.z_slots.get(path)
-            if k not in self._checked_updates or s is None:  # the first hit of each update is checked in full
+        checked = self._checked_updates
+        for k, value in new:
+            _, _, s, old = calls[k]
+            if k not in checked or s is None:  # the first hit of each update is checked in full
                 self._check_update(k, s, value)
             try:
                 value = np.asarray(value, dtype=float).ravel()
-                old = self.Z[s.start:s.stop]
                 # equal bytes are equal values (NaN included); unequal bytes of equal values (-0.0) only
                 # cost a re-evaluation. Much cheaper than np.array_equal on the small states of a step.
                 if not changed and (value.shape != old.shape or value.tobytes() != old.tobytes()):

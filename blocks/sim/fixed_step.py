@@ -160,14 +160,22 @@ class FixedStep(Run):
         self.t = t
         # initial instant: outputs, updates, guards, first sample
         self.eval_all(t, X, K1)
+        self.refresh_stop()
+        if self.stop_due(t):
+            self.final_instant(t, X, K1)
         if self.do_updates(t):
             self.eval_all(t, X, K1)
+            if self.stop_due(t):  # an update asked for the end of the run now
+                self.final_instant(t, X, K1)
         self.check_finite(t, K1)
         g_prev = ev.eval_guards().copy() if n_events else None
         self.rec.sample(t, X)
         next_hit = self.next_hit()
         n_grid = int(math.floor((tf - t0) / h + 1e-9))
         bar, bar_every, bar_last = self.progress, max(1, n_grid // 200), t0
+        # a diagram of discrete blocks alone: at a hit, eval_hit computes every output, so the evaluation
+        # at the step's end would be done twice
+        hits_only = self.nx == 0 and not n_events and ev.hits_cover_updates
         if cfg.solver == "rk4" and not n_events and next_hit == math.inf and bar is None:
             grid = self._plain_steps(n_grid - 1, rec_every)
             t = t0 + grid * h
@@ -191,7 +199,9 @@ class FixedStep(Run):
                 self.check_finite(target, Xn)
                 np.copyto(X, Xn)
             t_prev = t
-            self.eval_all(target, X, K1)
+            skipped = hits_only and abs(target - next_hit) <= tol
+            if not skipped:
+                self.eval_all(target, X, K1)
             t = target
             self.t = t
             self.n_steps += 1
@@ -207,11 +217,17 @@ class FixedStep(Run):
                     g = ev.eval_guards()
                 g_prev[:] = g
             if abs(t - next_hit) <= tol:
+                if t >= self.t_stop - tol:
+                    self.final_instant(t, X, K1)
                 if self.do_updates(t):
                     self.eval_all(t, X, K1)
+                    if self.stop_due(t):
+                        self.final_instant(t, X, K1)
                     if n_events:
                         g_prev[:] = ev.eval_guards()
-                next_hit = self.next_hit()
+                elif skipped:
+                    self.eval_all(t, X, K1)
+                next_hit = self.next_hit_after_updates()
             if on_grid and abs(t - (t0 + (grid + 1) * h)) <= tol:
                 grid += 1
                 if grid % rec_every == 0:

@@ -74,6 +74,9 @@ class Run:
         self._started = _time.perf_counter()
         self._bar_refreshed = self._started
         self._event_times: list[float] = []
+        # the earliest stop time a block declares (declare_stop_time) and its index in ev.stop_list
+        self.t_stop, self.stopper = math.inf, -1
+        self.after_hit: float | None = None  # set by do_updates: the next hit of any timer after its instant
 
     # -- helpers ---------------------------------------------------------------
     def eval_all(self, t: float, X: np.ndarray, D: np.ndarray) -> None:
@@ -81,11 +84,52 @@ class Run:
         self.ev.eval_all(t, D)
         self.n_evals += 1
 
+    def next_hit_after_updates(self) -> float:
+        """:meth:`next_hit` right after :meth:`do_updates`, from what it found on its way."""
+        after = self.after_hit
+        if after is None:
+            return self.next_hit()
+        return after if after < self.t_stop else self.t_stop
+
     def next_hit(self) -> float:
-        best = math.inf
+        """The next sample hit, or the time a block asked the run to stop at if that comes first."""
+        best = self.t_stop
         for k, (period, offset) in enumerate(self.timers):
             best = min(best, offset + self.hit_counters[k] * period)
         return best
+
+    def refresh_stop(self) -> None:
+        """Read the blocks' stop times (at the start and after discrete updates)."""
+        stops = self.ev.stop_list
+        if len(stops) == 1:  # the usual case (one FMU that may end the run), in few operations
+            path, spec = stops[0]
+            self.t_stop, self.stopper = float(spec.stop_time(self.ev.ctxs[path])), 0
+        elif stops:
+            times = self.ev.stop_times()
+            k = min(range(len(times)), key=times.__getitem__)
+            self.t_stop, self.stopper = times[k], k
+
+    def stop_due(self, t: float) -> bool:
+        """True if a block asked the run to end at or before ``t``."""
+        return t >= self.t_stop - self.tol
+
+    def final_instant(self, t: float, X: np.ndarray, D: np.ndarray) -> None:
+        """End the run at ``t``, where a block asked it to stop: the outputs of the instant, then _Stop.
+
+        The rates that hit at ``t`` compute their outputs (not their updates: the run ends before
+        them), and so does the stopping block, as its last hit; the sample of ``t`` is taken from these."""
+        nu = self.n_updates
+        rates = [abs(offset + self.hit_counters[k] * period - t) <= self.tol
+                 for k, (period, offset) in enumerate(self.timers) if k >= nu]
+        self.t = t
+        self.ev.eval_final(t, rates, self.stopper)
+        self.eval_all(t, X, D)
+        if self.rec.n and abs(self.rec.t[self.rec.n - 1] - t) <= self.tol:
+            self.rec.replace_last(t, X)  # a sample of this instant taken before its outputs were final
+        path, spec = self.ev.stop_list[self.stopper]
+        rec = EventRecord(float(t), path, spec.name, 0)
+        self.events.append(rec)
+        raise _Stop(rec, spec)
 
     def do_updates(self, t: float) -> bool:
         """The discrete work of instant ``t`` (outputs must be current at ``t``).
@@ -97,30 +141,47 @@ class Run:
         if abs(t - self.ctx.updates_done_at) <= self.tol:  # a continued run: z already holds them
             for k, (period, offset) in enumerate(self.timers):
                 self.hit_counters[k] = int(math.floor((t - offset) / period + 1e-9)) + 1
+            self.after_hit = None
             return False
-        due = []
-        for k, (period, offset) in enumerate(self.timers):
-            hit = offset + self.hit_counters[k] * period
-            if abs(hit - t) <= self.tol:
-                due.append(k)
-                self.hit_counters[k] += 1
-            elif hit < t - self.tol:  # started in the middle of a schedule: skip past hits
-                self.hit_counters[k] = max(self.hit_counters[k], int(math.ceil((t - offset) / period - 1e-9)))
-                if abs(offset + self.hit_counters[k] * period - t) <= self.tol:
-                    due.append(k)
-                    self.hit_counters[k] += 1
-        if not due:
-            return False
+        tol = self.tol
+        counters = self.hit_counters
         nu = self.n_updates
-        rates = [False] * len(self.ev.rates)
-        for k in due:
-            if k >= nu:
+        updates: list[int] = []
+        rates = None
+        after = math.inf  # the next hit after this instant, found on the way (next_hit without its loop)
+        for k, (period, offset) in enumerate(self.timers):
+            hit = offset + counters[k] * period
+            if hit > t + tol:  # the usual case of a timer that is not due
+                if hit < after:
+                    after = hit
+                continue
+            if hit < t - tol:  # started in the middle of a schedule: skip past hits
+                counters[k] = max(counters[k], int(math.ceil((t - offset) / period - 1e-9)))
+                hit = offset + counters[k] * period
+                if abs(hit - t) > tol:
+                    if hit < after:
+                        after = hit
+                    continue
+            counters[k] += 1
+            hit = offset + counters[k] * period  # as next_hit computes it, to the bit
+            if hit < after:
+                after = hit
+            if k < nu:
+                updates.append(k)
+            else:
+                if rates is None:
+                    rates = [False] * len(self.ev.rates)
                 rates[k - nu] = True
-        if any(rates):
+        self.after_hit = after
+        if rates is None and not updates:
+            return False
+        if rates is not None:
             self.ev.eval_hit(t, rates)
-        changed = self.ev.apply_updates([k for k in due if k < nu])
+        changed = self.ev.apply_updates(updates)
         self.updates_done_at = t
-        return changed or any(rates)
+        if changed:
+            self.refresh_stop()
+        return changed or rates is not None
 
     MAX_EVENTS_PER_INSTANT = 100
     CHECK_EVERY = 64

@@ -190,6 +190,11 @@ def fuse(diagram: Any, context: Context | None = None) -> FusedSystem:
                 f"block '{path}' ({type(block).__name__}) is numeric-only and has no symbolic form; the fused, "
                 f"linearization and export paths need every block symbolic (run it with fused=False, or replace "
                 f"it by a symbolic block)", block=path)
+        if block.stop_time is not None:
+            raise SymbolicUnsupportedError(
+                f"block '{path}' ({type(block).__name__}) declares a stop time (declare_stop_time), which the "
+                f"fused, linearization and export paths do not carry; run it with fused=False, or end the run "
+                f"with a terminal event instead", block=path)
     ctx = context if context is not None else diagram.create_context()
     # the symbols and expressions are built once per diagram; each call gets its own values
     fs = diagram.cached("fused", lambda: _fuse(diagram, ctx))
