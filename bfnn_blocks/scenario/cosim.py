@@ -14,13 +14,14 @@ with ``t_k = k h``, as FMPy, OMSimulator and libcosim run it:
 * at ``t_k`` the arm reads its inputs ``tau_x(t_k)``, ``f_e(t_k)`` (the values the
   controller and the wall show at ``t_k``) and holds them over ``[t_k, t_{k+1})`` while it
   integrates (1) with RK4 at its internal step;
-* its outputs show the state of the communication point, ``y(t_k)``, on ``[t_k, t_{k+1})``
-  (the controller's continuous states integrate with that value held) and switch to
-  ``y(t_{k+1})`` at ``t_{k+1}``, where the controller computes its next torque from it.
+* its outputs show the state of the communication point, ``y(t_k)``, held from ``t_k`` until
+  the hit at ``t_{k+1}`` (the controller's continuous states integrate with that value held,
+  an RK4 stage at ``t_{k+1}`` included), where the controller computes its next torque from
+  ``y(t_{k+1})``.
 
 A continuous native arm behind :class:`blocks.library.ZeroOrderHold` blocks would show its
-state continuously, so the native twin integrates inside a periodic update, as the FMU's
-``doStep`` does, and shows its outputs with the same timing.
+state continuously, so the native twin is a discrete block that integrates in its update, as
+the FMU's ``doStep`` does, and shows its outputs with the same timing.
 """
 
 from __future__ import annotations
@@ -50,13 +51,13 @@ _ARM_PORTS_OUT = ("q", "qdot", "x", "xdot")
 class OneStepArm(Block):
     """A native :class:`TwoLinkArm` advanced like a co-simulation FMU: one ``doStep`` per period.
 
-    Discrete state ``z`` = ``[x(t_k), x(t_{k+1}), t_{k+1}]`` (9,), with the arm state
-    ``x = [q1, q2, qdot1, qdot2]`` [rad, rad/s]. A periodic update with period ``step`` h and
-    offset 0 reads the inputs at ``t_k``, integrates the arm's :meth:`~TwoLinkArm.derivatives`
-    with the inputs held, by RK4 with ``internal_step`` (whole internal steps, then one short
-    step to land on ``t_{k+1}``, as the exported FMU does), and keeps the state at ``t_{k+1}``.
-    Outputs are the arm's output functions of ``x(t_k)`` on ``[t_k, t_{k+1})``, of
-    ``x(t_{k+1})`` from ``t_{k+1}`` on (the timing of the FMU block). No direct feedthrough.
+    A discrete block with sample time ``(step, 0)``, as the co-simulation FMU block is.
+    Discrete state ``z`` = ``x(t_k)`` (4,), the arm state ``x = [q1, q2, qdot1, qdot2]``
+    [rad, rad/s] at the present communication point. At a hit ``t_k`` the outputs are the
+    arm's output functions of ``x(t_k)``, held until ``t_{k+1}``; the update then reads the
+    inputs at ``t_k``, integrates the arm's :meth:`~TwoLinkArm.derivatives` with the inputs
+    held, by RK4 with ``internal_step`` (whole internal steps, then one short step to land on
+    ``t_{k+1}``, as the exported FMU does), and keeps ``x(t_{k+1})``. No direct feedthrough.
 
     Parameters
     ----------
@@ -89,40 +90,42 @@ class OneStepArm(Block):
         self.arm = arm
         for spec in arm.parameters.values():
             self.declare_parameter(spec.name, spec.default, check=spec.check, doc=spec.doc)
-        self.declare_discrete_state(9, initial=self._initial_state)
+        self.declare_sample_time(blocks.SampleTime.discrete(self.step, 0.0))
+        self.declare_discrete_state(4, initial=self._initial_state)
         for port in arm.input_ports.values():
             self.declare_input(port.name, port.shape, default=port.default)
         for port in arm.output_ports.values():
-            self.declare_output(port.name, port.shape, functools.partial(self._output, port.calc), feedthrough=())
-        self.declare_periodic_update(self.step, self._update, offset=0.0)
+            self.declare_output(port.name, port.shape, functools.partial(self._output, port.calc), feedthrough=(),
+                                initial=functools.partial(self._initial_output, port.calc))
+        self.declare_update(self._update)
 
     @staticmethod
     def _initial_state(p: dict[str, np.ndarray]) -> np.ndarray:
-        x0 = np.concatenate([p["q0"], p["qdot0"]]).astype(float)
-        return np.concatenate([x0, x0, [0.0]])
+        return np.concatenate([p["q0"], p["qdot0"]]).astype(float)
+
+    def _initial_output(self, calc: Any, p: dict[str, np.ndarray]) -> Any:
+        """The held output before the first hit: the output function of the initial state."""
+        return calc(LocalContext(self.arm.name, blocks.backend.NUMPY, 0.0, x=self._initial_state(p), p=p))
 
     def check_parameters(self, p: dict[str, np.ndarray]) -> None:
         """The arm's own checks (no start at a kinematic singularity)."""
         self.arm.check_parameters(p)
 
     def _output(self, calc: Any, ctx: LocalContext) -> Any:
-        z = ctx.z
-        x = z[4:8] if ctx.t >= z[8] - 1e-9 * self.step else z[:4]
-        return calc(LocalContext(self.arm.name, ctx.xp, ctx.t, x=x, p=ctx.p))
+        return calc(LocalContext(self.arm.name, ctx.xp, ctx.t, x=ctx.z, p=ctx.p))
 
     def _rhs(self, t: float, x: np.ndarray, u: dict, p: dict) -> np.ndarray:
         return np.asarray(self.arm.derivatives(LocalContext(self.arm.name, blocks.backend.NUMPY, t, x=x, u=u, p=p)),
                           dtype=float)
 
     def _update(self, ctx: LocalContext) -> np.ndarray:
-        """RK4 over ``[t_k, t_{k+1}]`` with ``u(t_k)`` held; the new state ``[x(t_k), x(t_{k+1}), t_{k+1}]``."""
+        """RK4 over ``[t_k, t_{k+1}]`` with ``u(t_k)`` held; the new state ``x(t_{k+1})``."""
         t = float(ctx.t)
         h = self.step
         t_next = (round(t / h) + 1) * h
         span = t_next - t  # the step size simulate_fmu and FMUBlock give doStep
         u = {k: np.array(v, dtype=float) for k, v in ctx.u.items()}
-        x = np.array(ctx.z[4:8], dtype=float)
-        x_k = x.copy()
+        x = np.array(ctx.z, dtype=float)
         hi = self.internal_step
         n = math.floor(span / hi + 1e-9)
         last = span - n * hi
@@ -134,7 +137,7 @@ class OneStepArm(Block):
             k3 = self._rhs(ti + 0.5 * dt, x + 0.5 * dt * k2, u, ctx.p)
             k4 = self._rhs(ti + dt, x + dt * k3, u, ctx.p)
             x = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        return np.concatenate([x_k, x, [t_next]])
+        return x
 
 
 def _positive_time(block: Block, what: str, value: Any) -> float:

@@ -8,6 +8,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from blocks import SampleTime
+
 from .errors import FMUImportError, FMUTerminatedError
 from .fast import StepIO, supports
 from .archive import FMUArchive
@@ -22,40 +24,40 @@ NO_STOP = 1e300
 class CoSimulationFMUBlock(FMUBlockBase):
     """A co-simulation FMU stepped by the diagram with communication step ``h``.
 
-    The block is numeric-only (``symbolic = False``) and discrete: a periodic update with
-    period ``h`` and offset 0 advances the FMU, and its discrete state ``z`` holds the outputs
-    the FMU reported at its last two communication points. Output ports read ``z`` and the
-    time only, so they have no direct feedthrough and never close an algebraic loop.
+    The block is numeric-only (``symbolic = False``) and discrete, with sample time ``(h, 0)``:
+    its outputs are computed at the communication points ``t_k = k h`` and held between them,
+    and its update at ``t_k`` advances the FMU by one ``doStep``. The outputs have no direct
+    feedthrough, so they never close an algebraic loop.
 
-    Timing, with ``t_k = k h``, as FMPy's ``simulate_fmu``, OMSimulator and libcosim report it:
+    Timing, as FMPy's ``simulate_fmu``, OMSimulator and libcosim report it:
 
-    * on ``[t_k, t_{k+1})``, and in the sample recorded at ``t_k``, the output port shows
-      ``y_FMU(t_k)``, the outputs the FMU reported at the communication point ``t_k``
-      (after the ``doStep`` that ended there; at ``t_0`` after initialization, read once the
-      inputs ``u(t_0)`` are set, as ``simulate_fmu`` sets them before initializing). So
-      ``result["fmu.y"][k] == simulate_fmu(...)["y"][k]`` on the same grid, and a continuous
-      block downstream sees the FMU's output held, as behind a zero-order hold;
-    * at ``t_k`` the update writes the inputs ``u(t_k)`` (the values the connected blocks show
-      at ``t_k``, before any update at ``t_k``), calls ``doStep(t_k, h)`` and keeps the
-      outputs the FMU reports at the end of the step, ``y_FMU(t_{k+1})``, for the next
-      communication point: the port switches to them at ``t_{k+1}``, before the updates of
-      that instant read it.
+    * at ``t_k`` (the recorded sample included) and until ``t_{k+1}``, the output ports show
+      ``y_FMU(t_k)``, the outputs the FMU reported at the communication point ``t_k`` (after the
+      ``doStep`` that ended there; at ``t_0`` after initialization, read once the inputs
+      ``u(t_0)`` are set, as ``simulate_fmu`` sets them before initializing). So
+      ``result["fmu.y"][k] == simulate_fmu(...)["y"][k]`` on the same grid, and every block
+      downstream, continuous ones included, sees the FMU's output behind a zero-order hold
+      (an RK4 stage at ``t_{k+1}`` still reads ``y_FMU(t_k)``, as it reads any discrete block's
+      held output before that block's hit);
+    * the update at ``t_k`` writes the inputs ``u(t_k)`` (the values of this hit, after the
+      outputs of every block at ``t_k``), calls ``doStep(t_k, h)`` and keeps the outputs the FMU
+      reports at the end of the step, ``y_FMU(t_{k+1})``, in its discrete state for the hit at
+      ``t_{k+1}``.
 
     Hence blocks updated at the communication points (other FMUs, discrete controllers, a
     native feedback feeding the FMU) see the sequence of a Jacobi master loop:
-    ``u(t_k) = C(y_FMU(t_k))``. The port switches at the instant ``t_{k+1}`` itself, so a
-    fixed-step solver stage evaluated exactly at the end of a step (RK4's last stage) reads
-    the new value there, as it reads any piecewise-constant function of time.
+    ``u(t_k) = C(y_FMU(t_k))``.
 
     An FMU that ends the simulation itself in ``doStep`` (FMI 2: status Discard with
     ``fmi2Terminated`` true; FMI 3: ``terminateSimulation``) ends the run at its last successful
-    time ``t_s``, as ``simulate_fmu`` does: the block's terminal event ``terminated`` fires there,
-    the result has status ``"terminated"`` and its last sample, at ``t_s``, shows the FMU's
-    outputs at ``t_s``. A Discard without ``fmi2Terminated`` is an
+    time ``t_s``, as ``simulate_fmu`` does: the block's stop time (``declare_stop_time``,
+    named ``terminated``) is ``t_s``, the result has status ``"terminated"`` and its last sample,
+    at ``t_s``, shows the FMU's outputs at ``t_s``. A Discard without ``fmi2Terminated`` is an
     :class:`~fmu.importer.errors.FMUCallError`.
 
-    Discrete state ``z`` (shape ``(2 ny + 2,)``): ``[y_FMU(t_k), y_FMU(t_{k+1}), t_{k+1}, t_s]``
-    (``t_s`` = :data:`NO_STOP` while the FMU runs).
+    Discrete state ``z`` (shape ``(ny + 1,)``): ``[y_FMU(t_{k+1}), t_s]`` (``t_s`` =
+    :data:`NO_STOP` while the FMU runs); the outputs held since ``t_k`` are the diagram's
+    held outputs of the block (part of the context's ``z`` too).
 
     Parameters
     ----------
@@ -92,19 +94,22 @@ class CoSimulationFMUBlock(FMUBlockBase):
         self.step = self._step_size(step)
         ny = self._out_acc.size
         self._ny = ny
-        self.declare_discrete_state((2 * ny + 2,), initial=self._initial_z)
+        self.declare_sample_time(SampleTime.discrete(self.step, 0.0))
+        self.declare_discrete_state((ny + 1,), initial=self._initial_z)
         for g in self.output_groups:
-            self.declare_output(g.name, g.shape, self._make_output(self._out_slices[g.name], g.shape, ny,
-                                                                   1e-9 * self.step), feedthrough=())
-        self.declare_periodic_update(self.step, self._update, offset=0.0)
-        stop = 2 * ny + 1
-        self.declare_event("terminated", lambda ctx: ctx.t - ctx.z[stop], direction=1, terminal=True)
+            sl = self._out_slices[g.name]
+            self.declare_output(g.name, g.shape, self._make_output(sl, g.shape), feedthrough=(),
+                                initial=self._make_initial(sl, g.shape))
+        self.declare_update(self._update)
+        self.declare_stop_time(lambda ctx: ctx.z[ny], name="terminated")
         self._stopped_at: float | None = None
         self._io: StepIO | None = None
-        self._z = np.empty(2 * ny + 2)  # the update's result (the engine copies it into the context)
+        self._z = np.empty(ny + 1)  # the update's result (the engine copies it into the context)
+        self._y0 = np.empty(ny)  # y(t_0) with u(t_0) applied, read at the first hit
         self._t_fmu = 0.0
         self._fresh_run = True
         self._first_step = False
+        self._y0_read = False
         self._input_names = list(self._in_acc)
 
     def _step_size(self, step: float | None) -> float:
@@ -122,31 +127,58 @@ class CoSimulationFMUBlock(FMUBlockBase):
         return h
 
     def _initial_z(self, p: Mapping[str, Any]) -> np.ndarray:
-        y0 = self._initial_values(p)
-        return np.concatenate([y0, y0, [0.0, NO_STOP]])
+        return np.concatenate([self._initial_values(p), [NO_STOP]])
 
-    @staticmethod
-    def _make_output(sl: slice, shape: tuple[int, ...], ny: int, tol: float):
-        """Port calc: ``y_FMU(t_k)`` before ``t_{k+1}``, the kept ``y_FMU(t_{k+1})`` from ``t_{k+1}`` on."""
-        nxt = slice(sl.start + ny, sl.stop + ny)
-        last = 2 * ny
+    def _make_initial(self, sl: slice, shape: tuple[int, ...]):
+        """Held output before the first hit: the outputs after initialization (with the run's parameters)."""
+        def initial(p):
+            return np.asarray(self._initial_values(p), dtype=float)[sl].reshape(shape)
+        return initial
+
+    def _make_output(self, sl: slice, shape: tuple[int, ...]):
+        """Port calc at a hit ``t_k``: ``y_FMU(t_k)``, kept in ``z`` by the update at ``t_{k-1}``."""
         if shape == ():
-            i, j = sl.start, nxt.start
+            i = sl.start
 
             def calc(ctx):
-                z = ctx.z
-                return z[j] if ctx.t >= z[last] - tol else z[i]
+                if self._first_step:
+                    return float(self._first_outputs(ctx)[i])
+                return ctx.z[i]
+        elif len(shape) == 1:  # a slice of z is already of the port's shape
+            def calc(ctx):
+                if self._first_step:
+                    return self._first_outputs(ctx)[sl].copy()
+                return ctx.z[sl]
         else:
             def calc(ctx):
-                z = ctx.z
-                return (z[nxt] if ctx.t >= z[last] - tol else z[sl]).reshape(shape)
+                if self._first_step:
+                    return self._first_outputs(ctx)[sl].reshape(shape)
+                return ctx.z[sl].reshape(shape)
         return calc
+
+    def _first_outputs(self, ctx: Any) -> np.ndarray:
+        """``y_FMU(t_0)`` once the inputs ``u(t_0)`` are set (as simulate_fmu sets them before initializing)."""
+        if not self._y0_read:
+            fmu = self._inst.fmu
+            t = float(ctx.t)
+            u = ctx.u
+            if all(name in u for name in self._input_names):  # the first check of a run may come before them
+                io = self._io
+                if io is not None:
+                    self._check(io.set_inputs(u), io.set_function, t)
+                else:
+                    for name in self._input_names:
+                        self._guard(self._in_acc[name].set, fmu, u[name], what=f"set input '{name}'", time=t)
+                self._y0_read = True
+            self._y0[:] = self._read_outputs(fmu, t)
+        return self._y0
 
     # ------------------------------------------------------------------ FMU work
     def _after_initialization(self, fmu: Any, t0: float) -> None:
         self._t_fmu = t0
         self._fresh_run = True
         self._first_step = True
+        self._y0_read = False
         self._stopped_at = None
         self._io = self._make_io(fmu)
 
@@ -156,8 +188,7 @@ class CoSimulationFMUBlock(FMUBlockBase):
         outs = [v for g in self.output_groups for v in g.variables]
         if not supports([v for _, _, vs in ins for v in vs] + outs, self.fmi_major):
             return None
-        ny = self._ny
-        return StepIO(fmu, self.fmi_major, ins, outs, out=self._z[ny:2 * ny])  # outputs land in the new state
+        return StepIO(fmu, self.fmi_major, ins, outs, out=self._z[:self._ny])  # outputs land in the new state
 
     def _read_initial(self) -> np.ndarray:
         return self._guard(self._out_acc.get, self._inst.fmu, what="get outputs", time=0.0)
@@ -224,26 +255,21 @@ class CoSimulationFMUBlock(FMUBlockBase):
             raise self._inst.error(exc or FMICallException(function=what, status=status), what, t)
 
     def _update(self, ctx: Any) -> np.ndarray:
-        """Write u(t_k), doStep(t_k, h); new state [y_FMU(t_k), y_FMU(t_{k+1}), t_{k+1}, t_s]."""
+        """Write u(t_k), doStep(t_k, h); new state [y_FMU(t_{k+1}), t_s]."""
         io = self._io
         if io is None or self._fresh_run or self._first_step:
             return self._update_general(ctx)
         t = ctx.t
-        h = self.step
-        t_next = (round(t / h) + 1) * h
-        tol = 1e-9 * max(1.0, abs(t))
-        if abs(self._t_fmu - t) > tol or abs(t_next - h - t) > tol:
+        if t != self._t_fmu:  # not where the last step ended (exactly, as the grid computes both): the checks
             return self._update_general(ctx)
+        t_next = (round(t / self.step) + 1) * self.step
         # the step loop's usual case in as few Python operations as it takes: this is the coupling's cost
         status = io.set_inputs(ctx.u)
         if status > 1:
             self._check(status, io.set_function, t)
-        ny = self._ny
-        z = self._z
-        z[:ny] = ctx.z[ny:2 * ny]
         status, term, last = io.do_step(t, t_next - t)
         t_stop = self._step_outcome(self._inst.fmu, t, status, term, last) if status > 1 or term else None
-        return self._finish(z, t, t_next, t_stop)
+        return self._finish(self._z, t, t_next, t_stop)
 
     def _update_general(self, ctx: Any) -> np.ndarray:
         """The update in every case: fresh and continued runs, the first step, off-grid times, other types."""
@@ -271,32 +297,25 @@ class CoSimulationFMUBlock(FMUBlockBase):
         else:
             for name in self._input_names:
                 self._guard(self._in_acc[name].set, fmu, ctx.u[name], what=f"set input '{name}'", time=t)
-        ny = self._ny
-        z = self._z
-        if self._first_step:  # y(t_0) with u(t_0) applied, as simulate_fmu sets the inputs before initializing
-            self._first_step = False
-            z[:ny] = self._read_outputs(fmu, t)
-        else:
-            z[:ny] = ctx.z[ny:2 * ny]
-        return self._finish(z, t, t_next, self._do_step(fmu, t, t_next - t))
+        self._first_step = False
+        return self._finish(self._z, t, t_next, self._do_step(fmu, t, t_next - t))
 
     def _finish(self, z: np.ndarray, t: float, t_next: float, t_stop: float | None) -> np.ndarray:
-        """The new state after the step from ``t``: the outputs at its end, its end time, the stop time."""
+        """The new state after the step from ``t``: the outputs at its end (or where the FMU stopped), the stop time."""
         ny = self._ny
-        if t_stop is not None:  # the FMU ended the simulation at t_stop: show its last outputs from there
-            t_next = t_stop if t_stop > t else t + 1e-12 * self.step
-            z[2 * ny + 1] = t_next
+        if t_stop is not None:  # the FMU ended the simulation at t_stop: the run ends there with these outputs
+            t_next = t_stop
+            z[ny] = t_stop
         else:
-            z[2 * ny + 1] = NO_STOP
+            z[ny] = NO_STOP
         self._t_fmu = t_next
         io = self._io
-        if io is not None:  # StepIO reads into z[ny:2 ny]
+        if io is not None:  # StepIO reads into z[:ny]
             status = io.get_outputs()
             if status > 1:
                 self._check(status, io.get_function, t_next)
         else:
-            z[ny:2 * ny] = self._read_outputs(self._inst.fmu, t_next)
-        z[2 * ny] = t_next
+            z[:ny] = self._read_outputs(self._inst.fmu, t_next)
         return z
 
     def _read_outputs(self, fmu: Any, t: float) -> np.ndarray:

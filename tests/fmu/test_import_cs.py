@@ -15,7 +15,7 @@ import fmu
 from blocks import library as L
 
 from _import_models import fmus  # noqa: F401  (session fixture)
-from fmu.importer.cs import CoSimulationFMUBlock
+from fmu.importer.cs import NO_STOP, CoSimulationFMUBlock
 from fmu import FMUBlock
 
 
@@ -171,7 +171,7 @@ def test_output_selection_and_start_values(fmus):
     ctx = d.create_context()
     # initial outputs are read after initialization: with q = (0, -0.2), tip.x = l1 + l2 cos(-0.2)
     z0 = ctx.discrete_state("arm")
-    assert z0.shape == (6,) and abs(z0[0] - (0.5 + 0.4 * np.cos(-0.2))) <= 1e-14 and z0[2] == z0[0]
+    assert z0.shape == (3,) and abs(z0[0] - (0.5 + 0.4 * np.cos(-0.2))) <= 1e-14 and z0[2] == NO_STOP
 
 
 def test_fmi3_array_variables_become_shaped_ports_and_parameters(fmus):
@@ -304,6 +304,27 @@ def test_continuous_block_downstream_sees_the_output_held(fmus):
     assert np.max(np.abs(res["int.y"][on_grid] - rect)) <= 1e-12
     # and the recorded output is held between the communication points
     assert np.array_equal(res["lag.y"], np.repeat(ref["y"], 4)[: len(res.t)])
+
+
+def test_rk4_stage_at_the_next_point_still_reads_the_held_output(fmus):
+    """As behind any discrete block: RK4's last stage at t_{k+1} reads y_FMU(t_k), so an integrator of the
+    FMU output stepped at h is the rectangle sum (reading y(t_{k+1}) there would give h (5 y_k + y_{k+1}) / 6).
+    The block is discrete at (h, 0) and ends runs by a stop time, not a guard evaluated at every step."""
+    lag = fmu.FMUBlock(fmus["pylag"], name="lag", step=0.1)
+    assert lag.sample_time.is_discrete and lag.sample_time.period == 0.1 and lag.events == []
+    assert lag.stop_time is not None and lag.stop_time.name == "terminated"
+    b = blocks.DiagramBuilder(name="d")
+    b.add(lag)
+    b.add(L.Integrator(shape=(), name="int"))
+    b.connect("lag.y", "int.u")
+    b.export_input("lag.u", name="u")
+    u = lambda t: np.cos(3.0 * t)  # noqa: E731
+    res = blocks.simulate(b.build(), 2.0, solver="rk4", dt=0.1, inputs={"u": u}, record=["lag.y", "int.y"])
+    ref = simulate_fmu(fmus["pylag"], stop_time=2.0, output_interval=0.1,
+                       input=_fmpy_input(np.arange(21) * 0.1, u, ["u"]))
+    assert np.max(np.abs(res["lag.y"] - ref["y"])) <= 1e-12
+    rect = np.concatenate([[0.0], 0.1 * np.cumsum(ref["y"][:-1])])
+    assert np.max(np.abs(res["int.y"] - rect)) <= 1e-12
 
 
 @pytest.mark.parametrize("key", ["stair2", "stair3"])
