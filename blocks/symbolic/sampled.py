@@ -22,7 +22,6 @@ from fractions import Fraction
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 
 import casadi as ca
 
@@ -123,6 +122,7 @@ def discretize(fs: Any, t0: float, period: float, x: np.ndarray, z: np.ndarray, 
     def flow_map(dt: float) -> tuple[np.ndarray, np.ndarray]:
         M = np.zeros((n + nu, n + nu))
         M[:nx, :nx], M[:nx, nx:n], M[:nx, n:] = Ax, Az, Au
+        import scipy.linalg  # here, not at import: a warm start of a compiled loop never needs it
         E = scipy.linalg.expm(M * dt)
         Fs = np.eye(n)
         Fs[:nx, :] = E[:nx, :n]

@@ -45,7 +45,8 @@ RUN = textwrap.dedent('''
             raise AssertionError("fused on a warm start")
         F._fuse = refuse
     res = blocks.simulate(mymodel.build(), 1.0, dt=1e-3, fused=True)
-    print(json.dumps({"y": float(res["decay.y"][-1]), "cached": res.stats["cached"]}))
+    print(json.dumps({"y": float(res["decay.y"][-1]), "cached": res.stats["cached"],
+                      "scipy": any(m == "scipy" or m.startswith("scipy.") for m in sys.modules)}))
 ''')
 
 
@@ -61,7 +62,8 @@ def test_a_warm_start_skips_fusion_and_a_code_change_is_never_served_stale(tmp_p
     (tmp_path / "mymodel.py").write_text(MODULE.format(rate=1.0))
     cold = run(tmp_path, "cold")
     warm = run(tmp_path, "warm")
-    assert warm == {"y": cold["y"], "cached": True}
+    # nothing a warm start does needs scipy (importing it cost half the warm start's 0.3 s)
+    assert warm == {"y": cold["y"], "cached": True, "scipy": False}
     rk4 = (1 - 0.5e-3 + 0.5**2 * 1e-6 / 2 - 0.5**3 * 1e-9 / 6 + 0.5**4 * 1e-12 / 24) ** 1000
     assert abs(cold["y"] - rk4) < 1e-12 and abs(cold["y"] - np.exp(-0.5)) < 1e-12
     # the same declaration, other code: the key changes, so the new code is fused and compiled
