@@ -22,6 +22,7 @@ import casadi as ca
 
 from ..errors import BlocksError, OutputFileError
 from ..files import atomic_write
+from .units import split_units
 
 _log = logging.getLogger("blocks")
 
@@ -132,22 +133,27 @@ def compile_source(source: str, flags: tuple[str, ...], libs: tuple[str, ...] = 
     """
     src = source.encode()
     cc = _cc_words()  # in the key without looking it up: a cached library needs no compiler
-    key = hashlib.sha256(src + " ".join(tuple(cc) + flags + libs).encode() + ca.__version__.encode()).hexdigest()[:20]
+    n_units = _unit_count(len(src))
+    salt = f" units={n_units}".encode() if n_units > 1 else b""
+    key = hashlib.sha256(src + " ".join(tuple(cc) + flags + libs).encode() + ca.__version__.encode()
+                         + salt).hexdigest()[:20]
     lib = cache_dir() / f"{stem}_{key}.so"
     if lib.exists():
         return str(lib), 0.0, True
     cc = c_compiler()
-    _log.info("compiling %s (%d kB of C, %s %s) once; cached in %s", what or stem, len(src) // 1024, " ".join(cc),
-              " ".join(flags), lib.parent)
+    _log.info("compiling %s (%d kB of C, %s %s%s) once; cached in %s", what or stem, len(src) // 1024, " ".join(cc),
+              " ".join(flags), f", {n_units} units in parallel" if n_units > 1 else "", lib.parent)
     t0 = _time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        c_file = Path(tmp, f"{stem}.c")
-        c_file.write_bytes(src)
         out = Path(tmp, "lib.so")
-        proc = subprocess.run([*cc, *flags, "-fPIC", "-shared", str(c_file), "-o", str(out), *libs, "-lm"],
-                              capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise BlocksError(f"compiling {stem} failed ({' '.join(cc)}):\n{proc.stderr[-4000:]}")
+        units = split_units(source, n_units) if n_units > 1 else None
+        if units is None or not _compile_units(cc, flags, libs, units, Path(tmp), out):
+            c_file = Path(tmp, f"{stem}.c")
+            c_file.write_bytes(src)
+            proc = subprocess.run([*cc, *flags, "-fPIC", "-shared", str(c_file), "-o", str(out), *libs, "-lm"],
+                                  capture_output=True, text=True)
+            if proc.returncode != 0:
+                raise BlocksError(f"compiling {stem} failed ({' '.join(cc)}):\n{proc.stderr[-4000:]}")
         try:  # atomic, and no temporary left on a full disk: a concurrent process never loads a partial library
             atomic_write(lib, lambda fh: fh.write(out.read_bytes()))
         except OutputFileError as e:
@@ -155,6 +161,49 @@ def compile_source(source: str, flags: tuple[str, ...], libs: tuple[str, ...] = 
                               f"to another folder)") from None
     _log.info("compiled %s in %.1f s", what or stem, _time.perf_counter() - t0)
     return str(lib), _time.perf_counter() - t0, False
+
+
+#: C sources at least this large (bytes) are compiled as several translation units in parallel
+SPLIT_BYTES = 200_000
+
+
+def _unit_count(n_bytes: int) -> int:
+    """How many translation units a source of ``n_bytes`` is compiled as: one per core, >= 100 kB each."""
+    if n_bytes < SPLIT_BYTES:
+        return 1
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    return max(1, min(cores, 4, n_bytes // 100_000))
+
+
+def _compile_units(cc: list[str], flags: tuple[str, ...], libs: tuple[str, ...], units: list[str], tmp: Path,
+                   out: Path) -> bool:
+    """Compile ``units`` in parallel and link them into ``out``; False if any step fails (then compile whole)."""
+    objects, procs = [], []
+    for k, text in enumerate(units):
+        c_file, obj = tmp / f"unit{k}.c", tmp / f"unit{k}.o"
+        c_file.write_text(text)
+        objects.append(str(obj))
+        procs.append(subprocess.Popen([*cc, *flags, "-fPIC", "-c", str(c_file), "-o", str(obj)],
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE))
+    failed = False
+    for p in procs:
+        _, err = p.communicate()
+        if p.returncode != 0:
+            failed = True
+            _log.debug("a translation unit failed to compile (compiling the source whole instead): %s",
+                       err.decode(errors="replace")[-2000:])
+    if failed:
+        return False
+    proc = subprocess.run([*cc, *flags, "-fPIC", "-shared", *objects, "-o", str(out), *libs, "-lm"],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        _log.debug("linking the translation units failed (compiling the source whole instead): %s",
+                   proc.stderr[-2000:])
+        return False
+    return True
 
 
 def compile_function(fn: Any, flags: tuple[str, ...] | None = None) -> tuple[Any, dict[str, Any]]:
