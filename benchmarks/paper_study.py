@@ -94,5 +94,17 @@ def main(n_subset: int = 3, repeats: int = 2) -> dict:
     return figures
 
 
+def targets(figures: dict) -> list:
+    """Issue 15's batch target: the 256 runs in <= 10 s (wall) on this machine, against serial fused runs of
+    grid points extrapolated to the grid in the same run; the note gives the agreement of their metrics."""
+    import targets as T
+    return [T.Target(T.PAPER_BATCH, figures["batch_total_s"], TARGET_S, "s",
+                     baseline=figures["serial_fused_extrapolated_s"],
+                     baseline_label=f"serial fused runs, {len(figures['serial_points'])} points extrapolated",
+                     note=(f"{figures['batch_cpu_s']:.1f} s CPU; metrics vs serial "
+                           f"{figures['batch_vs_serial_max_rel_diff']:.1e} relative; "
+                           f"{figures['failed_runs']} run(s) ended with an error"))]
+
+
 if __name__ == "__main__":
     main()
