@@ -218,11 +218,21 @@ def _verdict(report: "StabilityReport") -> str:
         return (f"**Verdict: ERROR. {len(errors)} of the {len(must)} checks that must hold for a correct model and "
                 f"implementation fail ({names}): the arm model or this library is wrong; the findings about the "
                 f"paper below cannot be trusted until this is fixed.**")
-    eqs = ", ".join(sorted(dict.fromkeys(_title(n)[0].split(",")[0] for n in paper), key=_eq_key)) or "none"
+    eqs = _labels(paper, short=True)
     return (f"**Verdict: no error in the model or in this implementation: all {len(must)} checks that must hold, "
             f"hold. The proof of the paper does not hold as printed: {len(paper)} of its statements fail "
-            f"(equations {eqs}), and {len(other)} corrected statements or hypotheses of the proof fail on "
-            f"these runs; the reasons are given below.**")
+            f"(equations {eqs or 'none'}), and {len(other)} corrected statements or hypotheses of the proof fail "
+            f"on these runs ({_labels(other, short=False) or 'none'}); the reasons are given below.**")
+
+
+def _labels(names: list[str], short: bool) -> str:
+    """One label per check, in equation order: the equation alone if ``short`` and that names each one."""
+    full = sorted((_title(n)[0] or n for n in names), key=_eq_key)
+    if short:
+        eqs = [label.split(",")[0] for label in full]
+        if len(set(eqs)) == len(eqs):
+            return ", ".join(eqs)
+    return "; ".join(full)
 
 
 def _case_section(case: "CaseReport", figures: Mapping[tuple[str, str], Any]) -> list[str]:

@@ -154,17 +154,20 @@ def trajectory_checks(model: LyapunovModel, result: Any, *, status: str = "ok",
         jm = -max(jumps["max"], 0.0)
         checks.append(CheckResult(
             "V1_continuous", "V1 (24) evolves continuously along the closed loop, so (28) integrates to (30)",
-            "paper", jm >= 0, jm, _where(out, t, jumps["index"]) if jumps["index"] is not None else {},
+            "assumption", jm >= 0, jm, _where(out, t, jumps["index"]) if jumps["index"] is not None else {},
             {"node_insertions_changing_z": jumps["count"], "sum_of_positive_jumps": jumps["positive_sum"],
              "largest_jump": jumps["max"], "margin_units": "minus the largest upward jump of V1",
              "why": "a new node gets weight W_new = f(xi) while W*_new is fixed: |W_new - W*_new|^2 != |W*_new|^2"}))
 
     def integrated(name, kind, gamma, nu, claim):
         bound = np.exp(-gamma * (t - t[0])) * V[0] + nu / gamma * (1 - np.exp(-gamma * (t - t[0])))
-        marg = bound - V
+        # at t0 the bound is V1(0) itself (an equality by construction): the margin is that of the later samples
+        first = 1 if len(t) > 1 else 0
+        marg = (bound - V)[first:]
         rel = marg / (abs(V[0]) + nu / gamma)  # rounding of V1 is relative to its initial size
         m, i = worst_of(marg)
-        det = {"gamma": gamma, "nu": nu, "V1_0": float(V[0]), "margin_units": "units of V1: bound - V1",
+        i += first
+        det = {"gamma": gamma, "nu": nu, "V1_0": float(V[0]), "margin_units": "units of V1: bound - V1, for t > t0",
                "worst_relative_margin": float(np.min(rel)), "relative_to": "V1(0) + nu/gamma", "tolerance": 1e-9,
                "V1_final": float(V[-1]), "bound_final": float(bound[-1])}
         if model.sign == "sgn" and model.mode == "true" and V[-1] > bound[-1]:

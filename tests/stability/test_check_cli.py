@@ -41,6 +41,14 @@ def test_check_true_model_custom_gains(tmp_path, capsys):
     assert verdict.startswith("**Verdict: no error in the model or in this implementation: all ")
     assert "The proof of the paper does not hold as printed" in verdict
     assert verdict.strip("*") in out  # the console ends with the same verdict
+    # the verdict names as many statements as it counts, in each of its two groups
+    import re
+    groups = re.findall(r"(\d+) of its statements fail \(equations ([^)]*(?:\)[^)]*)*?)\), and (\d+) corrected", verdict)
+    listed = groups[0][1].split("; " if ";" in groups[0][1] else ", ") if groups else []
+    assert groups and int(groups[0][0]) == len(listed) >= 3
+    # the integrated bound (30) is an equality at t0 by construction: its margin is that of t > t0
+    b30 = next(c for c in case["checks"] if c["name"] == "bound_30_corrected")
+    assert b30["details"]["worst_relative_margin"] != 0.0 and "t > t0" in b30["details"]["margin_units"]
     assert "| decay rate gamma [1/s] | 80 = min(2 k1i" in md and "| 40 = min(k1i" in md
     findings = md.split("## What fails, and why")[1].split("## What is checked")[0]
     # (28) as printed fails at the z2 = 0 states by 1 - 40/80 ... as measured, and the reason is given
