@@ -51,7 +51,9 @@ RUN = textwrap.dedent('''
 
 
 def run(tmp_path, mode):
-    env = dict(os.environ, BFNN_CACHE=str(tmp_path / "cache"), PYTHONPATH=str(tmp_path))
+    # no bytecode of mymodel: rewritten within the same second at the same size, Python's own .pyc check
+    # (mtime and size) would import the old code, which is not what this test is about
+    env = dict(os.environ, BFNN_CACHE=str(tmp_path / "cache"), PYTHONPATH=str(tmp_path), PYTHONDONTWRITEBYTECODE="1")
     out = subprocess.run([sys.executable, "-c", RUN, mode], capture_output=True, text=True, env=env, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
     import json
