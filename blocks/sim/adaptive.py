@@ -10,7 +10,7 @@ import numpy as np
 from ..errors import SolverFailureError, StiffnessWarning
 from ..result import EventRecord
 from .guards import fastest_mode
-from .run import Run, _NonFinite
+from .run import Run, _NonFinite, excursion_time, sign_changed
 
 __all__ = ["Adaptive"]
 
@@ -83,6 +83,7 @@ class Adaptive(Run):
             np.copyto(self.last_good, X)
             stepper = method(fun, t, X.copy(), seg_end, rtol=cfg.rtol, atol=cfg.atol, max_step=cfg.max_step)
             g = all_guards(t, X) if n_events else None
+            g_hist, t_hist = None, t  # the guards one step back (for excursions within a step), per segment
             stop_here = None
             while stepper.status == "running":
                 message = stepper.step()
@@ -94,18 +95,26 @@ class Adaptive(Run):
                 if n_events:
                     g_new = all_guards(t_new, stepper.y)
                     active = _active(g, g_new, direction)
+                    roots = []
                     if active.size:
                         from scipy.optimize import brentq
                         dense = stepper.dense_output()
                         roots = sorted((brentq(lambda s, k=k: guard(k, s, dense(s)), t_old, t_new,
                                                xtol=4 * _EPS, rtol=4 * _EPS), int(k)) for k in active)
-                        for te, k in roots:
-                            ye = dense(te)
-                            d = _direction_at(ev, k, te, ye, D)
-                            if acting[k]:
-                                stop_here = (te, k, d, ye)
-                                break
-                            self.events.append(EventRecord(te, ev.event_list[k][0], ev.event_list[k][1].name, d))
+                    elif g_hist is not None:  # a guard through zero and back within the step: its two roots
+                        t_star = excursion_time(t_hist, g_hist, t_old, g, t_new, g_new)
+                        if t_star is not None:
+                            dense = stepper.dense_output()
+                            roots = self._excursion_roots(guard, dense, direction, t_old, t_star, t_new, g,
+                                                          all_guards(t_star, dense(t_star)), g_new)
+                    for te, k in roots:
+                        ye = dense(te)
+                        d = _direction_at(ev, k, te, ye, D)
+                        if acting[k]:
+                            stop_here = (te, k, d, ye)
+                            break
+                        self.events.append(EventRecord(te, ev.event_list[k][0], ev.event_list[k][1].name, d))
+                    g_hist, t_hist = g, t_old
                     g = g_new
                 t_end = stop_here[0] if stop_here else t_new
                 np.copyto(X, stop_here[3] if stop_here else stepper.y)
@@ -140,6 +149,22 @@ class Adaptive(Run):
         if self.rec.t[self.rec.n - 1] < t - self.tol:
             self.eval_all(t, X, self.D)
             self.rec.sample(t, X)
+
+    @staticmethod
+    def _excursion_roots(guard, dense, direction, t_a: float, t_m: float, t_b: float, g_a: np.ndarray,
+                         g_m: np.ndarray, g_b: np.ndarray) -> list[tuple[float, int]]:
+        """The crossings of guards that change sign between ``t_a`` and ``t_m`` and back by ``t_b``
+        (``g_*`` their values there), located on the step's dense output, in time order and in
+        the guards' directions."""
+        from scipy.optimize import brentq
+        roots = []
+        for k in sign_changed(g_a, g_m):
+            d1 = 1 if g_m[k] > g_a[k] else -1
+            for lo, hi, d, ok in ((t_a, t_m, d1, True), (t_m, t_b, -d1, (g_b[k] > 0.0) != (g_m[k] > 0.0))):
+                if ok and direction[k] in (0, d):
+                    roots.append((brentq(lambda s, k=k: guard(k, s, dense(s)), lo, hi, xtol=4 * _EPS,
+                                         rtol=4 * _EPS), int(k)))
+        return sorted(roots)
 
     def _record_step(self, stepper, dense, t_end: float, stop) -> None:
         """Samples of the step just taken, up to ``t_end`` (an acting event's time, or the step's end)."""

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..errors import ZenoError
 from ..result import EventRecord
-from .run import Run, _NonFinite, _crossings
+from .run import Run, _NonFinite, _crossings, excursion_time, sign_changed
 
 __all__ = ["FixedStep"]
 
@@ -169,6 +169,9 @@ class FixedStep(Run):
                 self.final_instant(t, X, K1)
         self.check_finite(t, K1)
         g_prev = ev.eval_guards().copy() if n_events else None
+        # the guards one step further back, for the test of an excursion through zero within a step
+        g_older_buf = np.zeros(n_events)
+        g_older, t_older = None, t
         self.rec.sample(t, X)
         next_hit = self.next_hit()
         n_grid = int(math.floor((tf - t0) / h + 1e-9))
@@ -212,9 +215,19 @@ class FixedStep(Run):
                     if not crossed:
                         crossed = self._recrossing(g, t_prev, self.last_good, hstep, K1_prev)
                     self._armed = None
+                if not crossed and g_older is not None:
+                    inside = self._inner_excursion(t_older, g_older, t_prev, g_prev, t, g, hstep, K1_prev)
+                    if inside is not None:  # a guard went through zero and back within the step: end it there
+                        t, on_grid, hstep = inside, False, inside - t_prev
+                        g = ev.eval_guards()
+                        crossed = _crossings(g_prev, g, ev.event_list)
                 if crossed:
                     t, on_grid = self._handle_events(crossed, t_prev, hstep, K1_prev, g_prev, t, on_grid)
                     g = ev.eval_guards()
+                    g_older = None  # a reset makes the guards' history useless for the excursion test
+                else:
+                    g_older, t_older = g_older_buf, t_prev
+                    np.copyto(g_older_buf, g_prev)
                 g_prev[:] = g
             if abs(t - next_hit) <= tol:
                 if t >= self.t_stop - tol:
@@ -225,6 +238,7 @@ class FixedStep(Run):
                         self.final_instant(t, X, K1)
                     if n_events:
                         g_prev[:] = ev.eval_guards()
+                        g_older = None  # discrete changes may move the guards: no history across them
                 elif skipped:
                     self.eval_all(t, X, K1)
                 next_hit = self.next_hit_after_updates()
@@ -279,6 +293,33 @@ class FixedStep(Run):
             self.n_steps += g - done
             self.n_evals += g - done
         return n
+
+    def _inner_excursion(self, t_a: float, g_a: np.ndarray, t_b: float, g_b: np.ndarray, t_c: float,
+                         g_c: np.ndarray, h: float, K1_prev: np.ndarray) -> float | None:
+        """Where a guard crossed zero and came back within the step [t_b, t_c], or None.
+
+        A candidate time from :func:`~blocks.sim.run.excursion_time` is checked by integrating
+        the step again to it (RK4 from the step's start, as event location does) and looking at
+        the guards there. Confirmed, the step ends at that time, with the state and evaluation
+        there: the crossing before it is an ordinary one, and the one after it comes in the next
+        step. Not confirmed, the end of the step stays.
+        """
+        found = excursion_time(t_a, g_a, t_b, g_b, t_c, g_c)
+        if found is None:
+            return None
+        ev, X, K1 = self.ev, self.X, self.K[0]
+        tmp = np.empty_like(X)
+        self._step(t_b, self.last_good, found - t_b, K1_prev, tmp)
+        self.eval_all(found, tmp, self.K[3])
+        g = ev.eval_guards()
+        # any change of sign counts, of a wanted direction or not: the crossing back may be the wanted one
+        if not sign_changed(g_b, g):
+            self.eval_all(t_c, X, K1)  # a false alarm: the evaluation at the step's end again
+            return None
+        np.copyto(X, tmp)
+        self.t = found
+        self.eval_all(found, X, K1)
+        return found
 
     def _handle_events(self, crossed, t_prev, hstep, K1_prev, g_prev, t_end, on_grid):
         """Locate crossings in the last step; witnesses are recorded, the first acting event splits the step."""
