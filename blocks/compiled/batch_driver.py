@@ -12,11 +12,27 @@ _SIGNATURE = "\n#include <stdlib.h>\n#include <string.h>\n\n" + BATCH.prototype(
 
 CROSSED = r"""
 static int bfnn_crossed(double a, double b, int code) {
-  /* code: 1 falling, 2 either, 3 rising (direction + 2) */
+  /* code: 1 falling, 2 either, 3 rising (direction + 2); a 4 added says column -1 exists (see below) */
+  code &= 3;
   int rise = (a < 0) && (b >= 0) && (a != b);
   int fall = (a > 0) && (b <= 0) && (a != b);
   return code == 3 ? rise : code == 1 ? fall : (rise || fall);
 }
+/* A guard through zero and back within the step tb -> tc (both crossing directions occur), from the
+   parabola through its values at ta < tb < tc: blocks.sim.run.excursion_time's rule. */
+static int bfnn_excursion(double ga, double gb, double gc, double ta, double tb, double tc) {
+  if (gb == 0.0 || gc == 0.0 || (gb > 0.0) != (gc > 0.0)) return 0;
+  double s1 = (gc - gb) / (tc - tb), s0 = (gb - ga) / (tb - ta), b2 = (s1 - s0) / (tc - ta);
+  if (b2 == 0.0 || (b2 > 0.0) != (gb > 0.0)) return 0;
+  double ts = 0.5 * (tb + tc) - s1 / (2.0 * b2);
+  if (!(tb < ts && ts < tc)) return 0;
+  double p = gb + s1 * (ts - tb) + b2 * (ts - tb) * (ts - tc);
+  return (p > 0.0) != (gb > 0.0);
+}
+/* the terminal guards' test after column k of a call: a crossing, or an excursion within the step */
+#define BFNN_STOPS(col, g_i, k, code) (bfnn_crossed((col)[(g_i) - nrow], (col)[g_i], code) || \
+  (((k) >= 2 || ((k) == 1 && ((code) & 4))) && bfnn_excursion((col)[(g_i) - 2 * nrow], (col)[(g_i) - nrow], \
+   (col)[g_i], times[(k) - 2], times[(k) - 1], times[k])))
 """
 
 DRIVER = _SIGNATURE + r"""  casadi_int sz_arg, sz_res, sz_iw, sz_w;
@@ -48,7 +64,7 @@ DRIVER = _SIGNATURE + r"""  casadi_int sz_arg, sz_res, sz_iw, sz_w;
       if (k > 0) {
         for (long long g = 0; g < ng; ++g) {
           long long i = nrow - ng + g;
-          if (term[g] && bfnn_crossed(col[i - nrow], col[i], term[g])) stop = 1;
+          if (term[g] && BFNN_STOPS(col, i, k, term[g])) stop = 1;
         }
       }
       if (stop || k == n_cols - 1) break;
@@ -103,7 +119,7 @@ LANE_DRIVER = _SIGNATURE + r"""  double* buf = calloc((size_t)(2 * nx + 2 * nz +
         if (k > 0) {
           for (long long g = 0; g < ng; ++g) {
             long long i = nrow - ng + g;
-            if (term[g] && bfnn_crossed(col[i - nrow], col[i], term[g])) stop = 1;
+            if (term[g] && BFNN_STOPS(col, i, k, term[g])) stop = 1;
           }
         }
         if (!stop && k < n_cols - 1) {

@@ -27,6 +27,7 @@ from ..errors import (BlocksError, NonFiniteError, RunLimitError, SimulationInte
                       SymbolicUnsupportedError, terminal_event_error)
 from .kernel import BatchKernel, batch_kernel
 from ..result import EventRecord, Result
+from ..sim.excursion import excursion_time
 from ..solver_config import SolverConfig
 
 __all__ = ["batch_simulate", "run_context"]
@@ -227,6 +228,7 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
     x_last, z_last, x_bad = np.empty(nx), np.empty(nz), np.empty(nx)
     n_done, first_bad = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)
     term = _terminal_codes(loop)
+    term_h = np.where(term > 0, term | 4, 0).astype(np.intc)  # codes + 4: column -1 of a call exists
     flags_c = np.ascontiguousarray(flags.T) if nup else np.zeros((n_cols, 1))
     bar = None
     if progress:
@@ -250,15 +252,19 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
                 fl = fl.copy()
                 fl[0] = 0.0
             n_done[0] = -1  # stays so if Ctrl-C comes before the call
+            # after the first call, the column before a call's first is there: the excursion test may use it
             abi.call(kernel.fn, abi.BATCH, r0=0, r1=1, n_cols=b - a + 1, nx=nx, nz=nz, np_=P.shape[1], nup=nup,
-                     nrow=nrow, ng=ng, times=times[a:], hs=hs[a:], flags=fl, term=term, X0=x0, Z0=z0, P=P,
+                     nrow=nrow, ng=ng, times=times[a:], hs=hs[a:], flags=fl, term=term_h if a > 0 else term,
+                     X0=x0, Z0=z0, P=P,
                      S=S[a:], XS=None if XS is None else XS[a:], ZS=None if ZS is None else ZS[a:], x_last=x_last,
                      z_last=z_last, x_bad=x_bad, n_done=n_done, first_bad=first_bad)
             n = a + int(n_done[0])
             if first_bad[0] >= 0:
                 bad = a + int(first_bad[0])
                 break
-            if n < b + 1 or (b > a and _terminal_crossed(kernel, S[b - 1], S[b], term)):
+            if n < b + 1 or (b > a and _terminal_crossed(kernel, S[b - 2:b + 1] if b >= 2 else S[b - 1:b + 1],
+                                                         times[b - 2:b + 1] if b >= 2 else times[b - 1:b + 1],
+                                                         term)):
                 break  # a terminal event: the call stopped at it, or at its last instant
             x0, z0 = x_last.copy(), z_last.copy()
             if bar is not None:
@@ -297,16 +303,44 @@ def _terminal_codes(loop: Any) -> np.ndarray:
     return np.array([(ev.direction + 2) if ev.terminal else 0 for _, ev, _ in loop.guards] or [0], dtype=np.intc)
 
 
-def _terminal_crossed(kernel: BatchKernel, before: np.ndarray, after: np.ndarray, term: np.ndarray) -> bool:
-    """Whether a terminal guard crossed between two sample columns (the C driver's rule)."""
+def _terminal_crossed(kernel: BatchKernel, cols: np.ndarray, t: np.ndarray, term: np.ndarray) -> bool:
+    """Whether a terminal guard crossed, or went through zero and back, in the step between the last two
+    of the sample columns ``cols`` (two or three, at times ``t``): the C driver's rule."""
     ng = len(kernel.loop.guards)
     for g in range(ng):
         if term[g]:
-            a, b = before[kernel.n_rows - ng + g], after[kernel.n_rows - ng + g]
+            i = kernel.n_rows - ng + g
+            a, b = cols[-2, i], cols[-1, i]
             rise, fall = a < 0 <= b and a != b, a > 0 >= b and a != b
-            if (rise, rise or fall, fall)[3 - int(term[g])]:
+            if (rise, rise or fall, fall)[3 - (int(term[g]) & 3)]:
+                return True
+            if len(cols) == 3 and excursion_time(t[:1], cols[:1, i], t[1], cols[1:2, i], t[2], cols[2:3, i]) is not None:
                 return True
     return False
+
+
+def _excursions(t: np.ndarray, g: np.ndarray) -> list[tuple[int, float, float, int]]:
+    """Steps ``i -> i + 1`` in which guard values ``g`` (at times ``t``) went through zero and back, by the
+    parabola through columns ``i - 1, i, i + 1`` (:func:`blocks.sim.run.excursion_time`'s rule): ``(i, first
+    root, second root, direction of the first)``."""
+    if len(t) < 3:
+        return []
+    ga, gb, gc, ta, tb, tc = g[:-2], g[1:-1], g[2:], t[:-2], t[1:-1], t[2:]
+    with np.errstate(all="ignore"):
+        s1, s0 = (gc - gb) / (tc - tb), (gb - ga) / (tb - ta)
+        b2 = (s1 - s0) / (tc - ta)
+        ts = 0.5 * (tb + tc) - s1 / (2.0 * b2)
+        p = gb + s1 * (ts - tb) + b2 * (ts - tb) * (ts - tc)
+        ok = ((gb != 0) & (gc != 0) & ((gb > 0) == (gc > 0)) & (b2 != 0) & ((b2 > 0) == (gb > 0))
+              & (tb < ts) & (ts < tc) & ((p > 0) != (gb > 0)))
+    out = []
+    for j in np.flatnonzero(ok):
+        # p(tb + u) = b2 u^2 + (s1 - b2 (tc - tb)) u + gb: its two roots lie inside the step
+        B = s1[j] - b2[j] * (tc[j] - tb[j])
+        r = float(np.sqrt(max(B * B - 4.0 * b2[j] * gb[j], 0.0)))
+        u1, u2 = sorted(((-B - r) / (2.0 * b2[j]), (-B + r) / (2.0 * b2[j])))
+        out.append((int(j) + 1, float(tb[j] + u1), float(tb[j] + u2), 1 if gb[j] < 0 else -1))
+    return out
 
 
 def _kept_columns(cfg: SolverConfig, n: int) -> slice | np.ndarray:
@@ -342,6 +376,13 @@ def _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, 
             events.append(EventRecord(float(te), path, ev.name, d))
             if ev.terminal and i + 1 == n - 1 and first_bad < 0 and stop_ev is None:
                 stop_ev = (events[-1], ev)
+        # a guard through zero and back within a step: both roots of the parabola through three columns
+        for i, t_up, t_back, d in _excursions(t, G[:, k]):
+            for te, dd in ((t_up, d), (t_back, -d)):
+                if ev.direction in (0, dd):
+                    events.append(EventRecord(float(te), path, ev.name, dd))
+                    if ev.terminal and i + 1 == n - 1 and first_bad < 0 and stop_ev is None:
+                        stop_ev = (events[-1], ev)
     events.sort(key=lambda e: e.time)
     if stop_ev is not None:
         events = [e for e in events if e.time <= stop_ev[0].time]

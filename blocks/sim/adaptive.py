@@ -10,7 +10,8 @@ import numpy as np
 from ..errors import SolverFailureError, StiffnessWarning
 from ..result import EventRecord
 from .guards import fastest_mode
-from .run import Run, _NonFinite, excursion_time, sign_changed
+from .excursion import excursion_time, sign_changed
+from .run import Run, _NonFinite
 
 __all__ = ["Adaptive"]
 

@@ -8,7 +8,8 @@ import numpy as np
 
 from ..errors import ZenoError
 from ..result import EventRecord
-from .run import Run, _NonFinite, _crossings, excursion_time, sign_changed
+from .excursion import excursion_time, sign_changed
+from .run import Run, _NonFinite, _crossings
 
 __all__ = ["FixedStep"]
 

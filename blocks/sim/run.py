@@ -401,41 +401,6 @@ def _progress_bar(enabled: bool, t0: float, t1: float):
                 bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}{postfix}]")
 
 
-def excursion_time(t_a: float, g_a: np.ndarray, t_b: float, g_b: np.ndarray, t_c: float,
-                   g_c: np.ndarray) -> float | None:
-    """The earliest time in (t_b, t_c) where a guard may have gone through zero and back, or None.
-
-    A solver's sign test at the ends of a step cannot see a guard that crosses zero and comes back
-    within the step (a ball grazing a wall, a threshold overshot and recovered). For each guard
-    with the same sign at ``t_b`` and ``t_c``, the parabola through its values at ``t_a < t_b <
-    t_c`` is looked at: if its extremum lies inside the step on the other side of zero, its time
-    is a candidate. The caller confirms it with the trajectory itself (a parabola is a guess).
-    """
-    found = None
-    for k in range(len(g_c)):
-        gb, gc = g_b[k], g_c[k]
-        if gb == 0.0 or gc == 0.0 or (gb > 0.0) != (gc > 0.0):
-            continue
-        # p(t) = gb + s1 (t - t_b) + b2 (t - t_b) (t - t_c), through (t_a, ga), (t_b, gb), (t_c, gc)
-        s1 = (gc - gb) / (t_c - t_b)
-        s0 = (gb - g_a[k]) / (t_b - t_a)
-        b2 = (s1 - s0) / (t_c - t_a)
-        if b2 == 0.0 or (b2 > 0.0) != (gb > 0.0):  # opens away from zero: no extremum across it
-            continue
-        t_star = 0.5 * (t_b + t_c) - s1 / (2.0 * b2)
-        if not (t_b < t_star < t_c):
-            continue
-        p = gb + s1 * (t_star - t_b) + b2 * (t_star - t_b) * (t_star - t_c)
-        if (p > 0.0) != (gb > 0.0) and (found is None or t_star < found):
-            found = t_star
-    return found
-
-
-def sign_changed(g_a: np.ndarray, g_b: np.ndarray) -> list[int]:
-    """Guards whose sign differs between ``g_a`` and ``g_b`` (a zero at ``g_b`` counts)."""
-    return [k for k, (a, b) in enumerate(zip(g_a, g_b)) if a != 0.0 and ((b > 0.0) != (a > 0.0) or b == 0.0)]
-
-
 def _crossings(g_prev: np.ndarray, g: np.ndarray, event_list) -> list[tuple[int, int]]:
     out = []
     for k in range(len(g)):

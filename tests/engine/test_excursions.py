@@ -26,7 +26,7 @@ class _Oscillator(blocks.Block):
         self.declare_event("over", lambda ctx: ctx.x[0] - C, direction=direction, terminal=terminal)
 
     def derivatives(self, ctx):
-        return [ctx.x[1], -ctx.x[0]]
+        return ctx.xp.stack([ctx.x[1], -ctx.x[0]])
 
 
 def _run(block, **solver):
@@ -63,3 +63,19 @@ def test_a_fine_step_that_sees_the_crossings_anyway_agrees():
     assert [e.direction for e in fine.events] == [1, -1]
     for a, b in zip(coarse.events, fine.events):
         assert abs(a.time - b.time) < 1e-5
+
+
+def test_the_compiled_paths_take_the_parabolas_roots():
+    """The fused path and a batch interpolate event times between steps; for an excursion within a step,
+    the roots of the parabola through three steps (4 x 0.05^3-accurate here) are its times."""
+    res = _run(_Oscillator(), solver="rk4", dt=0.05, fused=True)
+    assert [(e.name, e.direction) for e in res.events] == [("over", 1), ("over", -1)]
+    assert abs(res.events[0].time - T_UP) < 2e-5 and abs(res.events[1].time - T_DOWN) < 2e-5
+    b = blocks.DiagramBuilder(name="d")
+    b.add(_Oscillator())
+    batch = blocks.batch_simulate(b.build(), [{}, {}], 4.0, solver="rk4", dt=0.05, record=["osc.x"])
+    assert all([(e.time, e.direction) for e in r.events] == [(e.time, e.direction) for e in res.events]
+               for r in batch)
+    stop = _run(_Oscillator(direction=-1, terminal=True), solver="rk4", dt=0.05, fused=True)
+    assert stop.status == "terminated" and abs(stop.events[-1].time - T_DOWN) < 2e-5
+    assert abs(stop.t[-1] - 3.05) < 1e-12  # the step that holds the event ends the run, as for any crossing
