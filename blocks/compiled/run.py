@@ -120,6 +120,8 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
     X0 = np.array([c.x for c in ctxs], dtype=float).reshape(n, nx)
     Z0 = np.array([c.z for c in ctxs], dtype=float).reshape(n, nz)
     P = kernel.run_constants(diagram, ctxs)  # the compiled step takes these in place of u and p
+    _check_buffer(n * n_cols * (nrow + (nx + nz if record_states else 0)), n * n_cols, t_final - ctxs[0].t
+                  if ctxs else t_final, cfg.dt, "batch_simulate")
     S = np.empty((n, n_cols, nrow))
     XS = np.empty((n, n_cols, nx)) if record_states else None
     ZS = np.empty((n, n_cols, nz)) if record_states else None
@@ -220,6 +222,8 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
         hs[-1] = 0.0
     limited = n_cols < n_grid
     P = kernel.run_constants(diagram, [ctx])
+    _check_buffer(n_cols * (nrow + (nx + nz if record_states else 0)), n_cols, float(t_final) - t0, cfg.dt,
+                  "the fused path")
     S = np.empty((n_cols, nrow))
     XS = np.empty((n_cols, nx)) if record_states else None
     ZS = np.empty((n_cols, nz)) if record_states else None
@@ -296,6 +300,22 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
     return RunLimitError(f"the run stopped after {what} at t = {out.t[-1]:.9g} s of t_final = {t_final:g} s "
                          f"(fused path). The result so far is attached as err.result.", limit=over,
                          time=float(out.t[-1]), result=out)
+
+
+def _check_buffer(n_values: int, n_steps: int, span: float, dt: float, where: str) -> None:
+    """Refuse, before allocating, a buffer of every step that needs more than half of the machine's memory.
+
+    The compiled loop writes every step's recorded signals and guards (``record_dt`` thins them after
+    the run), so the interpreted driver's check of the kept samples is not enough here."""
+    from ..sim.guards import memory_bytes
+    need = 8.0 * n_values
+    if need <= memory_bytes() / 2:
+        return
+    raise SolverConfigError(
+        f"{where} keeps every one of the {n_steps} steps until the run ends ({need / 2**30:.1f} GiB), more than "
+        f"half of this machine's memory: shorten the run (t_final = {span:g} s at dt = {dt:g} s) or split it, "
+        f"record fewer signals (record=['block.port', ...]), or run it interpreted (fused=False) with record_dt, "
+        f"which keeps only the recorded samples", parameter="t_final")
 
 
 def _terminal_codes(loop: Any) -> np.ndarray:

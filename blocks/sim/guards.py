@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import BlockRuntimeError, BlocksError, ShapeMismatchError, SolverConfigError
 from ..flatten import plan_calls
 
-__all__ = ["check_first_evaluation", "check_value", "check_recording_size", "fastest_mode"]
+__all__ = ["check_first_evaluation", "check_value", "check_recording_size", "fastest_mode", "memory_bytes"]
 
 _NUMERIC_KINDS = "fiub"
 
@@ -174,7 +174,7 @@ def check_recording_size(n_rows: int, signals: dict[str, tuple[str, str]], shape
     """
     per_row = 1 + n_states + sum(math.prod(shapes[ref]) for ref in signals.values())
     need = 8.0 * n_rows * per_row
-    limit = _memory_bytes() / 2
+    limit = memory_bytes() / 2
     if need <= limit:
         return
     rows_ok = max(2.0, limit / 100.0 / (8.0 * per_row))  # a suggestion that uses 1 % of the memory
@@ -189,7 +189,8 @@ def check_recording_size(n_rows: int, signals: dict[str, tuple[str, str]], shape
         parameter="record_dt")
 
 
-def _memory_bytes() -> float:
+def memory_bytes() -> float:
+    """Physical memory of this machine [bytes] (16 GiB where the system does not say)."""
     try:
         return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
     except (AttributeError, ValueError, OSError):

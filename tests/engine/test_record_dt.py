@@ -119,3 +119,21 @@ def test_max_wall_time_stops_the_fused_path_with_the_run_so_far():
     res = info.value.result
     assert info.value.limit == "max_wall_time" and 0 < res.t[-1] < 1000.0
     np.testing.assert_allclose(res.t[:-1], np.arange(len(res.t) - 1) * 1.0, rtol=0, atol=1e-9)
+
+
+def test_a_fused_buffer_too_large_for_memory_is_refused_before_allocating(monkeypatch):
+    """The compiled loop keeps every step until the run ends: a run whose buffer would not fit is a typed
+    error naming what to change, before any allocation (here the machine is made to have 1 MiB)."""
+    import blocks.sim.guards as G
+    from blocks.errors import SolverConfigError
+    monkeypatch.setattr(G, "memory_bytes", lambda: 2.0 ** 20)
+    b = blocks.DiagramBuilder()
+    b.add(L.Integrator(x0=1.0, name="i")); b.add(L.Gain(-1.0, name="k"))
+    b.connect("i.y", "k.u"); b.connect("k.y", "i.u")
+    d = b.build()
+    with pytest.raises(SolverConfigError, match="keeps every one of the 200001 steps.*fused=False"):
+        blocks.simulate(d, 200.0, solver="rk4", dt=1e-3, fused=True, record_dt=1.0)
+    with pytest.raises(SolverConfigError, match="batch_simulate keeps every one"):
+        blocks.batch_simulate(d, [{}, {}], 200.0, solver="rk4", dt=1e-3, record_dt=1.0)
+    res = blocks.simulate(d, 1.0, solver="rk4", dt=1e-3, fused=True)  # a run that fits is not refused
+    assert abs(res["i.y"][-1] - np.exp(-1.0)) < 1e-12
