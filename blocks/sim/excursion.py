@@ -31,6 +31,8 @@ def excursion_time(t_a: float, g_a: np.ndarray, t_b: float, g_b: np.ndarray, t_c
     t_c`` is looked at: if its extremum lies inside the step on the other side of zero, its time
     is a candidate. The caller confirms it with the trajectory itself (a parabola is a guess).
     """
+    if not (t_a < t_b < t_c):
+        return None
     found = None
     for k in range(len(g_c)):
         gb, gc = g_b[k], g_c[k]
