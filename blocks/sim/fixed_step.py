@@ -217,7 +217,7 @@ class FixedStep(Run):
                         crossed = self._recrossing(g, t_prev, self.last_good, hstep, K1_prev)
                     self._armed = None
                 if not crossed and g_older is not None:
-                    inside = self._inner_excursion(t_older, g_older, t_prev, g_prev, t, g, hstep, K1_prev)
+                    inside = self._inner_excursion(t_older, g_older, t_prev, g_prev, t, g, K1_prev)
                     if inside is not None:  # a guard went through zero and back within the step: end it there
                         t, on_grid, hstep = inside, False, inside - t_prev
                         g = ev.eval_guards()
@@ -231,7 +231,7 @@ class FixedStep(Run):
                     np.copyto(g_older_buf, g_prev)
                 g_prev[:] = g
             if abs(t - next_hit) <= tol:
-                if t >= self.t_stop - tol:
+                if self.stop_due(t):
                     self.final_instant(t, X, K1)
                 if self.do_updates(t):
                     self.eval_all(t, X, K1)
@@ -296,10 +296,10 @@ class FixedStep(Run):
         return n
 
     def _inner_excursion(self, t_a: float, g_a: np.ndarray, t_b: float, g_b: np.ndarray, t_c: float,
-                         g_c: np.ndarray, h: float, K1_prev: np.ndarray) -> float | None:
+                         g_c: np.ndarray, K1_prev: np.ndarray) -> float | None:
         """Where a guard crossed zero and came back within the step [t_b, t_c], or None.
 
-        A candidate time from :func:`~blocks.sim.run.excursion_time` is checked by integrating
+        A candidate time from :func:`~blocks.sim.excursion.excursion_time` is checked by integrating
         the step again to it (RK4 from the step's start, as event location does) and looking at
         the guards there. Confirmed, the step ends at that time, with the state and evaluation
         there: the crossing before it is an ordinary one, and the one after it comes in the next
