@@ -68,6 +68,11 @@ class Run:
         self.timers += [(st.period, st.offset) for st in self.ev.rates]
         self.n_updates = len(self.ev.update_list)
         self.hit_counters = [0] * len(self.timers)
+        # one schedule for every timer (a single-rate discrete diagram, an FMU and its controller): all hit
+        # together, so do_updates needs no loop over them
+        self._one_schedule = self.timers[0] if self.timers and len(set(self.timers)) == 1 else None
+        self._all_updates = list(range(self.n_updates))
+        self._all_rates = [True] * len(self.ev.rates)
         self.tol = 1e-12 * max(1.0, abs(t_final))
         # run limits and the progress bar's step count are looked at every CHECK_EVERY steps only
         self.next_check = min(self.CHECK_EVERY, cfg.max_steps or self.CHECK_EVERY)
@@ -145,6 +150,17 @@ class Run:
             return False
         tol = self.tol
         counters = self.hit_counters
+        if self._one_schedule is not None:
+            period, offset = self._one_schedule
+            hit = offset + counters[0] * period
+            if abs(hit - t) <= tol:  # every timer is due (they advance together)
+                n_hits = counters[0] + 1
+                counters[:] = [n_hits] * len(counters)
+                self.after_hit = offset + n_hits * period
+                return self._apply_due(t, self._all_updates, self._all_rates if self._all_rates else None)
+            if hit > t + tol:
+                self.after_hit = hit
+                return False
         nu = self.n_updates
         updates: list[int] = []
         rates = None
@@ -175,6 +191,10 @@ class Run:
         self.after_hit = after
         if rates is None and not updates:
             return False
+        return self._apply_due(t, updates, rates)
+
+    def _apply_due(self, t: float, updates: list[int], rates: list[bool] | None) -> bool:
+        """The outputs of the rates that hit at ``t``, then the due updates; True if anything discrete happened."""
         if rates is not None:
             self.ev.eval_hit(t, rates)
         changed = self.ev.apply_updates(updates)
