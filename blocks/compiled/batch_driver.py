@@ -19,7 +19,7 @@ static int bfnn_crossed(double a, double b, int code) {
   return code == 3 ? rise : code == 1 ? fall : (rise || fall);
 }
 /* A guard through zero and back within the step tb -> tc (both crossing directions occur), from the
-   parabola through its values at ta < tb < tc: blocks.sim.run.excursion_time's rule. */
+   parabola through its values at ta < tb < tc: blocks.sim.excursion.excursion_time's rule. */
 static int bfnn_excursion(double ga, double gb, double gc, double ta, double tb, double tc) {
   if (gb == 0.0 || gc == 0.0 || (gb > 0.0) != (gc > 0.0)) return 0;
   double s1 = (gc - gb) / (tc - tb), s0 = (gb - ga) / (tb - ta), b2 = (s1 - s0) / (tc - ta);

@@ -27,7 +27,7 @@ from ..errors import (BlocksError, NonFiniteError, RunLimitError, SimulationInte
                       SymbolicUnsupportedError, terminal_event_error)
 from .kernel import BatchKernel, batch_kernel
 from ..result import EventRecord, Result
-from ..sim.excursion import excursion_time
+from ..sim.excursion import excursion_time, excursions
 from ..solver_config import SolverConfig
 
 __all__ = ["batch_simulate", "run_context"]
@@ -339,30 +339,6 @@ def _terminal_crossed(kernel: BatchKernel, cols: np.ndarray, t: np.ndarray, term
     return False
 
 
-def _excursions(t: np.ndarray, g: np.ndarray) -> list[tuple[int, float, float, int]]:
-    """Steps ``i -> i + 1`` in which guard values ``g`` (at times ``t``) went through zero and back, by the
-    parabola through columns ``i - 1, i, i + 1`` (:func:`blocks.sim.run.excursion_time`'s rule): ``(i, first
-    root, second root, direction of the first)``."""
-    if len(t) < 3:
-        return []
-    ga, gb, gc, ta, tb, tc = g[:-2], g[1:-1], g[2:], t[:-2], t[1:-1], t[2:]
-    with np.errstate(all="ignore"):
-        s1, s0 = (gc - gb) / (tc - tb), (gb - ga) / (tb - ta)
-        b2 = (s1 - s0) / (tc - ta)
-        ts = 0.5 * (tb + tc) - s1 / (2.0 * b2)
-        p = gb + s1 * (ts - tb) + b2 * (ts - tb) * (ts - tc)
-        ok = ((gb != 0) & (gc != 0) & ((gb > 0) == (gc > 0)) & (b2 != 0) & ((b2 > 0) == (gb > 0))
-              & (tb < ts) & (ts < tc) & ((p > 0) != (gb > 0)))
-    out = []
-    for j in np.flatnonzero(ok):
-        # p(tb + u) = b2 u^2 + (s1 - b2 (tc - tb)) u + gb: its two roots lie inside the step
-        B = s1[j] - b2[j] * (tc[j] - tb[j])
-        r = float(np.sqrt(max(B * B - 4.0 * b2[j] * gb[j], 0.0)))
-        u1, u2 = sorted(((-B - r) / (2.0 * b2[j]), (-B + r) / (2.0 * b2[j])))
-        out.append((int(j) + 1, float(tb[j] + u1), float(tb[j] + u2), 1 if gb[j] < 0 else -1))
-    return out
-
-
 def _kept_columns(cfg: SolverConfig, n: int) -> slice | np.ndarray:
     """Indices of the ``n`` columns done that a result keeps: every ``record_dt / dt``-th and the last.
 
@@ -397,7 +373,7 @@ def _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, 
             if ev.terminal and i + 1 == n - 1 and first_bad < 0 and stop_ev is None:
                 stop_ev = (events[-1], ev)
         # a guard through zero and back within a step: both roots of the parabola through three columns
-        for i, t_up, t_back, d in _excursions(t, G[:, k]):
+        for i, t_up, t_back, d in excursions(t, G[:, k]):
             for te, dd in ((t_up, d), (t_back, -d)):
                 if ev.direction in (0, dd):
                     events.append(EventRecord(float(te), path, ev.name, dd))

@@ -183,10 +183,9 @@ class Evaluator:
                 self.update_list.append((path, PeriodicUpdateSpec(st.period, st.offset, block.hit_update)))
             for up in block.periodic_updates:
                 self.update_list.append((path, up))
-        # every update is a discrete block's, so an instant with an update due is a hit of its rate, whose
-        # evaluation (eval_hit) computes every output: nothing needs evaluating before it
-        self.hits_cover_updates = all(block.hit_update is not None or not block.periodic_updates
-                                      for block in flat.leaves.values())
+        # every update is a discrete block's hit update, so an instant with an update due is a hit of its rate,
+        # whose evaluation (eval_hit) computes every output: nothing needs evaluating before it
+        self.hits_cover_updates = not any(block.periodic_updates for block in flat.leaves.values())
         self.G = np.zeros(len(self.event_list))
         self._checked_updates: set[int] = set()
         # per update, made once: its function, its block's context, its slot and a view of it in Z

@@ -12,13 +12,15 @@ ordinary crossings.
 3.025
 >>> sign_changed(g(3.0), g(3.025))
 [0]
+>>> t = np.array([2.95, 3.0, 3.05]); [(i, round(a, 12), round(b, 12), d) for i, a, b, d in excursions(t, g(t)[0])]
+[(1, 3.015, 3.035, 1)]
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["excursion_time", "sign_changed"]
+__all__ = ["excursion_time", "excursions", "sign_changed"]
 
 
 def excursion_time(t_a: float, g_a: np.ndarray, t_b: float, g_b: np.ndarray, t_c: float,
@@ -56,3 +58,35 @@ def excursion_time(t_a: float, g_a: np.ndarray, t_b: float, g_b: np.ndarray, t_c
 def sign_changed(g_a: np.ndarray, g_b: np.ndarray) -> list[int]:
     """Guards whose sign differs between ``g_a`` and ``g_b`` (a zero at ``g_b`` counts)."""
     return [k for k, (a, b) in enumerate(zip(g_a, g_b)) if a != 0.0 and ((b > 0.0) != (a > 0.0) or b == 0.0)]
+
+
+def excursions(t: np.ndarray, g: np.ndarray) -> list[tuple[int, float, float, int]]:
+    """Steps ``i -> i + 1`` of a sampled guard ``g`` (at times ``t``) in which it went through zero and back.
+
+    :func:`excursion_time`'s rule over a whole run at once, for one guard: the parabola through samples
+    ``i - 1, i, i + 1``. The compiled paths take its two roots as the event times (they interpolate every
+    crossing), so the roots are returned too.
+
+    Returns
+    -------
+    list of (int, float, float, int)
+        ``(i, first root, second root, direction of the first crossing)`` per step found.
+    """
+    if len(t) < 3:
+        return []
+    ga, gb, gc, ta, tb, tc = g[:-2], g[1:-1], g[2:], t[:-2], t[1:-1], t[2:]
+    with np.errstate(all="ignore"):
+        s1, s0 = (gc - gb) / (tc - tb), (gb - ga) / (tb - ta)
+        b2 = (s1 - s0) / (tc - ta)
+        ts = 0.5 * (tb + tc) - s1 / (2.0 * b2)
+        p = gb + s1 * (ts - tb) + b2 * (ts - tb) * (ts - tc)
+        ok = ((gb != 0) & (gc != 0) & ((gb > 0) == (gc > 0)) & (b2 != 0) & ((b2 > 0) == (gb > 0))
+              & (tb < ts) & (ts < tc) & ((p > 0) != (gb > 0)))
+    out = []
+    for j in np.flatnonzero(ok):
+        # p(tb + u) = b2 u^2 + (s1 - b2 (tc - tb)) u + gb: its two roots lie inside the step
+        B = s1[j] - b2[j] * (tc[j] - tb[j])
+        r = float(np.sqrt(max(B * B - 4.0 * b2[j] * gb[j], 0.0)))
+        u1, u2 = sorted(((-B - r) / (2.0 * b2[j]), (-B + r) / (2.0 * b2[j])))
+        out.append((int(j) + 1, float(tb[j] + u1), float(tb[j] + u2), 1 if gb[j] < 0 else -1))
+    return out

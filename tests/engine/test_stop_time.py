@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 import blocks
@@ -77,3 +78,28 @@ def test_a_stop_time_needs_a_discrete_state_and_is_declared_once():
     c = _Countdown(PERIOD)
     with pytest.raises(DeclarationError, match="stop time twice"):
         c.declare_stop_time(lambda ctx: 1.0)
+
+
+class _TwoSchedules(blocks.Block):
+    """A discrete block (period 1 s, a counter) that also declares a periodic update of its own (every
+    0.25 s from 0.125 s) noting the time it ran at: its instants are not hits of its rate."""
+
+    def __init__(self) -> None:
+        super().__init__("two")
+        self.declare_sample_time(blocks.SampleTime.discrete(1.0, 0.0))
+        self.declare_discrete_state((2,), initial=[0.0, -1.0])
+        self.declare_output("count", (), lambda ctx: ctx.z[0], feedthrough=())
+        self.declare_update(lambda ctx: [ctx.z[0] + 1.0, ctx.z[1]])
+        self.declare_periodic_update(0.25, lambda ctx: [ctx.z[0], ctx.t], offset=0.125)
+
+
+def test_a_periodic_update_of_a_discrete_block_sees_its_own_instant():
+    """The shortcut for diagrams of discrete blocks alone (one evaluation per hit) must not skip the
+    evaluation before an update that is not a hit: the update reads the time of its own instant."""
+    b = blocks.DiagramBuilder(name="d")
+    b.add(_TwoSchedules())
+    res = blocks.simulate(b.build(), 3.0, solver="rk4", dt=0.125, record_states=True)
+    noted = res.z[:, 1]
+    expected = np.where(res.t >= 0.125 - 1e-12, 0.125 + 0.25 * np.floor((res.t - 0.125) / 0.25 + 1e-9), -1.0)
+    np.testing.assert_allclose(noted, expected, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res["two.count"], np.floor(res.t + 1e-9), rtol=0, atol=1e-12)
