@@ -3,24 +3,30 @@ r"""The networks of :mod:`bfnn_blocks.bfnn` over their active slots only, on Cas
 A CasADi SX expression cannot branch, so the all-slot forms of
 :mod:`bfnn_blocks.bfnn` evaluate every one of the ``N`` slots (masked) at
 every evaluation, although only the first ``count`` are active (nodes are only
-ever appended). Here each operation is a CasADi *switch* on ``count``: case
-``k`` is the expression over the first ``k`` slots (zeros elsewhere), and the
-switch is wrapped in a function that is never inlined, so a symbolic
-expression holds one call node. In generated C (the fused path, FMU export)
-only the case of the current ``count`` runs; AD (linearization, Lie
-derivatives) differentiates through the switch case by case (``count`` is
-piecewise constant: it has zero derivative).
+ever appended). What costs is the network itself (one exponential per slot):
+it is a CasADi *switch* on ``count``, where case ``k`` is the expression over
+the first ``k`` slots (zeros elsewhere), wrapped in a function that is never
+inlined, so a symbolic expression holds one call node and generated C (the
+fused path, FMU export) runs only the case of the current ``count``. AD
+(linearization, Lie derivatives) differentiates through the switch case by
+case (``count`` is piecewise constant: it has zero derivative).
 
-Case ``k`` performs the arithmetic of the numpy fast paths
+The cases are SX functions: straight-line C over the ``k`` slots, without the
+argument copies and loop set-up of vector operations (the paper loop runs
+about a third faster than with MX cases). The cheap parts stay inline in the
+caller's expression over all ``N`` slots, masked: the adaptive law (26) (one
+product and sum per weight; a call node would cost more than the inactive
+slots) and the nearest-distance test of growth (11), so the only call node at
+every step is the switch. Only when a node is needed does the growth step
+evaluate the network output and insert the node (a short-circuit branch).
+
+Every case and inline form performs the arithmetic of the numpy fast paths
 (:meth:`BFNNEstimator.network <bfnn_blocks.estimator.BFNNEstimator.network>`,
-its derivatives and :func:`bfnn.grow`) on the ``k`` active slots, so the
-fused and interpreted paths agree to rounding. Cases are MX functions of
-vector operations over the ``k`` slots (strided slices of the centres, dot
-products over the slots), which CasADi generates as loops: the C of a case is
-a few dozen lines whatever ``k``. The growth step evaluates the network output
-only when a node is needed (a short-circuit branch). A ``count`` outside
-``1..N`` (never produced by the growth rule; the numpy path raises on it)
-gives NaN outputs, so a compiled run stops as non-finite.
+its derivatives and :func:`bfnn.grow`) on the active slots, and a masked
+inactive slot contributes exactly zero, so the fused and interpreted paths
+agree to rounding. A ``count`` outside ``1..N`` (never produced by the growth
+rule; the numpy path raises on it) gives NaN outputs, so a compiled run stops
+as non-finite.
 
 Functions are built once per :class:`~bfnn_blocks.bfnn.NetworkLayout` and
 kept (they are immutable).
@@ -33,10 +39,9 @@ from typing import Any
 
 import casadi as ca
 
-from .bfnn import NetworkLayout
+from .bfnn import _FAR, NetworkLayout
 
-__all__ = ["network_function", "rate_function", "insert_function", "network_call", "rate_call", "grow_call",
-           "grow_function"]
+__all__ = ["network_function", "insert_function", "grow_function", "network_call", "rate_call", "grow_call"]
 
 
 def _fmin_chain(v: Any, k: int) -> Any:
@@ -48,7 +53,7 @@ def _fmin_chain(v: Any, k: int) -> Any:
 
 
 def _sq_distances(Z: Any, xi: Any, n: int, k: int) -> Any:
-    """Squared distances (11) from ``xi`` to the first ``k`` centres, (k, 1): one strided loop per coordinate."""
+    """Squared distances (11) from ``xi`` to the first ``k`` centres, (k, 1): coordinates summed in order."""
     acc = None
     for i in range(n):
         e = Z[i:k * n:n] - xi[i]
@@ -57,36 +62,25 @@ def _sq_distances(Z: Any, xi: Any, n: int, k: int) -> Any:
 
 
 def _net_case(lay: NetworkLayout, k: int, name: str) -> Any:
-    """Case ``k`` of :func:`network_function`: vector operations over the first ``k`` slots (MX).
+    """Case ``k`` of :func:`network_function`: the network over the first ``k`` slots (SX).
 
-    One coordinate of every centre (a strided slice), one output component of every weight: CasADi
-    generates each operation as one loop, so the C of a case is a few dozen lines whatever ``k``
-    (unrolled SX cases made the paper loop's C megabytes long). Sums run in slot order from zero
-    and products are the same IEEE operations as the numpy fast path's.
+    Sums run in slot order and products are the same IEEE operations as the numpy fast path's.
     """
     N, n, m = lay.N, lay.n, lay.m
-    X, Z = ca.MX.sym("X", N * m), ca.MX.sym("Z", lay.z_size)
-    xi, eta = ca.MX.sym("xi", n), ca.MX.sym("eta")
+    X, Z = ca.SX.sym("X", N * m), ca.SX.sym("Z", lay.z_size)
+    xi, eta = ca.SX.sym("xi", n), ca.SX.sym("eta")
     d2 = _sq_distances(Z, xi, n, k)
     d2min = _fmin_chain(d2, k)
     s = ca.exp((d2min - d2) / (eta * eta))
     th = s / ca.dot(s, ca.DM.ones(k))
     a = N * (n + 1)
     f = ca.vertcat(*[ca.dot(X[l:k * m:m] + Z[a + l:a + k * m:m], th) for l in range(m)])
-    return ca.Function(name, [X, Z, xi, eta], [f, ca.vertcat(th, ca.MX.zeros(N - k, 1)), d2min])
+    return ca.Function(name, [X, Z, xi, eta], [f, ca.vertcat(th, ca.SX.zeros(N - k, 1)), d2min])
 
 
 def _undefined(name: str, inputs: list, outputs: list) -> Any:
     """The default case (a ``count`` outside ``1..N``, which growth never produces): NaN outputs."""
     return ca.Function(name, inputs, [ca.DM.nan(o.sparsity()) for o in outputs])
-
-
-def _switch(name: str, cases: list, general: Any) -> Any:
-    """``F(count, *inputs)``: one never-inlined call node dispatching on ``count`` (case 0: ``general``)."""
-    sw = ca.Function.conditional(f"{name}_switch", [general] + cases, general)
-    k_mx = ca.MX.sym("count")
-    args_mx = [ca.MX.sym(f"a{i}", general.sparsity_in(i)) for i in range(general.n_in())]
-    return ca.Function(name, [k_mx] + args_mx, sw.call([k_mx] + args_mx), {"never_inline": True})
 
 
 def _key(lay: NetworkLayout) -> str:
@@ -95,87 +89,78 @@ def _key(lay: NetworkLayout) -> str:
 
 @functools.lru_cache(maxsize=None)
 def network_function(lay: NetworkLayout) -> Any:
-    """``(count, X, Z, xi, eta) -> (f (m), vartheta (N), d2min)``: output (14), regressor, distance (11)."""
+    """``(count, X, Z, xi, eta) -> (f (m), vartheta (N), d2min)``: output (14), regressor, distance (11).
+
+    One never-inlined call node dispatching on ``count`` to the case of that many slots.
+    """
     cases = [_net_case(lay, k, f"net_{_key(lay)}_{k}") for k in range(1, lay.N + 1)]
     c = cases[0]
-    ins = [c.mx_in(i) for i in range(c.n_in())]
-    general = _undefined(f"net_{_key(lay)}_undefined", ins, c.call(ins))
-    return _switch(f"net_{_key(lay)}", cases, general)
+    general = _undefined(f"net_{_key(lay)}_undefined", c.sx_in(), c.call(c.sx_in()))
+    sw = ca.Function.conditional(f"net_{_key(lay)}_switch", [general] + cases, general)
+    k_mx = ca.MX.sym("count")
+    args_mx = [ca.MX.sym(f"a{i}", c.sparsity_in(i)) for i in range(c.n_in())]
+    return ca.Function(f"net_{_key(lay)}", [k_mx] + args_mx, sw.call([k_mx] + args_mx), {"never_inline": True})
 
 
-@functools.lru_cache(maxsize=None)
-def rate_function(lay: NetworkLayout) -> Any:
-    """``(count, vartheta, X, Z, sig, delta, Gamma) -> dX/dt (N*m)``: the adaptive law (26).
-
-    Case ``k``: ``-Gamma (vartheta_j sig + delta W_j)`` on the ``k`` active slots (the numpy fast
-    path's arithmetic, as ``m x k`` matrix operations), zero elsewhere.
-    """
-    N, n, m = lay.N, lay.n, lay.m
-    a = N * (n + 1)
-    cases = []
-    for k in range(1, N + 1):
-        X, Z = ca.MX.sym("X", N * m), ca.MX.sym("Z", lay.z_size)
-        th, sig = ca.MX.sym("th", N), ca.MX.sym("sig", m)
-        delta, gamma = ca.MX.sym("delta"), ca.MX.sym("Gamma")
-        W = ca.reshape(X[0:k * m] + Z[a:a + k * m], m, k)
-        R = -gamma * (ca.mtimes(sig, th[0:k].T) + delta * W)  # sig th^T: one product per entry
-        cases.append(ca.Function(f"rate_{_key(lay)}_{k}", [th, X, Z, sig, delta, gamma],
-                                 [ca.vertcat(ca.reshape(R, k * m, 1), ca.MX.zeros((N - k) * m, 1))]))
-    c = cases[0]
-    ins = [c.mx_in(i) for i in range(c.n_in())]
-    return _switch(f"rate_{_key(lay)}", cases, _undefined(f"rate_{_key(lay)}_undefined", ins, c.call(ins)))
+def _invalid(lay: NetworkLayout, count: Any) -> Any:
+    """1 for a ``count`` outside ``1..N`` (which growth never produces), else 0."""
+    return ca.logic_or(count < 0.5, count > lay.N + 0.5)
 
 
 @functools.lru_cache(maxsize=None)
 def insert_function(lay: NetworkLayout) -> Any:
-    """``(count, X, Z, xi, f, need) -> Z_new``: the insertion of :func:`bfnn.grow` at slot ``count``.
+    """``(count, X, Z, xi, f) -> Z_new``: the insertion of :func:`bfnn.grow` at slot ``count`` (SX).
 
-    ``f`` is the network output at ``xi`` before the insertion and ``need``
-    (0 or 1) whether the nearest centre is farther than Theta. Case ``k < N``
-    writes slot ``k`` only; case ``N`` (full) sets the saturated flag instead.
+    ``f`` is the network output at ``xi`` before the insertion. With ``count < N`` slot ``count``
+    gets centre ``xi``, mask 1 and weight offset ``f - X`` (selected, not computed: the other
+    entries are returned exactly); with ``count = N`` (full) only the saturated flag is set.
+    A ``count`` outside ``1..N`` gives NaN everywhere.
     """
     N, n, m = lay.N, lay.n, lay.m
     a = N * (n + 1)
     i_count, i_sat = N * (n + m + 1), N * (n + m + 1) + 1
-    cases = []
-    for k in range(1, N + 1):
-        X, Z = ca.MX.sym("X", N * m), ca.MX.sym("Z", lay.z_size)
-        xi, f, need = ca.MX.sym("xi", n), ca.MX.sym("f", m), ca.MX.sym("need")
-        if k < N:
-            parts = [Z[0:k * n], ca.if_else(need, xi, Z[k * n:(k + 1) * n]), Z[(k + 1) * n:N * n + k],
-                     Z[N * n + k] + need, Z[N * n + k + 1:a + k * m],
-                     ca.if_else(need, f - X[k * m:(k + 1) * m], Z[a + k * m:a + (k + 1) * m]),
-                     Z[a + (k + 1) * m:i_count], Z[i_count] + need, ca.fmax(Z[i_sat], 0.0)]
-        else:
-            parts = [Z[0:i_sat], ca.fmax(Z[i_sat], need)]
-        cases.append(ca.Function(f"insert_{_key(lay)}_{k}", [X, Z, xi, f, need], [ca.vertcat(*parts)]))
-    c = cases[0]
-    ins = [c.mx_in(i) for i in range(c.n_in())]
-    return _switch(f"insert_{_key(lay)}", cases, _undefined(f"insert_{_key(lay)}_undefined", ins, c.call(ins)))
+    count, X, Z = ca.SX.sym("count"), ca.SX.sym("X", N * m), ca.SX.sym("Z", lay.z_size)
+    xi, f = ca.SX.sym("xi", n), ca.SX.sym("f", m)
+    here = [count == j for j in range(N)]
+    parts = [ca.if_else(here[j], xi[i], Z[j * n + i]) for j in range(N) for i in range(n)]
+    parts += [Z[N * n + j] + here[j] for j in range(N)]
+    parts += [ca.if_else(here[j], f[l] - X[j * m + l], Z[a + j * m + l]) for j in range(N) for l in range(m)]
+    parts += [Z[i_count] + (count < N - 0.5), ca.fmax(Z[i_sat], count > N - 0.5)]
+    bad = _invalid(lay, count)
+    z_new = ca.if_else(bad, ca.DM.nan(lay.z_size, 1), ca.vertcat(*parts))
+    return ca.Function(f"insert_{_key(lay)}", [count, X, Z, xi, f], [z_new])
+
+
+def _nearest_sq_distance(lay: NetworkLayout, Z: Any, xi: Any) -> Any:
+    """Squared distance (11) to the nearest active centre over all ``N`` slots, inactive ones masked out.
+
+    An active slot's distance is computed as in the switch's cases (an inactive slot adds
+    ``_FAR``, an active one exactly 0), and fmin selects, so the value is the cases' exactly.
+    """
+    N, n = lay.N, lay.n
+    d2 = _sq_distances(Z, xi, n, N) + (1.0 - lay.mask(Z)) * _FAR
+    return _fmin_chain(d2, N)
 
 
 @functools.lru_cache(maxsize=None)
 def grow_function(lay: NetworkLayout) -> Any:
-    """``(count, X, Z, xi, eta, Theta^2) -> Z_new``: one growth step of :func:`bfnn.grow`.
+    """``(count, X, Z, xi, eta, Theta^2) -> Z_new``: one growth step of :func:`bfnn.grow` (MX).
 
-    Case ``k`` computes the nearest distance (11) over the ``k`` active slots; only when a node is
-    needed (a short-circuit branch: at almost every step it is not) does it evaluate the network
-    output at ``xi`` and insert the node (:func:`insert_function`'s case ``k``). Without a node
-    the discrete state is returned unchanged, as the insertion with ``need = 0`` would.
+    The nearest distance (11) over the masked slots decides; only when a node is needed (a
+    short-circuit branch: at almost every step it is not) are the network output at ``xi``
+    (:func:`network_function`) and the insertion (:func:`insert_function`) evaluated. Without
+    a node the discrete state is returned unchanged, as the insertion would leave it.
     """
-    N, n = lay.N, lay.n
-    net, ins = network_function(lay), insert_function(lay)
-    cases = []
-    for k in range(1, N + 1):
-        X, Z = ca.MX.sym("X", N * lay.m), ca.MX.sym("Z", lay.z_size)
-        xi, eta, theta2 = ca.MX.sym("xi", n), ca.MX.sym("eta"), ca.MX.sym("theta2")
-        need = _fmin_chain(_sq_distances(Z, xi, n, k), k) > theta2
-        f = net(k, X, Z, xi, eta)[0]
-        z_new = ca.if_else(need, ins(k, X, Z, xi, f, 1.0), Z, True)
-        cases.append(ca.Function(f"grow_{_key(lay)}_{k}", [X, Z, xi, eta, theta2], [z_new]))
-    c = cases[0]
-    args = [c.mx_in(i) for i in range(c.n_in())]
-    return _switch(f"grow_{_key(lay)}", cases, _undefined(f"grow_{_key(lay)}_undefined", args, c.call(args)))
+    N, n, m = lay.N, lay.n, lay.m
+    count, Z = ca.SX.sym("count"), ca.SX.sym("Z", lay.z_size)
+    xi, theta2 = ca.SX.sym("xi", n), ca.SX.sym("theta2")
+    need = ca.logic_or(_nearest_sq_distance(lay, Z, xi) > theta2, _invalid(lay, count))
+    need_fn = ca.Function(f"grow_need_{_key(lay)}", [count, Z, xi, theta2], [need])
+    K, X, ZM = ca.MX.sym("count"), ca.MX.sym("X", N * m), ca.MX.sym("Z", lay.z_size)
+    XI, ETA, TH2 = ca.MX.sym("xi", n), ca.MX.sym("eta"), ca.MX.sym("theta2")
+    f = network_function(lay)(K, X, ZM, XI, ETA)[0]
+    z_new = ca.if_else(need_fn(K, ZM, XI, TH2), insert_function(lay)(K, X, ZM, XI, f), ZM, True)
+    return ca.Function(f"grow_{_key(lay)}", [K, X, ZM, XI, ETA, TH2], [z_new], {"never_inline": True})
 
 
 def network_call(lay: NetworkLayout, X: Any, Z: Any, xi: Any, eta: Any) -> tuple[Any, Any]:
@@ -186,9 +171,21 @@ def network_call(lay: NetworkLayout, X: Any, Z: Any, xi: Any, eta: Any) -> tuple
 
 
 def rate_call(lay: NetworkLayout, th: Any, X: Any, Z: Any, sig: Any, delta: Any, gamma: Any) -> Any:
-    """``dX/dt`` (N*m, 1) of the adaptive law (26) (SX)."""
-    k = lay.count(Z)
-    return rate_function(lay)(k, th, X, Z, sig, delta, gamma)
+    """``dX/dt`` (N*m, 1) of the adaptive law (26), inline over all slots (SX).
+
+    ``-Gamma (vartheta_j sig + delta W_j)`` per weight (the numpy fast path's operations), times
+    the slot's mask: 1 (exact) on an active slot, 0 on an inactive one, and NaN with a NaN
+    regressor (a ``count`` outside ``1..N``).
+    """
+    N, n, m = lay.N, lay.n, lay.m
+    a = N * (n + 1)
+    mask = lay.mask(Z)
+    rows = []
+    for j in range(N):
+        for l in range(m):
+            w = X[j * m + l] + Z[a + j * m + l]
+            rows.append(-gamma * (sig[l] * th[j] + delta * w) * mask[j])
+    return ca.vertcat(*rows)
 
 
 def grow_call(lay: NetworkLayout, X: Any, Z: Any, xi: Any, eta: Any, theta: Any) -> Any:
