@@ -41,10 +41,11 @@ DRIVER = _SIGNATURE + r"""  casadi_int sz_arg, sz_res, sz_iw, sz_w;
   casadi_real** res = malloc(sizeof(casadi_real*) * (sz_res > 3 ? sz_res : 3));
   casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw > 1 ? sz_iw : 1));
   casadi_real* w = malloc(sizeof(casadi_real) * (sz_w > 1 ? sz_w : 1));
-  double* x = malloc(sizeof(double) * (2 * nx + 2 * nz + 2));
-  if (!arg || !res || !iw || !w || !x) { free(arg); free(res); free(iw); free(w); free(x); return 1; }
-  double* xn = x + nx; double* z = xn + nx; double* zn = z + nz;
+  double* buf = malloc(sizeof(double) * (2 * nx + 2 * nz + 2));
+  if (!arg || !res || !iw || !w || !buf) { free(arg); free(res); free(iw); free(w); free(buf); return 1; }
   for (long long r = r0; r < r1; ++r) {
+    /* two buffers each for x and z, swapped after a step rather than copied */
+    double *x = buf, *xn = x + nx, *z = xn + nx, *zn = z + nz, *tmp;
     memcpy(x, X0 + r * nx, sizeof(double) * nx);
     memcpy(z, Z0 + r * nz, sizeof(double) * nz);
     double* Sr = S + r * n_cols * nrow;
@@ -57,8 +58,6 @@ DRIVER = _SIGNATURE + r"""  casadi_int sz_arg, sz_res, sz_iw, sz_w;
       bstep(arg, res, iw, w, 0);
       if (XS) memcpy(XS + (r * n_cols + k) * nx, x, sizeof(double) * nx);
       if (ZS) memcpy(ZS + (r * n_cols + k) * nz, zn, sizeof(double) * nz);
-      memcpy(x_last + r * nx, x, sizeof(double) * nx);
-      memcpy(z_last + r * nz, zn, sizeof(double) * nz);
       n = k + 1;
       int stop = 0;
       if (k > 0) {
@@ -72,13 +71,17 @@ DRIVER = _SIGNATURE + r"""  casadi_int sz_arg, sz_res, sz_iw, sz_w;
         if (!(xn[i] - xn[i] == 0.0)) { bad = k + 1; break; }  /* NaN or inf */
       }
       if (bad >= 0) { memcpy(x_bad + r * nx, xn, sizeof(double) * nx); break; }
-      memcpy(x, xn, sizeof(double) * nx);
-      memcpy(z, zn, sizeof(double) * nz);
+      tmp = x; x = xn; xn = tmp;
+      tmp = z; z = zn; zn = tmp;
+    }
+    if (n > 0) {  /* the last column's state and its discrete state after the updates */
+      memcpy(x_last + r * nx, x, sizeof(double) * nx);
+      memcpy(z_last + r * nz, zn, sizeof(double) * nz);
     }
     n_done[r] = n;
     first_bad[r] = bad;
   }
-  free(arg); free(res); free(iw); free(w); free(x);
+  free(arg); free(res); free(iw); free(w); free(buf);
   return 0;
 }
 """
@@ -110,8 +113,6 @@ LANE_DRIVER = _SIGNATURE + r"""  double* buf = calloc((size_t)(2 * nx + 2 * nz +
         long long r = run[l];
         double* col = S + (r * n_cols + k) * nrow;
         for (long long i = 0; i < nrow; ++i) col[i] = out[i * BFNN_W + l];
-        for (long long i = 0; i < nx; ++i) x_last[r * nx + i] = x[i * BFNN_W + l];
-        for (long long i = 0; i < nz; ++i) z_last[r * nz + i] = zn[i * BFNN_W + l];
         if (XS) for (long long i = 0; i < nx; ++i) XS[(r * n_cols + k) * nx + i] = x[i * BFNN_W + l];
         if (ZS) for (long long i = 0; i < nz; ++i) ZS[(r * n_cols + k) * nz + i] = zn[i * BFNN_W + l];
         n[l] = k + 1;
@@ -129,7 +130,11 @@ LANE_DRIVER = _SIGNATURE + r"""  double* buf = calloc((size_t)(2 * nx + 2 * nz +
           }
           if (bad[l] >= 0) for (long long i = 0; i < nx; ++i) x_bad[r * nx + i] = xn[i * BFNN_W + l];
         }
-        if (stop || k == n_cols - 1 || bad[l] >= 0) { alive[l] = 0; --n_alive; }
+        if (stop || k == n_cols - 1 || bad[l] >= 0) {  /* the lane's last column: its state, discrete after the updates */
+          for (long long i = 0; i < nx; ++i) x_last[r * nx + i] = x[i * BFNN_W + l];
+          for (long long i = 0; i < nz; ++i) z_last[r * nz + i] = zn[i * BFNN_W + l];
+          alive[l] = 0; --n_alive;
+        }
       }
       memcpy(x, xn, sizeof(double) * nx * BFNN_W);
       memcpy(z, zn, sizeof(double) * nz * BFNN_W);
