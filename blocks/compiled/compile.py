@@ -94,12 +94,13 @@ def optimisation_flags(n_instructions: int) -> tuple[str, ...]:
     return (("-O1",) if n_instructions > 5000 else ("-O2",)) + NEUTRAL_FLAGS
 
 
-def generate_c(fn: Any) -> str:
-    """C source of CasADi Function ``fn`` (CasADi's code generator writes into the working folder)."""
+def generate_c(fn: Any, *more: Any) -> str:
+    """C source of CasADi Function ``fn`` and of any ``more`` (one file: shared helpers, each exported)."""
     name = fn.name()
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp:  # CasADi's code generator writes into the working folder
         cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-        cg.add(fn)
+        for f in (fn,) + more:
+            cg.add(f)
         cwd = os.getcwd()
         os.chdir(tmp)
         try:

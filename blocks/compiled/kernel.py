@@ -11,10 +11,11 @@ entry point is loaded through the table of :mod:`.abi`. :mod:`.run` runs it
 
 A right-hand side with call nodes (functions that are never inlined, such as the switches on
 the active slots of the BFNN networks) takes the structured step of
-:func:`blocks.symbolic.step.structured_step` instead: one right-hand side called at each stage,
-the stages combined in loops, each update evaluated only at its hits. Same IEEE operations as
-the flat step; on the paper loop (168 states, 342 discrete entries, three 16-slot networks) its C
-is 0.78 MB instead of 1.6 MB and gcc -O1 takes 4.7 s of CPU instead of 20 s.
+:func:`blocks.symbolic.step.structured_parts` instead, the step written in C around them
+(:mod:`.stages`): one right-hand side called at each stage, the stages combined in one loop each,
+each update evaluated only at its hits, on its block's slot. Same IEEE operations as the flat
+step; on the paper loop (168 states, 342 discrete entries, three 16-slot networks) its C is
+0.52 MB instead of 1.6 MB and gcc -O1 takes 3.1 s of CPU instead of 20 s.
 
 On CPUs with AVX2/AVX-512 the batch kernel evaluates 4 or 8 runs at once in vector lanes: the
 CasADi statements are rewritten lane-wise (same IEEE operations per run) and sin/cos/exp/log come
@@ -47,7 +48,8 @@ from .declaration import declaration_key
 from ..files import atomic_write
 from ..sim.recorder import resolve_signals
 from .simd_lanes import lane_source, simd_target
-from ..symbolic.step import has_calls, parametric_parts, step_function, structured_step
+from .stages import functions_of, step_source
+from ..symbolic.step import has_calls, parametric_parts, step_function, structured_parts
 from ..symbolic.fusion import flat_inputs, flat_params, fuse
 
 __all__ = ["BatchKernel", "batch_kernel"]
@@ -210,14 +212,17 @@ def _generate(diagram: Any, method: str, chosen: dict[str, tuple[str, str]], tar
     structured = has_calls(fs.f)
     if structured:
         # call nodes (switches of active slots...) rule out SIMD lanes and make the flat step huge:
-        # the step calls one right-hand side per stage and combines the stages in loops
-        fn, constants = structured_step(fs, method, rows)
+        # the step, in C, calls one right-hand side per stage and combines the stages in loops
+        parts = structured_parts(fs, rows)
+        constants = parts.constants
+        c_src = generate_c(*functions_of(parts)) + step_source(parts, method, fs.x.numel(), fs.z.numel())
         target = None
+        # the size the compiler sees: statements of the C; the stage loops in the exact operation order
+        flags = optimisation_flags(c_src.count(";")) + ("-ffp-contract=off",)
     else:
         fn, constants = _flat_step(fs, method, rows)
-    c_src = generate_c(fn)
-    # the size the compiler sees: SX instructions of the flat step, statements of a structured one's C
-    flags = optimisation_flags(c_src.count(";") if structured else fn.n_instructions())
+        c_src = generate_c(fn)
+        flags = optimisation_flags(fn.n_instructions())
     lane_src = lane_source(c_src, target) if target else None
     lanes = 1
     if lane_src is not None:

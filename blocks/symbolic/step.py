@@ -10,6 +10,7 @@ once per run.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -18,7 +19,7 @@ from ..context import layout_of
 from ..errors import BlocksError
 from .fusion import FusedSystem
 
-__all__ = ["discrete_work", "step_function", "structured_step", "has_calls", "parametric_parts"]
+__all__ = ["discrete_work", "step_function", "StructuredParts", "structured_parts", "has_calls", "parametric_parts"]
 
 
 def discrete_work(fs: FusedSystem, flags: Any) -> Any:
@@ -58,7 +59,7 @@ def step_function(fs: FusedSystem, method: str) -> Any:
 
     ``flags`` has one entry per ``fs.updates`` entry (its hit at ``t``); every update due at ``t``
     reads the values of the instant's outputs, from the state before any update. One SX function:
-    every RK4 stage is a copy of the right-hand side (see :func:`structured_step` for large loops).
+    every RK4 stage is a copy of the right-hand side (see :func:`structured_parts` for large loops).
     """
     x, z, u, p, t = fs.x, fs.z, fs.u, fs.p, fs.t
     h = ca.SX.sym("h")
@@ -91,20 +92,50 @@ def has_calls(fn: Any) -> bool:
     return any(fn.instruction_id(k) == ca.OP_CALL for k in range(fn.n_instructions()))
 
 
-def structured_step(fs: FusedSystem, method: str, rows: list[int]) -> tuple[Any, Any]:
-    """The step as an MX function over one right-hand side, and the per-run constants.
+@dataclass(frozen=True)
+class StructuredParts:
+    """The pieces of a step whose right-hand side has call nodes, for a step written around them.
 
-    Returns ``(bstep, constants)``: ``bstep(x, z, t, h, flags, e) -> (x_next, z_next, sel)`` with
-    ``sel`` the rows ``rows`` of :func:`signals_and_guards` after the discrete work, and
-    ``constants(u, p) -> e``, the parameter-only values the step takes in place of ``u, p``.
+    Attributes
+    ----------
+    rhs : casadi.Function
+        ``rhs(t, x, z, e) -> (xdot, sel)``: the right-hand side and the selected rows of
+        :func:`signals_and_guards` (SX; ``e`` the per-run constants in place of ``u, p``).
+    disc : casadi.Function or None
+        With discrete rates, ``disc(t, x, z, flags, e) -> z_after``, the instant's whole discrete work.
+    updates : tuple of (casadi.Function, int, int)
+        Without discrete rates, each periodic update in the order of the step's flags:
+        ``update_k(t, x, z, e) -> new`` and the slice ``start:stop`` of ``z`` it writes (a later
+        update of the same block wins).
+    constants : casadi.Function
+        ``constants(u, p) -> e``: the parameter-only values, computed once per run.
+    """
 
-    The right-hand side (with the signals, evaluated at the first stage's point) and the discrete
-    work are SX functions generated once; the step calls the right-hand side at each RK4 stage and
-    combines the stages with vector operations, which CasADi generates as loops. The flat step
-    (:func:`step_function`) has four inlined copies of the right-hand side and one statement per
-    state element and stage: the same IEEE operations in the same order, so both give the same
-    numbers, but for a loop of a few hundred states with call nodes the flat C is megabytes long
-    (the compiler's time) and copies every stage's state into each call's arguments (the run's).
+    rhs: Any
+    disc: Any
+    updates: tuple
+    constants: Any
+
+
+def structured_parts(fs: FusedSystem, rows: list[int], prefix: str = "bfnn_") -> StructuredParts:
+    """The right-hand side, the discrete work and the per-run constants of a step, apart.
+
+    For a right-hand side with call nodes (a switch on the active slots of a network...), the step
+    is written in C around these SX functions (:mod:`blocks.compiled.stages`): the right-hand side
+    is generated once and called at each RK4 stage, an update runs only at its hits and writes its
+    block's slot in place. The flat step (:func:`step_function`) inlines four copies of the
+    right-hand side, one statement per state element and stage: for a loop of a few hundred states
+    with call nodes that is megabytes of C (the compiler's time) and copies of every stage's state
+    into each call's arguments (the run's). Both do the same IEEE operations in the same order.
+
+    Parameters
+    ----------
+    fs : FusedSystem
+        The fused diagram.
+    rows : list of int
+        Rows of :func:`signals_and_guards` the right-hand side returns as ``sel``.
+    prefix : str
+        Prefix of the functions' names (their C symbols).
     """
     x, z, u, p, t = fs.x, fs.z, fs.u, fs.p, fs.t
     flags = ca.SX.sym("flags", len(fs.updates))
@@ -119,30 +150,12 @@ def structured_step(fs: FusedSystem, method: str, rows: list[int]) -> tuple[Any,
     (xdot, sel, *pieces), symbols, parametric = parametric_parts([fs.xdot, sel] + pieces, ca.vertcat(u, p))
     e = ca.vertcat(*symbols) if symbols else ca.SX.sym("e", 0)
     constants = ca.Function("constants", [u, p], [ca.vertcat(*parametric) if parametric else ca.SX(0, 1)])
-    rhs = ca.Function("rhs", [t, x, z, e], ca.cse([xdot, sel]))
-    X, Z = ca.MX.sym("x", x.sparsity()), ca.MX.sym("z", z.sparsity())
-    T, H, F, E = ca.MX.sym("t"), ca.MX.sym("h"), ca.MX.sym("flags", flags.sparsity()), ca.MX.sym("e", e.sparsity())
+    rhs = ca.Function(f"{prefix}rhs", [t, x, z, e], ca.cse([xdot, sel]))
     if fs.hit is not None:
-        za = ca.Function("disc", [t, x, z, flags, e], pieces)(T, X, Z, F, E)
-    elif fs.updates:
-        slots = {path: Z[z_slots[path].start:z_slots[path].stop] for path in z_slots}
-        for k, ((_, _, path, _), new) in enumerate(zip(fs.updates, pieces)):
-            upd = ca.Function(f"update_{k}", [t, x, z, e], [new])
-            # short-circuit: the update runs only at its hits; a later update of the same block wins
-            slots[path] = ca.if_else(F[k] > 0.5, upd(T, X, Z, E), slots[path], True)
-        n_slots = sum(sl.stop - sl.start for sl in z_slots.values())
-        za = ca.vertcat(*[slots[path] for path in z_slots], Z[n_slots:z.numel()])
-    else:
-        za = Z
-    k1, out = rhs(T, X, za, E)
-    if method == "euler":
-        x_next = X + H * k1
-    else:
-        k2 = rhs(T + H / 2, X + H / 2 * k1, za, E)[0]
-        k3 = rhs(T + H / 2, X + H / 2 * k2, za, E)[0]
-        k4 = rhs(T + H, X + H * k3, za, E)[0]
-        x_next = X + H / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ca.Function("bstep", [X, Z, T, H, F, E], [x_next, za, out]), constants
+        return StructuredParts(rhs, ca.Function(f"{prefix}disc", [t, x, z, flags, e], pieces), (), constants)
+    updates = tuple((ca.Function(f"{prefix}update_{k}", [t, x, z, e], [new]), z_slots[path].start,
+                     z_slots[path].stop) for k, ((_, _, path, _), new) in enumerate(zip(fs.updates, pieces)))
+    return StructuredParts(rhs, None, updates, constants)
 
 
 def parametric_parts(exprs: list[Any], par: Any) -> tuple[list[Any], list[Any], list[Any]]:
