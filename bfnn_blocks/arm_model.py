@@ -37,7 +37,7 @@ from . import _m2 as m2
 from ._xp import scalar_ns
 
 __all__ = [
-    "TABLE_I", "ArmTerms", "arm_terms", "cartesian_terms", "solve_dynamics",
+    "TABLE_I", "ArmTerms", "arm_terms", "jacobian_terms", "cartesian_terms", "solve_dynamics",
     "inertia_matrix", "coriolis_matrix", "gravity_vector", "joint_dynamics", "forward_kinematics",
     "jacobian", "jacobian_dot", "cartesian_velocity", "cartesian_dynamics", "joint_acceleration",
 ]
@@ -93,7 +93,7 @@ def arm_terms(xp: Any, q: Any, qdot: Any, p: Params, scalars: bool = False) -> A
     h = -b * s2
     w12 = w1 + w2
     g2 = mm2 * lc2 * g * c12
-    J = (-l1 * s1 - l2 * s12, -l2 * s12, l1 * c1 + l2 * c12, l2 * c12)
+    J = _jacobian(l1, l2, s1, c1, s12, c12)
     return ArmTerms(
         D=(d11, d12, d12, d22),
         C=(h * w2, h * w12, -h * w1, 0.0 * h),
@@ -103,6 +103,28 @@ def arm_terms(xp: Any, q: Any, qdot: Any, p: Params, scalars: bool = False) -> A
         x=(l1 * c1 + l2 * c12, l1 * s1 + l2 * s12),
         xdot=m2.mv(J, (w1, w2)),
     )
+
+
+def _jacobian(l1: Any, l2: Any, s1: Any, c1: Any, s12: Any, c12: Any) -> tuple:
+    return (-l1 * s1 - l2 * s12, -l2 * s12, l1 * c1 + l2 * c12, l2 * c12)
+
+
+def jacobian_terms(xp: Any, q1: Any, q2: Any, p: Params) -> tuple:
+    """The Jacobian alone, row-major ``(J11, J12, J21, J22)`` [m/rad]: the same operations as :func:`arm_terms`' ``J``.
+
+    Parameters
+    ----------
+    xp : backend
+        Numpy or CasADi backend, or a namespace of element-wise numpy functions with
+        ``symbolic=True`` (then ``q1``, ``q2`` may be whole time series).
+    q1, q2 : scalar or numpy.ndarray
+        Joint angles [rad] (equal shapes).
+    p : mapping
+        Link lengths ``l1``, ``l2`` [m] (:data:`TABLE_I`).
+    """
+    S = scalar_ns(xp)
+    q12 = q1 + q2
+    return _jacobian(p["l1"], p["l2"], S.sin(q1), S.cos(q1), S.sin(q12), S.cos(q12))
 
 
 def cartesian_terms(t: ArmTerms) -> tuple[tuple, tuple, tuple]:

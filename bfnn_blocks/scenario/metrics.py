@@ -10,7 +10,7 @@ import numpy as np
 
 import blocks
 
-from ..arm_model import TABLE_I, arm_terms
+from ..arm_model import TABLE_I, jacobian_terms
 
 __all__ = ["paper_metrics", "contact_phases", "joint_torques", "RECORD", "NODES"]
 
@@ -33,8 +33,7 @@ _SERIES = SimpleNamespace(symbolic=True, sin=np.sin, cos=np.cos, tan=np.tan, tan
 
 def joint_torques(q: np.ndarray, tau_x: np.ndarray, link: dict[str, float]) -> np.ndarray:
     """Joint torques ``J(q)^T tau_x`` of the Cartesian control force [N m], shape (n, 2)."""
-    zero = np.zeros(len(q))
-    j11, j12, j21, j22 = arm_terms(_SERIES, (q[:, 0], q[:, 1]), (zero, zero), link, scalars=True).J
+    j11, j12, j21, j22 = jacobian_terms(_SERIES, q[:, 0], q[:, 1], link)
     return np.column_stack([j11 * tau_x[:, 0] + j21 * tau_x[:, 1], j12 * tau_x[:, 0] + j22 * tau_x[:, 1]])
 
 
