@@ -5,7 +5,9 @@ The same closed loop three ways, timed in one run:
 1. the interpreted engine on :func:`bfnn_blocks.paper_diagram` (nine blocks);
 2. the fused path (the whole loop compiled to C; the one-time compile reported apart);
 3. :func:`monolithic`, a plain numpy/Python RK4 loop of the same equations written
-   independently of the blocks (it imports nothing from ``bfnn_blocks``), the baseline.
+   independently of the blocks (it imports nothing from ``bfnn_blocks``), the baseline;
+4. the same loop written by hand in C (``benchmarks/c/paper_loop.c``, :mod:`hand_c`: the networks and
+   RK4 over the active nodes only, ``cc -O2``), the compiled limit the fused path is measured against.
 
 The monolithic loop is also the independent check of the blocks: its trajectory
 must agree with the engine's (``tests/bfnn/test_monolithic_reference.py`` does
@@ -332,12 +334,17 @@ def main(repeat: int = 3, t_final: float = T_FINAL) -> dict:
         loops.append(r.stats["run_s"])
         return r
 
-    ((t_fused, c_fused, fres),) = _best_of([fused_run], max(repeat, 5))
+    from hand_c import hand_c
+    this = sys.modules[__name__]
+    hand_c(t_final, H, this)  # compiled once, before the timing
+    (t_fused, c_fused, fres), (t_hand, c_hand, hand) = _best_of([fused_run, lambda: hand_c(t_final, H, this)],
+                                                               max(repeat, 5))
     load1 = os.getloadavg()
 
     eng = engine_trajectory(res, d)
     diff = compare(eng, mono)
     diff_fused = compare(engine_trajectory(fres, d), mono)
+    diff_hand = compare({**hand, "weights": mono["weights"]}, mono)
     figures: dict[str, Any] = {
         "t_final_s": t_final, "steps": int(round(t_final / H)), "repeat": repeat,
         "loadavg_before": list(load0), "loadavg_after": list(load1), "cpus": os.cpu_count(),
@@ -346,6 +353,8 @@ def main(repeat: int = 3, t_final: float = T_FINAL) -> dict:
         "engine_over_monolithic": t_eng / t_mono, "engine_over_monolithic_cpu": c_eng / c_mono,
         "fused_s": t_fused, "fused_cpu_s": c_fused, "fused_run_only_s": min(loops),
         "fused_over_monolithic": t_fused / t_mono,
+        "hand_c_s": t_hand, "hand_c_cpu_s": c_hand, "fused_over_hand_c": t_fused / t_hand,
+        "hand_c_vs_monolithic": {k: v for k, v in diff_hand.items() if k != "weights"},
         "fused_first_call_s": t_first, "fused_compile_s": first.stats["compile_s"],
         "fused_first_call_cached_on_disk": first.stats["cached"],
         "engine_vs_monolithic": diff, "fused_vs_monolithic": diff_fused,
@@ -375,6 +384,9 @@ def main(repeat: int = 3, t_final: float = T_FINAL) -> dict:
     print(f"  fused compiled path     : {t_fused * 1e3:9.2f} ms [{c_fused * 1e3:9.2f}]   ratio "
           f"{t_fused / t_mono:7.4f} x   (loop only {min(loops) * 1e3:.2f} ms)   target <= 50 ms: "
           f"{yes(figures['fused_target_met'])}")
+    print(f"  hand-written C loop     : {t_hand * 1e3:9.2f} ms [{c_hand * 1e3:9.2f}]   (benchmarks/c/paper_loop.c, "
+          f"active nodes only, cc -O2: the compiled limit); fused / hand C = {t_fused / t_hand:.2f} x; x vs "
+          f"monolithic {diff_hand['x_m']:.1e} m, node counts {'equal' if diff_hand['nodes_equal'] else 'DIFFER'}")
     print(f"    one-time compile      : {first.stats['compile_s']:9.2f} s    (first call {t_first:.2f} s, "
           f"library already on disk: {first.stats['cached']})")
     print(f"  max |engine - monolithic| over {t_final:g} s: x {diff['x_m']:.2e} m, q {diff['q_rad']:.2e} rad, "
@@ -392,9 +404,9 @@ def main(repeat: int = 3, t_final: float = T_FINAL) -> dict:
 
 
 def targets(figures: dict) -> list:
-    """Issue 15's paper-loop targets: the fused run (<= 50 ms for 20 s simulated) and its cold compile
-    (<= 3 s: the first fused call in this run, fusion, C generation, compiler and one run), against the
-    monolithic numpy/Python loop of the same run."""
+    """Issue 15's paper-loop targets: the fused run (<= 50 ms for 20 s simulated, against the hand-written C
+    loop of the same run) and its cold compile (<= 3 s: the first fused call in this run, fusion, C
+    generation, compiler and one run, against the monolithic numpy/Python loop of the same run)."""
     import targets as T
     base = dict(baseline=figures["monolithic_s"], baseline_label=f"monolithic loop, {figures['t_final_s']:g} s")
     agree = (f"x vs monolithic {figures['fused_vs_monolithic']['x_m']:.1e} m, node counts "
@@ -403,8 +415,8 @@ def targets(figures: dict) -> list:
     rows = [T.Target(T.COLD_COMPILE_PAPER, figures["fused_first_call_s"], 3.0, "s",
                      note=f"first fused call; compiler {figures['fused_compile_s']:.2f} s of it{cached}", **base)]
     if figures["t_final_s"] == T_FINAL:
-        rows.append(T.Target(T.PAPER_FUSED, figures["fused_s"] * 1e3, 50.0, "ms",
-                             **{**base, "baseline": base["baseline"] * 1e3}, note=agree))
+        rows.append(T.Target(T.PAPER_FUSED, figures["fused_s"] * 1e3, 50.0, "ms", baseline=figures["hand_c_s"] * 1e3,
+                             baseline_label="the same loop written by hand in C", note=agree))
     return rows
 
 

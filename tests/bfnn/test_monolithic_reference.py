@@ -53,3 +53,18 @@ def test_reference_detects_a_wrong_parameter(reference):
     res = blocks.simulate(d, 0.3, solver="rk4", dt=1e-3, record=reference.RECORD)
     diff = reference.compare(reference.engine_trajectory(res, d), reference.monolithic(0.3))
     assert diff["x_m"] > 1e-6
+
+
+def test_the_hand_written_c_baseline_equals_the_monolithic_reference(reference):
+    """``make bench`` measures the fused path against the loop written by hand in C: it must be the same loop."""
+    import sys
+    sys.path.insert(0, str(_PATH.parent))
+    try:
+        from hand_c import hand_c
+    finally:
+        sys.path.remove(str(_PATH.parent))
+    mono = reference.monolithic(3.0)
+    hand = hand_c(3.0, 1e-3, reference)
+    diff = reference.compare({**hand, "weights": mono["weights"]}, mono)
+    assert diff["nodes_equal"] and mono["nodes"][-1].tolist() != [1.0, 1.0, 1.0]  # it grew
+    assert diff["x_m"] < 1e-12 and diff["q_rad"] < 1e-12 and diff["qdot_rad_s"] < 1e-10
