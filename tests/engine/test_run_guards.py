@@ -119,7 +119,9 @@ def test_stiff_van_der_pol_under_rk45_stops_at_max_wall_time_naming_a_stiff_solv
     assert err.limit == "max_wall_time" and elapsed < 5.0
     assert err.block == "vdp" and "'radau'" in str(err) and "block 'vdp'" in str(err)
     res = err.result
-    assert res.stats["steps"] > 100 and len(res.t) == res.stats["steps"] + 1 and res.t[-1] < 0.01
+    # time crawls: steps of about 1e-6 s (3 / |lambda|), so a second of wall time covers a few hundredths at most
+    assert res.stats["steps"] > 100 and len(res.t) == res.stats["steps"] + 1 and res.t[-1] < 0.05
+    assert res.t[-1] / res.stats["steps"] < 1e-5
     lam = analytic_fastest_eigenvalue(res.context.x[:2])
     assert abs(err.eigenvalue - lam) < 1e-4 * abs(lam) and lam.real < -1e6
     assert " steps]" in capsys.readouterr().err  # the progress bar counts steps while time crawls
