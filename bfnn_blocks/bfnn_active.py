@@ -109,25 +109,30 @@ def _invalid(lay: NetworkLayout, count: Any) -> Any:
 
 @functools.lru_cache(maxsize=None)
 def insert_function(lay: NetworkLayout) -> Any:
-    """``(count, X, Z, xi, f) -> Z_new``: the insertion of :func:`bfnn.grow` at slot ``count`` (SX).
+    """``(count, X, Z, xi, f) -> Z_new``: the insertion of :func:`bfnn.grow` at slot ``count`` (MX).
 
     ``f`` is the network output at ``xi`` before the insertion. With ``count < N`` slot ``count``
-    gets centre ``xi``, mask 1 and weight offset ``f - X`` (selected, not computed: the other
-    entries are returned exactly); with ``count = N`` (full) only the saturated flag is set.
+    gets centre ``xi``, its mask entry and the node count one more and weight offset ``f - X``,
+    written at indices computed from ``count`` (generated C writes those entries only, and every
+    other entry is returned exactly); with ``count = N`` (full) only the saturated flag is set.
     A ``count`` outside ``1..N`` gives NaN everywhere.
     """
     N, n, m = lay.N, lay.n, lay.m
     a = N * (n + 1)
     i_count, i_sat = N * (n + m + 1), N * (n + m + 1) + 1
-    count, X, Z = ca.SX.sym("count"), ca.SX.sym("X", N * m), ca.SX.sym("Z", lay.z_size)
-    xi, f = ca.SX.sym("xi", n), ca.SX.sym("f", m)
-    here = [count == j for j in range(N)]
-    parts = [ca.if_else(here[j], xi[i], Z[j * n + i]) for j in range(N) for i in range(n)]
-    parts += [Z[N * n + j] + here[j] for j in range(N)]
-    parts += [ca.if_else(here[j], f[l] - X[j * m + l], Z[a + j * m + l]) for j in range(N) for l in range(m)]
-    parts += [Z[i_count] + (count < N - 0.5), ca.fmax(Z[i_sat], count > N - 0.5)]
-    bad = _invalid(lay, count)
-    z_new = ca.if_else(bad, ca.DM.nan(lay.z_size, 1), ca.vertcat(*parts))
+    count, X, Z = ca.MX.sym("count"), ca.MX.sym("X", N * m), ca.MX.sym("Z", lay.z_size)
+    xi, f = ca.MX.sym("xi", n), ca.MX.sym("f", m)
+    at_n, at_m = count * n + ca.DM(list(range(n))), count * m + ca.DM(list(range(m)))
+    z_ins = ca.MX(Z)
+    z_ins.set_nz(xi, False, at_n)
+    z_ins.set_nz(Z.get_nz(False, N * n + count) + 1.0, False, N * n + count)
+    z_ins.set_nz(f - X.get_nz(False, at_m), False, a + at_m)
+    z_ins.set_nz(Z[i_count] + 1.0, False, i_count)
+    z_ins.set_nz(ca.fmax(Z[i_sat], 0.0), False, i_sat)
+    z_full = ca.MX(Z)
+    z_full.set_nz(ca.fmax(Z[i_sat], 1.0), False, i_sat)
+    z_new = ca.if_else(count < N - 0.5, z_ins, z_full, True)  # a full network has no slot to write
+    z_new = ca.if_else(_invalid(lay, count), ca.DM.nan(lay.z_size, 1), z_new, True)
     return ca.Function(f"insert_{_key(lay)}", [count, X, Z, xi, f], [z_new])
 
 

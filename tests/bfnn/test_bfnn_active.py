@@ -104,6 +104,22 @@ def test_the_generated_code_gives_the_interpreted_values():
             assert np.abs(np.array(a) - np.array(b)).max() == 0.0
 
 
+def test_the_generated_growth_writes_the_computed_slot_as_casadi_does(tmp_path, monkeypatch):
+    """The insertion writes at indices computed from the count: generated C against CasADi, every count."""
+    monkeypatch.setenv("BFNN_CACHE", str(tmp_path))
+    from blocks.compiled.compile import compile_function
+    for lay in LAYOUTS:
+        X, Z, xi, eta, theta, *_ = _symbols(lay)
+        fn = ca.Function("grow", [X, Z, xi, eta, theta], [bfnn_active.grow_call(lay, X, Z, xi, eta, theta)])
+        compiled, _ = compile_function(fn)
+        for k in range(1, lay.N + 1):
+            p = RNG.uniform(-1, 1, lay.n)
+            x, z = _state(lay, k, p, spread=0.05)
+            for q in (p + 0.01, p + 2.0):  # no node needed; a node needed (none free when k = N)
+                got, want = np.array(compiled(x, z, q, 0.4, 0.5)), np.array(fn(x, z, q, 0.4, 0.5))
+                assert np.array_equal(got, want)
+
+
 def test_a_count_outside_the_slots_gives_nan_not_a_silent_value():
     """Growth never produces count 0 or > N (the numpy path raises on it); the compiled switch gives NaN."""
     lay = LAYOUTS[0]
