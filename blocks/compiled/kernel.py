@@ -15,7 +15,7 @@ the active slots of the BFNN networks) takes the structured step of
 (:mod:`.stages`): one right-hand side called at each stage, the stages combined in one loop each,
 each update evaluated only at its hits, on its block's slot. Same IEEE operations as the flat
 step; on the paper loop (168 states, 342 discrete entries, three 16-slot networks) its C is
-0.52 MB instead of 1.6 MB and gcc -O1 takes 3.1 s of CPU instead of 20 s.
+about 0.5 MB instead of 1.6 MB and the compiler takes 3-4 s of CPU instead of 20 s.
 
 On CPUs with AVX2/AVX-512 the batch kernel evaluates 4 or 8 runs at once in vector lanes: the
 CasADi statements are rewritten lane-wise (same IEEE operations per run) and sin/cos/exp/log come
