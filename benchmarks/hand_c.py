@@ -7,10 +7,12 @@ record as ``monolithic`` so the two can be compared.
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import functools
 import os
 import shlex
+import shutil
 import subprocess
 import tempfile
 from pathlib import Path
@@ -23,7 +25,9 @@ _SOURCE = Path(__file__).with_name("c") / "paper_loop.c"
 
 @functools.lru_cache(maxsize=None)
 def _library() -> Any:
-    out = Path(tempfile.mkdtemp(prefix="bfnn_hand_c_")) / "paper_loop.so"
+    tmp = tempfile.mkdtemp(prefix="bfnn_hand_c_")
+    atexit.register(shutil.rmtree, tmp, True)
+    out = Path(tmp) / "paper_loop.so"
     cc = shlex.split(os.environ.get("CC", "").strip() or "cc")
     subprocess.run([*cc, "-O2", "-fPIC", "-shared", str(_SOURCE), "-o", str(out), "-lm"], check=True)
     lib = ctypes.CDLL(str(out))
