@@ -22,6 +22,7 @@ from blocks.block import Block
 from blocks.compiled.compile import compile_source, generate_c, optimisation_flags
 from blocks.compiled.kernel import _flat_step
 from blocks.compiled.stages import functions_of, step_source
+from blocks.context import layout_of
 from blocks.symbolic.fusion import flat_inputs, flat_params, fuse
 from blocks.symbolic.step import has_calls, signals_and_guards, structured_parts
 
@@ -58,13 +59,26 @@ class TwoUpdates(Block):
         self.declare_output("y", (2,), lambda c: c.z, feedthrough=())
 
 
+class Frozen(Block):
+    """A discrete state that no periodic update writes: a step carries it over."""
+
+    def __init__(self, name=None):
+        super().__init__(name)
+        self.declare_discrete_state((3,), [0.7, -0.2, 1.1])
+        self.declare_output("y", (2,), lambda c: c.z[0:2] * c.z[2], feedthrough=())
+
+
 def _periodic():
     b = blocks.DiagramBuilder()
+    b.add(Frozen(name="a_frozen"))
     b.add(CalledLeak(name="leak"))
     b.add(TwoUpdates(name="held"))
     b.add(L.Gain(-2.0, shape=(2,), name="k"))
+    b.add(L.Sum("++", shape=(2,), name="s"))
     b.connect("held.y", "k.u")
-    b.connect("k.y", "leak.u")
+    b.connect("k.y", "s.u0")
+    b.connect("a_frozen.y", "s.u1")
+    b.connect("s.y", "leak.u")
     b.connect("leak.y", "held.u")
     return b.build()
 
@@ -130,3 +144,6 @@ def test_the_c_step_equals_the_flat_step_bit_for_bit(make, method, tmp_path, mon
             assert np.array_equal(g, w), (flags, g, w)
         if not any(flags):
             assert np.array_equal(got[1], z)  # nothing due: the discrete state is carried over
+        for path, sl in layout_of(d).z_slots.items():
+            if not any(flags[k] for k, (_, _, p, _) in enumerate(fs.updates) if p == path):
+                assert np.array_equal(got[1][sl.start:sl.stop], z[sl.start:sl.stop]), path  # carried over
