@@ -41,6 +41,7 @@ import sys
 import traceback
 import types
 from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
@@ -367,24 +368,42 @@ def _run_batch(tasks, results, workers, batch_size, bar) -> None:
                 results[i] = {"status": "error", "error": _error_text(e), "runtime_s": 0.0, "metrics": {}}
                 _tick(bar)
             continue
-        size = batch_size or _default_batch_size(d, t_final, kw)
-        for a in range(0, len(members), size):
-            part = members[a:a + size]
+        # two blocks of runs are alive at once (see below): half the memory budget each
+        size = batch_size or max(1, _default_batch_size(d, t_final, kw) // 2)
+        parts = [members[a:a + size] for a in range(0, len(members), size)]
+
+        def launch(part: list, d: Any = d) -> tuple[float, list]:
             t0 = _time.perf_counter()
             outs = batch_simulate(d, [p for _, _, p in part], t_final, threads=workers,
                                   progress=bar if bar is not None else False, **kw)
-            share = (_time.perf_counter() - t0) / len(part)
-            for (i, _, _), res in zip(part, outs):
-                if isinstance(res, BaseException):
-                    results[i] = {"status": "error", "error": _error_text(res), "runtime_s": share, "metrics": {}}
-                    continue
-                try:
-                    results[i] = {"status": "ok", "error": "", "runtime_s": share,
-                                  "metrics": _check_metrics(metrics(res))}
-                except Exception as e:
-                    results[i] = {"status": "error", "error": _error_text(e), "runtime_s": share, "metrics": {}}
-            # the kernel advanced the bar for the runs it ran; runs refused before it (bad parameters) here
-            _tick(bar, sum(1 for o in outs if isinstance(o, BlocksError) and getattr(o, "result", None) is None))
+            return (_time.perf_counter() - t0) / len(part), outs
+
+        # the next block's kernel runs while this block's metrics are taken (Python, one core: the
+        # kernel's threads use the other one meanwhile, which would otherwise wait)
+        ahead = ThreadPoolExecutor(1)
+        try:
+            pending = ahead.submit(launch, parts[0])
+            for j, part in enumerate(parts):
+                share, outs = pending.result()
+                if j + 1 < len(parts):
+                    pending = ahead.submit(launch, parts[j + 1])
+                _record_batch(part, outs, share, metrics, results, bar)
+        finally:  # after Ctrl-C (or an error) the rows so far are returned without waiting for a block ahead
+            ahead.shutdown(wait=False, cancel_futures=True)
+
+
+def _record_batch(part: list, outs: list, share: float, metrics: Any, results: dict, bar: Any) -> None:
+    """The rows of one block of batch runs: status, time share and metrics of each."""
+    for (i, _, _), res in zip(part, outs):
+        if isinstance(res, BaseException):
+            results[i] = {"status": "error", "error": _error_text(res), "runtime_s": share, "metrics": {}}
+            continue
+        try:
+            results[i] = {"status": "ok", "error": "", "runtime_s": share, "metrics": _check_metrics(metrics(res))}
+        except Exception as e:
+            results[i] = {"status": "error", "error": _error_text(e), "runtime_s": share, "metrics": {}}
+    # the kernel advanced the bar for the runs it ran; runs refused before it (bad parameters) here
+    _tick(bar, sum(1 for o in outs if isinstance(o, BlocksError) and getattr(o, "result", None) is None))
 
 
 def _default_batch_size(d, t_final: float, kw: dict) -> int:

@@ -65,6 +65,17 @@ def test_batch_equals_serial_to_1e9_relative(serial):
     print(f"batch vs serial: largest relative metric difference {worst:.1e}")
 
 
+def test_batch_in_blocks_of_runs_equals_one_block_row_for_row():
+    """Blocks of runs overlap (the next block's kernel runs while this one's metrics are taken): same rows."""
+    whole = sweep(M.arm_factory, ARM_GRID, executor="batch", **ARM_KW)
+    for size in (1, 3):
+        assert _strip(sweep(M.arm_factory, ARM_GRID, executor="batch", batch_size=size, **ARM_KW)) == _strip(whole)
+    lag_whole = sweep(M.lag_diagram, LAG_GRID, executor="batch", **LAG_KW)
+    lag = sweep(M.lag_diagram, LAG_GRID, executor="batch", batch_size=3, **LAG_KW)
+    assert [r["status"] for r in lag.rows] == ["ok", "ok", "error", "error"]
+    assert _strip(lag) == _strip(lag_whole)
+
+
 def test_noise_seed_is_a_parameter_and_every_executor_draws_the_same_samples():
     grid = {"w.seed": [1.0, 2.0, 3.0]}
     kw = dict(metrics=M.noise_metrics, t_final=1.0, simulate_kwargs={"dt": 1e-2, "record": ["w.y", "acc.y"]},
