@@ -214,7 +214,8 @@ def sweep(factory: Callable[..., Any], grid: Mapping[str, Sequence[Any]] | Seque
     links : dict of str to list of str, optional
         Grid names that set several parameters at once: ``{"gamma": ["est_D.Gamma", "est_C.Gamma"]}``.
     batch_size : int, optional
-        Runs per kernel launch for ``"batch"`` (default: as many as fit in about 512 MB of samples).
+        Runs per kernel launch for ``"batch"`` (default: as many as fit in about 256 MB of samples;
+        the next block computes while the metrics of one are taken, so two are alive at once).
 
     Returns
     -------
