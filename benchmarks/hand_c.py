@@ -10,8 +10,6 @@ from __future__ import annotations
 import atexit
 import ctypes
 import functools
-import os
-import shlex
 import shutil
 import subprocess
 import tempfile
@@ -19,6 +17,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from blocks.compiled.compile import c_compiler  # $CC read as on every compile path
 
 _SOURCE = Path(__file__).with_name("c") / "paper_loop.c"
 
@@ -28,8 +28,7 @@ def _library() -> Any:
     tmp = tempfile.mkdtemp(prefix="bfnn_hand_c_")
     atexit.register(shutil.rmtree, tmp, True)
     out = Path(tmp) / "paper_loop.so"
-    cc = shlex.split(os.environ.get("CC", "").strip() or "cc")
-    subprocess.run([*cc, "-O2", "-fPIC", "-shared", str(_SOURCE), "-o", str(out), "-lm"], check=True)
+    subprocess.run([*c_compiler(), "-O2", "-fPIC", "-shared", str(_SOURCE), "-o", str(out), "-lm"], check=True)
     lib = ctypes.CDLL(str(out))
     D = ctypes.POINTER(ctypes.c_double)
     lib.paper_loop.argtypes = [D, D, D, D, ctypes.c_double, ctypes.c_long, D, D]
@@ -41,7 +40,8 @@ def hand_c(t_final: float, h: float, constants: Any) -> dict[str, Any]:
     """Run the hand-written loop; ``constants`` is the :mod:`paper_scenario` module (its Section IV values)."""
     c = constants
     p = np.array([c.M1, c.M2, c.L1, c.L2, c.I1, c.I2, c.GRAV, c.DM, c.CM, c.GM, *c.K1, *c.KR, *c.KP, *c.MU,
-                  *c.CENTER, c.RADIUS, c.OMEGA, c.GAMMA, 1000.0, 1.1])
+                  *c.CENTER, c.RADIUS, c.OMEGA, c.GAMMA,
+                  1000.0, 1.1])  # k_w [N/m] and x_w [m]: the defaults of monolithic()
     theta = np.array([c.THETA[k] for k in "DCG"])
     delta = np.array([c.DELTA[k] for k in "DCG"])
     n = int(round(t_final / h))
