@@ -1,4 +1,4 @@
-"""Benchmark: what the way a block is written costs the interpreted engine (the README's speed guide).
+"""Benchmark: what the way a block is written costs the interpreted engine (the speed guide of the benchmarks page).
 
 ``arm_wall_pd``'s plant and controller six ways, the reference and wall blocks shared, all on the
 interpreted engine (RK4, h = 1 ms, 20 s), against the monolithic numpy RK4 loop of ``arm_wall_pd``

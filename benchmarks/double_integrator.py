@@ -9,7 +9,7 @@ it three ways in one process:
 3. ``blocks.simulate`` on one block holding the whole right-hand side.
 
 The ratios show what the engine adds on a problem where scipy's own stepping dominates (each
-right-hand side is a few flops); the README's benchmark table carries the figures.
+right-hand side is a few flops); the benchmarks page of the guide carries the figures.
 """
 
 from __future__ import annotations

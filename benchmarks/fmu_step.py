@@ -11,7 +11,7 @@ communication steps with a constant torque, measured three ways in one process:
    discrete block updated every step (the floor of 2).
 
 Reported: microseconds per step, ``ours_over_fmpy`` = 2 / 1 and the FMU block's own cost above the
-engine's floor, ``(2 - 3) / 1``. Best CPU time of ``repeat`` runs each. The README's benchmark section
+engine's floor, ``(2 - 3) / 1``. Best CPU time of ``repeat`` runs each. The benchmarks page of the guide
 carries the figures.
 """
 

@@ -38,7 +38,7 @@ def joint_torques(q: np.ndarray, tau_x: np.ndarray, link: dict[str, float]) -> n
 
 
 def paper_metrics(res: blocks.Result, params: dict[str, Any], settle: float = 2.0) -> dict[str, Any]:
-    """The scenario's figures of merit (see the README for definitions).
+    """The scenario's figures of merit (defined in the guide page "Section IV reproduced").
 
     Parameters
     ----------

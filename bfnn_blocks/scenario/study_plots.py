@@ -42,7 +42,7 @@ def _index(values: list[float], target: float) -> int | None:
 
 
 def _marks(ax, result: Any) -> None:
-    """The paper's point (Gamma = 1, delta scale 1) and the README's learning point (Gamma = 100, delta = 0)."""
+    """The paper's point (Gamma = 1, delta scale 1) and the guide's learning point (Gamma = 100, delta = 0)."""
     for (g, s), style, label in (((1.0, 1.0), dict(marker="*", ms=13, mfc="white", mec="black"), "paper"),
                                  ((100.0, 0.0), dict(marker="o", ms=8, mfc="none", mec="white", mew=2),
                                   "Γ = 100, δ = 0")):

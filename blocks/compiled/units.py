@@ -11,7 +11,7 @@ share of the functions, balanced by size; the exported entry points go to the fi
 
 The functions become hidden (not static) symbols, so a call across units is not inlined; the
 generated functions call each other through pointers to argument arrays anyway, and the
-measured run time of the paper loop does not change (README, "Compile latency").
+measured run time of the paper loop does not change (the benchmarks page, "Compile latency").
 
 >>> src = (
 ...     "#include <math.h>\\n"

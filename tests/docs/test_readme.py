@@ -1,5 +1,5 @@
-"""The README's first example runs as printed and gives the analytic answer its comment states; its layout
-section names every module where it is."""
+"""The README's first example runs as printed and gives the analytic answer its comment states; the layout
+page of the guide names every module where it is."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 README = Path(__file__).parents[2] / "README.md"
+LAYOUT = README.parent / "docs" / "guide" / "layout.md"
 
 
 def _block_after(heading: str) -> str:
@@ -29,10 +30,10 @@ def test_short_example_runs_and_matches_the_exact_solution(tmp_path, monkeypatch
 
 
 def _layout_entries() -> dict[str, str]:
-    """The README's layout block as ``{folder: its text}``: a line that starts with ``name/`` opens an entry
+    """The layout page's block as ``{folder: its text}``: a line that starts with ``name/`` opens an entry
     (indented: a subfolder of the last top-level one), the more indented lines below continue it."""
-    text = README.read_text()
-    block = re.search(r"## Layout\n\n```\n(.*?)```", text, re.S).group(1)
+    text = LAYOUT.read_text()
+    block = re.search(r"# Layout\n\n```\n(.*?)```", text, re.S).group(1)
     entries: dict[str, str] = {}
     top = current = None
     for line in block.splitlines():
@@ -54,7 +55,7 @@ def test_the_layout_section_names_every_module_in_its_folder():
     root = README.parent
     entries = _layout_entries()
     for folder in entries:
-        assert (root / folder).is_dir(), f"README layout names '{folder}/', which does not exist"
+        assert (root / folder).is_dir(), f"the layout page names '{folder}/', which does not exist"
     missing = []
     for pkg in ("blocks", "fmu", "bfnn_blocks"):
         for f in sorted((root / pkg).rglob("*")):
@@ -64,4 +65,4 @@ def test_the_layout_section_names_every_module_in_its_folder():
             words = re.findall(r"[A-Za-z_][A-Za-z0-9_]*", entries.get(folder, ""))
             if f.stem not in words:
                 missing.append(f"{f.relative_to(root).as_posix()} (in the entry of {folder}/)")
-    assert not missing, f"README layout section does not name: {missing}"
+    assert not missing, f"docs/guide/layout.md does not name: {missing}"

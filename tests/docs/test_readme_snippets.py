@@ -1,6 +1,6 @@
-"""The README's other code blocks run as printed, each checked against an independent answer.
+"""The code blocks of the README and the guide run as printed, each checked against an independent answer.
 
-Each test takes the code block after a heading of README.md and runs it, adding only what the README
+Each test takes the code block after a heading of README.md or a guide page and runs it, adding only what the README
 leaves to the reader (a diagram it names, a stimulus), then compares with a closed form or python-control.
 """
 
@@ -19,12 +19,14 @@ matplotlib.use("Agg")
 import blocks  # noqa: E402
 from blocks import library as L  # noqa: E402
 
-README = Path(__file__).parents[2] / "README.md"
+ROOT = Path(__file__).parents[2]
+README = ROOT / "README.md"
+GUIDE = ROOT / "docs" / "guide"
 
 
-def _block(after: str, n: int = 0) -> str:
-    """The ``n``-th python code block after the first line containing ``after``."""
-    text = README.read_text()
+def _block(after: str, n: int = 0, page: Path = README) -> str:
+    """The ``n``-th python code block of ``page`` after the first line containing ``after``."""
+    text = page.read_text()
     return re.findall(r"```python\n(.*?)```", text[text.index(after):], re.S)[n]
 
 
@@ -44,7 +46,7 @@ def test_writing_a_block_leak_is_a_first_order_lag():
 
 
 def test_a_discrete_block_in_its_own_code_is_forward_euler():
-    DiscreteIntegrator = _run(_block("A discrete block in its own code:"))["DiscreteIntegrator"]
+    DiscreteIntegrator = _run(_block("A discrete block in its own code:", page=GUIDE / "sampled-data.md"))["DiscreteIntegrator"]
     b = blocks.DiagramBuilder()
     b.add(L.Constant(2.0, name="c")); b.add(DiscreteIntegrator(0.1, name="di"))
     b.connect("c.y", "di.u")
@@ -55,7 +57,7 @@ def test_a_discrete_block_in_its_own_code_is_forward_euler():
 
 
 def test_linearization_snippet_matches_python_control():
-    ns = _run(_block("## Linearization and operating points"))
+    ns = _run(_block("# Linearization and operating points", page=GUIDE / "linearization.md"))
     P, C = ns["P"], ns["C"]
     w = np.logspace(-2, 2, 7)
     closed = ct.feedback(C * P, 1)
@@ -74,7 +76,7 @@ def test_trim_snippet_holds_the_arm_with_its_gravity_torques():
     b = blocks.DiagramBuilder()
     b.add(TwoLinkArm(input="joint", name="arm"))
     b.export_input("arm.tau_q", name="tau")
-    ns = _run(_block("`.states`, `.inputs`, `.outputs`, `.derivatives` and `.residual`"), arm_diagram=b.build())
+    ns = _run(_block("`.states`, `.inputs`, `.outputs`, `.derivatives` and `.residual`", page=GUIDE / "linearization.md"), arm_diagram=b.build())
     p, q = arm_model.TABLE_I, np.array([0.7, -1.1])
     g, m1, m2, l1, l2 = p["g"], p["m1"], p["m2"], p["l1"], p["l2"]
     G2 = m2 * g * l2 / 2 * math.cos(q[0] + q[1])  # uniform links, centre of mass at l/2
@@ -85,7 +87,7 @@ def test_trim_snippet_holds_the_arm_with_its_gravity_torques():
 
 
 def test_pid_with_dead_time_snippet_is_four_blocks_four_wires_and_settles():
-    ns = _run(_block("four blocks and four wires:"))
+    ns = _run(_block("four blocks and four wires:", page=GUIDE / "library.md"))
     d = ns["d"]
     from blocks.shapes import ShapeCast
     assert len([c for c in d.children.values() if not isinstance(c, ShapeCast)]) == 4

@@ -40,3 +40,14 @@ def test_the_scan_sees_the_files_it_must():
             "tests/docs/test_self_contained.py"} <= seen
     assert not any(s.startswith("fmu/c/vendor/") for s in seen)
     assert FORBIDDEN.search("see " + "/tm" + "p/x") and not FORBIDDEN.search("a tempfile.mkdtemp() folder")
+
+
+def test_user_documents_carry_no_development_history():
+    """README and the guide speak to users: no issue numbers or rounds of work."""
+    history = re.compile(r"\b[Ii]ssue[- ]?#?\d+|\bround \d+\b|#\d{1,4}\b(?![0-9a-fA-F])")
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+    hits = [f"{p.relative_to(ROOT)}:{n}: {line.strip()[:100]}"
+            for p in pages if "_build" not in p.parts
+            for n, line in enumerate(p.read_text().splitlines(), 1) if history.search(line)]
+    assert not hits, "development history in user documents:\n" + "\n".join(hits)
+    assert history.search("as issue 15 asks") and not history.search("RK4, order 4")
