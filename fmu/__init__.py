@@ -22,7 +22,7 @@ Co-simulation of several FMUs::
 from .export.model import Parameter, SymbolicModel, Variable, to_structured_name
 from .export.export import export_fmu
 from .errors import FMUError
-from .export.errors import CompilationError, CompilerNotFoundError, FMUExportError, InvalidModelError
+from .export.errors import CompilationError, CompilerNotFoundError, FMUExportError, FMUWriteError, InvalidModelError
 from .export.errors import NoOutputsError
 from .export.ssp import SSPError, export_ssp, load_ssp
 from .importer.base import FMUBlockBase
@@ -36,7 +36,7 @@ from .importer.errors import (FMUCallError, FMUImportError, FMUStateError, FMUTe
 
 __all__ = [
     "Parameter", "SymbolicModel", "Variable", "to_structured_name", "export_fmu",
-    "CompilationError", "CompilerNotFoundError", "FMUExportError", "InvalidModelError",
+    "CompilationError", "CompilerNotFoundError", "FMUExportError", "FMUWriteError", "InvalidModelError",
     "FMUError", "NoOutputsError", "SSPError", "export_ssp", "load_ssp",
     "FMUBlock", "load_fmu", "FMUBlockBase", "CoSimulationFMUBlock", "ModelExchangeFMUBlock",
     "FMUCallError", "FMUImportError", "FMUStateError", "FMUTerminatedError", "InvalidModelDescriptionError",

@@ -27,7 +27,7 @@ from .units import split_units
 _log = logging.getLogger("blocks")
 
 __all__ = ["NEUTRAL_FLAGS", "c_compiler", "cache_dir", "generate_c", "compile_source", "compile_function",
-           "optimisation_flags"]
+           "library_intact", "optimisation_flags"]
 
 # Flags that change no result: errno is never read (lets gcc inline sqrt); CasADi's helpers
 # (casadi_sq, ...) are exported, and without -fno-semantic-interposition each call goes through the PLT.
@@ -128,8 +128,10 @@ def _nan_propagating(src: str) -> str:
 
 def compile_source(source: str, flags: tuple[str, ...], libs: tuple[str, ...] = (),
                    stem: str = "lib", what: str | None = None) -> tuple[str, float, bool]:
-    """Compile C ``source`` into a shared library in :func:`cache_dir` (reused when present).
+    """Compile C ``source`` into a shared library in :func:`cache_dir` (reused when present and intact).
 
+    A cached library whose size or SHA-256 differs from the ones recorded beside it when it was
+    compiled (:func:`library_intact`) is compiled again, with a warning on the ``blocks`` logger.
     A compilation (not a cache hit) is logged at INFO level on the ``blocks`` logger, naming ``what``.
 
     Returns
@@ -145,7 +147,10 @@ def compile_source(source: str, flags: tuple[str, ...], libs: tuple[str, ...] = 
                          + salt).hexdigest()[:20]
     lib = cache_dir() / f"{stem}_{key}.so"
     if lib.exists():
-        return str(lib), 0.0, True
+        if library_intact(lib):
+            return str(lib), 0.0, True
+        _log.warning("the cached library %s is damaged (its size or SHA-256 differs from what was compiled); "
+                     "compiling it again", lib)
     cc = c_compiler()
     _log.info("compiling %s (%d kB of C, %s %s%s) once; cached in %s", what or stem, len(src) // 1024, " ".join(cc),
               " ".join(flags), f", {n_units} units in parallel" if n_units > 1 else "", lib.parent)
@@ -160,13 +165,42 @@ def compile_source(source: str, flags: tuple[str, ...], libs: tuple[str, ...] = 
                                   capture_output=True, text=True)
             if proc.returncode != 0:
                 raise BlocksError(f"compiling {stem} failed ({' '.join(cc)}):\n{proc.stderr[-4000:]}")
+        data = out.read_bytes()
         try:  # atomic, and no temporary left on a full disk: a concurrent process never loads a partial library
-            atomic_write(lib, lambda fh: fh.write(out.read_bytes()))
+            # the digest first: a reader that sees the library also sees the digest it is checked against
+            atomic_write(_digest_file(lib), lambda fh: fh.write(_digest(data).encode()))
+            try:
+                atomic_write(lib, lambda fh: fh.write(data))
+            except OutputFileError:
+                _digest_file(lib).unlink(missing_ok=True)
+                raise
         except OutputFileError as e:
             raise BlocksError(f"the compiled {what or stem} cannot be stored in the cache: {e} (or set BFNN_CACHE "
                               f"to another folder)") from None
     _log.info("compiled %s in %.1f s", what or stem, _time.perf_counter() - t0)
     return str(lib), _time.perf_counter() - t0, False
+
+
+def _digest(data: bytes) -> str:
+    return f"{len(data)} {hashlib.sha256(data).hexdigest()}\n"
+
+
+def _digest_file(lib: Path) -> Path:
+    return lib.with_name(lib.name + ".sha256")
+
+
+def library_intact(lib: str | os.PathLike) -> bool:
+    """Whether cached library ``lib`` has the size and SHA-256 recorded when it was compiled.
+
+    A truncated, zeroed or garbled file (a disk error, a copy cut short, an editor) would otherwise be
+    loaded by every later run and fail there (or crash); a library without its digest file (one cached by
+    an older version) counts as damaged and is compiled again once.
+    """
+    lib = Path(lib)
+    try:
+        return _digest_file(lib).read_text() == _digest(lib.read_bytes())
+    except (OSError, UnicodeDecodeError):
+        return False
 
 
 #: C sources at least this large (bytes) are compiled as several translation units in parallel

@@ -43,7 +43,7 @@ from . import abi
 from .batch_driver import CROSSED, DRIVER, LANE_DRIVER
 from ..context import Context
 from ..errors import BlocksError, SymbolicUnsupportedError
-from .compile import cache_dir, compile_source, generate_c, optimisation_flags
+from .compile import cache_dir, compile_source, generate_c, library_intact, optimisation_flags
 from .declaration import declaration_key
 from ..files import atomic_write
 from ..sim.recorder import resolve_signals
@@ -181,16 +181,17 @@ def _load_entry(diagram: Any, entry: Path) -> BatchKernel | None:
     try:
         data = pickle.loads(entry.read_bytes())
         lib = entry.parent / data["library"]
-        if not lib.exists():
+        if not library_intact(lib):  # missing or damaged: compiled again (compile_source says so)
             return None
         leaves = diagram.flat.leaves
         guards = tuple((p, next(ev for ev in leaves[p].events if ev.name == name), None) for p, name in data["guards"])
         loop = Loop(data["nx"], data["nz"], tuple((a, b, c, None) for a, b, c in data["updates"]), guards)
         constants = ca.Function.deserialize(data["constants"])
-    except Exception:  # an entry of another version or a damaged file: rebuild it
+        fn = abi.load(str(lib), abi.BATCH)
+    except Exception:  # an entry of another version, a damaged file, a library that does not load: rebuild it
         return None
-    return BatchKernel(loop, data["signals"], data["n_rows"], str(lib), 0.0, True, abi.load(str(lib), abi.BATCH),
-                       data["lanes"], constants, diagram)
+    return BatchKernel(loop, data["signals"], data["n_rows"], str(lib), 0.0, True, fn, data["lanes"], constants,
+                       diagram)
 
 
 def _generate(diagram: Any, method: str, chosen: dict[str, tuple[str, str]], target: Any) -> BatchKernel:

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from blocks.errors import OutputFileError
+
 from ..errors import FMUError
 
-__all__ = ["FMUExportError", "InvalidModelError", "NoOutputsError", "CompilerNotFoundError", "CompilationError"]
+__all__ = ["FMUExportError", "InvalidModelError", "NoOutputsError", "CompilerNotFoundError", "CompilationError",
+           "FMUWriteError"]
 
 
 class FMUExportError(FMUError):
@@ -46,3 +49,19 @@ class CompilationError(FMUExportError):
         super().__init__(message)
         self.stderr = stderr
         self.command = list(command or [])
+
+
+class FMUWriteError(FMUExportError, OutputFileError):
+    """The ``.fmu`` file (or the temporary folder it is built in) cannot be written: a full or read-only disk,
+    no permission. No partial file is left at the target.
+
+    Attributes
+    ----------
+    path : str
+        The file or folder that could not be written.
+    errno : int or None
+        The operating system's error number.
+    """
+
+    def __init__(self, message: str, *, path: str, errno: int | None = None) -> None:
+        OutputFileError.__init__(self, message, path=path, errno=errno)

@@ -13,9 +13,11 @@ import zipfile
 from pathlib import Path
 from typing import Any, Literal, Sequence
 
-from blocks.errors import BlocksError, suggest
+from blocks.errors import BlocksError, OutputFileError, suggest
+from blocks.files import atomic_write, output_error
 
-from .errors import CompilationError, CompilerNotFoundError, FMUExportError, InvalidModelError, NoOutputsError
+from .errors import (CompilationError, CompilerNotFoundError, FMUExportError, FMUWriteError, InvalidModelError,
+                     NoOutputsError)
 from .c_sources import C_DIR, casadi_source, model_data_header, model_token
 from .layout import build_layout
 from .xml import build_description, model_description
@@ -190,6 +192,9 @@ def export_fmu(model: Any, path: str | os.PathLike, *, fmi_version: Literal[2, 3
         No C compiler (set ``CC``).
     CompilationError
         The compiler failed; the message contains its stderr.
+    FMUWriteError
+        The ``.fmu`` (or the temporary folder it is built in) cannot be written: a full or read-only disk, no
+        permission. The file is written whole or not at all: nothing is left at ``path``.
     """
     if unknown:
         accepted = ["fmi_version", "step", "method", "rtol", "atol", "description", "default_experiment",
@@ -206,32 +211,48 @@ def export_fmu(model: Any, path: str | os.PathLike, *, fmi_version: Literal[2, 3
     folder, suffix = binary_platform(fmi_version)
     layout = build_layout(model, method=method, step=float(step), rtol=float(rtol), atol=float(atol),
                           interface=kind)
-    with tempfile.TemporaryDirectory(prefix="bfnn_fmu_") as tmp:
-        root = Path(tmp) / "fmu"
-        src = root / "sources"
-        src.mkdir(parents=True)
-        casadi_file, work = casadi_source(layout, src)
-        token, layout_hash = model_token(layout, (src / casadi_file).read_text())
-        (src / "model_data.h").write_text(model_data_header(layout, work, token, layout_hash))
-        wrapper = f"fmi{fmi_version}.c"
-        for name in (*_CORE_SOURCES, wrapper, "core.h"):
-            shutil.copyfile(C_DIR / name, src / name)
-        for name in _HEADERS[fmi_version]:
-            shutil.copyfile(C_DIR / "vendor" / f"fmi{fmi_version}" / name, src / name)
-        sources = [casadi_file, *_CORE_SOURCES, wrapper]
-        text = model_description(layout, fmi_version=fmi_version, token=token, sources=sources,
-                                 generation_tool=generation_tool,
-                                 description=model.description if description is None else description,
-                                 default_experiment=(start, stop, dt))
-        (root / "modelDescription.xml").write_text(text, encoding="utf-8")
-        if fmi_version == 3:
-            (src / "buildDescription.xml").write_text(build_description(layout, sources), encoding="utf-8")
-        binary = root / "binaries" / folder / (model.name + suffix)
-        binary.parent.mkdir(parents=True)
-        _compile([src / s for s in sources], src, binary)
-        tmp_fmu = Path(tmp) / "out.fmu"
-        with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as zf:
-            for file in sorted(p for p in root.rglob("*") if p.is_file()):
-                zf.write(file, file.relative_to(root).as_posix())
-        shutil.copyfile(tmp_fmu, out)
+    try:
+        with tempfile.TemporaryDirectory(prefix="bfnn_fmu_") as tmp:
+            _build(model, Path(tmp), out, layout, fmi_version, folder, suffix, generation_tool, description,
+                   (start, stop, dt))
+    except OutputFileError as exc:  # the final file: written whole or not at all (blocks.files.atomic_write)
+        raise FMUWriteError(f"FMU '{model.name}': {exc}", path=exc.path, errno=exc.errno) from None
+    except OSError as exc:  # the temporary build folder (a full or read-only temporary disk)
+        err = output_error(exc, exc.filename or tempfile.gettempdir(), "temporary build file")
+        raise FMUWriteError(f"FMU '{model.name}': {err} (set TMPDIR to a folder with room)", path=err.path,
+                            errno=exc.errno) from None
     return out
+
+
+def _build(model: SymbolicModel, tmp: Path, out: Path, layout: Any, fmi_version: int, folder: str, suffix: str,
+           generation_tool: str | None, description: str | None, experiment: tuple[float, float, float]) -> None:
+    """Sources, binary and zip in ``tmp``, then the ``.fmu`` written atomically at ``out``."""
+    root = tmp / "fmu"
+    src = root / "sources"
+    src.mkdir(parents=True)
+    casadi_file, work = casadi_source(layout, src)
+    token, layout_hash = model_token(layout, (src / casadi_file).read_text())
+    (src / "model_data.h").write_text(model_data_header(layout, work, token, layout_hash))
+    wrapper = f"fmi{fmi_version}.c"
+    for name in (*_CORE_SOURCES, wrapper, "core.h"):
+        shutil.copyfile(C_DIR / name, src / name)
+    for name in _HEADERS[fmi_version]:
+        shutil.copyfile(C_DIR / "vendor" / f"fmi{fmi_version}" / name, src / name)
+    sources = [casadi_file, *_CORE_SOURCES, wrapper]
+    text = model_description(layout, fmi_version=fmi_version, token=token, sources=sources,
+                             generation_tool=generation_tool,
+                             description=model.description if description is None else description,
+                             default_experiment=experiment)
+    (root / "modelDescription.xml").write_text(text, encoding="utf-8")
+    if fmi_version == 3:
+        (src / "buildDescription.xml").write_text(build_description(layout, sources), encoding="utf-8")
+    binary = root / "binaries" / folder / (model.name + suffix)
+    binary.parent.mkdir(parents=True)
+    _compile([src / s for s in sources], src, binary)
+    tmp_fmu = tmp / "out.fmu"
+    with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as zf:
+        for file in sorted(p for p in root.rglob("*") if p.is_file()):
+            zf.write(file, file.relative_to(root).as_posix())
+    # never shutil.copyfile onto the target: a full disk would leave a truncated, unreadable .fmu there
+    with open(tmp_fmu, "rb") as fh:
+        atomic_write(out, lambda dst: shutil.copyfileobj(fh, dst, 1 << 20))
