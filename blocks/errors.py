@@ -13,6 +13,7 @@ from typing import Any, Iterable, Sequence
 
 __all__ = [
     "BlocksError",
+    "Terminated",
     "DeclarationError",
     "ParameterError",
     "UnknownNameError",
@@ -317,6 +318,13 @@ class SimulationInterrupted(KeyboardInterrupt):
 
     def __str__(self) -> str:
         return self.message
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``timeout``, SLURM, ``docker stop``, Kubernetes) stopped a sweep, which kept its rows as on Ctrl-C.
+
+    A :class:`KeyboardInterrupt`, so that everything that cleans up after Ctrl-C does so here too.
+    """
 
 
 class ResultFileError(BlocksError, ValueError):

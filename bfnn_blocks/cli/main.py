@@ -3,7 +3,8 @@
 Each subcommand lives in its own module with ``add_arguments(parser)`` and
 ``run(args) -> int``; this file only assembles them and turns what goes wrong into one line on
 stderr and an exit code: 0 success, 1 failure (a run that fails, a file that cannot be written),
-2 usage (a bad option or value; the subcommand's usage is printed), 130 interrupted (Ctrl-C).
+2 usage (a bad option or value; the subcommand's usage is printed), 130 interrupted (Ctrl-C), 143 terminated
+(SIGTERM during a sweep, which keeps its rows as on Ctrl-C).
 """
 
 from __future__ import annotations
@@ -15,11 +16,12 @@ import re
 import sys
 from typing import Sequence
 
-from blocks.errors import BlocksError, ParameterError, SolverConfigError, UnknownNameError
+from blocks.errors import BlocksError, ParameterError, SolverConfigError, Terminated, UnknownNameError
 
-__all__ = ["main", "build_parser", "positive_int", "EXIT_FAILURE", "EXIT_USAGE", "EXIT_INTERRUPTED"]
+__all__ = ["main", "build_parser", "positive_int", "EXIT_FAILURE", "EXIT_USAGE", "EXIT_INTERRUPTED",
+           "EXIT_TERMINATED"]
 
-EXIT_FAILURE, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
+EXIT_FAILURE, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_TERMINATED = 1, 2, 130, 143
 _USAGE_ERRORS = (ParameterError, UnknownNameError, SolverConfigError)  # bad input given on the command line
 
 SUBCOMMANDS = {
@@ -104,7 +106,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        0 success, 1 failure, 2 usage error, 130 interrupted.
+        0 success, 1 failure, 2 usage error, 130 interrupted, 143 terminated (SIGTERM).
     """
     try:
         parser = build_parser()
@@ -120,6 +122,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     where = f"bfnn {args.command}"
     try:
         return int(args._run(args) or 0)
+    except Terminated:
+        print(f"\n{where}: terminated (SIGTERM); files already written are complete, nothing else was written",
+              file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         print(f"\n{where}: interrupted; files already written are complete, nothing else was written",
               file=sys.stderr)

@@ -32,10 +32,13 @@ module)::
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 import itertools
 import os
 import pickle
+import signal
+import threading
 import time as _time
 import sys
 import traceback
@@ -46,7 +49,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from ..errors import BlocksError, ParameterError, SolverConfigError
+from ..errors import BlocksError, ParameterError, SolverConfigError, Terminated
 from .table import SweepTable
 
 __all__ = ["sweep", "SweepTable", "expand_grid", "sweep_diagram"]
@@ -206,7 +209,9 @@ def sweep(factory: Callable[..., Any], grid: Mapping[str, Sequence[Any]] | Seque
     workers : int, optional
         Processes for ``"processes"`` (default: the CPU count) or threads for ``"batch"``.
     out : path, optional
-        Write the table there as CSV (atomically), also after an interruption with the rows done so far.
+        Write the table there as CSV (atomically), also after an interruption (Ctrl-C, or SIGTERM from
+        ``timeout``, SLURM, ``docker stop``: then :class:`~blocks.errors.Terminated` is raised) with the rows
+        done so far.
     progress : bool
         Show a progress bar over runs (tqdm).
     simulate_kwargs : dict, optional
@@ -250,22 +255,56 @@ def sweep(factory: Callable[..., Any], grid: Mapping[str, Sequence[Any]] | Seque
     if kind in ("processes", "dask", "executor"):
         _check_picklable(factory, metrics, kind)
     bar = _bar(progress, len(points))
-    try:
-        if kind == "serial":
-            for i, task in enumerate(tasks):
-                results[i] = _run_point(task)
-                _tick(bar)
-        elif kind == "batch":
-            _run_batch(tasks, results, workers, batch_size, bar)
-        else:
-            _run_futures(kind, executor, tasks, results, workers, bar)
-    finally:
-        if bar is not None:
-            bar.close()
-        _fill(table, points, results)
-        if out is not None:
-            table.to_csv(out)
+    with _terminate_as_interrupt() as term:
+        try:
+            _run_all(kind, executor, tasks, results, workers, batch_size, bar)
+        except KeyboardInterrupt:
+            if term:  # a run turned the interrupt into SimulationInterrupted: say it was SIGTERM
+                raise Terminated("sweep terminated (SIGTERM); the rows done so far were kept") from None
+            raise
+        finally:
+            if bar is not None:
+                bar.close()
+            _fill(table, points, results)
+            if out is not None:
+                table.to_csv(out)
     return table
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """SIGTERM stops the sweep as Ctrl-C does (the rows so far are kept, and written to ``out``).
+
+    ``timeout``, SLURM, ``docker stop`` and Kubernetes send SIGTERM, whose default action ends the process
+    at once. Only in the main thread (where Python handles signals) and only over the default action
+    (a handler of the caller's stays); a second SIGTERM while the rows are written is ignored. Yields a
+    list that holds the signal once one came.
+    """
+    came: list[int] = []
+    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGTERM) != signal.SIG_DFL:
+        yield came
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        came.append(signum)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        raise Terminated("sweep terminated (SIGTERM); the rows done so far were kept")
+    signal.signal(signal.SIGTERM, handler)
+    try:
+        yield came
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _run_all(kind, executor, tasks, results, workers, batch_size, bar) -> None:
+    if kind == "serial":
+        for i, task in enumerate(tasks):
+            results[i] = _run_point(task)
+            _tick(bar)
+    elif kind == "batch":
+        _run_batch(tasks, results, workers, batch_size, bar)
+    else:
+        _run_futures(kind, executor, tasks, results, workers, bar)
 
 
 def _executor_kind(executor: Any) -> str:
