@@ -55,6 +55,13 @@ class FMUWriteError(FMUExportError, OutputFileError):
     """The ``.fmu`` file (or the temporary folder it is built in) cannot be written: a full or read-only disk,
     no permission. No partial file is left at the target.
 
+    Parameters
+    ----------
+    message : str
+        What could not be written, why, and what to do.
+    path, errno
+        As the attributes below.
+
     Attributes
     ----------
     path : str
