@@ -39,6 +39,8 @@ int bfnn_dependencies(unsigned int vr, unsigned mode, const unsigned int **list,
 
 void bfnn_reset(BfnnInstance *inst) {
     memset(&inst->s, 0, sizeof(inst->s));
+    inst->s.magic = BFNN_STATE_MAGIC;
+    strncpy(inst->s.token, MODEL_TOKEN, BFNN_TOKEN_LEN - 1);
     memcpy(inst->s.r, bfnn_start, sizeof(inst->s.r));
     inst->s.mode = BFNN_INSTANTIATED;
     inst->s.h_next = 0.0;
@@ -115,36 +117,58 @@ static int model_eval(BfnnInstance *inst, int (*fun)(const double **, double **,
     return fun(inst->arg, inst->res, inst->iw, inst->w, 0);
 }
 
+/* Two instants closer than this are one hit: communication points are sums of steps, so a few units
+   in the last place of t, and at most 1e-9 |t| as before; but never more than a millionth of the
+   shortest period, so that at a large absolute time (1e7 s, where 1e-9 |t| is a 10 ms period) a
+   communication point between two hits is not taken for one. */
+double bfnn_hit_tol(double t) {
+    double a = fabs(t), tol = 1e-9 * fmax(1.0, a);
 #if MODEL_NT > 0
-/* Two instants closer than this are one (communication points are sums of steps). */
-static double hit_tol(double t) { return 1e-9 * fmax(1.0, fabs(t)); }
+    int j;
+    for (j = 0; j < MODEL_NT; j++) tol = fmin(tol, 1e-6 * bfnn_timer_period[j]);
+#endif
+    return fmax(tol, 4.0 * (nextafter(a, INFINITY) - a));
+}
+
+#if MODEL_NT > 0
+static double hit_time(const BfnnInstance *inst, int j) {
+    return bfnn_timer_offset[j] + inst->s.hit_k[j] * bfnn_timer_period[j];
+}
 #endif
 
-double bfnn_next_hit(double t) {
+double bfnn_next_hit(const BfnnInstance *inst) {
     double best = INFINITY;
 #if MODEL_NT > 0
     int j;
-    for (j = 0; j < MODEL_NT; j++) {
-        double period = bfnn_timer_period[j], offset = bfnn_timer_offset[j];
-        double k = ceil((t + hit_tol(t) - offset) / period), hit;
-        if (k < 0.0) k = 0.0;
-        hit = offset + k * period;
-        if (hit <= t + hit_tol(t)) hit += period;
-        if (hit < best) best = hit;
-    }
+    for (j = 0; j < MODEL_NT; j++) best = fmin(best, hit_time(inst, j));
 #else
-    (void)t;
+    (void)inst;
 #endif
     return best;
+}
+
+void bfnn_first_hits(BfnnInstance *inst, double t0) {
+#if MODEL_NT > 0
+    int j;
+    double tol = bfnn_hit_tol(t0);
+    for (j = 0; j < MODEL_NT; j++) {  /* the first k with offset + k period >= t0 - tol (k >= 0) */
+        double k = ceil((t0 - bfnn_timer_offset[j]) / bfnn_timer_period[j]);
+        if (!(k > 0.0)) k = 0.0;
+        inst->s.hit_k[j] = k;
+        while (inst->s.hit_k[j] > 0.0 && hit_time(inst, j) - bfnn_timer_period[j] >= t0 - tol) inst->s.hit_k[j] -= 1.0;
+        while (hit_time(inst, j) < t0 - tol) inst->s.hit_k[j] += 1.0;
+    }
+#else
+    (void)inst; (void)t0;
+#endif
 }
 
 int bfnn_discrete_update(BfnnInstance *inst, double t) {
 #if MODEL_NT > 0
     int j, any = 0;
+    double tol = bfnn_hit_tol(t);
     for (j = 0; j < MODEL_NT; j++) {
-        double period = bfnn_timer_period[j], offset = bfnn_timer_offset[j];
-        double k = floor((t - offset) / period + 0.5);
-        inst->flags[j] = (k >= 0.0 && fabs(offset + k * period - t) <= hit_tol(t)) ? 1.0 : 0.0;
+        inst->flags[j] = hit_time(inst, j) <= t + tol ? 1.0 : 0.0;
         any |= inst->flags[j] > 0.5;
     }
     if (!any) return BFNN_OK;
@@ -154,6 +178,8 @@ int bfnn_discrete_update(BfnnInstance *inst, double t) {
         return BFNN_ERROR;
     }
     memcpy(inst->s.r + MODEL_VR_D, inst->zn, sizeof(double) * MODEL_ND);
+    for (j = 0; j < MODEL_NT; j++)
+        if (inst->flags[j] > 0.5) inst->s.hit_k[j] += 1.0;
     inst->s.cache_valid = 0;
 #else
     (void)inst; (void)t;
@@ -220,6 +246,7 @@ static int settable(unsigned mode, int kind) {
         case BFNN_KIND_TUNABLE: /* between communication steps, or in Event Mode */
             return (mode & (BFNN_INSTANTIATED | BFNN_INITIALIZATION | BFNN_STEP | BFNN_EVENT)) != 0;
         case BFNN_KIND_STATE:
+        case BFNN_KIND_DISCRETE: /* its start value, before the updates at the start time */
         case BFNN_KIND_FIXED:
             return (mode & (BFNN_INSTANTIATED | BFNN_INITIALIZATION)) != 0;
         default:
@@ -312,8 +339,9 @@ int bfnn_set_real(BfnnInstance *inst, const unsigned int vr[], size_t nvr, const
     for (i = 0; i < nvr; i++) {
         if (!settable(inst->s.mode, bfnn_kind[vr[i]])) {
             bfnn_log(inst, BFNN_ERROR, "logStatusError",
-                     "%s: variable '%s' (value reference %u) cannot be set in state %s: only inputs and tunable "
-                     "parameters can be set after initialization; outputs, derivatives and time never.",
+                     "%s: variable '%s' (value reference %u) cannot be set in state %s: states and fixed "
+                     "parameters only before initialization ends, inputs and tunable parameters also after it; "
+                     "outputs, derivatives and time never.",
                      inst->function, bfnn_names[vr[i]], vr[i], mode_name(inst->s.mode));
             return BFNN_ERROR;
         }
@@ -348,8 +376,10 @@ int bfnn_setup_experiment(BfnnInstance *inst, int tolerance_defined, double tole
                  inst->function, start_time, stop_time);
         return BFNN_ERROR;
     }
-    if (tolerance_defined && isnan(tolerance)) {
-        bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: the tolerance is NaN.", inst->function);
+    if (tolerance_defined && !(tolerance > 0.0 && isfinite(tolerance))) {
+        bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: the tolerance (a relative tolerance) must be finite and "
+                 "> 0, got "
+                 "%g; pass toleranceDefined = false to keep the FMU's own.", inst->function, tolerance);
         return BFNN_ERROR;
     }
 #if MODEL_METHOD == 1
@@ -375,6 +405,7 @@ int bfnn_exit_initialization(BfnnInstance *inst) {
     }
     inst->s.h_next = 0.0;
     inst->s.last_successful_time = inst->s.r[0];
+    bfnn_first_hits(inst, inst->s.r[0]);
     if (bfnn_discrete_update(inst, inst->s.r[0]) != BFNN_OK) return BFNN_ERROR; /* the hits at the start time */
     if (bfnn_update_cache(inst) != BFNN_OK) return BFNN_ERROR;
     inst->s.mode = inst->model_exchange ? BFNN_EVENT : BFNN_STEP;

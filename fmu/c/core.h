@@ -65,12 +65,23 @@
 #define BFNN_ND1 (MODEL_ND > 0 ? MODEL_ND : 1)
 #define BFNN_NT1 (MODEL_NT > 0 ? MODEL_NT : 1)
 
-/* More internal steps than this in one doStep is refused (a step count must stay exact in a double
-   and a call must return); it also catches doStep(t, 1e20) and an internal step of 1e-300 s. */
+/* More internal steps than this in one doStep is refused before integrating (RK4: the count is known;
+   it also catches doStep(t, 1e20) and an internal step of 1e-300 s). */
 #define BFNN_MAX_INTERNAL_STEPS 1e9
+/* The error-controlled method takes at most this many trial steps per doStep beyond the
+   BFNN_TRIALS_PER_STEP * h_comm / h that a step of the maximal size h needs, then returns Discard: a
+   call returns within seconds (about a microsecond per trial step of a small model) instead of
+   spending up to 1e9 trials on a step that the tolerances cannot finish. */
+#define BFNN_EXTRA_TRIALS 1e6
+#define BFNN_TRIALS_PER_STEP 4.0
+
+/* Length of the instantiation token stored in an FMU state (the GUID "{...}" has 38 characters; with the magic number 48 bytes). */
+#define BFNN_TOKEN_LEN 44
 
 /* Everything that defines the FMU state: plain data, copied by get/set/serialize FMU state. */
 typedef struct {
+    unsigned int magic;   /* BFNN_STATE_MAGIC: the first two fields identify the FMU that made the state */
+    char token[BFNN_TOKEN_LEN]; /* MODEL_TOKEN of that FMU */
     double r[MODEL_NR];   /* every Float64 variable, indexed by value reference; r[0] is time */
     unsigned mode;        /* one of the BFNN_* state bits */
     int cache_valid;      /* outputs and derivatives in r[] are up to date */
@@ -80,6 +91,7 @@ typedef struct {
     double last_successful_time;
     int terminate_requested; /* set after a Discard */
     double h_next;        /* next trial step of the error-controlled method [s] */
+    double hit_k[BFNN_NT1]; /* per timer: the integer k of its next hit offset + k period not yet taken */
 } BfnnState;
 
 typedef void (*BfnnLogFunction)(void *wrapper, int status, const char *category, const char *message);
@@ -132,9 +144,13 @@ int bfnn_setup_experiment(BfnnInstance *inst, int tolerance_defined, double tole
                           int stop_time_defined, double stop_time);
 int bfnn_exit_initialization(BfnnInstance *inst);
 int bfnn_do_step(BfnnInstance *inst, double t_comm, double h_comm);
-/* Periodic updates (MODEL_NT timers): the first hit after t (inf without timers), and the discrete work of
-   the timers that hit at t (the discrete states, from the values at t; nothing if none hits). */
-double bfnn_next_hit(double t);
+/* Periodic updates (MODEL_NT timers), counted as integers (hit_k): the first hit not yet taken (inf
+   without timers); the tolerance within which an instant near t is that hit; the first hits at the
+   start time; and the discrete work of the timers due at t (the discrete states, from the values at t;
+   nothing if none is due), which takes their hits. */
+double bfnn_next_hit(const BfnnInstance *inst);
+double bfnn_hit_tol(double t);
+void bfnn_first_hits(BfnnInstance *inst, double t0);
 int bfnn_discrete_update(BfnnInstance *inst, double t);
 int bfnn_terminate(BfnnInstance *inst);
 const char *bfnn_variable_name(unsigned int vr);

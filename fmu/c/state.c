@@ -34,11 +34,23 @@ int bfnn_get_fmu_state(BfnnInstance *inst, void **state) {
     return BFNN_OK;
 }
 
+/* 1 when the state was made by an FMU with this instantiation token (read from the state's first two
+   fields, which every FMU of this project writes first, whatever its size). */
+static int own_state(BfnnInstance *inst, const BfnnState *s) {
+    if (s->magic == BFNN_STATE_MAGIC && strncmp(s->token, MODEL_TOKEN, BFNN_TOKEN_LEN) == 0) return 1;
+    bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: the FMU state was made by another FMU (instantiation token "
+             "%.*s, this FMU's is %s); it was not restored. Use a state of this FMU (%s).", inst->function,
+             s->magic == BFNN_STATE_MAGIC ? BFNN_TOKEN_LEN : 1, s->magic == BFNN_STATE_MAGIC ? s->token : "?",
+             MODEL_TOKEN, MODEL_IDENTIFIER_STR);
+    return 0;
+}
+
 int bfnn_set_fmu_state(BfnnInstance *inst, const void *state) {
     if (state == NULL) {
         bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: the FMU state is NULL.", inst->function);
         return BFNN_ERROR;
     }
+    if (!own_state(inst, (const BfnnState *)state)) return BFNN_ERROR;
     memcpy(&inst->s, state, sizeof(BfnnState));
     return BFNN_OK;
 }
@@ -91,6 +103,13 @@ static int valid_state(BfnnInstance *inst, const BfnnState *s) {
                  s->r[0], s->start_time, s->last_successful_time);
         return 0;
     }
+    for (i = 0; i < MODEL_NT; i++) {
+        if (!(s->hit_k[i] >= 0.0 && s->hit_k[i] <= 9007199254740992.0 && s->hit_k[i] == floor(s->hit_k[i]))) {
+            bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: the serialized FMU state has a hit count %g that is "
+                     "not a whole number >= 0; it was not restored.", inst->function, s->hit_k[i]);
+            return 0;
+        }
+    }
     for (i = 0; i < MODEL_NR; i++) {
         int kind = bfnn_variable_kind(i);
         if (kind == BFNN_KIND_STATE || kind == BFNN_KIND_INPUT || kind == BFNN_KIND_FIXED ||
@@ -129,7 +148,7 @@ int bfnn_deserialize(BfnnInstance *inst, const unsigned char *buffer, size_t siz
         return BFNN_ERROR;
     }
     memcpy(copy, buffer + sizeof(head), sizeof(BfnnState));
-    if (!valid_state(inst, copy)) {
+    if (!own_state(inst, copy) || !valid_state(inst, copy)) {
         inst->dealloc(inst->wrapper, copy);
         return BFNN_ERROR;
     }

@@ -145,16 +145,20 @@ static int integrate(BfnnInstance *inst, double t_comm, double h_comm) {
     double t = t_comm;
     double hs = inst->s.h_next > 0.0 ? fmin(inst->s.h_next, h) : fmin(h, h_comm);
     double h_min = 1e-12 * fmax(1.0, fabs(t_end));
+    /* what the step needs with steps of the maximal size h, and a bounded number of shorter ones */
+    double max_trials = BFNN_TRIALS_PER_STEP * ceil(h_comm / h) + BFNN_EXTRA_TRIALS;
     double trials = 0.0;
     while (t_end - t > 1e-12 * fmax(1.0, fabs(t_end))) {
         double err = 0.0, fac;
         int last = 0, rc;
         if (t + hs >= t_end) { hs = t_end - t; last = 1; }
-        if (++trials > BFNN_MAX_INTERNAL_STEPS) {
+        if (++trials > max_trials) {
             step_failed(inst, t);
             bfnn_log(inst, BFNN_DISCARD, "logStatusDiscard",
-                     "doStep took more than %g internal steps and stopped at t=%.17g (lastSuccessfulTime); "
-                     "use shorter communication steps or looser tolerances.", BFNN_MAX_INTERNAL_STEPS, t);
+                     "doStep took %.0f trial steps (%g per maximal step %s = %g s plus %g) and stopped at "
+                     "t=%.17g (lastSuccessfulTime) with the step size at %g s; use shorter communication steps or "
+                     "looser tolerances.", max_trials, BFNN_TRIALS_PER_STEP, bfnn_variable_name(MODEL_VR_H), h,
+                     BFNN_EXTRA_TRIALS, t, hs);
             return BFNN_DISCARD;
         }
         rc = dp_step(inst, t, x, hs, inst->xe, rtol, atol, &err);
@@ -225,16 +229,22 @@ int bfnn_do_step(BfnnInstance *inst, double t_comm, double h_comm) {
     }
 #if MODEL_NT > 0
     {   /* the integration is split at the hits inside the step; the updates of a hit run when the time
-           reaches it, so the outputs at a communication point that is a hit are those after its updates */
+           reaches it, so the outputs at a communication point that is a hit are those after its updates.
+           A segment that is the whole step has the exact length h_comm (at 3e7 s, t_end - t_comm is a few
+           ulp of 4e-9 s off it). */
         double t = t_comm;
-        while (t_end - t > tol) {
-            double t_next = bfnn_next_hit(t);
-            if (t_next > t_end - tol) t_next = t_end;
-            status = integrate(inst, t, t_next - t);
-            if (status != BFNN_OK) return status;
+        for (;;) {
+            double t_hit = bfnn_next_hit(inst), t_next = t_end;
+            int hit = t_hit <= t_end + bfnn_hit_tol(t_end);
+            if (hit && fabs(t_hit - t_end) > bfnn_hit_tol(t_end)) t_next = fmax(t, t_hit);
+            if (t_next > t) {
+                status = integrate(inst, t, t == t_comm && t_next == t_end ? h_comm : t_next - t);
+                if (status != BFNN_OK) return status;
+            }
             t = t_next;
             r[0] = t;
             inst->s.cache_valid = 0;
+            if (!hit) break;
             status = bfnn_discrete_update(inst, t);
             if (status != BFNN_OK) return status;
         }

@@ -174,7 +174,7 @@ def test_a_deserialized_state_with_a_non_finite_time_or_bad_values_is_refused(ar
     s.step(0.0, H_COMM)
     blob = bytearray(s.serialize(s.get_state()))
     vr = offset if offset is not None else s.vr[what]
-    struct.pack_into("<d", blob, 16 + 8 * vr, value)  # header of 16 bytes, then r[] by value reference
+    struct.pack_into("<d", blob, 16 + 48 + 8 * vr, value)  # header of 16 bytes, magic and token (48), then r[] by value reference
     with pytest.raises(FMICallException, match="status 3"):
         s.deserialize(bytes(blob))
     message = s.log[-1][1]
