@@ -331,8 +331,23 @@ class ModelExchangeFMUBlock(FMUBlockBase):
         if not np.isfinite(dt).any() or dt.min() > 1e-6:
             self._set_states(x0, t)
             return False, next_time
+        # A root located to the last bits (DOP853) gives a dt whose shift of the states is below one unit
+        # in their last place: they would not move and the event would fire again at the same point. The
+        # shift is doubled, from at least the step that moves some state by one ulp, until an indicator
+        # changes sign, within the same 1e-6 s bound.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ulp_step = np.where(dx != 0, np.spacing(np.abs(x0)) / np.abs(dx), np.inf)
+        tau = max(2.0 * float(dt[np.isfinite(dt)].min()) + 1e-15, float(np.min(ulp_step)))
+        sign0 = np.sign(z)
+        while tau <= 1e-6:
+            self._set_states(x0 + tau * dx, t)
+            if np.any(np.sign(self._indicators(t)) != sign0):
+                break
+            tau *= 2.0
+        else:
+            self._set_states(x0, t)
+            return False, next_time
         self.crossing_nudges += 1
-        self._set_states(x0 + (2.0 * float(dt[np.isfinite(dt)].min()) + 1e-15) * dx, t)
         return self._event_iteration(t)
 
     # ------------------------------------------------------------------ initialization

@@ -103,11 +103,23 @@ def test_co_simulation_equals_simulate_fmu(path):
 
 @pytest.mark.parametrize("path", _fmus(), ids=_ids(_fmus()))
 def test_model_exchange_agrees_with_cvode(path):
+    stiff = Path(path).stem == "Roberts"
+    _check_me(path, dict(solver="radau", rtol=1e-10, atol=1e-14) if stiff else
+              dict(solver="dop853", rtol=1e-11, atol=1e-12))
+
+
+@pytest.mark.parametrize("path", [p for p in _fmus() if Path(p).stem == "Roberts"],
+                         ids=_ids([p for p in _fmus() if Path(p).stem == "Roberts"]))
+def test_roberts_under_dop853_crosses_its_indicators_once(path):
+    # DOP853 locates the crossing of y3 = 0.01 to the last bits: the nudge across it must move the
+    # states by at least one ulp, or the event fires again at the same point (a false ZenoError)
+    _check_me(path, dict(solver="dop853", rtol=1e-11, atol=1e-12))
+
+
+def _check_me(path, kw):
     from fmpy import simulate_fmu
     stop, h = _experiment(path)
     blk, d = _diagram(path, "me", None)
-    stiff = Path(path).stem == "Roberts"
-    kw = dict(solver="radau", rtol=1e-10, atol=1e-14) if stiff else dict(solver="dop853", rtol=1e-11, atol=1e-12)
     res = blocks.simulate(d, stop, record_dt=h, record=[f"f.{p}" for p in blk.output_ports], **kw)
     ref = simulate_fmu(path, fmi_type="ModelExchange", solver="CVode", start_time=0.0, stop_time=stop,
                        output_interval=h,
