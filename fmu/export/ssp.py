@@ -10,7 +10,12 @@ written and read with the ``pyssp-standard`` package (which also checks them aga
 standard's schemas).
 
 The communication step of each FMU block is kept in a system annotation of type
-``org.bfnn-cosim.communication-steps`` (SSP 1.0 has no field for it).
+``org.bfnn-cosim.communication-steps`` (SSP 1.0 has no field for it); the shortest of them is also
+written as the fixed step of OMSimulator's master (annotation ``org.openmodelica``). System
+connectors of a port of several elements are named ``<port>_<i>`` (valid identifiers). Reading,
+:func:`load_ssp` applies parameter sets in files and inline (``ssd:ParameterValues``, of the
+components or of the system) and linear connection transformations; it refuses Boolean, Integer
+and enumeration mappings and parameter mappings with :class:`SSPError`.
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ __all__ = ["export_ssp", "load_ssp", "SSPError"]
 _STEPS = "org.bfnn-cosim.communication-steps"
 _NS = "{urn:bfnn-cosim:ssp}"  # an annotation holds one element, in a namespace of its own
 _FMU_TYPE = "application/x-fmu-sharedlibrary"
+_OMS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
 
 
 class SSPError(FMUExportError):
@@ -165,6 +171,7 @@ def export_ssp(diagram: Any, path: str | os.PathLike, *, context: Any = None, st
                     system.connections.append(Connection(start_element=names[src], start_connector=a,
                                                          end_connector=connector))
             system.annotations.add_annotation(steps)
+            system.annotations.add_annotation(_oms_annotation(min(float(blk.step) for blk in leaves.values())))
             with archive.system_structure as ssd:
                 ssd.name, ssd.version, ssd.system = system.name, "1.0", system
                 ssd.default_experiment = DefaultExperiment()
@@ -181,7 +188,21 @@ def _real(name: str, value: float) -> dict:
 
 
 def _system_connector(name: str, i: int, n: int) -> str:
-    return name if n == 1 else f"{name}[{i}]"
+    # a valid identifier: OMSimulator refuses "u[0]" as a system connector name
+    return name if n == 1 else f"{name}_{i}"
+
+
+def _oms_annotation(step: float) -> Any:
+    """The system annotation OMSimulator reads its fixed communication step from."""
+    from lxml import etree
+    from pyssp_standard.common_content_ssc import Annotation
+
+    annotation = Annotation("org.openmodelica")
+    tree = etree.Element(etree.QName(_OMS, "Annotations"), nsmap={"oms": _OMS})
+    info = etree.SubElement(tree, etree.QName(_OMS, "SimulationInformation"))
+    etree.SubElement(info, etree.QName(_OMS, "FixedStepMaster"), description="oms-ma", stepSize=repr(float(step)))
+    annotation.add_element(tree)
+    return annotation
 
 
 _EXTRACTED: list[str] = []
@@ -244,18 +265,21 @@ def load_ssp(path: str | os.PathLike, *, folder: str | os.PathLike | None = None
         raise SSPError(f"'{src}' has no <System> in SystemStructure.ssd.")
     system = ssd.system
     steps = _steps(system)
+    # a binding of the system itself names its parameters "<component>.<variable>"; the component's
+    # own bindings take precedence
+    system_values = _binding_values(system.parameter_bindings or [], target, src, system.name or "system")
+    transforms = _transformations(target / "SystemStructure.ssd", src)
     b = blocks.DiagramBuilder(system.name or src.stem)
     blocks_by_name: dict[str, Any] = {}
     for comp in system.elements:
         if getattr(comp, "component_type", _FMU_TYPE) not in (None, _FMU_TYPE) or not getattr(comp, "source", None):
             raise SSPError(f"Component '{getattr(comp, 'name', '?')}' of '{src}' is not an FMU; load_ssp reads "
                            f"systems of FMUs only.", block=getattr(comp, "name", None))
-        values: dict[str, float] = {}
-        for binding in comp.parameter_bindings or []:
-            if binding.source:
-                ssv = ps.ssv.SSV(target / binding.source, mode="r")
-                for p in ssv.parameters:
-                    values[p["name"]] = float(p["type_value"].parameter["value"])
+        values = _binding_values(comp.parameter_bindings or [], target, src, comp.name)
+        for name, value in system_values.items():
+            head, _, rest = name.partition(".")
+            if head == comp.name and rest:
+                values.setdefault(rest, value)
         from fmpy import read_model_description
 
         md = read_model_description(str(target / comp.source), validate=False)
@@ -269,30 +293,138 @@ def load_ssp(path: str | os.PathLike, *, folder: str | os.PathLike | None = None
         for port, variables in block.port_variables.items():
             for i, v in enumerate(variables):
                 port_of[(name, v)] = (port, i)
-    wired: set[tuple[str, str, str, str]] = set()
+    wired: dict[tuple[str, str, str, str], list[tuple[int, int, float, float]]] = {}
     inputs: dict[str, list[str]] = {}
     outputs: dict[str, tuple[str, str]] = {}
+
+    def base(element: str, connector: str, system_connector: str) -> str:
+        # "u[1]" or "u_1" feeding element 1 of a port of several elements is element 1 of system port "u"
+        port, i = port_of[(element, connector)]
+        if len(blocks_by_name[element].port_variables[port]) > 1:
+            for suffix in (f"[{i}]", f"_{i}"):
+                if system_connector.endswith(suffix):
+                    return system_connector[: -len(suffix)]
+        return system_connector
+
     for c in system.connections:
+        for element, connector in ((c.start_element, c.start_connector), (c.end_element, c.end_connector)):
+            if element and (element, connector) not in port_of:
+                raise SSPError(f"Connection {c} of '{src}' names connector '{connector}' of component '{element}', "
+                               f"which its FMU has no input or output for.", block=element)
+        factor, offset = transforms.get((c.start_element or "", c.start_connector, c.end_element or "",
+                                         c.end_connector), (1.0, 0.0))
         if c.start_element and c.end_element:
-            (sp, _), (dp, _) = port_of[(c.start_element, c.start_connector)], port_of[(c.end_element, c.end_connector)]
-            key = (c.start_element, sp, c.end_element, dp)
-            if key not in wired:
-                wired.add(key)
-                b.connect(f"{c.start_element}.{sp}", f"{c.end_element}.{dp}")
+            (sp, si), (dp, di) = port_of[(c.start_element, c.start_connector)], port_of[(c.end_element,
+                                                                                           c.end_connector)]
+            wired.setdefault((c.start_element, sp, c.end_element, dp), []).append((si, di, factor, offset))
+        elif (factor, offset) != (1.0, 0.0):
+            raise SSPError(f"Connection {c} of '{src}' has a transformation on a system connector; load_ssp "
+                           f"applies transformations between components only.", block=c.end_element or c.start_element)
         elif c.end_element:
             dp, _ = port_of[(c.end_element, c.end_connector)]
-            inputs.setdefault(c.start_connector.split("[")[0], [])
+            name = base(c.end_element, c.end_connector, c.start_connector)
             target_port = f"{c.end_element}.{dp}"
-            if target_port not in inputs[c.start_connector.split("[")[0]]:
-                inputs[c.start_connector.split("[")[0]].append(target_port)
+            if target_port not in inputs.setdefault(name, []):
+                inputs[name].append(target_port)
         elif c.start_element:
             sp, _ = port_of[(c.start_element, c.start_connector)]
-            outputs[c.end_connector.split("[")[0]] = (c.start_element, sp)
+            outputs[base(c.start_element, c.start_connector, c.end_connector)] = (c.start_element, sp)
+    for (se, sp, de, dp), links in wired.items():
+        _connect(b, blocks_by_name, (se, sp), (de, dp), links, src)
     for name, targets in inputs.items():
         b.export_input(targets if len(targets) > 1 else targets[0], name=name)
     for name, (element, port) in outputs.items():
         b.export_output(f"{element}.{port}", name=name)
     return b.build()
+
+
+def _binding_values(bindings: list, folder: Path, src: Path, owner: str) -> dict[str, float]:
+    """Values of parameter bindings: a parameter set file (``source``) or inline ``ssd:ParameterValues``."""
+    from pyssp_standard.ssv import SSV
+
+    values: dict[str, float] = {}
+    for binding in bindings:
+        if binding.parameter_mapping is not None:
+            raise SSPError(f"The parameter binding of '{owner}' in '{src}' has a parameter mapping; load_ssp reads "
+                           f"parameter values by their own names only. Rename them in the parameter set instead.",
+                           block=owner)
+        if binding.source:
+            parameters = SSV(folder / binding.source, mode="r").parameters
+        elif binding.ssv is not None:
+            parameters = binding.ssv.parameters
+        else:
+            continue
+        prefix = binding.prefix or ""
+        for p in parameters:
+            kind, raw = p["type_name"], p["type_value"].parameter.get("value")
+            if kind not in ("Real", "Float64", "Integer", "Boolean") or raw is None:
+                raise SSPError(f"Parameter '{p['name']}' of '{owner}' in '{src}' is of type {kind}; load_ssp sets "
+                               f"Real, Integer and Boolean values only.", block=owner, parameter=p["name"])
+            value = (1.0 if str(raw).lower() in ("true", "1") else 0.0) if kind == "Boolean" else float(raw)
+            values[prefix + p["name"]] = value
+    return values
+
+
+def _transformations(ssd_file: Path, src: Path) -> dict[tuple[str, str, str, str], tuple[float, float]]:
+    """(factor, offset) of each connection of the top system with a ``ssc:LinearTransformation``.
+
+    pyssp-standard does not read transformations; they are taken from the XML. The mappings of
+    Boolean, Integer and enumeration values are refused: the FMU blocks' ports are real-valued.
+    """
+    from lxml import etree
+
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+          "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon"}
+    out: dict[tuple[str, str, str, str], tuple[float, float]] = {}
+    root = etree.parse(str(ssd_file)).getroot()
+    for c in root.findall("ssd:System/ssd:Connections/ssd:Connection", ns):
+        key = (c.get("startElement") or "", c.get("startConnector"), c.get("endElement") or "", c.get("endConnector"))
+        for t in c:
+            tag = etree.QName(t).localname
+            if tag == "LinearTransformation":
+                out[key] = (float(t.get("factor", "1.0")), float(t.get("offset", "0.0")))
+            elif tag.endswith("MappingTransformation"):
+                raise SSPError(f"Connection {key[0]}.{key[1]} -> {key[2]}.{key[3]} of '{src}' has a {tag}; the FMU "
+                               f"blocks' ports carry real values, so load_ssp applies linear transformations only. "
+                               f"Remove the mapping or map the values inside the FMU.", block=key[2] or key[0])
+    return out
+
+
+def _connect(b: Any, blocks_by_name: dict[str, Any], start: tuple[str, str], end: tuple[str, str],
+             links: list[tuple[int, int, float, float]], src: Path) -> None:
+    """Wire port ``start`` to port ``end``: element i to element i, through ``factor * u + offset`` blocks."""
+    from blocks import library as L
+
+    (se, sp), (de, dp) = start, end
+    n = len(blocks_by_name[de].port_variables[dp])
+    if sorted(di for _, di, _, _ in links) != list(range(n)) or any(si != di for si, di, _, _ in links) or \
+            len(blocks_by_name[se].port_variables[sp]) != n:
+        raise SSPError(f"The connections from {se}.{sp} to {de}.{dp} in '{src}' do not join element i to element "
+                       f"i of ports of the same size; load_ssp wires whole ports.", block=de)
+    factor, offset = np.ones(n), np.zeros(n)
+    for _, di, f, o in links:
+        factor[di], offset[di] = f, o
+    if np.all(factor == 1.0) and np.all(offset == 0.0):
+        b.connect(f"{se}.{sp}", f"{de}.{dp}")
+        return
+    shape = blocks_by_name[de].input_ports[dp].shape
+    name = f"{se}_{sp}_to_{de}_{dp}"
+    if shape == ():
+        gain = b.add(L.Gain(float(factor[0]), shape=(), name=name + "_factor"))
+    elif len(shape) == 1:
+        gain = b.add(L.Gain(np.diag(factor), name=name + "_factor"))
+    else:
+        raise SSPError(f"Port {de}.{dp} of shape {shape}: load_ssp transforms scalar and vector ports only.",
+                       block=de)
+    b.connect(f"{se}.{sp}", f"{gain.name}.u")
+    out = f"{gain.name}.y"
+    if np.any(offset != 0.0):
+        bias = b.add(L.Constant(float(offset[0]) if shape == () else offset, name=name + "_offset"))
+        add = b.add(L.Sum("++", shape=shape, name=name + "_sum"))
+        b.connect(out, f"{add.name}.u0")
+        b.connect(f"{bias.name}.y", f"{add.name}.u1")
+        out = f"{add.name}.y"
+    b.connect(out, f"{de}.{dp}")
 
 
 def _steps(system: Any) -> dict[str, float]:

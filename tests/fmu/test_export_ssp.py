@@ -122,3 +122,148 @@ def test_a_diagram_with_a_native_block_is_refused(tmp_path):
     with pytest.raises(fmu.SSPError, match="'i'.*not a co-simulation FMU block") as info:
         fmu.export_ssp(b.build(), tmp_path / "mixed.ssp")
     assert info.value.block == "i" and isinstance(info.value, fmu.FMUError)
+
+
+def _rewrite(path, out, edit):
+    """A copy of the archive whose SystemStructure.ssd is ``edit(root)`` (lxml), as another tool writes it."""
+    from lxml import etree
+    with zipfile.ZipFile(path) as zin, zipfile.ZipFile(out, "w") as zout:
+        for item in zin.namelist():
+            data = zin.read(item)
+            if item == "SystemStructure.ssd":
+                root = etree.fromstring(data)
+                edit(root)
+                data = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
+            zout.writestr(item, data)
+    return out
+
+
+SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+
+
+def _inline(system_level):
+    """Move each component's parameter set file into the .ssd (inline ``ssd:ParameterValues``), at the
+    component (the form OMSimulator writes) or at the system with names ``<component>.<variable>``."""
+    from lxml import etree
+
+    def edit(root, folder):
+        system = root.find(f"{{{SSD}}}System")
+        pset = etree.Element(f"{{{SSV_NS}}}ParameterSet", version="1.0", name="inline")
+        params = etree.SubElement(pset, f"{{{SSV_NS}}}Parameters")
+        for comp in system.iter(f"{{{SSD}}}Component"):
+            bindings = comp.find(f"{{{SSD}}}ParameterBindings")
+            binding = bindings.find(f"{{{SSD}}}ParameterBinding")
+            ssv = etree.parse(str(folder / binding.get("source"))).getroot()
+            for p in ssv.iter(f"{{{SSV_NS}}}Parameter"):
+                if system_level:
+                    p.set("name", f"{comp.get('name')}.{p.get('name')}")
+                params.append(p)
+            if system_level:
+                comp.remove(bindings)
+            else:
+                del binding.attrib["source"]
+                values = etree.SubElement(binding, f"{{{SSD}}}ParameterValues")
+                values.append(pset)
+                pset = etree.Element(f"{{{SSV_NS}}}ParameterSet", version="1.0", name="inline")
+                params = etree.SubElement(pset, f"{{{SSV_NS}}}Parameters")
+        if system_level:
+            bindings = etree.Element(f"{{{SSD}}}ParameterBindings")
+            binding = etree.SubElement(bindings, f"{{{SSD}}}ParameterBinding")
+            etree.SubElement(binding, f"{{{SSD}}}ParameterValues").append(pset)
+            system.insert([e.tag for e in system].index(f"{{{SSD}}}Elements") + 1, bindings)
+    return edit
+
+
+@pytest.mark.parametrize("system_level", [False, True], ids=["component", "system"])
+def test_load_ssp_applies_inline_parameter_values(system, tmp_path, system_level):
+    d, ctx, path = system
+    files = tmp_path / "files"
+    with zipfile.ZipFile(path) as zf:
+        zf.extractall(files)
+    inline = _rewrite(path, tmp_path / "inline.ssp", lambda root: _inline(system_level)(root, files))
+    with zipfile.ZipFile(inline) as zf:
+        assert b"ParameterValues" in zf.read("SystemStructure.ssd")
+    loaded = fmu.load_ssp(inline, folder=tmp_path / "unpacked")
+    res = blocks.simulate(loaded, T_END, record=["q"], record_dt=H)
+    t, q = _native(d, ctx)
+    assert np.max(np.abs(res["q"] - q)) == 0.0
+    default = blocks.simulate(d, T_END, record=["q"], record_dt=H)  # the FMU defaults would differ
+    assert np.max(np.abs(default["q"] - q)) > 1e-3
+
+
+def _transform(tag, **attrib):
+    def edit(root):
+        for c in root.iter(f"{{{SSD}}}Connection"):
+            if c.get("startElement") == "ctrl" and c.get("endElement") == "arm":
+                c.append(root.makeelement(f"{{{SSC}}}{tag}", attrib))
+    return edit
+
+
+@pytest.mark.parametrize("factor, offset", [(0.0, 0.0), (2.0, 0.0), (1.0, 0.25)])
+def test_load_ssp_applies_a_linear_transformation_of_a_connection(system, tmp_path, factor, offset):
+    # the damper's torque reaches the arm as factor * tau + offset (SSP 1.0 LinearTransformation):
+    # factor 0 is the arm without torque, factor 2 the damper with twice the gain (exact: tau is linear
+    # in Kd and doubling is exact), an offset a constant torque on both joints
+    d, ctx, path = system
+    out = _rewrite(path, tmp_path / "t.ssp", _transform("LinearTransformation", factor=repr(factor),
+                                                        offset=repr(offset)))
+    res = blocks.simulate(fmu.load_ssp(out, folder=tmp_path / "u"), T_END, record=["q"], record_dt=H)
+    arm = next(blk for p, blk in d.flat.leaves.items() if p == "arm")
+    b = blocks.DiagramBuilder("truth")
+    b.add(fmu.load_fmu(arm.archive.path, name="arm", step=H, input_defaults=True))
+    from blocks import library as L
+    if factor == 0.0:
+        b.add(L.Constant(np.full(2, offset), name="c"))
+        b.connect("c.y", "arm.tau_q")
+        truth_ctx = None
+    else:
+        b.add(fmu.load_fmu(d.flat.leaves["ctrl"].archive.path, name="ctrl", step=H))
+        b.connect("arm.qdot", "ctrl.qdot")
+        if offset:
+            b.add(L.Constant(np.full(2, offset), name="c"))
+            b.add(L.Sum("++", shape=(2,), name="s"))
+            b.connect("ctrl.tau", "s.u0")
+            b.connect("c.y", "s.u1")
+            b.connect("s.y", "arm.tau_q")
+        else:
+            b.connect("ctrl.tau", "arm.tau_q")
+    b.export_output("arm.q", name="q")
+    truth = b.build()
+    tctx = truth.create_context()
+    tctx.set_parameter("arm.arm_m2", M2)
+    if factor != 0.0:
+        tctx.set_parameter("ctrl.c_Kd", KD * factor)
+    ref = blocks.simulate(truth, T_END, context=tctx, record=["q"], record_dt=H)
+    assert np.max(np.abs(res["q"] - ref["q"])) <= 1e-12
+    _, q = _native(d, ctx)
+    assert np.max(np.abs(res["q"] - q)) > 1e-4  # the transformation changed the run
+
+
+@pytest.mark.parametrize("tag", ["BooleanMappingTransformation", "IntegerMappingTransformation",
+                                 "EnumerationMappingTransformation"])
+def test_load_ssp_refuses_a_mapping_transformation(system, tmp_path, tag):
+    _, _, path = system
+    out = _rewrite(path, tmp_path / "m.ssp", _transform(tag))
+    with pytest.raises(fmu.SSPError, match=tag):
+        fmu.load_ssp(out, folder=tmp_path / "u")
+
+
+def test_system_connectors_are_identifiers_and_the_step_is_where_omsimulator_reads_it(system, tmp_path):
+    import re
+
+    from lxml import etree
+    _, _, path = system
+    with zipfile.ZipFile(path) as zf:
+        root = etree.fromstring(zf.read("SystemStructure.ssd"))
+    system_el = root.find(f"{{{SSD}}}System")
+    names = [c.get("name") for c in system_el.find(f"{{{SSD}}}Connectors")]
+    assert names == ["q_0", "q_1"] and all(re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", n) for n in names)
+    oms = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+    master = system_el.find(f"{{{SSD}}}Annotations/{{{SSC}}}Annotation[@type='org.openmodelica']/"
+                            f"{{{oms}}}Annotations/{{{oms}}}SimulationInformation/{{{oms}}}FixedStepMaster")
+    assert master is not None and float(master.get("stepSize")) == H
+    assert etree.tostring(master).startswith(b"<oms:FixedStepMaster")
+    exp = root.find(f"{{{SSD}}}DefaultExperiment")
+    assert float(exp.get("startTime")) == 0.0 and float(exp.get("stopTime")) == T_END
