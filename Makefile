@@ -1,9 +1,11 @@
-# bfnn-cosim: `make demo` runs the paper scenario, `make test` the whole suite, `make bench` the benchmarks.
+# bfnn-cosim: `make demo` runs the paper scenario, `make test` the whole suite, `make bench` the benchmarks,
+# `make docs` the documentation site.
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 TSTAMP := $(VENV)/.installed-test
+DSTAMP := $(VENV)/.installed-docs
 OUT    ?= out
 JOBS   ?= 2
 # the installer: uv (yours if it is on PATH, else one put into the venv), or pip when uv cannot be had
@@ -15,7 +17,7 @@ install = if [ -x $(VENV)/bin/uv ]; then $(VENV)/bin/uv pip install --quiet --py
 # numpy's, scipy's and CasADi's Python files.
 unexport PYTHONDONTWRITEBYTECODE
 
-.PHONY: demo test bench clean venv
+.PHONY: demo test bench docs clean venv
 
 venv: $(STAMP)
 
@@ -36,6 +38,11 @@ $(TSTAMP): $(STAMP)
 	$(call install,-e '.[test]')
 	touch $(TSTAMP)
 
+# The documentation extras (make docs).
+$(DSTAMP): $(STAMP)
+	$(call install,-e '.[docs]')
+	touch $(DSTAMP)
+
 demo: $(STAMP)
 	MPLBACKEND=Agg $(VENV)/bin/bfnn paper --out $(OUT)/paper
 
@@ -47,5 +54,10 @@ test: $(TSTAMP)
 bench: $(TSTAMP)
 	MPLBACKEND=Agg $(PY) benchmarks/run_all.py $(BENCH)
 
+# The site in docs/_build/html: the guide, the API reference from the docstrings, the gallery executed;
+# any warning fails the build
+docs: $(DSTAMP)
+	MPLBACKEND=Agg $(PY) -m sphinx -W --keep-going -q -b html docs docs/_build/html
+
 clean:
-	rm -rf $(VENV) $(OUT) build *.egg-info
+	rm -rf $(VENV) $(OUT) build *.egg-info docs/_build docs/api docs/auto_examples

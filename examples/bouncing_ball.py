@@ -1,4 +1,8 @@
-"""A bouncing ball: a falling mass whose velocity is reversed (times e) by a located zero-crossing event.
+"""
+Bouncing ball
+=============
+
+A bouncing ball: a falling mass whose velocity is reversed (times e) by a located zero-crossing event.
 
 Run: python examples/bouncing_ball.py [OUT_DIR]   (writes OUT_DIR/bouncing_ball.png; default out/gallery)
 """

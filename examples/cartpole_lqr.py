@@ -1,4 +1,8 @@
-"""Cart-pole balanced by LQR designed on the exact linearization of the nonlinear block (blocks.linearize).
+"""
+Cart-pole balanced by LQR
+=========================
+
+Cart-pole balanced by LQR designed on the exact linearization of the nonlinear block (blocks.linearize).
 
 Run: python examples/cartpole_lqr.py [OUT_DIR]   (writes OUT_DIR/cartpole_lqr.png; default out/gallery)
 """

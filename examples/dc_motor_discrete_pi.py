@@ -1,4 +1,8 @@
-"""A DC motor speed loop closed by a discrete PI controller sampled at 10 ms (Simulink's sampled-data loop).
+"""
+DC motor with a discrete PI
+===========================
+
+A DC motor speed loop closed by a discrete PI controller sampled at 10 ms (Simulink's sampled-data loop).
 
 Run: python examples/dc_motor_discrete_pi.py [OUT_DIR]   (writes OUT_DIR/dc_motor_discrete_pi.png)
 """

@@ -1,4 +1,8 @@
-"""Co-simulation: the paper's controller (Section IV) closed around the arm exported as an FMU.
+"""
+The paper's controller around an arm FMU
+========================================
+
+Co-simulation: the paper's controller (Section IV) closed around the arm exported as an FMU.
 
 Exports the two-link arm with ``bfnn export-fmu arm``, imports it as a co-simulation block
 (communication step h), closes the paper's loop around it, and compares it with the same loop
@@ -29,7 +33,7 @@ SIGNALS = ["arm.x", "arm.q", "arm.qdot", "arm.xdot", "traj.x_d", "imp.x_r", "ctr
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description="The paper's controller closed around the arm exported as an FMU.")
     ap.add_argument("out", nargs="?", default="out", help="output folder (default out)")
     ap.add_argument("--h", type=float, default=0.005, help="communication step [s] (default 0.005)")
     ap.add_argument("--t-final", type=float, default=5.0, help="simulated time [s] (default 5)")
@@ -99,4 +103,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    main()

@@ -1,4 +1,8 @@
-"""A noisy position measurement of a randomly accelerated mass, filtered by a steady-state Kalman filter.
+"""
+Kalman-filtered measurement
+===========================
+
+A noisy position measurement of a randomly accelerated mass, filtered by a steady-state Kalman filter.
 
 Run: python examples/kalman_measurement.py [OUT_DIR]   (writes OUT_DIR/kalman_measurement.png)
 """

@@ -1,4 +1,8 @@
-"""Section IV of the paper: the BFNN impedance controller on the two-link arm against a wall.
+"""
+Section IV of the paper
+=======================
+
+Section IV of the paper: the BFNN impedance controller on the two-link arm against a wall.
 
 Run: python examples/paper_section4.py [OUT_DIR]   (same as `bfnn paper --out OUT_DIR`)
 """

@@ -1,4 +1,8 @@
-"""PID with output limits and back-calculation anti-windup around a first-order lag with 1 s dead time.
+"""
+PID with anti-windup and dead time
+==================================
+
+PID with output limits and back-calculation anti-windup around a first-order lag with 1 s dead time.
 
 Four blocks, four wires, no shape arguments. Run: python examples/pid_dead_time.py [OUT_DIR]
 (writes OUT_DIR/pid_dead_time.png; default out/gallery)

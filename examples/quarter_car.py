@@ -1,4 +1,8 @@
-"""A quarter-car suspension over a bump, with a measured (lookup-table) damper curve.
+"""
+Quarter-car over a bump
+=======================
+
+A quarter-car suspension over a bump, with a measured (lookup-table) damper curve.
 
 Run: python examples/quarter_car.py [OUT_DIR]   (writes OUT_DIR/quarter_car.png; default out/gallery)
 """

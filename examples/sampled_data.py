@@ -1,4 +1,8 @@
-"""Sampled-data and multirate loops: a discrete PI around a continuous plant, and a two-rate loop.
+"""
+Sampled-data and multirate loops
+================================
+
+Sampled-data and multirate loops: a discrete PI around a continuous plant, and a two-rate loop.
 
 ``r -> (r - y) -> ZeroOrderHold(Ts) -> PI (control.c2d(..., "tustin"), D != 0) -> plant 1/((s+1)(s+2))``.
 At a hit the blocks run in data-flow order, so the controller applies u_k = C x_k + D e_k with the

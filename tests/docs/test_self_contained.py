@@ -9,7 +9,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).parents[2]
 SUFFIXES = {".py", ".md", ".c", ".h", ".toml", ".cfg", ".txt", ".json", ".yml", ".yaml"}
-SKIP_DIRS = {"vendor", "out", "build", "dist", "node_modules"}   # vendor/: the FMI standard's headers, verbatim
+SKIP_DIRS = {"vendor", "out", "build", "dist", "node_modules", "_build", "auto_examples"}   # vendor/: the FMI standard's headers, verbatim
 # spelt in pieces so that this file does not match itself
 FORBIDDEN = re.compile("|".join([r"/wo" + r"rk/", r"/tm" + r"p/", r"/ho" + r"me/", r"/Us" + r"ers/",
                                  r"(?<![\w-])sha" + r"red/", r"desi" + r"gn note"]), re.I)
