@@ -34,6 +34,7 @@ __all__ = [
     "ResultFileError",
     "LinearizationError",
     "OperatingPointError",
+    "NotAnEquilibriumError",
     "suggest",
     "terminal_event_error",
     "plain",
@@ -368,3 +369,17 @@ class OperatingPointError(BlocksError):
         self.residual = residual
         self.names = list(names)
         self.point = point
+
+
+class NotAnEquilibriumError(OperatingPointError):
+    """The point a stability question is asked about is not an equilibrium of the diagram.
+
+    Attributes
+    ----------
+    residual : ndarray
+        ``dx/dt`` at the point, one entry per continuous state.
+    names : list of str
+        The state of each entry (``"plant.x[1]"``).
+    point : Context
+        The context that was given.
+    """

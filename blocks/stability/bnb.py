@@ -1,0 +1,383 @@
+"""Interval branch-and-bound: a proof that ``Vdot < 0`` on a level set ``{V <= rho}``, or a counterexample.
+
+The level set's component containing the equilibrium lies in a box once ``V > rho`` on the box's faces
+(checked with intervals: :func:`bounding_box`). The box is split until every piece is settled with
+outward-rounded interval enclosures (:mod:`.intervals`; natural extension intersected with the
+mean-value form when the expression is continuous): ``V > rho`` on it (outside), ``Vdot < 0`` on it, or it lies
+in a small set about the equilibrium proved separately (:func:`prove_ball`: ``Vdot = Vdot(0) + grad Vdot(0) e
++ e' H e / 2`` with ``H`` in the interval Hessian over the ball's box, all of whose members are negative
+definite). A box centre where ``V <= rho`` and ``Vdot >= 0`` (both with outward rounding) is a counterexample.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+import casadi as ca
+
+from .graph import DISCONTINUOUS, PIECEWISE, op_names, walk
+from .intervals import Intervals, enclose
+
+__all__ = ["Problem", "BoxProof", "bounding_box", "prove_ball", "branch_and_bound"]
+
+_I = Intervals()
+
+
+class Problem:
+    """V and Vdot of a closed loop ``de/dt = f(e)`` as functions for interval evaluation."""
+
+    def __init__(self, e: Any, V: Any, f: Any) -> None:
+        self.e = e
+        self.n = int(e.numel())
+        self.V = ca.SX(V)
+        self.f = ca.SX(f)
+        self.Vdot = ca.mtimes(ca.jacobian(self.V, e), self.f)
+        gV = ca.densify(ca.jacobian(self.V, e).T)
+        gD = ca.densify(ca.jacobian(self.Vdot, e).T)
+        self.fV = ca.Function("V", [e], [ca.densify(self.V), gV])
+        self.fD = ca.Function("Vdot", [e], [ca.densify(self.Vdot), gD])
+        self.fH = ca.Function("H", [e], [ca.densify(ca.hessian(self.Vdot, e)[0]), gD, ca.densify(self.Vdot)])
+        self.fHV = ca.Function("HV", [e], [ca.densify(ca.hessian(self.V, e)[0])])
+        self.mv_V = not (op_names(self.fV) & DISCONTINUOUS)
+        self.mv_D = not (op_names(self.fD) & DISCONTINUOUS)
+        self.kinks = bool(op_names(self.fD) & (DISCONTINUOUS | PIECEWISE))
+        self.point = ca.Function("VVdot", [e], [self.V, self.Vdot])
+        self._maps: dict = {}
+
+    def values(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """V and Vdot at points ``X`` (N, n), in floats."""
+        N = X.shape[0]
+        fn = self._maps.get(N)
+        if fn is None:
+            fn = self._maps[N] = self.point.map(N)
+        out = fn(X.T)
+        return np.asarray(out[0]).ravel(), np.asarray(out[1]).ravel()
+
+
+def _parts(fn: Any, lo: np.ndarray, hi: np.ndarray) -> tuple:
+    """Natural enclosures of value and gradient over the boxes, and of the value at their centres."""
+    L, H = enclose(fn, lo, hi)
+    c = 0.5 * (lo + hi)
+    Lc, Hc = enclose(fn, c, c)
+    return L, H, Lc[:, 0], Hc[:, 0], c
+
+
+def _mean_value(center: tuple, grads: tuple, lo: np.ndarray, hi: np.ndarray, c: np.ndarray) -> tuple:
+    """``f(c) + grad f(box) . (box - c)`` (valid for continuous, piecewise-smooth f)."""
+    acc = center
+    for i in range(lo.shape[1]):
+        d = _I.sub((lo[:, i], hi[:, i]), (c[:, i], c[:, i]))
+        acc = _I.add(acc, _I.mul((grads[0][:, i], grads[1][:, i]), d))
+    return acc
+
+
+def _bounds(fn: Any, lo: np.ndarray, hi: np.ndarray, mv: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Enclosure of the first output of ``fn`` (value, then gradient) over boxes: natural extension,
+    intersected with the mean-value form ``f(c) + grad f(box) (box - c)`` when ``mv``."""
+    if not mv:
+        L, H = enclose(fn, lo, hi)
+        return L[:, 0], H[:, 0]
+    L, H, cl, ch, c = _parts(fn, lo, hi)
+    acc = _mean_value((cl, ch), (L[:, 1:], H[:, 1:]), lo, hi, c)
+    return np.maximum(L[:, 0], acc[0]), np.minimum(H[:, 0], acc[1])
+
+
+def _split(lo: np.ndarray, hi: np.ndarray, scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    k = np.argmax((hi - lo) / scale, axis=1)
+    r = np.arange(lo.shape[0])
+    mid = 0.5 * (lo[r, k] + hi[r, k])
+    hi1 = hi.copy()
+    hi1[r, k] = mid
+    lo2 = lo.copy()
+    lo2[r, k] = mid
+    return np.vstack([lo, lo2]), np.vstack([hi1, hi])
+
+
+def _faces_above(problem: Problem, b: np.ndarray, rho: float, max_boxes: int) -> bool:
+    """Whether ``V > rho`` on every face of the box ``[-b, b]`` (intervals); False at the first face point
+    with ``V <= rho`` or when the budget runs out."""
+    n = problem.n
+    los, his = [], []
+    for i in range(n):
+        for s in (-1.0, 1.0):
+            lo, hi = -b.copy(), b.copy()
+            lo[i] = hi[i] = s * b[i]
+            los.append(lo)
+            his.append(hi)
+    lo, hi = np.array(los), np.array(his)
+    scale = np.maximum(b, 1e-300)
+    used = 0
+    while lo.shape[0]:
+        used += lo.shape[0]
+        if used > max_boxes:
+            return False
+        vlo, _ = _bounds(problem.fV, lo, hi, problem.mv_V)
+        keep = ~(vlo > rho)
+        if not np.any(keep):
+            return True
+        lo, hi = lo[keep], hi[keep]
+        c = 0.5 * (lo + hi)
+        Lc, Hc = enclose(problem.fV, c, c)
+        if np.any(Hc[:, 0] <= rho):
+            return False
+        lo, hi = _split(lo, hi, scale)
+    return True
+
+
+def bounding_box(problem: Problem, rho: float, max_boxes: int = 20000, tries: int = 12) -> np.ndarray | None:
+    """Half-widths ``b`` with ``V > rho`` on the faces of ``[-b, b]``, so the component of ``{V <= rho}``
+    that contains the equilibrium lies inside; None when none is found."""
+    H = np.asarray(problem.fHV(np.zeros(problem.n)), dtype=float)
+    try:
+        Pinv = np.linalg.inv(0.5 * (H + H.T) / 2.0)
+        b = np.sqrt(np.maximum(rho * np.diag(Pinv), 0.0)) * 1.05 + 1e-300
+    except np.linalg.LinAlgError:
+        b = np.ones(problem.n)
+    if not np.all(np.isfinite(b)) or np.any(b <= 0):
+        b = np.ones(problem.n)
+    for _ in range(tries):
+        if _faces_above(problem, b, rho, max_boxes):
+            return b
+        b = b * 1.5
+    return None
+
+
+class _Tracking(Intervals):
+    """Intervals that note when a piecewise or comparison operation is undecided on the box."""
+
+    def __init__(self) -> None:
+        self.ambiguous = False
+
+    def _mark(self, flag):
+        if np.any(flag):
+            self.ambiguous = True
+
+    def fmin(self, a, b):
+        self._mark((a[1] > b[0]) & (b[1] > a[0]))
+        return super().fmin(a, b)
+
+    def fmax(self, a, b):
+        self._mark((a[1] > b[0]) & (b[1] > a[0]))
+        return super().fmax(a, b)
+
+    def lt(self, a, b):
+        r = super().lt(a, b)
+        self._mark(r[0] != r[1])
+        return r
+
+    def le(self, a, b):
+        r = super().le(a, b)
+        self._mark(r[0] != r[1])
+        return r
+
+    def fabs(self, a):
+        self._mark((a[0] < 0) & (a[1] > 0))
+        return super().fabs(a)
+
+    def sign(self, a):
+        self._mark((a[0] <= 0) & (a[1] >= 0))
+        return super().sign(a)
+
+    def if_else_zero(self, c, x):
+        self._mark((c[0] <= 0) & (c[1] >= 0) & ~((c[0] == 0) & (c[1] == 0)))
+        return super().if_else_zero(c, x)
+
+
+@dataclass
+class Ball:
+    """What :func:`prove_ball` proved: ``Vdot < 0`` on ``{V <= rho} \\ {|e| <= radius}``, and
+    ``{|e| <= radius}`` lies in ``{V <= core}`` (``radius`` and ``core`` are 0 up to rounding at an exact
+    equilibrium)."""
+
+    rho: float
+    core: float
+    radius: float
+    hessian_bound: float
+
+
+def prove_ball(problem: Problem, rho_max: float, shrink: float = 0.25, tries: int = 40) -> Ball | None:
+    """The largest ``rho <= rho_max`` (tried down by factors ``shrink``) on whose level set the quadratic part
+    of Vdot dominates; None if none is found."""
+    rho = rho_max
+    n = problem.n
+    for _ in range(tries):
+        rho *= shrink
+        b = bounding_box(problem, rho, max_boxes=2000, tries=3)
+        if b is None:
+            continue
+        alg = _Tracking()
+        outs = walk(problem.fH, [[(np.array([-bi]), np.array([bi])) for bi in b]], alg)
+        if alg.ambiguous:
+            continue
+        Hl = np.array([np.ravel(o[0])[0] for o in outs[0]], dtype=float).reshape(n, n)
+        Hh = np.array([np.ravel(o[1])[0] for o in outs[0]], dtype=float).reshape(n, n)
+        if not (np.all(np.isfinite(Hl)) and np.all(np.isfinite(Hh))):
+            continue
+        Hc = 0.5 * (Hl + Hh)
+        Hc = 0.5 * (Hc + Hc.T)
+        R = np.maximum(Hh - Hc, Hc - Hl)
+        R = np.maximum(R, R.T)
+        M = np.max(np.linalg.eigvalsh(Hc)) + np.linalg.norm(R) * (1 + 1e-12) + 1e-12 * (1 + np.linalg.norm(Hc))
+        if not M < 0:
+            continue
+        z = [(np.array([0.0]), np.array([0.0])) for _ in range(n)]
+        at0 = walk(problem.fH, [z], Intervals())
+        g = max(float(max(abs(np.ravel(lo)[0]), abs(np.ravel(hi)[0]))) for lo, hi in at0[1]) * np.sqrt(n)
+        v0 = float(np.ravel(at0[2][0][1])[0])
+        # Vdot <= v0 + g r + M r^2 / 2 < 0 for r > radius
+        a = -0.5 * M
+        radius = (g + np.sqrt(g * g + 4 * a * max(v0, 0.0))) / (2 * a) * (1 + 1e-9)
+        if radius > 0:
+            Lr, Hr = enclose(problem.fV, -np.full((1, n), radius), np.full((1, n), radius))
+            core = float(Hr[0, 0])
+        else:
+            core = 0.0
+        if core >= rho:
+            continue
+        return Ball(rho, core, float(radius), float(M))
+    return None
+
+
+def _settle(problem: Problem, l: np.ndarray, h: np.ndarray, rho: float, rho_ball: float) -> tuple:
+    """Masks of the boxes outside the level set, inside the ball, and where Vdot < 0 on the level set.
+
+    Besides ``Vdot < 0`` on the box, a box passes when ``Vdot + mu (rho - V) < 0`` on it for some ``mu >= 0``
+    (then ``Vdot < 0`` wherever ``V <= rho``); ``mu`` from the gradients at the centre, so that the combination
+    is flat where the level set touches ``Vdot = 0`` and its mean-value enclosure is tight there.
+    """
+    LV, HV, vcl, vch, c = _parts(problem.fV, l, h)
+    LD, HD, dcl, dch, _ = _parts(problem.fD, l, h)
+    vlo, vhi = LV[:, 0], HV[:, 0]
+    dlo, dhi = LD[:, 0], HD[:, 0]
+    if problem.mv_V:
+        a = _mean_value((vcl, vch), (LV[:, 1:], HV[:, 1:]), l, h, c)
+        vlo, vhi = np.maximum(vlo, a[0]), np.minimum(vhi, a[1])
+    if problem.mv_D:
+        a = _mean_value((dcl, dch), (LD[:, 1:], HD[:, 1:]), l, h, c)
+        dlo, dhi = np.maximum(dlo, a[0]), np.minimum(dhi, a[1])
+    out = vlo > rho
+    inball = (vhi <= rho_ball) & ~out
+    neg = (dhi < 0) & ~out & ~inball
+    rest = ~(out | inball | neg)
+    if problem.mv_V and problem.mv_D and np.any(rest):
+        gV = 0.5 * (LV[:, 1:] + HV[:, 1:])
+        gD = 0.5 * (LD[:, 1:] + HD[:, 1:])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mu = np.sum(gV * gD, axis=1) / np.sum(gV * gV, axis=1)
+        mu = np.where(np.isfinite(mu), np.maximum(mu, 0.0), 0.0)
+        m = (mu, mu)
+        grads = _I.sub((LD[:, 1:], HD[:, 1:]), _I.mul((LV[:, 1:], HV[:, 1:]), (mu[:, None], mu[:, None])))
+        center = _I.sub((dcl, dch), _I.mul(m, (vcl, vch)))
+        w = _mean_value(center, grads, l, h, c)
+        whi = _I.add(w, _I.mul(m, (np.full_like(mu, rho), np.full_like(mu, rho))))[1]
+        neg = neg | (rest & (whi < 0))
+    return out, inball, neg
+
+
+@dataclass
+class BoxProof:
+    """The outcome of :func:`branch_and_bound`.
+
+    Attributes
+    ----------
+    status : str
+        ``"proven"``, ``"counterexample"`` or ``"undecided"``.
+    rho : float
+    box : ndarray or None
+        Half-widths of the box that holds the level set.
+    ball : Ball or None
+    counts : dict
+        Boxes settled as ``outside``, ``decreasing`` (Vdot < 0), ``ball``, and ``total`` evaluated.
+    leaves : (ndarray, ndarray, ndarray)
+        The settled boxes: lower corners, upper corners, kind (0 outside, 1 decreasing, 2 ball).
+    counterexample : ndarray or None
+        A point (error coordinates) with ``V <= rho`` and ``Vdot >= 0``.
+    seconds : float
+    reason : str
+    """
+
+    status: str
+    rho: float
+    box: Any = None
+    ball: Any = None
+    counts: dict = field(default_factory=dict)
+    leaves: Any = None
+    counterexample: Any = None
+    seconds: float = 0.0
+    reason: str = ""
+
+
+def branch_and_bound(problem: Problem, rho: float, *, max_boxes: int = 400000, batch: int = 8192,
+                     ball: Ball | None = None, keep_leaves: bool = True) -> BoxProof:
+    """Prove ``Vdot < 0`` on ``{0 < V <= rho}`` (the component containing the equilibrium) or find a point
+    where it fails.
+
+    Parameters
+    ----------
+    problem : Problem
+    rho : float
+    max_boxes : int
+        Budget of box evaluations; past it the answer is ``"undecided"``.
+    batch : int
+        Boxes evaluated at once.
+    ball : Ball, optional
+        A proven ball (computed here if omitted).
+    keep_leaves : bool
+        Keep the settled boxes (the proof's material).
+    """
+    t0 = time.perf_counter()
+    b = bounding_box(problem, rho)
+    if b is None:
+        return BoxProof("undecided", rho, reason="no box with V > rho on its faces was found (is V radially "
+                        "unbounded?)", seconds=time.perf_counter() - t0)
+    if ball is None or ball.rho > rho:
+        ball = prove_ball(problem, rho)
+    if ball is None:
+        return BoxProof("undecided", rho, box=b, reason="the linearization's quadratic part did not dominate Vdot "
+                        "on any small level set (is the equilibrium exponentially stable with this V?)",
+                        seconds=time.perf_counter() - t0)
+    n = problem.n
+    scale = 2 * b
+    pending_lo, pending_hi = [(-b)[None, :]], [b[None, :]]
+    leaves: list = []
+    counts = {"outside": 0, "decreasing": 0, "ball": 0, "total": 0}
+    while pending_lo:
+        lo = np.vstack(pending_lo)
+        hi = np.vstack(pending_hi)
+        pending_lo, pending_hi = [], []
+        for s in range(0, lo.shape[0], batch):
+            l, h = lo[s:s + batch], hi[s:s + batch]
+            counts["total"] += l.shape[0]
+            out, inball, neg = _settle(problem, l, h, rho, ball.rho)
+            for kind, m in ((0, out), (2, inball), (1, neg)):
+                counts[("outside", "decreasing", "ball")[[0, 1, 2].index(kind)]] += int(m.sum())
+                if keep_leaves and np.any(m):
+                    leaves.append((l[m], h[m], np.full(int(m.sum()), kind)))
+            rest = ~(out | inball | neg)
+            if not np.any(rest):
+                continue
+            l, h = l[rest], h[rest]
+            c = 0.5 * (l + h)
+            cl, ch = enclose(problem.fV, c, c)
+            dl, _ = enclose(problem.fD, c, c)
+            bad = (ch[:, 0] <= rho) & (dl[:, 0] >= 0) & (cl[:, 0] > ball.core)
+            if np.any(bad):
+                k = int(np.argmax(np.where(bad, dl[:, 0], -np.inf)))
+                return BoxProof("counterexample", rho, b, ball, counts, None, c[k], time.perf_counter() - t0,
+                                "a box centre with V <= rho and Vdot >= 0 (outward-rounded)")
+            if counts["total"] + 2 * l.shape[0] > max_boxes:
+                return BoxProof("undecided", rho, b, ball, counts, None, None, time.perf_counter() - t0,
+                                f"the budget of {max_boxes} boxes ran out")
+            sl, sh = _split(l, h, scale)
+            pending_lo.append(sl)
+            pending_hi.append(sh)
+    material = None
+    if keep_leaves and leaves:
+        material = (np.vstack([x[0] for x in leaves]), np.vstack([x[1] for x in leaves]),
+                    np.concatenate([x[2] for x in leaves]))
+    return BoxProof("proven", rho, b, ball, counts, material, None, time.perf_counter() - t0,
+                    f"{counts['total']} boxes, outward-rounded intervals")
