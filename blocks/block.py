@@ -535,6 +535,19 @@ class Block:
     def parameters(self) -> dict[str, ParameterSpec]:
         return dict(self._params)
 
+    def parameters_at(self, path: str) -> dict[str, ParameterSpec]:
+        """The declared parameters of this block placed at ``path`` in the simulated diagram.
+
+        The defaults a context starts from; the same as :attr:`parameters` unless a block's default
+        depends on where it is (a noise block's seed: independent default streams).
+
+        Parameters
+        ----------
+        path : str
+            The block's hierarchical path in the flattened diagram (``"plant.noise"``).
+        """
+        return self.parameters
+
     @property
     def state_shape(self) -> Shape | None:
         return self._x_shape

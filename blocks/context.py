@@ -79,7 +79,7 @@ def _layout(diagram: Any) -> Layout:
             n = int(np.prod(shape))
             held_slots[(path, port)] = Slot(f"{path}.{port}", nz, nz + n, shape)
             nz += n
-    specs = {path: block.parameters for path, block in flat.leaves.items() if block.parameters}
+    specs = {path: block.parameters_at(path) for path, block in flat.leaves.items() if block.parameters}
     shapes = {name: tuple(port.shape) for name, port in diagram.input_ports.items()}
     return Layout(x_slots, z_slots, nx, nz, specs, shapes, held_slots)
 

@@ -30,7 +30,8 @@ from .importer.load import FMUBlock, load_fmu
 from .importer.cs import CoSimulationFMUBlock
 from .importer.me import ModelExchangeFMUBlock
 from .master import CosimError, CosimLoopError, CosimStepError, StepControl, cosimulate
-from .importer.errors import (FMUCallError, FMUImportError, FMUStateError, FMUTerminatedError, InvalidModelDescriptionError,
+from .importer.errors import (FMUCallError, FMUImportError, FMUStateError, FMUTerminatedError, FMUThreadError,
+                            InvalidModelDescriptionError,
                             MissingModelDescriptionError, NoBinaryError, NotAnFMUError, UnknownVariableError,
                             UnsupportedFMIVersionError, UnsupportedFMUError)
 
@@ -39,7 +40,8 @@ __all__ = [
     "CompilationError", "CompilerNotFoundError", "FMUExportError", "FMUWriteError", "InvalidModelError",
     "FMUError", "NoOutputsError", "SSPError", "export_ssp", "load_ssp",
     "FMUBlock", "load_fmu", "FMUBlockBase", "CoSimulationFMUBlock", "ModelExchangeFMUBlock",
-    "FMUCallError", "FMUImportError", "FMUStateError", "FMUTerminatedError", "InvalidModelDescriptionError",
+    "FMUCallError", "FMUImportError", "FMUStateError", "FMUTerminatedError", "FMUThreadError",
+    "InvalidModelDescriptionError",
     "MissingModelDescriptionError", "NoBinaryError", "NotAnFMUError", "UnknownVariableError",
     "UnsupportedFMIVersionError", "UnsupportedFMUError",
     "cosimulate", "StepControl", "CosimError", "CosimLoopError", "CosimStepError",

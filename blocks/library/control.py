@@ -19,6 +19,11 @@ __all__ = ["PID", "LeadLag", "FirstOrderLowPass", "Derivative", "StateFeedback",
 _ANTI_WINDUP = ("none", "back_calculation", "clamping")
 
 
+def initial_x0(p: dict[str, np.ndarray]) -> np.ndarray:
+    """The initial state of a block: its parameter ``x0`` (module-level, so that the block pickles)."""
+    return p["x0"]
+
+
 def _positive(block: Block, name: str, value: Any) -> None:
     if np.any(np.asarray(value, dtype=float) <= 0):
         raise ParameterError(f"{type(block).__name__} '{block.name}': {name} must be > 0, got {value!r}",
@@ -111,9 +116,13 @@ class PID(Block):
         self._shape = shp
         n = int(np.prod(shp)) if shp else 1
         self._n = n
-        self.declare_state((2 * n,), initial=lambda p: np.concatenate([np.ravel(p["x0"]), np.zeros(n)]))
+        self.declare_state((2 * n,), initial=self._initial_state)
         self.declare_output("u", shp, self.calc_u)
         finish_elementwise(self)
+
+    def _initial_state(self, p: dict[str, np.ndarray]) -> np.ndarray:
+        # a method, not a lambda: the block pickles (process pools, Dask, the warm-start key)
+        return np.concatenate([np.ravel(p["x0"]), np.zeros(self._n)])
 
     def check_parameters(self, p: dict[str, np.ndarray]) -> None:
         """Refuse ``N <= 0`` and ``lower > upper``.
@@ -218,7 +227,7 @@ class LeadLag(Block):
                                  parameter="T_lead")
         vals = {"K": K, "T_lead": T_lead, "T_lag": T_lag, "x0": x0}
         shp, _ = elementwise(self, LeadLag, shape, vals, dict(vals))
-        self.declare_state(shp, initial=lambda p: p["x0"])
+        self.declare_state(shp, initial=initial_x0)
         self.declare_output("y", shp, self.calc_y)
         finish_elementwise(self)
 
@@ -257,7 +266,7 @@ class FirstOrderLowPass(Block):
         reject_unknown(self, unknown)
         _positive(self, "tau", tau)
         shp, _ = elementwise(self, FirstOrderLowPass, shape, {"tau": tau, "x0": x0}, {"tau": tau, "x0": x0})
-        self.declare_state(shp, initial=lambda p: p["x0"])
+        self.declare_state(shp, initial=initial_x0)
         self.declare_output("y", shp, self.calc_y, feedthrough=())
         finish_elementwise(self)
 
@@ -297,7 +306,7 @@ class Derivative(Block):
         reject_unknown(self, unknown)
         _positive(self, "N", N)
         shp, _ = elementwise(self, Derivative, shape, {"N": N, "x0": x0}, {"N": N, "x0": x0})
-        self.declare_state(shp, initial=lambda p: p["x0"])
+        self.declare_state(shp, initial=initial_x0)
         self.declare_output("y", shp, self.calc_y)
         finish_elementwise(self)
 

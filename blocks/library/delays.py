@@ -40,13 +40,12 @@ class _HistoryBuffer(Block):
 
     def _declare_buffer(self, shp: tuple[int, ...], samples: int) -> None:
         self._shape, self._n, self._samples = shp, _size(shp), samples
-        n, period = self._n, self.period
+        self.declare_discrete_state((1 + self._n * samples,), initial=self._initial_buffer)
+        self.declare_periodic_update(self.period, self.update)
 
-        def initial(p: dict[str, np.ndarray]) -> np.ndarray:
-            return np.concatenate([[-period], np.tile(np.ravel(p["initial"]), samples)])
-
-        self.declare_discrete_state((1 + n * samples,), initial=initial)
-        self.declare_periodic_update(period, self.update)
+    def _initial_buffer(self, p: dict[str, np.ndarray]) -> np.ndarray:
+        # a method, not a closure: the block pickles
+        return np.concatenate([[-self.period], np.tile(np.ravel(p["initial"]), self._samples)])
 
     def _sample(self, ctx: LocalContext, k: int) -> Any:
         """Sample ``k`` back from the newest, in the port's shape."""

@@ -27,6 +27,16 @@ __all__ = ["DiscretePID", "DiscreteIntegrator", "KalmanFilter"]
 _METHODS = {"forward_euler": 0.0, "backward_euler": 1.0, "trapezoidal": 0.5}
 
 
+def initial_x0(p: dict[str, np.ndarray]) -> np.ndarray:
+    """The initial state of a block: its parameter ``x0`` (module-level, so that the block pickles)."""
+    return p["x0"]
+
+
+def _pid_initial(p: dict[str, np.ndarray]) -> np.ndarray:
+    """DiscretePID's state ``[integral, previous filtered derivative]`` at ``t0``."""
+    return np.array([float(p["x0"]), 0.0])
+
+
 def _method(block: Block, method: str) -> float:
     if method not in _METHODS:
         raise DeclarationError(f"{type(block).__name__} '{block.name}': method must be one of "
@@ -99,7 +109,7 @@ class DiscretePID(Block):
         self.declare_input("r", ())
         self.declare_input("y", ())
         self.declare_sample_time(SampleTime.discrete(self.period))
-        self.declare_discrete_state((2,), initial=lambda p: np.array([float(p["x0"]), 0.0]))
+        self.declare_discrete_state((2,), initial=_pid_initial)
         self.declare_output("u", (), self.calc_u)
         self.declare_update(self.update)
 
@@ -198,7 +208,7 @@ class DiscreteIntegrator(Block):
         if self.reset:
             self.declare_input("reset", ())
         self.declare_sample_time(SampleTime.discrete(self.period))
-        self.declare_discrete_state((), initial=lambda p: p["x0"])
+        self.declare_discrete_state((), initial=initial_x0)
         ft = [n for n in (("u",) if self._c else ()) + (("reset",) if self.reset else ())]
         self.declare_output("y", (), self.calc_y, feedthrough=ft)
         self.declare_update(self.update)
@@ -217,7 +227,8 @@ class DiscreteIntegrator(Block):
 
     def calc_y(self, ctx: LocalContext) -> Any:
         p = ctx.p
-        y = self._sat(ctx.xp, ctx.z + self._c * self.period * p["K"] * ctx.u["u"], p)
+        # forward Euler declares no feedthrough from u, so it must not read u here (it may not be computed yet)
+        y = self._sat(ctx.xp, ctx.z + self._c * self.period * p["K"] * ctx.u["u"] if self._c else ctx.z, p)
         return self._reset(ctx, y, p["x0"])
 
     def update(self, ctx: LocalContext) -> Any:
@@ -302,7 +313,7 @@ class KalmanFilter(Block):
             self.declare_input("u", (m,))
         self.declare_input("y", (p,))
         self.declare_sample_time(SampleTime.discrete(self.period))
-        self.declare_discrete_state((n,), initial=lambda prm: prm["x0"])
+        self.declare_discrete_state((n,), initial=initial_x0)
         self.declare_output("x_hat", (n,), self.calc_x_hat, feedthrough=())
         self.declare_update(self.update)
 

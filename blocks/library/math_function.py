@@ -62,7 +62,7 @@ class MathFunction(Block):
                                    + suggest(str(function), MATH_FUNCTIONS)
                                    + f" Known: {', '.join(MATH_FUNCTIONS)}", block=self.name, parameter="function")
         self.function = function
-        n, self._f = MATH_FUNCTIONS[function]
+        n = MATH_FUNCTIONS[function][0]  # the function is looked up by name when called: the block pickles
         self._inputs_order = ("u",) if n == 1 else ("u0", "u1")
         shp, _ = elementwise(self, MathFunction, shape, {}, {"function": function}, inputs=self._inputs_order)
         self.declare_output("y", shp, self.calc_y)
@@ -70,4 +70,4 @@ class MathFunction(Block):
 
     def calc_y(self, ctx: LocalContext) -> Any:
         u = ctx.u
-        return self._f(ctx.xp, *(u[n] for n in self._inputs_order))
+        return MATH_FUNCTIONS[self.function][1](ctx.xp, *(u[n] for n in self._inputs_order))

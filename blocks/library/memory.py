@@ -23,6 +23,15 @@ from ._common import element_indices, elementwise, finish_elementwise, pick, rej
 __all__ = ["RateLimiter", "Backlash", "Relay"]
 
 
+# initial states as module-level functions (not lambdas): the blocks pickle
+def _rate_limiter_initial(p: dict[str, np.ndarray]) -> np.ndarray:
+    return np.concatenate([[0.0], np.ravel(p["initial"])])
+
+
+def _backlash_initial(p: dict[str, np.ndarray]) -> np.ndarray:
+    return np.ravel(p["initial"])
+
+
 def _size(shape: tuple[int, ...]) -> int:
     return int(np.prod(shape)) if shape else 1
 
@@ -91,7 +100,7 @@ class RateLimiter(Block):
         self.check_parameters(vals)
         self._shape = shp
         n = _size(shp)
-        self.declare_discrete_state((1 + n,), initial=lambda p: np.concatenate([[0.0], np.ravel(p["initial"])]))
+        self.declare_discrete_state((1 + n,), initial=_rate_limiter_initial)
         self.declare_periodic_update(self.period, self.update)
         self.declare_output("y", shp, self.calc_y)
         finish_elementwise(self)
@@ -167,7 +176,7 @@ class Backlash(Block):
                              {"width": width, "period": period, "initial": initial},
                              docs={"width": "dead band width", "initial": "output at t = 0"})
         self._shape = shp
-        self.declare_discrete_state((_size(shp),), initial=lambda p: np.ravel(p["initial"]))
+        self.declare_discrete_state((_size(shp),), initial=_backlash_initial)
         self.declare_periodic_update(self.period, self.update)
         self.declare_output("y", shp, self.calc_y)
         finish_elementwise(self)

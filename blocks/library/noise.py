@@ -9,6 +9,12 @@ Each element of the output has its own stream, started from ``numpy.random.SeedS
 ([seed, element])``; the seed is a declared parameter, so a sweep over seeds is a sweep
 like any other and every run records its seed in ``res.params``.
 
+Without ``seed=`` a block's default seed is :func:`path_seed` of its path in the simulated
+diagram (``"plant.noise"``): two noise blocks left at their defaults draw independent streams
+(a process noise and a sensor noise must not be one signal twice), and a rerun, the fused
+loop, the batch kernel and a fresh process draw the same ones. ``seed=`` (or the parameter
+override ``params={"noise.seed": 7}``) fixes it.
+
 The blocks are discrete (:class:`blocks.SampleTime`): at each hit ``t_k = k period`` the
 output is the k-th draw of the stream (the first at ``t = 0``), held until the next hit;
 the update then advances the generator.
@@ -16,6 +22,8 @@ the update then advances the generator.
 
 from __future__ import annotations
 
+import hashlib
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -24,7 +32,7 @@ from ..block import Block, LocalContext, SampleTime
 from ..errors import DeclarationError, ParameterError
 from ._common import broadcast_values, fmod, infer_later, reject_unknown, scalar
 
-__all__ = ["RandomSource", "WhiteNoise", "BandLimitedWhiteNoise", "uniform_stream"]
+__all__ = ["RandomSource", "WhiteNoise", "BandLimitedWhiteNoise", "path_seed", "uniform_stream"]
 
 _M1, _A1 = 2147483563.0, 40014.0
 _M2, _A2 = 2147483399.0, 40692.0
@@ -69,6 +77,22 @@ def uniform_stream(seed: int, count: int, element: int = 0) -> np.ndarray:
     return out
 
 
+def path_seed(path: str) -> int:
+    """The default seed of a noise block at ``path`` in the simulated diagram: 48 bits of SHA-256 of the path.
+
+    Parameters
+    ----------
+    path : str
+        The block's hierarchical path (``"plant.noise"``).
+
+    Returns
+    -------
+    int
+        In ``[0, 2**48)``: the same in every process and version, different for different paths.
+    """
+    return int.from_bytes(hashlib.sha256(path.encode()).digest()[:6], "big")
+
+
 def _seed_check(value: np.ndarray) -> str | None:
     v = float(value)
     if v < 0 or v != int(v) or v >= 2 ** 53:
@@ -88,8 +112,9 @@ class RandomSource(Block):
         Uniform bounds, ``low <= high``.
     period : float, default 1e-3
         Sample period [s].
-    seed : int, default 0
-        Seed; a declared parameter (sweepable, recorded with every result).
+    seed : int, optional
+        Seed; a declared parameter (sweepable, recorded with every result). Default:
+        :func:`path_seed` of the block's path in the simulated diagram (independent default streams).
     shape : int or tuple of int, optional
         Shape of ``y`` (independent elements); default from the arguments, or from the wiring.
     name : str, optional
@@ -101,8 +126,8 @@ class RandomSource(Block):
     """
 
     def __init__(self, distribution: str = "gaussian", *, mean: Any = 0.0, std: Any = 1.0, low: Any = 0.0,
-                 high: Any = 1.0, period: float = 1e-3, seed: int = 0, shape: Any = None, name: str | None = None,
-                 **unknown: Any) -> None:
+                 high: Any = 1.0, period: float = 1e-3, seed: int | None = None, shape: Any = None,
+                 name: str | None = None, **unknown: Any) -> None:
         super().__init__(name)
         reject_unknown(self, unknown)
         if distribution not in ("gaussian", "uniform"):
@@ -113,22 +138,37 @@ class RandomSource(Block):
         values = {"mean": mean, "std": std} if distribution == "gaussian" else {"low": low, "high": high}
         shp, vals = broadcast_values(self, values, shape)
         self.check_parameters(vals)
-        self.declare_parameter("seed", scalar(self, "seed", seed), check=_seed_check, doc="generator seed")
+        self._path_seeded = seed is None  # the default seed comes from the block's path (parameters_at)
+        self.declare_parameter("seed", 0.0 if seed is None else scalar(self, "seed", seed), check=_seed_check,
+                               doc="generator seed (default: from the block's path in the diagram)")
         for k, v in vals.items():
             self.declare_parameter(k, v)
         self._shape = shp
         n = self._n = int(np.prod(shp)) if shp else 1
-
-        def initial(p: dict[str, np.ndarray]) -> np.ndarray:
-            s1, s2 = _seed_state(float(p["seed"]), n)
-            return np.concatenate([s1, s2])
-
         self.declare_sample_time(SampleTime.discrete(self.period))
-        self.declare_discrete_state((2 * n,), initial=initial)
+        self.declare_discrete_state((2 * n,), initial=self._initial_streams)
         self.declare_output("y", shp, self.calc_y, feedthrough=())
         self.declare_update(self.update)
         args = dict(distribution=distribution, mean=mean, std=std, low=low, high=high, period=period, seed=seed)
         infer_later(self, RandomSource, shape is not None or any(np.ndim(v) for v in values.values()), args)
+
+    def _initial_streams(self, p: dict[str, np.ndarray]) -> np.ndarray:
+        # a method, not a closure: the block pickles
+        s1, s2 = _seed_state(float(p["seed"]), self._n)
+        return np.concatenate([s1, s2])
+
+    def parameters_at(self, path: str) -> dict[str, Any]:
+        """The parameters, with the default seed :func:`path_seed` ``(path)`` unless ``seed=`` was given.
+
+        Parameters
+        ----------
+        path : str
+            The block's path in the simulated diagram.
+        """
+        params = self.parameters
+        if self._path_seeded:
+            params["seed"] = replace(params["seed"], default=np.array(float(path_seed(path))))
+        return params
 
     def check_parameters(self, p: dict[str, np.ndarray]) -> None:
         """Refuse ``std < 0`` and ``low > high``.
@@ -184,8 +224,8 @@ class WhiteNoise(RandomSource):
         Mean.
     period : float, default 1e-3
         Sample period [s].
-    seed : int, default 0
-        Seed (a declared parameter).
+    seed : int, optional
+        Seed (a declared parameter); default :func:`path_seed` of the block's path (independent streams).
     shape : int or tuple of int, optional
         Shape of ``y``; default from the arguments, or from the wiring.
     name : str, optional
@@ -196,8 +236,8 @@ class WhiteNoise(RandomSource):
     y : output, ``shape``. Sample time: discrete, ``period``.
     """
 
-    def __init__(self, std: Any = 1.0, *, mean: Any = 0.0, period: float = 1e-3, seed: int = 0, shape: Any = None,
-                 name: str | None = None, **unknown: Any) -> None:
+    def __init__(self, std: Any = 1.0, *, mean: Any = 0.0, period: float = 1e-3, seed: int | None = None,
+                 shape: Any = None, name: str | None = None, **unknown: Any) -> None:
         RandomSource.__init__(self, "gaussian", mean=mean, std=std, period=period, seed=seed, shape=shape,
                               name=name, **unknown)
         infer_later(self, WhiteNoise, shape is not None or np.ndim(std) > 0 or np.ndim(mean) > 0,
@@ -217,8 +257,8 @@ class BandLimitedWhiteNoise(RandomSource):
         Noise power (PSD height) [unit^2 s], >= 0.
     period : float, default 0.1
         Sample period [s].
-    seed : int, default 0
-        Seed (a declared parameter).
+    seed : int, optional
+        Seed (a declared parameter); default :func:`path_seed` of the block's path (independent streams).
     shape : int or tuple of int, optional
         Shape of ``y``; default from ``power``, or from the wiring.
     name : str, optional
@@ -234,7 +274,7 @@ class BandLimitedWhiteNoise(RandomSource):
     ``power`` attribute keeps the argument).
     """
 
-    def __init__(self, power: Any = 0.1, *, period: float = 0.1, seed: int = 0, shape: Any = None,
+    def __init__(self, power: Any = 0.1, *, period: float = 0.1, seed: int | None = None, shape: Any = None,
                  name: str | None = None, **unknown: Any) -> None:
         pw = np.asarray(power, dtype=float)
         if np.any(pw < 0):

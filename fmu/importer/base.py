@@ -12,8 +12,11 @@ from run to run, and save/restore of the FMU state (:meth:`FMUBlockBase.get_stat
 
 from __future__ import annotations
 
+import hashlib
 import os
 import struct
+import tempfile
+import threading
 import weakref
 from typing import Any, Mapping, Sequence
 
@@ -24,7 +27,7 @@ from blocks.errors import ParameterError, suggest
 from blocks import reject_unknown
 
 from .archive import FMUArchive, open_archive
-from .errors import FMUImportError, FMUStateError, UnknownVariableError, UnsupportedFMUError
+from .errors import FMUImportError, FMUStateError, FMUThreadError, UnknownVariableError, UnsupportedFMUError
 from .instance import FMUInstance
 from .variables import Accessor, group_variables, identifier, is_numeric
 
@@ -58,6 +61,12 @@ class FMUBlockBase(Block):
     FMI 2 scalars ``v[0]``, ``v[1]``, ... become one port ``v`` of shape ``(n,)``, and FMI 3
     arrays keep their ``<Dimension>`` shape. All numeric FMI types are carried as float;
     String, Binary and Clock variables are not mapped.
+
+    A block pickles (process pools, Dask, a saved diagram): it is rebuilt in the receiving process
+    from the FMU file's bytes and its construction arguments, with a fresh FMU instance (a pending
+    :meth:`set_state` is not carried). An FMU instance is not thread-safe: a block that is running in
+    one thread refuses a run (or a context) in another with :class:`~fmu.importer.errors.FMUThreadError`;
+    give each thread its own block (``pickle.loads(pickle.dumps(diagram))`` copies one).
 
     Parameter values are written to the FMU before initialization in :meth:`start`, so fixed
     and tunable parameters alike take effect for the whole run. The initial state of the
@@ -124,6 +133,39 @@ class FMUBlockBase(Block):
                                        f"{'...' if len(g.variables) > 3 else ''} ({g.variables[0].variability})")
         self._resume = False
         self._init_cache: tuple[Any, Any] | None = None
+        self._user: threading.Thread | None = None  # the thread whose run holds the FMU instance
+        self._user_lock = threading.Lock()
+
+    # ------------------------------------------------------------------ pickling and threads
+    def __reduce__(self) -> tuple:
+        with open(self.archive.path, "rb") as fh:
+            data = fh.read()
+        return _rebuild_block, (type(self), self.archive.path, data, self.name, dict(self._rebuild))
+
+    def _claim(self, what: str) -> None:
+        """Hold the FMU instance for the calling thread's run; refuse while another thread's run holds it."""
+        me = threading.current_thread()
+        with self._user_lock:
+            user = self._user
+            if user is not None and user is not me and user.is_alive():
+                raise FMUThreadError(
+                    f"block '{self.name}': {what} in thread '{me.name}' while a run in thread '{user.name}' uses "
+                    f"this FMU instance; an FMU instance is not thread-safe: give each thread its own block "
+                    f"(fmu.load_fmu(...) per thread, or a copy of the diagram: pickle.loads(pickle.dumps(d)))",
+                    path=self.archive.path, block=self.name)
+            self._user = me
+
+    def stop(self) -> None:
+        """Release the FMU instance held by this thread's run (called by the simulator after every run)."""
+        with self._user_lock:
+            if self._user is threading.current_thread():
+                self._user = None
+
+    def _check_user(self, what: str) -> None:
+        user = self._user
+        me = threading.current_thread()
+        if user is not None and user is not me and user.is_alive():
+            self._claim(what)  # raises
 
     def _select(self, names: Sequence[str], pool: list, what: str) -> list:
         if isinstance(names, str):
@@ -194,6 +236,7 @@ class FMUBlockBase(Block):
 
     def _initial_values(self, p: Mapping[str, Any]) -> Any:
         """Values the context needs at creation (initial states), cached per parameter set."""
+        self._check_user("a context is created")
         key = tuple((n, np.asarray(p[n]).tobytes()) for n in sorted(p))
         if self._init_cache is not None and self._init_cache[0] == key:
             return self._init_cache[1]
@@ -231,6 +274,7 @@ class FMUBlockBase(Block):
         FMUCallError
             when the FMU refuses a parameter or its initialization (with the FMU's log).
         """
+        self._claim("a run starts")
         if self._resume:
             self._resume = False
             self._after_restore()
@@ -394,3 +438,28 @@ def choose_kind(archive: FMUArchive, kind: str | None) -> str:
 def _release(inst: FMUInstance, archive: FMUArchive) -> None:
     inst.free()
     archive.remove_extracted()
+
+
+_COPIES: dict[str, str] = {}  # sha256 of an FMU's bytes -> a private copy written by this process
+
+
+def _rebuild_block(cls: type, path: str, data: bytes, name: str, kwargs: dict) -> FMUBlockBase:
+    """The block :meth:`FMUBlockBase.__reduce__` pickled: from ``path`` if it holds the same bytes, else a copy."""
+    digest = hashlib.sha256(data).hexdigest()
+    try:
+        with open(path, "rb") as fh:
+            same = hashlib.sha256(fh.read()).hexdigest() == digest
+    except OSError:
+        same = False
+    if not same:  # another machine, or the file changed or went away: the bytes the block was built from
+        if digest not in _COPIES:
+            folder = tempfile.mkdtemp(prefix="fmublock_copy_")
+            import atexit
+            import shutil
+            atexit.register(shutil.rmtree, folder, True)
+            copy = os.path.join(folder, os.path.basename(path))
+            with open(copy, "wb") as fh:
+                fh.write(data)
+            _COPIES[digest] = copy
+        path = _COPIES[digest]
+    return cls(path, name=name, **kwargs)

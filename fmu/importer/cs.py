@@ -88,6 +88,9 @@ class CoSimulationFMUBlock(FMUBlockBase):
         self._setup(path, "cs" if kind is None else kind, name=name, parameters=parameters, outputs=outputs,
                     start_values=start_values, input_defaults=input_defaults, tolerance=tolerance,
                     validate=validate, debug_logging=debug_logging, unknown=unknown)
+        self._rebuild = dict(kind=kind, step=step, parameters=parameters, outputs=outputs, start_values=start_values,
+                             input_defaults=input_defaults, tolerance=tolerance, validate=validate,
+                             debug_logging=debug_logging)  # what a pickled block is rebuilt from
         if self.kind != "cs":
             raise FMUImportError(f"CoSimulationFMUBlock needs kind='cs', got {kind!r}; use fmu.FMUBlock(..., "
                                  f"kind='me') for model exchange.", path=self.archive.path, block=self.name)

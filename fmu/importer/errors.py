@@ -13,7 +13,7 @@ from ..errors import FMUError
 
 __all__ = ["FMUImportError", "NotAnFMUError", "MissingModelDescriptionError", "InvalidModelDescriptionError",
            "UnsupportedFMIVersionError", "NoBinaryError", "UnsupportedFMUError", "UnknownVariableError",
-           "FMUCallError", "FMUTerminatedError", "FMUStateError"]
+           "FMUCallError", "FMUTerminatedError", "FMUStateError", "FMUThreadError"]
 
 
 class FMUImportError(FMUError):
@@ -198,3 +198,8 @@ class FMUTerminatedError(FMUImportError):
 
 class FMUStateError(FMUImportError, ValueError):
     """A saved FMU state cannot be restored into this block (wrong FMU, kind or corrupt bytes)."""
+
+
+class FMUThreadError(FMUImportError):
+    """A second thread tried to run (or create a context of) an FMU block whose instance a run in another
+    thread holds: FMU instances are not thread-safe; give each thread its own block."""

@@ -82,6 +82,9 @@ class ModelExchangeFMUBlock(FMUBlockBase):
         self._setup(path, "me" if kind is None else kind, name=name, parameters=parameters, outputs=outputs,
                     start_values=start_values, input_defaults=input_defaults, tolerance=tolerance,
                     validate=validate, debug_logging=debug_logging, unknown=unknown)
+        self._rebuild = dict(kind=kind, step=step, parameters=parameters, outputs=outputs, start_values=start_values,
+                             input_defaults=input_defaults, tolerance=tolerance, validate=validate,
+                             debug_logging=debug_logging)  # what a pickled block is rebuilt from
         if self.kind != "me":
             raise FMUImportError(f"ModelExchangeFMUBlock needs kind='me', got {kind!r}.", path=self.archive.path,
                                  block=self.name)

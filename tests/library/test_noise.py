@@ -62,3 +62,56 @@ def test_vector_noise_has_independent_elements_and_errors():
         L.WhiteNoise(seed=1.5)
     with pytest.raises(ParameterError, match="std must be >= 0"):
         L.WhiteNoise(-1.0)
+
+
+def two_default_noises():
+    """A process noise and a sensor noise left at their default seeds (BandLimitedWhiteNoise and WhiteNoise)."""
+    b = blocks.DiagramBuilder()
+    b.add(L.BandLimitedWhiteNoise(1e-3, period=1e-3, name="process"))
+    b.add(L.WhiteNoise(1.0, period=1e-3, name="sensor"))
+    b.add(L.Sum("++", name="s"))
+    b.add(L.Integrator(name="acc"))
+    b.connect("process.y", "s.u0")
+    b.connect("sensor.y", "s.u1")
+    b.connect("s.y", "acc.u")
+    return b.build()
+
+
+def test_default_noise_streams_are_independent_and_reproducible():
+    from blocks.library.noise import path_seed
+    n, T = 100_000, 1e-3
+    d = two_default_noises()
+    rec = ["process.y", "sensor.y"]
+    f = blocks.simulate(d, (n - 1) * T, dt=T, fused=True, record=rec)
+    p, s = f["process.y"], f["sensor.y"]
+    assert p.size == s.size == n
+    assert abs(np.corrcoef(p, s)[0, 1]) < 0.01  # 4 standard errors of a zero correlation are 0.013
+    # the seeds come from the blocks' paths: recorded with the result, the same in a new diagram and process
+    assert f.params["process.seed"] == path_seed("process") and f.params["sensor.seed"] == path_seed("sensor")
+    again = blocks.simulate(two_default_noises(), (n - 1) * T, dt=T, fused=True, record=rec)
+    np.testing.assert_array_equal(again["sensor.y"], s)
+    np.testing.assert_array_equal(again["process.y"], p)
+    interp = blocks.simulate(d, 1999 * T, dt=T, record=rec)  # the interpreted engine draws the same
+    np.testing.assert_allclose(interp["sensor.y"], s[:2000], rtol=0, atol=1e-15)
+    draws = uniform_stream(path_seed("sensor"), 2)  # and it is the documented generator at that seed
+    assert interp["sensor.y"][0] == pytest.approx(np.sqrt(-2 * np.log(draws[0])) * np.cos(2 * np.pi * draws[1]),
+                                                  rel=1e-14)
+
+
+def test_seed_overrides_the_path_seed_and_nesting_changes_it():
+    from blocks.library.noise import path_seed
+    b = blocks.DiagramBuilder("inner")
+    b.add(L.WhiteNoise(1.0, period=0.1, name="w"))
+    b.export_output("w.y", "y")
+    inner = b.build()
+    top = blocks.DiagramBuilder("top")
+    top.add(inner)
+    top.add(L.WhiteNoise(1.0, period=0.1, seed=5, name="fixed"))
+    d = top.build()
+    res = blocks.simulate(d, 1.0, dt=0.1)
+    assert res.params["inner.w.seed"] == path_seed("inner.w") != path_seed("w")
+    assert res.params["fixed.seed"] == 5.0
+    same = blocks.simulate(noise_diagram(L.WhiteNoise(1.0, period=0.1, seed=5, name="fixed")), 1.0, dt=0.1)
+    np.testing.assert_array_equal(res["fixed.y"], same["fixed.y"])
+    over = blocks.simulate(d, 1.0, dt=0.1, params={"inner.w.seed": 5.0})  # a parameter override as before
+    np.testing.assert_array_equal(over["inner.w.y"], same["fixed.y"])

@@ -1,0 +1,76 @@
+"""One small instance of every class of ``blocks.library`` (module-level, so a fresh process can rebuild the
+callables the user-function blocks wrap), and the diagram that drives it from sine sources."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import blocks
+from blocks import library as L
+
+
+def wave(t, xp):
+    """A source function of time (symbolic-capable: it takes ``xp``)."""
+    return xp.sin(3.0 * t) + 0.5
+
+
+def square_plus(u0, u1, xp):
+    """A user function of two inputs."""
+    return u0 * u0 + u1
+
+
+def _ss():
+    import control as ct
+    return ct.ss([[-1.0, 0.5], [0.0, -2.0]], [[1.0], [0.5]], [[1.0, 0.0]], [[0.0]])
+
+
+def _dss():
+    import control as ct
+    return ct.ss([[0.9, 0.1], [0.0, 0.8]], [[0.0], [0.1]], [[1.0, 0.0]], [[0.0]], 0.01)
+
+
+CASES = {
+    "Constant": lambda: L.Constant(1.5), "Step": lambda: L.Step(0.2), "Sine": lambda: L.Sine(2.0, 1.5),
+    "Clock": lambda: L.Clock(), "FromFunction": lambda: L.FromFunction(wave), "Ramp": lambda: L.Ramp(2.0),
+    "Pulse": lambda: L.Pulse(1.0, 0.2), "Square": lambda: L.Square(1.0, 3.0), "Chirp": lambda: L.Chirp(1.0, 0.5, 5.0, 1.0),
+    "RandomSource": lambda: L.RandomSource("uniform", period=0.02), "WhiteNoise": lambda: L.WhiteNoise(0.5, period=0.02),
+    "BandLimitedWhiteNoise": lambda: L.BandLimitedWhiteNoise(0.01, period=0.02),
+    "Gain": lambda: L.Gain(2.5), "Sum": lambda: L.Sum("+-"), "Product": lambda: L.Product("*/"),
+    "Function": lambda: L.Function(square_plus, 2), "MathFunction": lambda: L.MathFunction("atan2"),
+    "Integrator": lambda: L.Integrator(x0=0.3), "StateSpace": lambda: L.StateSpace(_ss()),
+    "TransferFunction": lambda: L.TransferFunction(__import__("control").tf([2.0], [1.0, 3.0, 2.0])),
+    "PID": lambda: L.PID(2.0, 1.0, 0.1, lower=-1.0, upper=1.0), "LeadLag": lambda: L.LeadLag(2.0, 0.5, 0.1),
+    "FirstOrderLowPass": lambda: L.FirstOrderLowPass(0.2), "Derivative": lambda: L.Derivative(50.0),
+    "StateFeedback": lambda: L.StateFeedback([[1.0, 2.0]], reference=True),
+    "LQR": lambda: L.LQR(_ss(), np.eye(2), [[1.0]]),
+    "TransportDelay": lambda: L.TransportDelay(0.05, period=0.01),
+    "VariableTransportDelay": lambda: L.VariableTransportDelay(0.1, period=0.01),
+    "Saturation": lambda: L.Saturation(-0.5, 0.5), "DeadZone": lambda: L.DeadZone(-0.2, 0.2),
+    "Quantizer": lambda: L.Quantizer(0.25), "Abs": lambda: L.Abs(), "Sign": lambda: L.Sign(),
+    "CoulombViscousFriction": lambda: L.CoulombViscousFriction(1.0, 0.5), "Clamp": lambda: L.Clamp(),
+    "RateLimiter": lambda: L.RateLimiter(2.0, period=0.01), "Backlash": lambda: L.Backlash(0.3, period=0.01),
+    "Relay": lambda: L.Relay(period=0.01), "Switch": lambda: L.Switch(0.0), "MinMax": lambda: L.MinMax("max", 2),
+    "LookupTable1D": lambda: L.LookupTable1D([-1.0, 0.0, 1.0], [0.0, 1.0, 4.0]),
+    "LookupTable2D": lambda: L.LookupTable2D([-1.0, 1.0], [-1.0, 1.0], [[0.0, 1.0], [2.0, 3.0]]),
+    "FromData": lambda: L.FromData([0.0, 0.5, 1.0], [0.0, 1.0, -1.0]),
+    "ZeroOrderHold": lambda: L.ZeroOrderHold(0.05), "Mux": lambda: L.Mux(2), "Demux": lambda: L.Demux(2),
+    "UnitDelay": lambda: L.UnitDelay(0.05), "DiscreteStateSpace": lambda: L.DiscreteStateSpace(
+        [[0.9]], [[0.1]], [[1.0]], [[0.0]], 0.01),
+    "DiscreteTransferFunction": lambda: L.DiscreteTransferFunction([0.1], [1.0, -0.9], 0.01),
+    "DiscretePID": lambda: L.DiscretePID(2.0, 1.0, 0.05, period=0.01),
+    "DiscreteIntegrator": lambda: L.DiscreteIntegrator(2.0, period=0.01),
+    "KalmanFilter": lambda: L.KalmanFilter(_dss(), QN=np.eye(2) * 0.01, RN=[[0.1]]),
+}
+
+
+def case_diagram(name: str) -> blocks.Diagram:
+    """Block ``name`` of :data:`CASES` as ``blk``, every input driven by a sine of the input's shape."""
+    blk = CASES[name]()
+    b = blocks.DiagramBuilder(f"pickle_{name}")
+    b.add(blk)
+    blk_name = blk.name
+    for k, (port, spec) in enumerate(blk.input_ports.items()):
+        shape = spec.shape if spec.shape is not None else ()
+        b.add(L.Sine(0.8, 10.0 + 3.0 * k, -0.4 + 0.1 * k, 0.05, shape=shape or None, name=f"src{k}"))  # crosses 0
+        b.connect(f"src{k}.y", f"{blk_name}.{port}")
+    return b.build()
