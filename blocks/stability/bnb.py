@@ -19,7 +19,7 @@ import numpy as np
 
 import casadi as ca
 
-from .graph import DISCONTINUOUS, PIECEWISE, op_names, walk
+from .graph import DISCONTINUOUS, op_names, walk
 from .intervals import Intervals, enclose
 
 __all__ = ["Problem", "BoxProof", "bounding_box", "prove_ball", "branch_and_bound"]
@@ -42,9 +42,10 @@ class Problem:
         self.fD = ca.Function("Vdot", [e], [ca.densify(self.Vdot), gD])
         self.fH = ca.Function("H", [e], [ca.densify(ca.hessian(self.Vdot, e)[0]), gD, ca.densify(self.Vdot)])
         self.fHV = ca.Function("HV", [e], [ca.densify(ca.hessian(self.V, e)[0])])
-        self.mv_V = not (op_names(self.fV) & DISCONTINUOUS)
-        self.mv_D = not (op_names(self.fD) & DISCONTINUOUS)
-        self.kinks = bool(op_names(self.fD) & (DISCONTINUOUS | PIECEWISE))
+        # the mean-value form needs the function continuous (piecewise smooth); its gradient may jump (the
+        # derivative of fmin compares), as the interval enclosure of a jump covers the generalized gradient
+        self.mv_V = not (op_names(ca.Function("v", [e], [self.V])) & DISCONTINUOUS)
+        self.mv_D = not (op_names(ca.Function("d", [e], [self.Vdot])) & DISCONTINUOUS)
         self.point = ca.Function("VVdot", [e], [self.V, self.Vdot])
         self._maps: dict = {}
 
@@ -264,6 +265,12 @@ def _settle(problem: Problem, l: np.ndarray, h: np.ndarray, rho: float, rho_ball
     neg = (dhi < 0) & ~out & ~inball
     rest = ~(out | inball | neg)
     if problem.mv_V and problem.mv_D and np.any(rest):
+        return out, inball, neg | (rest & _combined(LV, HV, vcl, vch, LD, HD, dcl, dch, c, l, h, rho))
+    return out, inball, neg
+
+
+def _combined(LV, HV, vcl, vch, LD, HD, dcl, dch, c, l, h, rho):
+    with np.errstate(all="ignore"):
         gV = 0.5 * (LV[:, 1:] + HV[:, 1:])
         gD = 0.5 * (LD[:, 1:] + HD[:, 1:])
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -274,8 +281,7 @@ def _settle(problem: Problem, l: np.ndarray, h: np.ndarray, rho: float, rho_ball
         center = _I.sub((dcl, dch), _I.mul(m, (vcl, vch)))
         w = _mean_value(center, grads, l, h, c)
         whi = _I.add(w, _I.mul(m, (np.full_like(mu, rho), np.full_like(mu, rho))))[1]
-        neg = neg | (rest & (whi < 0))
-    return out, inball, neg
+    return whi < 0
 
 
 @dataclass

@@ -295,7 +295,8 @@ def enclose(fn: Any, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.nda
     hi = np.asarray(hi, dtype=float)
     N = lo.shape[0]
     inputs = [[(lo[:, i], hi[:, i]) for i in range(lo.shape[1])]]
-    outs = walk(fn, inputs, _ALGEBRA)
+    with np.errstate(all="ignore"):  # overflow to inf and 0 * inf are handled (they widen to the whole line)
+        outs = walk(fn, inputs, _ALGEBRA)
     flat = [v for o in outs for v in o]
     L = np.empty((N, len(flat)))
     H = np.empty((N, len(flat)))

@@ -119,6 +119,7 @@ class Poly:
     def enclose(self, lo: Sequence[float], hi: Sequence[float]) -> tuple[float, float]:
         """An enclosure of the polynomial over a box (outward-rounded interval arithmetic)."""
         I = Intervals()
+        np_state = np.seterr(all="ignore")
         acc = (0.0, 0.0)
         xs = [(np.array([lo[i]]), np.array([hi[i]])) for i in range(self.nv)]
         for k, v in self.terms.items():
@@ -127,6 +128,7 @@ class Poly:
                 if e:
                     term = I.mul(term, I.pow(xs[i], (float(e), float(e))))
             acc = I.add(acc, term)
+        np.seterr(**np_state)
         return float(np.min(acc[0])), float(np.max(acc[1]))
 
 

@@ -127,9 +127,12 @@ class Program:
     def sos_constraint(self, p: LinPoly, nv: int) -> int:
         """Require ``p`` to be SOS: a Gram block over the monomials its degrees allow (half its lowest
         and highest degree: the Newton polytope's bounds on total degree)."""
-        degs = [sum(k) for k, row in p.terms.items() if any(c != 0.0 for c in row.values())]
+        present = [k for k, row in p.terms.items() if any(c != 0.0 for c in row.values())]
+        degs = [sum(k) for k in present]
         lo, hi = (min(degs), max(degs)) if degs else (0, 0)
-        basis = monomials(nv, (lo + 1) // 2, hi // 2)
+        # Newton polytope bounds: half the lowest and highest total degree, half the top degree per variable
+        top = [max((k[i] for k in present), default=0) // 2 for i in range(nv)]
+        basis = [m for m in monomials(nv, (lo + 1) // 2, hi // 2) if all(a <= t for a, t in zip(m, top))]
         g, b = self.sos(basis)
         self.equal(p, g)
         return b
@@ -171,8 +174,11 @@ class Program:
             cons.append(0.5 * (M + M.T) - margin * np.eye(m) >> 0)
         obj = sum(c * v[j] for j, c in objective.items())
         prob = cp.Problem(cp.Maximize(obj), cons)
+        import warnings
         try:
-            prob.solve(solver=solver, **(options or {}))
+            with warnings.catch_warnings():  # an inaccurate solution is reported in the status, and re-checked
+                warnings.simplefilter("ignore")
+                prob.solve(solver=solver, **(options or {}))
         except cp.error.SolverError as exc:
             return np.full(N, np.nan), f"solver error: {exc}"
         if v.value is None:
@@ -190,6 +196,11 @@ def _value(lp: LinPoly, values: np.ndarray, nv: int) -> Poly:
     for k, row in lp.terms.items():
         t[k] = sum(c * (values[j] if j >= 0 else 1.0) for j, c in row.items())
     return Poly(nv, t)
+
+
+def _states(monos: list, n: int) -> list:
+    """The monomials free of remainder variables (multipliers need not depend on them)."""
+    return [m for m in monos if not any(m[n:])]
 
 
 def _xx(nv: int, n: int, d: int) -> Poly:
@@ -223,7 +234,7 @@ def _region_terms(prog: Program, nv: int, top: int, regions: Sequence[Poly],
         dm = (top - g.degree) // 2
         if dm < 0:
             continue
-        s, b = prog.sos(monomials(nv, 0, dm))
+        s, b = prog.sos(_states(monomials(nv, 0, dm), n))
         total = total + s.times(g)
         blocks.append(b)
     return total, blocks
@@ -253,7 +264,7 @@ def level_program(V: Poly, pieces: Sequence[Any], n: int, nv: int, *, lambda_deg
     xx = _xx(nv, n, d)
     lams = []
     for vdot, regions, xib in pieces:
-        lam, _ = prog.free(monomials(nv, 0, dl))
+        lam, _ = prog.free(_states(monomials(nv, 0, dl), n))
         lhs = LinPoly.known(xx * V) + LinPoly({k: {rho: -c} for k, c in xx.terms.items()}) + lam.times(vdot)
         top = max(V.degree + 2 * d, dl + vdot.degree)
         top -= top % 2

@@ -80,3 +80,40 @@ def rho_star(f, P, n_rays=720, r_max=6.0):
     if res.success and abs(vdot(res.x)) < 1e-10 and res.x @ P @ res.x < best[0]:
         return float(res.x @ P @ res.x)
     return float(best[0])
+
+
+class Pendulum(Block):
+    """An inverted pendulum, theta'' = (g/l) sin(theta) - b theta' + u; y = [theta, theta']."""
+
+    def __init__(self, g_over_l=1.0, b=0.5, name="pend"):
+        super().__init__(name)
+        self.declare_input("u", (1,))
+        self.declare_state((2,), (0.0, 0.0))
+        self.declare_parameter("g_over_l", g_over_l)
+        self.declare_parameter("b", b)
+        self.declare_output("y", (2,), lambda c: c.x, feedthrough=())
+
+    def derivatives(self, c):
+        th, om = c.x[0], c.x[1]
+        return c.xp.stack([om, c.p["g_over_l"] * c.xp.sin(th) - c.p["b"] * om + c.u["u"][0]])
+
+
+PD = (3.0, 2.0)
+U_MAX = 0.7
+
+
+def saturated_pendulum():
+    """The inverted pendulum under PD control through a saturated actuator |u| <= 0.7."""
+    from blocks import library as L
+    b = blocks.DiagramBuilder()
+    b.add(Pendulum())
+    b.add(L.Gain(-np.array([PD]), name="pd"))
+    b.add(L.Saturation(-U_MAX, U_MAX, shape=(1,), name="sat"))
+    b.connect("pend.y", "pd.u")
+    b.connect("pd.y", "sat.u")
+    b.connect("sat.y", "pend.u")
+    return b.build()
+
+
+def pendulum_field(xp, th, om):
+    return [om, xp.sin(th) - 0.5 * om + np.clip(-PD[0] * th - PD[1] * om, -U_MAX, U_MAX)]
