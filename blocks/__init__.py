@@ -39,7 +39,8 @@ _LAZY = {"fuse": ".symbolic.fusion", "linearize": ".symbolic.linearization", "li
          "batch_simulate": ".compiled.run"}
 _LAZY.update({"loop_transfer": ".symbolic.linearization", "trim": ".symbolic.trim", "OperatingPoint": ".symbolic.trim",
               "frequency_response": ".symbolic.frequency"})
-_SUBPACKAGES = ("library", "symbolic", "compiled", "sweeps", "sim")
+_LAZY.update({"differentiable": ".optim.rollout", "estimate": ".optim.estimate", "Experiment": ".optim.estimate"})
+_SUBPACKAGES = ("library", "symbolic", "compiled", "sweeps", "sim", "optim")
 
 
 def __getattr__(name):
@@ -61,4 +62,5 @@ __all__ = [
     "library", "linearize", "fuse", "lie_derivative", "sweep", "SweepTable", "batch_simulate",
     "SampleTime",
     "loop_transfer", "trim", "OperatingPoint", "frequency_response",
+    "differentiable", "estimate", "Experiment",
 ]

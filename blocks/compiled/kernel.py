@@ -52,7 +52,7 @@ from .stages import functions_of, step_source
 from ..symbolic.step import has_calls, parametric_parts, step_function, structured_parts
 from ..symbolic.fusion import flat_inputs, flat_params, fuse
 
-__all__ = ["BatchKernel", "batch_kernel"]
+__all__ = ["BatchKernel", "batch_kernel", "flat_step"]
 
 
 @dataclass(frozen=True)
@@ -221,7 +221,7 @@ def _generate(diagram: Any, method: str, chosen: dict[str, tuple[str, str]], tar
         # the size the compiler sees: statements of the C; the stage loops in the exact operation order
         flags = optimisation_flags(c_src.count(";")) + ("-ffp-contract=off",)
     else:
-        fn, constants = _flat_step(fs, method, rows)
+        fn, constants = flat_step(fs, method, rows)
         c_src = generate_c(fn)
         flags = optimisation_flags(fn.n_instructions())
     lane_src = lane_source(c_src, target) if target else None
@@ -242,7 +242,7 @@ def _generate(diagram: Any, method: str, chosen: dict[str, tuple[str, str]], tar
                        constants, diagram)
 
 
-def _flat_step(fs: Any, method: str, rows: list[int]) -> tuple[Any, Any]:
+def flat_step(fs: Any, method: str, rows: list[int]) -> tuple[Any, Any]:
     """The step as one SX function (the form the SIMD lanes rewrite), and the per-run constants."""
     step = step_function(fs, method)
     ins = [ca.SX.sym(f"i{i}", step.sparsity_in(i)) for i in range(step.n_in())]

@@ -30,7 +30,7 @@ from ..result import EventRecord, Result
 from ..sim.excursion import excursion_time, excursions
 from ..solver_config import SolverConfig
 
-__all__ = ["batch_simulate", "run_context"]
+__all__ = ["batch_simulate", "run_context", "grid"]
 
 #: Columns per call of the scalar kernel at least, in a run cut into calls (Ctrl-C is seen between calls).
 CALL_COLUMNS = 4096
@@ -112,7 +112,7 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
             continue
         ctxs.append(ctx)
         index.append(i)
-    times, hs, flags = _grid(loop, t_final, cfg.dt)
+    times, hs, flags = grid(loop, t_final, cfg.dt)
     n_cols = len(times)
     n = len(ctxs)
     nx, nz = loop.nx, loop.nz
@@ -165,7 +165,7 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
     return out  # type: ignore[return-value]
 
 
-def _grid(loop: Any, t_final: float, h: float, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def grid(loop: Any, t_final: float, h: float, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Sample times from ``t0``, step lengths (0 after the last sample) and update flags, on the step grid."""
     n_steps = int(math.floor((t_final - t0) / h + 1e-9))
     rest = (t_final - t0) - n_steps * h
@@ -211,7 +211,7 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
     started = _time.perf_counter()
     loop = kernel.loop
     t0 = float(ctx.t)
-    times, hs, flags = _grid(loop, float(t_final), cfg.dt, t0)
+    times, hs, flags = grid(loop, float(t_final), cfg.dt, t0)
     nx, nz, nup, ng, nrow = loop.nx, loop.nz, len(loop.updates), len(loop.guards), kernel.n_rows
     if nup and abs(ctx.updates_done_at - t0) <= 1e-12 * max(1.0, abs(t0)):
         flags[:, 0] = 0.0

@@ -20,7 +20,7 @@ import blocks
 from blocks import library as L
 from blocks.block import Block
 from blocks.compiled.compile import compile_source, generate_c, optimisation_flags
-from blocks.compiled.kernel import _flat_step
+from blocks.compiled.kernel import flat_step
 from blocks.compiled.stages import functions_of, step_source
 from blocks.context import layout_of
 from blocks.symbolic.fusion import flat_inputs, flat_params, fuse
@@ -124,7 +124,7 @@ def test_the_c_step_equals_the_flat_step_bit_for_bit(make, method, tmp_path, mon
     fs = fuse(d)
     assert has_calls(fs.f)
     rows = list(range(signals_and_guards(fs).numel()))
-    flat, flat_constants = _flat_step(fs, method, rows)
+    flat, flat_constants = flat_step(fs, method, rows)
     parts = structured_parts(fs, rows)
     src = generate_c(*functions_of(parts)) + step_source(parts, method, fs.x.numel(), fs.z.numel())
     step = _load_step(src, tmp_path, monkeypatch)
