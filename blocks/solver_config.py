@@ -7,11 +7,14 @@ from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 from .errors import SolverConfigError, suggest
+from .schemes import ERROR_CONTROLLED, FIXED_STEP, SCHEMES
 
-__all__ = ["SolverConfig", "FIXED_STEP", "ADAPTIVE"]
+__all__ = ["SolverConfig", "FIXED_STEP", "ADAPTIVE", "EXPLICIT_ADAPTIVE"]
 
-FIXED_STEP = ("euler", "rk4")
+#: scipy's adaptive and stiff integrators, by the names scipy gives them (lower case)
 ADAPTIVE = ("rk45", "dop853", "radau", "bdf", "lsoda")
+#: the explicit ones among them (a stiff block makes them crawl)
+EXPLICIT_ADAPTIVE = ("rk45", "dop853")
 _SCIPY_NAMES = {"rk45": "RK45", "dop853": "DOP853", "radau": "Radau", "bdf": "BDF", "lsoda": "LSODA"}
 
 
@@ -30,9 +33,10 @@ class SolverConfig:
     Parameters
     ----------
     solver : str
-        ``"euler"`` or ``"rk4"`` (fixed step, our own loop), or ``"rk45"``,
-        ``"dop853"``, ``"radau"``, ``"bdf"``, ``"lsoda"`` (scipy's adaptive
-        and stiff integrators).
+        A fixed-step scheme of :mod:`blocks.schemes` (``"euler"``, ``"heun"``, ``"ralston3"``,
+        ``"rk4"``, ``"rk38"``: our own loop, also fused and in FMUs), or ``"rk45"``,
+        ``"dop853"``, ``"radau"``, ``"bdf"``, ``"lsoda"`` (scipy's adaptive and stiff
+        integrators, interpreted only).
     dt : float, optional
         Step [s] of the fixed-step solvers (default 1e-3); not taken by adaptive ones.
     rtol, atol : float, optional
@@ -46,8 +50,8 @@ class SolverConfig:
     event_tol : float
         Time tolerance of event location [s].
     fused : bool
-        Run the whole diagram as one compiled CasADi function (``rk4``/``euler``
-        only; symbolic-capable diagrams only).
+        Run the whole diagram as one compiled CasADi function (fixed-step schemes only;
+        symbolic-capable diagrams only).
     max_steps : int, optional
         Stop with :class:`~blocks.errors.RunLimitError` after this many steps (default: no limit).
     max_wall_time : float, optional
@@ -67,6 +71,12 @@ class SolverConfig:
     max_wall_time: float | None = None
 
     def __post_init__(self) -> None:
+        if isinstance(self.solver, str) and self.solver in ERROR_CONTROLLED:
+            raise SolverConfigError(
+                f"solver {self.solver!r} ({SCHEMES[self.solver].title}) is the error-controlled method inside "
+                f"exported FMUs (fmu.export_fmu(method={self.solver!r})); blocks.simulate's adaptive solvers are "
+                f"scipy's: choose solver='rk45' (scipy's Dormand-Prince 5(4) with its own step control) or "
+                f"another of {', '.join(ADAPTIVE)}", parameter="solver")
         if not isinstance(self.solver, str) or self.solver not in FIXED_STEP + ADAPTIVE:
             raise SolverConfigError(f"unknown solver {self.solver!r}" + suggest(str(self.solver), FIXED_STEP + ADAPTIVE)
                                     + f" (choose from {', '.join(FIXED_STEP + ADAPTIVE)})", parameter="solver")
@@ -99,7 +109,8 @@ class SolverConfig:
                     f"chooses its own steps and would ignore it: remove dt (bound the step with max_step, "
                     f"thin the recording with record_dt), or choose solver='rk4'", parameter="dt")
             if self.fused:
-                raise SolverConfigError("fused=True needs a fixed-step solver ('rk4' or 'euler')", parameter="fused")
+                raise SolverConfigError(f"fused=True needs a fixed-step solver ({', '.join(FIXED_STEP)}); "
+                                        f"solver {self.solver!r} is scipy's, interpreted only", parameter="fused")
             for name, default in _ADAPTIVE_DEFAULTS.items():
                 if getattr(self, name) is None:
                     object.__setattr__(self, name, default)
@@ -125,7 +136,7 @@ class SolverConfig:
 
     @property
     def fixed_step(self) -> bool:
-        """True for the fixed-step solvers (``euler``, ``rk4``)."""
+        """True for the fixed-step schemes of :mod:`blocks.schemes` (``euler``, ``rk4``, ...)."""
         return self.solver in FIXED_STEP
 
     @property

@@ -9,6 +9,7 @@ from pathlib import Path
 import blocks
 from blocks.errors import OutputFileError
 from blocks.files import atomic_write, ensure_folder
+from blocks.schemes import SCHEMES
 
 from ..arm import TwoLinkArm
 
@@ -30,7 +31,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("out", help="output .fmu file")
     p.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
     p.add_argument("--step", type=float, default=1e-3, help="internal RK4 step [s] (default 1e-3)")
-    p.add_argument("--method", choices=("rk4", "rk45"), default="rk4", help="integrator inside doStep")
+    p.add_argument("--method", choices=tuple(SCHEMES), default="rk4",
+                   help="integrator inside doStep (a fixed-step scheme, or dopri5 with error control)")
     p.add_argument("--input", choices=("cartesian", "joint"), default="cartesian",
                    help="drive with the Cartesian force tau_x (default) or joint torques tau_q")
 

@@ -4,20 +4,29 @@ For such a loop (the paper's: its networks are switches on their node counts) th
 not one CasADi function: :func:`blocks.symbolic.step.structured_parts` gives the right-hand side and
 the discrete work apart, CasADi generates each once, and :func:`step_source` writes the step around
 them in C, with the ``bstep`` / ``bstep_work`` entry points the drivers of :mod:`.batch_driver`
-call. An update due at the step's start runs on its block's slot of the new discrete state (the
-others are copied); the right-hand side is called at each RK4 stage and the stages are combined in
-one loop per stage over the state. A CasADi MX function doing the same (the earlier form of this
-step) combined the stages in a dozen loops per step, each writing a temporary, and copied the
-discrete state three times.
+call. Its structure, in order (the statements of one instant; a block-level change of the step
+belongs here, the arithmetic of the scheme in :mod:`blocks.schemes`):
+
+1. the discrete work due at the step's start: with discrete rates one generated function of the
+   flags; else each due update on its block's slot of the new discrete state (the others copied);
+2. the first stage: the right-hand side at ``(t, x)`` after the updates, which also writes the
+   selected signals and guards (``res[2]``);
+3. the remaining stages and the new state, as :func:`blocks.schemes.c_step_lines` writes them from
+   the scheme's tableau: one loop over the state per stage point, one right-hand-side call per
+   stage, one loop for the new state.
+
+A CasADi MX function doing the same (the earlier form of this step) combined the stages in a dozen
+loops per step, each writing a temporary, and copied the discrete state three times.
 
 The arithmetic is the flat step's (:func:`blocks.symbolic.step.step_function`), operation for
-operation: ``x + (h/2) k1``, ``t + h/2``, ``((k1 + 2 k2) + 2 k3) + k4`` and ``x + (h/6) acc``, so
-the results equal the flat step's and the earlier MX step's bit for bit (contraction to fused
-multiply-adds is off: ``-ffp-contract=off`` is among the kernel's flags).
+operation (for RK4 ``x + (h/2) k1``, ``t + h/2``, ``x + (h/6) (((k1 + 2 k2) + 2 k3) + k4)``), so
+the results equal the flat step's bit for bit (contraction to fused multiply-adds is off:
+``-ffp-contract=off`` is among the kernel's flags).
 """
 
 from __future__ import annotations
 
+from ..schemes import c_step_lines, scheme
 from ..symbolic.step import StructuredParts
 
 __all__ = ["step_source", "functions_of"]
@@ -40,8 +49,8 @@ def step_source(parts: StructuredParts, method: str, nx: int, nz: int) -> str:
     ----------
     parts : StructuredParts
         The functions, named as their C symbols.
-    method : {"rk4", "euler"}
-        The integration method.
+    method : str
+        A fixed-step scheme of :mod:`blocks.schemes` (``"rk4"``, ``"euler"``, ...).
     nx, nz : int
         Sizes of the continuous and discrete state.
     """
@@ -49,12 +58,14 @@ def step_source(parts: StructuredParts, method: str, nx: int, nz: int) -> str:
     sz_arg, sz_res = max(f.sz_arg() for f in fns), max(f.sz_res() for f in fns)
     sz_iw, sz_w = max(f.sz_iw() for f in fns), max(f.sz_w() for f in fns)
     rhs = parts.rhs.name()
+    s = scheme(method)
+    n_k = s.stages
     lines = [
         "",
         "/* the step around the generated functions: blocks/compiled/stages.py */",
         "CASADI_SYMBOL_EXPORT int bstep_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw,"
         " casadi_int* sz_w) {",
-        f"  *sz_arg = 6 + {sz_arg}; *sz_res = 3 + {sz_res}; *sz_iw = {sz_iw}; *sz_w = {sz_w} + 4 * {nx};",
+        f"  *sz_arg = 6 + {sz_arg}; *sz_res = 3 + {sz_res}; *sz_iw = {sz_iw}; *sz_w = {sz_w} + {n_k + 1} * {nx};",
         "  return 0;",
         "}",
         "",
@@ -65,8 +76,9 @@ def step_source(parts: StructuredParts, method: str, nx: int, nz: int) -> str:
         "  casadi_real *xn = res[0], *zn = res[1];",
         "  const casadi_real** a = arg + 6;",
         "  casadi_real** r = res + 3;",
-        f"  casadi_real *k1 = w + {sz_w}, *k2 = k1 + {nx}, *xs = k2 + {nx}, *acc = xs + {nx};",
+        f"  casadi_real *k[{n_k}], *xs = w + {sz_w} + {n_k} * {nx};",
         "  casadi_int i;",
+        f"  for (i = 0; i < {n_k}; ++i) k[i] = w + {sz_w} + i * {nx};",
         "  (void)fl; (void)mem;",
     ]
     if parts.disc is not None:
@@ -80,21 +92,15 @@ def step_source(parts: StructuredParts, method: str, nx: int, nz: int) -> str:
                       f"    a[0] = &t; a[1] = x; a[2] = z; a[3] = e; r[0] = zn + {start};",
                       f"    if ({fn.name()}(a, r, iw, w, 0)) return 1;",
                       "  }"]
-    call = "  a[0] = &{t}; a[1] = {x}; a[2] = zn; a[3] = e; r[0] = {out}; r[1] = {sel};\n" \
-           f"  if ({rhs}(a, r, iw, w, 0)) return 1;"
-    lines.append(call.format(t="t", x="x", out="k1", sel="res[2]"))
-    if method == "euler":
-        lines.append(f"  for (i = 0; i < {nx}; ++i) xn[i] = x[i] + h * k1[i];")
-    else:
-        lines += [
-            "  casadi_real h2 = h / 2., t2 = t + h2, t4 = t + h, h6 = h / 6.;",
-            f"  for (i = 0; i < {nx}; ++i) xs[i] = x[i] + h2 * k1[i];",
-            call.format(t="t2", x="xs", out="k2", sel="0"),
-            f"  for (i = 0; i < {nx}; ++i) {{ acc[i] = k1[i] + 2. * k2[i]; xs[i] = x[i] + h2 * k2[i]; }}",
-            call.format(t="t2", x="xs", out="k1", sel="0"),  # k3, in k1's buffer
-            f"  for (i = 0; i < {nx}; ++i) {{ acc[i] += 2. * k1[i]; xs[i] = x[i] + h * k1[i]; }}",
-            call.format(t="t4", x="xs", out="k2", sel="0"),  # k4, in k2's buffer
-            f"  for (i = 0; i < {nx}; ++i) xn[i] = x[i] + h6 * (acc[i] + k2[i]);",
-        ]
+
+    def stage(j: int, t: str, point: str, out: str) -> list[str]:
+        # the first stage also gives the selected signals (res[2]), at the step's start after the updates
+        sel = "res[2]" if j == 0 else "0"
+        return [f"a[0] = &{t}; a[1] = {point}; a[2] = zn; a[3] = e; r[0] = {out}; r[1] = {sel};",
+                f"if ({rhs}(a, r, iw, w, 0)) return 1;"]
+
+    lines += ["  " + ln for ln in stage(0, "t", "x", "k[0]")]
+    lines += c_step_lines(s, n=str(nx), x="x", xn="xn", xs="xs", k=lambda j: f"k[{j}]", stage=stage,
+                          real="casadi_real")
     lines += ["  return 0;", "}", ""]
     return "\n".join(lines)

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..errors import SolverFailureError, StiffnessWarning
 from ..result import EventRecord
+from ..solver_config import EXPLICIT_ADAPTIVE
 from .guards import fastest_mode
 from .excursion import excursion_time, sign_changed
 from .run import Run, _NonFinite
@@ -208,7 +209,7 @@ class Adaptive(Run):
 
     def on_checkpoint(self, now: float) -> None:
         """Warn once when an explicit solver crawls: its step is bounded by a stiff block's fast mode."""
-        if self._stall_warned or self.cfg.solver not in ("rk45", "dop853") or self.n_steps < self.STALL_STEPS:
+        if self._stall_warned or self.cfg.solver not in EXPLICIT_ADAPTIVE or self.n_steps < self.STALL_STEPS:
             return
         span = self.t_final - self.t0
         mean_h = (self.t - self.t0) / self.n_steps

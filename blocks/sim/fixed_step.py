@@ -1,54 +1,79 @@
-"""Euler and classic RK4 on a fixed grid; steps split at acting events and at off-grid sample hits."""
+"""The fixed-step schemes of :mod:`blocks.schemes` on a grid; steps split at acting events and off-grid sample hits."""
 
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 
 from ..errors import ZenoError
 from ..result import EventRecord
+from ..schemes import scheme
 from .excursion import excursion_time, sign_changed
 from .run import Run, _NonFinite, _crossings
 
 __all__ = ["FixedStep"]
 
 
+def _scaled(h: float, f: Fraction) -> float:
+    """``h * f`` as ``(h * num) / den``, trivial factors left out (``h / 2``, ``h / 6``, ``h``)."""
+    num = h if f.numerator == 1 else h * f.numerator
+    return num if f.denominator == 1 else num / f.denominator
+
+
 class FixedStep(Run):
-    """Euler and classic RK4 on a fixed grid ``t0 + k dt``; steps are split at events and off-grid samples."""
+    """A fixed-step scheme (``cfg.solver``) on the grid ``t0 + k dt``; steps are split at events and off-grid samples."""
 
     def zeno_window(self) -> float:
         return self.cfg.dt
 
     def _stage_buffers(self):
         n = self.nx
-        self.Kmat = np.zeros((4, n))  # the stages as rows: the RK4 combination is one matrix product
+        sch = self.scheme = scheme(self.cfg.solver)
+        self.Kmat = np.zeros((sch.stages, n))  # the stages as rows: the new state is one matrix product
         self.K = list(self.Kmat)
-        self._w_h, self._w = None, np.zeros(4)
+        self.K_scratch = np.zeros(n)  # derivatives of evaluations that are no stage (event location)
+        self._w_h, self._w, self._rows = None, np.zeros(sch.stages), []
         self.Xn = np.zeros(n)  # candidate next state
         self.last_good = self.X.copy()
 
+    def _coefficients(self, h: float) -> None:
+        """The stage times, the stage rows' and the weights' factors of ``h`` (recomputed when h changes).
+
+        A factor is ``h * f`` with ``f`` reduced, as ``(h * num) / den`` (``h / 2``, ``h / 6``): the
+        values do not depend on how the tableau's fractions are written.
+        """
+        sch = self.scheme
+        self._rows = [(_scaled(h, sch.c[i]), [(j, _scaled(h, f)) for j, f in enumerate(row) if f != 0])
+                      for i, row in enumerate(sch.a) if i]
+        self._w[:] = [_scaled(h, f) for f in sch.b]
+        self._terms = [(j, w) for j, w in enumerate(self._w) if sch.b[j] != 0]
+        self._w_h = h
+
     def _step(self, t: float, X: np.ndarray, h: float, K1: np.ndarray, out: np.ndarray) -> None:
-        """One step from (t, X) with K1 = f(t, X) already known; result into ``out``."""
+        """One step of the scheme from (t, X) with K1 = f(t, X) already known; result into ``out``.
+
+        A stage point is ``X + sum_j (h a_ij) K_j`` (one term: ``(h a_ij) K_j + X``), the new
+        state ``sum_j (h b_j) K_j + X`` as one matrix product of the weights and the stage rows.
+        """
         ev = self.ev
         E = ev.E
-        if self.cfg.solver == "euler":
-            np.multiply(K1, h, out=out)
-            out += X
-            return
-        K2, K3, K4 = self.K[1], self.K[2], self.K[3]
-        h2 = 0.5 * h
-        np.multiply(K1, h2, out=E); E += X
-        ev.eval_deriv(t + h2, K2)
-        np.multiply(K2, h2, out=E); E += X
-        ev.eval_deriv(t + h2, K3)
-        np.multiply(K3, h, out=E); E += X
-        ev.eval_deriv(t + h, K4)
-        self.n_evals += 3
         if h != self._w_h:
-            self._w[:] = (h / 6.0, h / 3.0, h / 3.0, h / 6.0)
-            self._w_h = h
-        if K1 is self.K[0]:
+            self._coefficients(h)
+        ks = self.K
+        for i, (dt, terms) in enumerate(self._rows, start=1):
+            j, w = terms[0]
+            np.multiply(K1 if j == 0 else ks[j], w, out=E)
+            for j, w in terms[1:]:
+                E += (K1 if j == 0 else ks[j]) * w
+            E += X
+            ev.eval_deriv(t + dt, ks[i])
+        self.n_evals += len(self._rows)
+        if len(self._terms) == 1:  # one weight (Euler): no matrix product
+            j, w = self._terms[0]
+            np.multiply(K1 if j == 0 else ks[j], w, out=out)
+        elif K1 is ks[0]:
             np.dot(self._w, self.Kmat, out=out)
         else:  # event location re-steps from a saved K1
             np.dot(self._w[1:], self.Kmat[1:], out=out)
@@ -66,7 +91,7 @@ class FixedStep(Run):
             if theta == 0.0:
                 return g0
             self._step(t, X, theta * h, K1, tmp)
-            self.eval_all(t + theta * h, tmp, self.K[3])
+            self.eval_all(t + theta * h, tmp, self.K_scratch)
             return float(spec.guard(c))
 
         g1 = g(1.0)
@@ -100,7 +125,7 @@ class FixedStep(Run):
         for i in range(1, self.RECROSS_SAMPLES):
             theta = i / self.RECROSS_SAMPLES
             self._step(t, X, theta * h, K1, tmp)
-            self.eval_all(t + theta * h, tmp, self.K[3])
+            self.eval_all(t + theta * h, tmp, self.K_scratch)
             if float(spec.guard(c)) * side > 0.0:
                 last = theta
                 break
@@ -117,7 +142,7 @@ class FixedStep(Run):
         for i in range(int(round(last * self.RECROSS_SAMPLES)) + 1, self.RECROSS_SAMPLES):
             theta = i / self.RECROSS_SAMPLES  # the last sample still on the reset's side
             self._step(t, X, theta * h, K1, tmp)
-            self.eval_all(t + theta * h, tmp, self.K[3])
+            self.eval_all(t + theta * h, tmp, self.K_scratch)
             if float(spec.guard(c)) * side <= 0.0:
                 break
             last = theta
@@ -180,7 +205,9 @@ class FixedStep(Run):
         # a diagram of discrete blocks alone: at a hit, eval_hit computes every output, so the evaluation
         # at the step's end would be done twice
         hits_only = self.nx == 0 and not n_events and ev.hits_cover_updates
-        if cfg.solver == "rk4" and not n_events and next_hit == math.inf and bar is None:
+        # the plain loop steps by dt exactly; Euler keeps the general loop (its step the difference of
+        # grid times, equal to dt to rounding), so its trajectories stay what they have been
+        if cfg.solver != "euler" and not n_events and next_hit == math.inf and bar is None:
             grid = self._plain_steps(n_grid - 1, rec_every)
             t = t0 + grid * h
             self.t = t
@@ -285,7 +312,7 @@ class FixedStep(Run):
                     if (g + 1) % rec_every == 0:
                         rec.sample(t_next, X)
                 self.n_steps += end - done
-                self.n_evals += end - done  # the end-of-step evaluations; _step counts its three stages
+                self.n_evals += end - done  # the end-of-step evaluations; _step counts the other stages
                 done = g = end
                 self.t = t0 + done * h
                 if self.n_steps >= self.next_check:
@@ -311,7 +338,7 @@ class FixedStep(Run):
         ev, X, K1 = self.ev, self.X, self.K[0]
         tmp = np.empty_like(X)
         self._step(t_b, self.last_good, found - t_b, K1_prev, tmp)
-        self.eval_all(found, tmp, self.K[3])
+        self.eval_all(found, tmp, self.K_scratch)
         g = ev.eval_guards()
         # any change of sign counts, of a wanted direction or not: the crossing back may be the wanted one
         if not sign_changed(g_b, g):

@@ -14,6 +14,7 @@ from .guards import check_first_evaluation, check_recording_size, fastest_mode
 from .evaluator import Evaluator
 from .recorder import Recorder, resolve_signals
 from ..result import EventRecord, Result
+from ..solver_config import EXPLICIT_ADAPTIVE
 
 __all__ = ["Run"]
 
@@ -250,7 +251,7 @@ class Run:
             return ""
         lam_s = f"{lam.real:.3g}" if abs(lam.imag) <= 1e-9 * abs(lam) else f"{lam:.3g}"
         text = f"; the fastest mode belongs to block '{block}' (Jacobian eigenvalue {lam_s} 1/s)"
-        if self.cfg.solver in ("rk45", "dop853", "rk4", "euler"):
+        if self.cfg.fixed_step or self.cfg.solver in EXPLICIT_ADAPTIVE:
             text += (f": if that block is stiff, use a stiff solver (solver='radau', 'bdf' or 'lsoda'), which "
                      f"steps over its fast decay instead of resolving it")
         return text

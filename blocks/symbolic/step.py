@@ -1,7 +1,7 @@
 """One step of a fused closed loop, as the compiled paths run it.
 
 The step (the discrete work due at the step's start: held outputs of the discrete
-rates that hit, then their updates; then one RK4 or Euler step, and the signals
+rates that hit, then their updates; then one step of a scheme of :mod:`blocks.schemes`, and the signals
 and event guards at the start after the updates) is built from
 :func:`blocks.symbolic.fuse`'s expressions; :func:`parametric_parts` then moves
 what depends on parameters and constant inputs alone out of it, to be computed
@@ -11,15 +11,17 @@ once per run.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Any
 
 import casadi as ca
 
 from ..context import layout_of
 from ..errors import BlocksError
+from ..schemes import Combination, ExplicitRK, scheme
 from .fusion import FusedSystem
 
-__all__ = ["discrete_work", "step_function", "StructuredParts", "structured_parts", "has_calls", "parametric_parts"]
+__all__ = ["discrete_work", "step_function", "rk_step", "StructuredParts", "structured_parts", "has_calls", "parametric_parts"]
 
 
 def discrete_work(fs: FusedSystem, flags: Any) -> Any:
@@ -58,27 +60,45 @@ def step_function(fs: FusedSystem, method: str) -> Any:
     """(x, z, t, h, flags, u, p) -> (x_next, z_next, signals and guards at t after the updates).
 
     ``flags`` has one entry per ``fs.updates`` entry (its hit at ``t``); every update due at ``t``
-    reads the values of the instant's outputs, from the state before any update. One SX function:
-    every RK4 stage is a copy of the right-hand side (see :func:`structured_parts` for large loops).
+    reads the values of the instant's outputs, from the state before any update. ``method`` names a
+    fixed-step scheme of :mod:`blocks.schemes`. One SX function: every stage is a copy of the
+    right-hand side (see :func:`structured_parts` for large loops).
     """
     x, z, u, p, t = fs.x, fs.z, fs.u, fs.p, fs.t
     h = ca.SX.sym("h")
     flags = ca.SX.sym("flags", len(fs.updates))
     z_after = discrete_work(fs, flags)
     f = ca.Function("rhs", [t, x, z, u, p], [fs.xdot])
-    if method == "euler":
-        x_next = x + h * f(t, x, z_after, u, p)
-    else:
-        k1 = f(t, x, z_after, u, p)
-        k2 = f(t + h / 2, x + h / 2 * k1, z_after, u, p)
-        k3 = f(t + h / 2, x + h / 2 * k2, z_after, u, p)
-        k4 = f(t + h, x + h * k3, z_after, u, p)
-        x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    x_next = rk_step(scheme(method), lambda tj, xj: f(tj, xj, z_after, u, p), t, x, h)
     out = signals_and_guards(fs)
     sig = ca.Function("sig", [t, x, z, u, p], [out])
     # the signals and the first RK4 stage are evaluated at the same point: merge what they share
     outs = ca.cse([x_next, z_after, sig(t, x, z_after, u, p)])
     return ca.Function("step", [x, z, t, h, flags, u, p], outs)
+
+
+def _scaled(h: Any, f: Fraction) -> Any:
+    """``h * f`` as ``(h * num) / den`` with the trivial factors left out (``h / 2``, ``h``)."""
+    num = h if f.numerator == 1 else h * f.numerator
+    return num if f.denominator == 1 else num / f.denominator
+
+
+def _combine(x: Any, h: Any, comb: Combination, ks: list) -> Any:
+    """``x + (h / d) * (n_1 k_1 + ...)``, the sum left to right (the form of :mod:`blocks.schemes`)."""
+    total = None
+    for j, n in comb.terms:
+        term = ks[j] if n == 1 else n * ks[j]
+        total = term if total is None else total + term
+    return x + _scaled(h, Fraction(1, comb.den)) * total
+
+
+def rk_step(s: ExplicitRK, f: Any, t: Any, x: Any, h: Any) -> Any:
+    """The new state of one step of scheme ``s`` as a CasADi expression; ``f(t, x)`` the right-hand side."""
+    ks = [f(t, x)]
+    for j, comb in enumerate(s.rows, start=1):
+        tj = t + _scaled(h, s.c[j]) if s.c[j] else t
+        ks.append(f(tj, _combine(x, h, comb, ks)))
+    return _combine(x, h, s.weights, ks)
 
 
 def signals_and_guards(fs: FusedSystem) -> Any:

@@ -61,7 +61,7 @@
 
 /* Sizes padded to at least 1: C has no zero-length arrays. */
 #define BFNN_NX1 (MODEL_NX > 0 ? MODEL_NX : 1)
-#define BFNN_NRK 7 /* stages kept for Dormand-Prince; RK4 uses the first four */
+#define BFNN_NRK (MODEL_STAGES > 0 ? MODEL_STAGES : 1) /* stage derivatives of the scheme inside doStep */
 #define BFNN_ND1 (MODEL_ND > 0 ? MODEL_ND : 1)
 #define BFNN_NT1 (MODEL_NT > 0 ? MODEL_NT : 1)
 

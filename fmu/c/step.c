@@ -2,17 +2,21 @@
  *
  * Written and owned by the bfnn-cosim project. See core.h.
  *
- * Inputs are held constant over a communication step (zero-order hold). The integrator is either
- * classical RK4 with the fixed internal step r[MODEL_VR_H] (whole steps, then one short last step)
- * or, with MODEL_METHOD == 1, Dormand-Prince 5(4) with error control and the maximal step
- * r[MODEL_VR_H]. Witness events (zero crossings without reset) do not change the trajectory and are
- * stepped over, as the fixed-step engine does. A model-exchange-only FMU (MODEL_METHOD == 2) has
- * no integrator.
+ * Inputs are held constant over a communication step (zero-order hold). The integrator is a scheme
+ * of the project's table of explicit Runge-Kutta schemes (blocks/schemes.py), written per model into
+ * model_step.h by fmu/export/c_sources.py: with MODEL_METHOD == 0 a fixed-step scheme (its step
+ * bfnn_rk_step generated from the tableau, whole steps of r[MODEL_VR_H], then one short last step);
+ * with MODEL_METHOD == 1 an embedded pair with error control (its tableau BFNN_RK_* as C arrays,
+ * Dormand-Prince 5(4) today) and the maximal step r[MODEL_VR_H]. Witness events (zero crossings
+ * without reset) do not change the trajectory and are stepped over, as the fixed-step engine does.
+ * A model-exchange-only FMU (MODEL_METHOD == 2) has no integrator.
  */
 #include "core.h"
 
 #include <math.h>
 #include <string.h>
+
+#include "model_step.h"
 
 #if MODEL_METHOD != 2
 
@@ -55,23 +59,6 @@ static int eval_failed(BfnnInstance *inst, double t) {
 #endif
 
 #if MODEL_METHOD == 0
-/* One classical RK4 step of size h from (t, x) into xn. */
-static int rk4_step(BfnnInstance *inst, double t, const double *x, double h, double *xn) {
-    int i;
-    double (*k)[BFNN_NX1] = inst->k;
-    double *xt = inst->xt;
-    if (bfnn_eval_f(inst, t, x, k[0])) return -1;
-    for (i = 0; i < MODEL_NX; i++) xt[i] = x[i] + 0.5 * h * k[0][i];
-    if (bfnn_eval_f(inst, t + 0.5 * h, xt, k[1])) return -1;
-    for (i = 0; i < MODEL_NX; i++) xt[i] = x[i] + 0.5 * h * k[1][i];
-    if (bfnn_eval_f(inst, t + 0.5 * h, xt, k[2])) return -1;
-    for (i = 0; i < MODEL_NX; i++) xt[i] = x[i] + h * k[2][i];
-    if (bfnn_eval_f(inst, t + h, xt, k[3])) return -1;
-    for (i = 0; i < MODEL_NX; i++)
-        xn[i] = x[i] + h / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
-    return 0;
-}
-
 static int integrate(BfnnInstance *inst, double t_comm, double h_comm) {
     double *x = inst->s.r + MODEL_VR_X;
     double h = inst->s.r[MODEL_VR_H];
@@ -84,7 +71,7 @@ static int integrate(BfnnInstance *inst, double t_comm, double h_comm) {
         double hi = i < n ? h : h_last;
         double ti = t_comm + (double)i * h;
         if (hi == 0.0) break;
-        if (rk4_step(inst, ti, x, hi, inst->xt) != 0) return eval_failed(inst, ti);
+        if (bfnn_rk_step(inst, ti, x, hi, inst->xt) != 0) return eval_failed(inst, ti);
         if (!all_finite(inst->xt, MODEL_NX)) return report_nonfinite(inst, ti);
         memcpy(x, inst->xt, sizeof(double) * MODEL_NX);
         inst->s.last_successful_time = ti + hi;
@@ -93,20 +80,11 @@ static int integrate(BfnnInstance *inst, double t_comm, double h_comm) {
 }
 
 #elif MODEL_METHOD == 1
-/* Dormand-Prince 5(4) tableau; the 5th-order solution is the 7th stage point (FSAL). */
-static const double DP_C[7] = {0.0, 1.0 / 5, 3.0 / 10, 4.0 / 5, 8.0 / 9, 1.0, 1.0};
-static const double DP_A[7][6] = {
-    {0},
-    {1.0 / 5},
-    {3.0 / 40, 9.0 / 40},
-    {44.0 / 45, -56.0 / 15, 32.0 / 9},
-    {19372.0 / 6561, -25360.0 / 2187, 64448.0 / 6561, -212.0 / 729},
-    {9017.0 / 3168, -355.0 / 33, 46732.0 / 5247, 49.0 / 176, -5103.0 / 18656},
-    {35.0 / 384, 0.0, 500.0 / 1113, 125.0 / 192, -2187.0 / 6784, 11.0 / 84}};
-static const double DP_E[7] = {71.0 / 57600, 0.0, -71.0 / 16695, 71.0 / 1920, -17253.0 / 339200, 22.0 / 525,
-                               -1.0 / 40};
+#if !BFNN_RK_FSAL
+#error "the error-controlled step takes its solution from the last stage point (a first-same-as-last scheme)"
+#endif
 
-/* One Dormand-Prince trial step into xn with its scaled RMS error estimate in *err (finite: a huge
+/* One trial step of the embedded pair (model_step.h) into xn with its scaled RMS error estimate in *err (finite: a huge
    error against tiny tolerances is a rejected step, not a non-finite state). Returns 0, 1 for a
    non-finite stage (left in inst->xt), -1 when evaluating the model failed. */
 static int dp_step(BfnnInstance *inst, double t, const double *x, double h, double *xn, double rtol,
@@ -114,20 +92,20 @@ static int dp_step(BfnnInstance *inst, double t, const double *x, double h, doub
     int s, j, i;
     double (*k)[BFNN_NX1] = inst->k;
     double sum = 0.0;
-    for (s = 0; s < 7; s++) {
+    for (s = 0; s < BFNN_RK_STAGES; s++) {
         for (i = 0; i < MODEL_NX; i++) {
             double acc = x[i];
-            for (j = 0; j < s; j++) acc += h * DP_A[s][j] * k[j][i];
+            for (j = 0; j < s; j++) acc += h * BFNN_RK_A[s][j] * k[j][i];
             inst->xt[i] = acc;
         }
         if (!all_finite(inst->xt, MODEL_NX)) return 1;
-        if (bfnn_eval_f(inst, t + DP_C[s] * h, inst->xt, k[s])) return -1;
+        if (bfnn_eval_f(inst, t + BFNN_RK_C[s] * h, inst->xt, k[s])) return -1;
         if (!all_finite(k[s], MODEL_NX)) return 1;
-        if (s == 6) memcpy(xn, inst->xt, sizeof(double) * MODEL_NX); /* stage 7 point is the 5th order solution */
+        if (s == BFNN_RK_STAGES - 1) memcpy(xn, inst->xt, sizeof(double) * MODEL_NX); /* FSAL: the solution */
     }
     for (i = 0; i < MODEL_NX; i++) {
         double e = 0.0, q;
-        for (s = 0; s < 7; s++) e += h * DP_E[s] * k[s][i];
+        for (s = 0; s < BFNN_RK_STAGES; s++) e += h * BFNN_RK_E[s] * k[s][i];
         q = fabs(e) / (atol + rtol * fmax(fabs(x[i]), fabs(xn[i])));
         if (!(q < 1e150)) q = 1e150; /* its square stays finite */
         sum += q * q;
@@ -167,13 +145,13 @@ static int integrate(BfnnInstance *inst, double t_comm, double h_comm) {
             memcpy(x, inst->xe, sizeof(double) * MODEL_NX);
             t = last ? t_end : t + hs;
             inst->s.last_successful_time = t;
-            fac = err > 0.0 ? 0.9 * pow(err, -0.2) : 5.0;
+            fac = err > 0.0 ? 0.9 * pow(err, BFNN_RK_EXP) : 5.0;
             if (fac > 5.0) fac = 5.0;
             if (!last || fac < 1.0) inst->s.h_next = fmin(h, hs * fac);
             hs = inst->s.h_next;
             continue;
         }
-        hs *= rc == 0 ? fmax(0.2, 0.9 * pow(err, -0.2)) : 0.25;
+        hs *= rc == 0 ? fmax(0.2, 0.9 * pow(err, BFNN_RK_EXP)) : 0.25;
         if (hs >= h_min) continue;
         if (rc == 1) return report_nonfinite(inst, t);
         step_failed(inst, t);

@@ -15,10 +15,11 @@ from typing import Any, Literal, Sequence
 
 from blocks.errors import BlocksError, OutputFileError, suggest
 from blocks.files import atomic_write, output_error
+from blocks.schemes import ERROR_CONTROLLED, FIXED_STEP, SCHEMES
 
 from .errors import (CompilationError, CompilerNotFoundError, FMUExportError, FMUWriteError, InvalidModelError,
                      NoOutputsError)
-from .c_sources import C_DIR, casadi_source, model_data_header, model_token
+from .c_sources import C_DIR, casadi_source, model_data_header, model_step_header, model_token
 from .layout import build_layout
 from .xml import build_description, model_description
 from .model import SymbolicModel
@@ -100,9 +101,13 @@ def _check_options(model: SymbolicModel, fmi_version: int, step: float, method: 
                              f"outputs= table of fmu.SymbolicModel).", block=model.name)
     if fmi_version not in (2, 3):
         raise InvalidModelError(f"fmi_version must be 2 or 3, got {fmi_version!r}.", block=model.name)
-    if method not in ("rk4", "rk45"):
-        raise InvalidModelError(f"method must be 'rk4' (fixed step) or 'rk45' (error-controlled "
-                                f"Dormand-Prince), got {method!r}.", block=model.name)
+    if method not in SCHEMES:
+        hint = (" 'rk45' is scipy's RK45 in blocks.simulate, which an FMU does not contain; the FMU's own "
+                "error-controlled method is method='dopri5' (Dormand-Prince 5(4)).") if method == "rk45" else \
+            suggest(str(method), list(SCHEMES))
+        raise InvalidModelError(f"method must be a fixed-step scheme ({', '.join(FIXED_STEP)}) or an "
+                                f"error-controlled one ({', '.join(ERROR_CONTROLLED)}), got {method!r}.{hint}",
+                                block=model.name)
     for label, value in (("step", step), ("rtol", rtol), ("atol", atol)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise InvalidModelError(f"{label} must be a finite number > 0, got {value!r}.", block=model.name)
@@ -120,7 +125,7 @@ def _check_options(model: SymbolicModel, fmi_version: int, step: float, method: 
 
 
 def export_fmu(model: Any, path: str | os.PathLike, *, fmi_version: Literal[2, 3] = 2,
-               step: float = 1e-3, method: Literal["rk4", "rk45"] = "rk4", rtol: float = 1e-8,
+               step: float = 1e-3, method: str = "rk4", rtol: float = 1e-8,
                atol: float = 1e-10, description: str | None = None,
                default_experiment: Sequence[float] | None = None,
                generation_tool: str = "bfnn-cosim fmu.export_fmu", kind: Literal["cs", "me"] = "cs",
@@ -132,12 +137,14 @@ def export_fmu(model: Any, path: str | os.PathLike, *, fmi_version: Literal[2, 3
     indicators, one per declared witness event of the model (``SymbolicModel.events``); ``step``,
     ``method``, ``rtol`` and ``atol`` do not apply. The rest of this paragraph is about co-simulation.
 
-    Inside ``doStep`` the inputs are held constant and the ODE is integrated with classical
-    RK4 at the fixed internal step ``step`` (parameter ``fixedInternalStepSize``, whole steps and
-    one short last step per communication step), or with ``method="rk45"`` by Dormand-Prince
-    5(4) with error control (parameters ``maxInternalStepSize``, ``relativeTolerance``,
-    ``absoluteTolerance``). States are exposed as local variables with ``initial="exact"``
-    (settable before initialization), together with their derivatives ``der(...)``. With rk45 a
+    Inside ``doStep`` the inputs are held constant and the ODE is integrated with a fixed-step
+    scheme of :mod:`blocks.schemes` (``"rk4"`` by default; ``"euler"``, ``"heun"``,
+    ``"ralston3"``, ``"rk38"``: the same step as ``blocks.simulate(solver=...)``) at the fixed
+    internal step ``step`` (parameter ``fixedInternalStepSize``, whole steps and one short last
+    step per communication step), or with ``method="dopri5"`` by Dormand-Prince 5(4) with error
+    control (parameters ``maxInternalStepSize``, ``relativeTolerance``, ``absoluteTolerance``).
+    States are exposed as local variables with ``initial="exact"``
+    (settable before initialization), together with their derivatives ``der(...)``. With dopri5 a
     tolerance passed to ``fmi2SetupExperiment`` / ``fmi3EnterInitializationMode`` replaces
     ``relativeTolerance``. Witness events do not change the trajectory and are stepped over inside
     ``doStep``, as the engine's fixed-step solvers do. A diagram with periodic updates (sample
@@ -163,11 +170,11 @@ def export_fmu(model: Any, path: str | os.PathLike, *, fmi_version: Literal[2, 3
     fmi_version : {2, 3}
         FMI 2.0 (binaries/linux64) or FMI 3.0 (binaries/x86_64-linux) co-simulation.
     step : float
-        Internal step [s] (fixed for rk4, maximal for rk45).
-    method : {"rk4", "rk45"}
-        Integrator inside ``doStep``.
+        Internal step [s] (fixed for a fixed-step scheme, maximal for dopri5).
+    method : {"rk4", "euler", "heun", "ralston3", "rk38", "dopri5"}
+        Integrator inside ``doStep`` (a name of :data:`blocks.schemes.SCHEMES`).
     rtol, atol : float
-        Tolerances of rk45 (start values of its tolerance parameters).
+        Tolerances of dopri5 (start values of its tolerance parameters).
     description : str, optional
         Model description (default: the model's own).
     default_experiment : (start, stop, step), optional
@@ -233,6 +240,7 @@ def _build(model: SymbolicModel, tmp: Path, out: Path, layout: Any, fmi_version:
     casadi_file, work = casadi_source(layout, src)
     token, layout_hash = model_token(layout, (src / casadi_file).read_text())
     (src / "model_data.h").write_text(model_data_header(layout, work, token, layout_hash))
+    (src / "model_step.h").write_text(model_step_header(layout))
     wrapper = f"fmi{fmi_version}.c"
     for name in (*_CORE_SOURCES, wrapper, "core.h"):
         shutil.copyfile(C_DIR / name, src / name)

@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 
 import casadi
 
+from blocks.schemes import SCHEMES
+
 from .errors import InvalidModelError
 from .model import SymbolicModel
 
@@ -113,12 +115,12 @@ def build_layout(model: SymbolicModel, *, method: str, step: float, rtol: float,
     ----------
     model : SymbolicModel
         The model to lay out.
-    method : {"rk4", "rk45"}
-        Integrator inside doStep (co-simulation only).
+    method : str
+        Integrator inside doStep (co-simulation only): a scheme of :mod:`blocks.schemes`.
     step : float
-        Fixed (rk4) or maximal (rk45) internal step [s].
+        Fixed (fixed-step scheme) or maximal (error-controlled scheme) internal step [s].
     rtol, atol : float
-        Tolerances of rk45 (unused for rk4).
+        Tolerances of an error-controlled scheme (unused otherwise).
     interface : {"cs", "me"}
         Co-simulation or model exchange.
 
@@ -162,15 +164,15 @@ def build_layout(model: SymbolicModel, *, method: str, step: float, rtol: float,
         for i, e in enumerate(model.events):
             v.append(FmuVariable(lay.vr_z + i, e, "indicator", "local", "continuous", "calculated", None, "",
                                  "Event indicator (guard of a witness event)"))
-    elif method == "rk4":
+    elif not SCHEMES[method].error_controlled:
         v.append(FmuVariable(lay.vr_h, "fixedInternalStepSize", "fixed", "parameter", "fixed", "exact",
-                             float(step), "s", "Step of the classical Runge-Kutta method inside doStep; "
+                             float(step), "s", f"Step of the {SCHEMES[method].title} inside doStep; "
                              "communication steps are split into whole steps and one short last step",
                              check="positive"))
     else:
         v.append(FmuVariable(lay.vr_h, "maxInternalStepSize", "fixed", "parameter", "fixed", "exact",
-                             float(step), "s", "Largest step of the error-controlled Dormand-Prince 5(4) "
-                             "method inside doStep", check="positive"))
+                             float(step), "s", f"Largest step of the {SCHEMES[method].title} inside doStep",
+                             check="positive"))
         lay.vr_rtol, lay.vr_atol = lay.vr_h + 1, lay.vr_h + 2
         v.append(FmuVariable(lay.vr_rtol, "relativeTolerance", "fixed", "parameter", "fixed", "exact",
                              float(rtol), "", "Relative error tolerance of the internal step control",

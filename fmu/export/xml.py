@@ -6,6 +6,8 @@ import datetime
 import xml.etree.ElementTree as ET
 from typing import Sequence
 
+from blocks.schemes import ERROR_CONTROLLED, FIXED_STEP
+
 from .layout import FmuVariable, Layout
 
 __all__ = ["model_description", "build_description"]
@@ -53,7 +55,7 @@ def _common_tail(root: ET.Element, layout: Layout, default_experiment: Sequence[
         ET.SubElement(lc, "Category", name=name, description=text)
     start, stop, step = default_experiment
     attrs = {"startTime": _num(start), "stopTime": _num(stop), "stepSize": _num(step)}
-    if layout.method == "rk45":
+    if layout.method in ERROR_CONTROLLED:
         attrs["tolerance"] = _num(layout.variables[layout.vr_rtol].start)
     elif layout.interface == "me":
         attrs["tolerance"] = "1e-06"
@@ -143,7 +145,7 @@ def _fmi3(layout: Layout, token: str, generation_tool: str, description: str,
                     "providesDirectionalDerivatives": "false", "providesAdjointDerivatives": "false",
                     "hasEventMode": "false", "providesIntermediateUpdate": "false",
                     "canReturnEarlyAfterIntermediateUpdate": "false", "maxOutputDerivativeOrder": "0"}
-        if layout.method == "rk4":
+        if layout.method in FIXED_STEP:
             cs_attrs["fixedInternalStepSize"] = _num(layout.variables[layout.vr_h].start)
         ET.SubElement(root, "CoSimulation", cs_attrs)
     _common_tail(root, layout, default_experiment)

@@ -47,7 +47,7 @@ def _ivp_reference(t):
     return np.array(xs)
 
 
-@pytest.mark.parametrize("key, tol", [("fmi3", 1e-8), ("fmi2_rk45", 1e-7)])
+@pytest.mark.parametrize("key, tol", [("fmi3", 1e-8), ("fmi2_dopri5", 1e-7)])
 def test_against_solve_ivp(exported_fmus, key, tol):
     path, unzip = exported_fmus[key]
     t = np.round(np.arange(0, 101) * 0.02, 12)
@@ -139,9 +139,9 @@ def test_libcosimpy(exported_fmus, key):
     assert err <= 1e-8
 
 
-def test_rk45_tolerance_from_setup_experiment_controls_the_error(exported_fmus):
+def test_dopri5_tolerance_from_setup_experiment_controls_the_error(exported_fmus):
     """fmi2SetupExperiment(tolerance) becomes relativeTolerance; a loose one gives a larger error."""
-    path, unzip = exported_fmus["fmi2_rk45"]
+    path, unzip = exported_fmus["fmi2_dopri5"]
     t = np.round(np.arange(0, 51) * 0.02, 12)
     ref = _ivp_reference(t)
     errors = {}
@@ -154,6 +154,6 @@ def test_rk45_tolerance_from_setup_experiment_controls_the_error(exported_fmus):
         xs, _ = M.run_open_loop(s, t, 0.02)
         s.close()
         errors[rtol] = np.max(np.abs(xs - ref))
-    print(f"rk45 error vs solve_ivp by relativeTolerance: {errors}")
+    print(f"dopri5 error vs solve_ivp by relativeTolerance: {errors}")
     assert set(errors) == {1e-4, 1e-10}
     assert errors[1e-10] < 1e-8 < errors[1e-4] < 1e-2

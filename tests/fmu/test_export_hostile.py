@@ -28,12 +28,12 @@ def _unzip(path, root):
 
 @pytest.fixture(scope="module")
 def arm_fmus(tmp_path_factory):
-    """The bfnn arm diagram (its blocks declare m, l > 0 and g >= 0): FMI 2 and 3 (RK4), FMI 2 rk45."""
+    """The bfnn arm diagram (its blocks declare m, l > 0 and g >= 0): FMI 2 and 3 (RK4), FMI 2 dopri5."""
     root = tmp_path_factory.mktemp("hostile")
     d = arm_diagram()
     out = {}
     for key, kw in (("fmi2", dict(fmi_version=2)), ("fmi3", dict(fmi_version=3)),
-                    ("fmi2_rk45", dict(fmi_version=2, method="rk45", step=0.05))):
+                    ("fmi2_dopri5", dict(fmi_version=2, method="dopri5", step=0.05))):
         out[key] = _unzip(fmu.export_fmu(d, root / f"arm_{key}.fmu", **kw), root)
     return out
 
@@ -42,7 +42,7 @@ def _states(s):
     return s.get([f"arm.x[{i}]" for i in range(4)])
 
 
-@pytest.mark.parametrize("key", ["fmi2", "fmi3", "fmi2_rk45"])
+@pytest.mark.parametrize("key", ["fmi2", "fmi3", "fmi2_dopri5"])
 def test_a_communication_step_too_long_for_the_step_count_is_an_error(arm_fmus, key):
     s = M.Slave(*arm_fmus[key])
     s.init()
@@ -183,8 +183,8 @@ def test_a_deserialized_state_with_a_non_finite_time_or_bad_values_is_refused(ar
     s.close()
 
 
-def test_unreachable_rk45_tolerances_are_reported_as_such_not_as_a_non_finite_state(tmp_path):
-    path = fmu.export_fmu(M.arm_model(), tmp_path / "tight.fmu", method="rk45", step=0.05, rtol=1e-300,
+def test_unreachable_dopri5_tolerances_are_reported_as_such_not_as_a_non_finite_state(tmp_path):
+    path = fmu.export_fmu(M.arm_model(), tmp_path / "tight.fmu", method="dopri5", step=0.05, rtol=1e-300,
                           atol=1e-300)
     s = M.Slave(*_unzip(path, tmp_path))
     s.init()

@@ -114,8 +114,11 @@ def test_from_fused_rejects_discrete_states_and_events():
 def test_export_option_errors(tmp_path, arm_model):
     with pytest.raises(InvalidModelError, match="fmi_version"):
         fmu.export_fmu(arm_model, tmp_path / "a.fmu", fmi_version=1)
-    with pytest.raises(InvalidModelError, match="method"):
-        fmu.export_fmu(arm_model, tmp_path / "a.fmu", method="euler")
+    with pytest.raises(InvalidModelError, match="method.*'rk44'.*'rk4'"):
+        fmu.export_fmu(arm_model, tmp_path / "a.fmu", method="rk44")
+    # 'rk45' is scipy's in blocks.simulate; an FMU's error-controlled method is named for what it is
+    with pytest.raises(InvalidModelError, match="scipy's RK45.*method='dopri5'"):
+        fmu.export_fmu(arm_model, tmp_path / "a.fmu", method="rk45")
     with pytest.raises(InvalidModelError, match="step"):
         fmu.export_fmu(arm_model, tmp_path / "a.fmu", step=0.0)
     with pytest.raises(InvalidModelError, match="default_experiment"):

@@ -23,7 +23,7 @@ def _advance(s, t0, n, u=(0.8, -0.3)):
     return t
 
 
-@pytest.mark.parametrize("key", ["fmi2", "fmi3", "fmi2_rk45"])
+@pytest.mark.parametrize("key", ["fmi2", "fmi3", "fmi2_dopri5"])
 def test_get_set_and_serialized_state_reproduce_the_continuation(exported_fmus, key):
     path, unzip = exported_fmus[key]
     s = M.Slave(path, unzip)
@@ -239,7 +239,7 @@ def test_fmi3_variable_dependencies_match_model_structure(exported_fmus):
     s.close()
 
 
-@pytest.mark.parametrize("key", ["fmi2", "fmi3", "fmi2_rk45"])
+@pytest.mark.parametrize("key", ["fmi2", "fmi3", "fmi2_dopri5"])
 def test_non_finite_state_gives_discard_with_log_message(exported_fmus, key):
     path, unzip = exported_fmus[key]
     s = M.Slave(path, unzip)

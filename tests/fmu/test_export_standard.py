@@ -15,7 +15,7 @@ import pytest
 
 import _models as M
 
-KEYS = ["fmi2", "fmi3", "fmi2_rk45"]
+KEYS = ["fmi2", "fmi3", "fmi2_dopri5"]
 FMUTOOL = str(Path(sys.executable).parent / "fmutool")
 C_DIR = Path(__file__).parents[2] / "fmu" / "c"
 
