@@ -56,7 +56,7 @@ def _meaning(key: str) -> str:
         return (" Did you mean 'rtol' or 'atol' (tolerances of the adaptive solvers), or 'event_tol' "
                 "(event location)?")
     if "step" in k or k in ("h", "dt_max", "hmax"):
-        return " Did you mean 'dt' (the step of rk4/euler) or 'max_step' (the largest step of an adaptive solver)?"
+        return " Did you mean 'dt' (the step of the fixed-step solvers) or 'max_step' (the largest step of an adaptive solver)?"
     if k in ("method", "integrator", "scheme"):
         return " Did you mean 'solver'?"
     return ""
@@ -79,10 +79,10 @@ def simulate(diagram: Any, t_final: float, *, solver: str = "rk4", dt: float | N
         A built diagram.
     t_final : float
         End time [s].
-    solver : {"rk4", "euler", "rk45", "dop853", "radau", "bdf", "lsoda"}
+    solver : {"rk4", "euler", "heun", "ralston3", "rk38", "rk45", "dop853", "radau", "bdf", "lsoda"}
         Integration method (see :class:`SolverConfig`).
     dt : float, optional
-        Fixed step [s] of ``rk4``/``euler`` (default 1e-3). Rejected with an adaptive solver.
+        Fixed step [s] of the fixed-step schemes (default 1e-3). Rejected with an adaptive solver.
     rtol, atol, max_step : float, optional
         Adaptive-solver controls (defaults 1e-6, 1e-9, unbounded [s]). Rejected with a
         fixed-step solver, which would ignore them.

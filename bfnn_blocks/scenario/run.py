@@ -18,6 +18,7 @@ import numpy as np
 
 import blocks
 from blocks.files import atomic_write, ensure_folder
+from blocks.schemes import FIXED_STEP
 
 from ..arm_model import TABLE_I
 from ..diagram import PAPER_DEFAULTS, paper_diagram
@@ -67,8 +68,8 @@ def run_paper(out: str | Path, *, t_final: float = 20.0, solver: str = "rk4", dt
     d = paper_diagram(**overrides)
     record = RECORD + (NODES if params["model"] == "bfnn" else [])
     t0 = time.perf_counter()
-    step = {"dt": dt} if solver in ("rk4", "euler") else {}  # adaptive solvers choose their own steps
-    res = blocks.simulate(d, t_final, solver=solver, **step, record=record, fused=fused and solver in ("rk4", "euler"),
+    step = {"dt": dt} if solver in FIXED_STEP else {}  # adaptive solvers choose their own steps
+    res = blocks.simulate(d, t_final, solver=solver, **step, record=record, fused=fused and solver in FIXED_STEP,
                           progress=progress)
     runtime = time.perf_counter() - t0
     metrics = paper_metrics(res, params)

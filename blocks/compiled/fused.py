@@ -1,7 +1,7 @@
 """The fused simulation path: the whole fixed-step loop compiled to C, one run from a context.
 
 The step of :func:`blocks.symbolic.fuse`'s closed loop (:func:`blocks.symbolic.step.step_function`:
-discrete updates due at the step's start, then one RK4 or Euler step) is generated as C by
+discrete updates due at the step's start, then one step of a fixed-step scheme of :mod:`blocks.schemes`) is generated as C by
 CasADi and compiled, with a plain C loop over the steps, into the scalar kernel of
 :mod:`blocks.compiled.kernel`, run by :mod:`blocks.compiled.run`; the library is cached on disk
 under a hash of the source, so a second run (another process, another parameter set) only loads it. Parameters are inputs of the compiled

@@ -1,7 +1,7 @@
 """The compiled kernel: the fused step of one symbolic diagram as C, with the loops over steps and runs.
 
 :func:`batch_kernel` builds it: the step (:func:`blocks.symbolic.step.step_function`: discrete
-updates due at a step's start, then one RK4 or Euler step), reduced to the recorded signals and
+updates due at a step's start, then one step of a fixed-step scheme of :mod:`blocks.schemes`), reduced to the recorded signals and
 the event guards and with its parameter-only parts computed once per run, is generated as C by
 CasADi (after common-subexpression elimination, which changes no value); the C loops of
 :mod:`.batch_driver` (one run at a time) or :mod:`.simd_lanes` (4 or 8 runs in vector lanes) are

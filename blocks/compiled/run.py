@@ -50,8 +50,8 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
         Parameter overrides per run (``{"wall.k_w": 500.0}``), as ``params`` of :func:`blocks.simulate`.
     t_final : float
         End time [s] (every run starts at t = 0 from its default context).
-    solver : {"rk4", "euler"}
-        Fixed-step method.
+    solver : str
+        A fixed-step scheme of :mod:`blocks.schemes` (``"rk4"``, ``"euler"``, ``"heun"``, ...).
     dt : float, optional
         Step [s] (default 1e-3).
     record : list of str, optional
