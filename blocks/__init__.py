@@ -39,8 +39,9 @@ _LAZY = {"fuse": ".symbolic.fusion", "linearize": ".symbolic.linearization", "li
          "batch_simulate": ".compiled.run"}
 _LAZY.update({"loop_transfer": ".symbolic.linearization", "trim": ".symbolic.trim", "OperatingPoint": ".symbolic.trim",
               "frequency_response": ".symbolic.frequency"})
-_LAZY.update({"differentiable": ".optim.rollout", "estimate": ".optim.estimate", "Experiment": ".optim.estimate"})
-_SUBPACKAGES = ("library", "symbolic", "compiled", "sweeps", "sim", "optim")
+_LAZY.update({"differentiable": ".optim.rollout", "estimate": ".optim.estimate", "Experiment": ".optim.estimate",
+              "optimize": ".optim.optimize", "sensitivity": ".optim.sensitivity"})
+_SUBPACKAGES = ("library", "symbolic", "compiled", "sweeps", "sim", "optim", "requirements")
 
 
 def __getattr__(name):
@@ -62,5 +63,5 @@ __all__ = [
     "library", "linearize", "fuse", "lie_derivative", "sweep", "SweepTable", "batch_simulate",
     "SampleTime",
     "loop_transfer", "trim", "OperatingPoint", "frequency_response",
-    "differentiable", "estimate", "Experiment",
+    "differentiable", "estimate", "Experiment", "optimize", "sensitivity",
 ]

@@ -8,5 +8,8 @@
 
 from .rollout import Rollout, SwitchingParameterWarning, differentiable
 from .estimate import Estimate, Experiment, estimate
+from .optimize import Design, optimize
+from .sensitivity import GlobalSensitivity, LocalSensitivity, sensitivity
 
-__all__ = ["Rollout", "SwitchingParameterWarning", "differentiable", "Estimate", "Experiment", "estimate"]
+__all__ = ["Rollout", "SwitchingParameterWarning", "differentiable", "Estimate", "Experiment", "estimate", "Design",
+           "optimize", "GlobalSensitivity", "LocalSensitivity", "sensitivity"]

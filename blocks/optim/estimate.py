@@ -17,9 +17,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..checks import positive as _positive_check
 from ..context import Context, layout_of
 from ..errors import ParameterError, SolverConfigError, UnknownNameError, suggest
+from .unknowns import params_dict, positive_entries, unknowns
 
 __all__ = ["Experiment", "Estimate", "estimate"]
 
@@ -101,51 +101,6 @@ class Estimate:
     def result(self) -> Any:
         """The first experiment's fitted run."""
         return self.results[0]
-
-
-def _unknowns(diagram: Any, ctx: Context, params: Any) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
-    """Names, guesses and bounds of the unknowns, one entry each (flattened)."""
-    if isinstance(params, (list, tuple)):
-        params = {name: None for name in params}
-    names: list[str] = []
-    guess, lo, hi = [], [], []
-    for name, spec in params.items():
-        base = name.split("[")[0]
-        try:
-            current = np.asarray(ctx.get_parameter(base), dtype=float)
-        except Exception:
-            known = [f"{b}.{n}" for b, s in layout_of(diagram).param_specs.items() for n in s]
-            raise UnknownNameError(f"the diagram has no parameter '{base}'" + suggest(base, known),
-                                   parameter=base) from None
-        if "[" in name:
-            idx = tuple(int(i) for i in name[name.index("[") + 1:-1].split(","))
-            current = np.asarray(current[idx])
-        size = current.size
-        g, a, b = _spec(name, spec, current)
-        names.append(name)
-        guess.append(np.broadcast_to(g, current.shape).ravel())
-        lo.append(np.broadcast_to(a, (size,)).astype(float))
-        hi.append(np.broadcast_to(b, (size,)).astype(float))
-    return names, np.concatenate(guess), np.concatenate(lo), np.concatenate(hi)
-
-
-def _spec(name: str, spec: Any, current: np.ndarray) -> tuple[Any, Any, Any]:
-    """(guess, lower, upper) from a guess, a (lower, upper) pair or (guess, lower, upper)."""
-    if spec is None:
-        return current, -np.inf, np.inf
-    if isinstance(spec, tuple) and len(spec) in (2, 3):
-        if len(spec) == 3:
-            g, a, b = spec
-        else:
-            a, b = spec
-            a_, b_ = float(np.min(a)), float(np.max(b))
-            g = np.sqrt(a_ * b_) if a_ > 0 else 0.5 * (a_ + b_)
-        a, b = (-np.inf if a is None else a), (np.inf if b is None else b)
-        if np.any(np.asarray(a) >= np.asarray(b)):
-            raise ParameterError(f"bounds of '{name}': the lower bound must be below the upper, got {spec}",
-                                 parameter=name)
-        return g, a, b
-    return np.asarray(spec, dtype=float), -np.inf, np.inf
 
 
 def _experiments(data: Any) -> list[Experiment]:
@@ -237,7 +192,7 @@ def estimate(diagram: Any, data: Any, params: Any, *, dt: float | None = None, s
     started = _time.perf_counter()
     base_ctx = context.copy() if context is not None else Context.default(diagram)
     exps = _experiments(data)
-    names, guess, lo, hi = _unknowns(diagram, base_ctx, params)
+    names, guess, lo, hi = unknowns(diagram, base_ctx, params)
     lay = layout_of(diagram)
     for b in x0_free:
         if b not in lay.x_slots:
@@ -248,7 +203,7 @@ def estimate(diagram: Any, data: Any, params: Any, *, dt: float | None = None, s
         resolve_signals(diagram, list(e.data))  # unknown signal names: the recorder's typed error
     step = float(dt) if dt is not None else default_dt([np.asarray(e.data[k][0]) for e in exps for k in e.data], t0)
     step = SolverConfig(solver=solver, dt=step, fused=True).dt
-    positive = _positive_entries(diagram, names, guess) if log_scale is not False else np.zeros(len(guess), bool)
+    positive = positive_entries(diagram, names) if log_scale is not False else np.zeros(len(guess), bool)
     if np.any(positive & (guess <= 0)):
         bad = names[0]
         raise ParameterError(f"the guess of a positive parameter ({bad}) must be > 0", parameter=bad)
@@ -373,7 +328,7 @@ def estimate(diagram: Any, data: Any, params: Any, *, dt: float | None = None, s
     x0_names = setups[0][1]["x0_names"]
     all_names = list(entry_names) + [f"{n}@{k}" for k in range(len(setups)) for n in x0_names]
     full = np.concatenate([theta, v[n_th:]])
-    out_params = _params_dict(base_ctx, names, theta)
+    out_params = params_dict(base_ctx, names, theta)
     x0s = []
     for k in range(len(setups)):
         xf = v[n_th + k * nxf:n_th + (k + 1) * nxf]
@@ -410,33 +365,3 @@ def _base(diagram: Any, ctx: Context) -> tuple[np.ndarray, np.ndarray, np.ndarra
     from ..symbolic.fusion import flat_inputs, flat_params
     return (flat_params(diagram, ctx), np.array(ctx.x, float).ravel(), np.array(ctx.z, float).ravel(),
             flat_inputs(diagram, ctx))
-
-
-def _positive_entries(diagram: Any, names: list[str], guess: np.ndarray) -> np.ndarray:
-    out = []
-    leaves = diagram.flat.leaves
-    for name in names:
-        base = name.split("[")[0]
-        block, _, pname = base.rpartition(".")
-        spec = leaves[block].parameters[pname]
-        size = 1 if "[" in name else (int(np.prod(spec.shape)) if spec.shape else 1)
-        out += [spec.check is _positive_check] * size
-    return np.array(out, dtype=bool)
-
-
-def _params_dict(ctx: Context, names: list[str], theta: np.ndarray) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    i = 0
-    for name in names:
-        base = name.split("[")[0]
-        current = np.array(out.get(base, ctx.get_parameter(base)), dtype=float)
-        if "[" in name:
-            idx = tuple(int(j) for j in name[name.index("[") + 1:-1].split(","))
-            current[idx] = theta[i]
-            i += 1
-        else:
-            n = current.size
-            current = theta[i:i + n].reshape(current.shape)
-            i += n
-        out[base] = float(current) if current.shape == () else current
-    return out
