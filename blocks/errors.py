@@ -46,6 +46,7 @@ __all__ = [
     "SolverFailureError",
     "SimulationInterrupted",
     "StiffnessWarning",
+    "NotEquilibriumWarning",
 ]
 
 
@@ -344,6 +345,14 @@ class ResultFileError(BlocksError, ValueError):
 
 class StiffnessWarning(UserWarning):
     """An explicit solver is taking steps far below the run's scale because a block is stiff."""
+
+
+class NotEquilibriumWarning(UserWarning):
+    """:func:`blocks.linearize` was asked for a point whose state derivatives are not zero.
+
+    The result is then the tangent of a moving trajectory, not a model about a rest point; the
+    residual is on the returned system as ``sys.derivative_residual``.
+    """
 
 
 class LinearizationError(BlocksError):

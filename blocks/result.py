@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import csv
+import html
+import io
 import json
 import os
 import zipfile
@@ -14,7 +17,29 @@ import numpy as np
 from .errors import ResultFileError, UnknownNameError, suggest
 from .files import atomic_write
 
-__all__ = ["Result", "EventRecord"]
+__all__ = ["Result", "EventRecord", "component_names"]
+
+
+def component_names(name: str, shape: Sequence[int]) -> list[str]:
+    """The names of the components of a signal of port ``shape``, one naming everywhere (CSV, legend).
+
+    ``name`` for a scalar, ``name[i]`` for a vector, ``name[i,j]`` for a matrix (row-major), the
+    indexing of ``result[name][:, i, j]``.
+
+    Parameters
+    ----------
+    name : str
+        The signal (``"plant.y"``).
+    shape : sequence of int
+        Its port shape (without the sample axis).
+
+    Returns
+    -------
+    list of str
+    """
+    if len(shape) == 0:
+        return [name]
+    return [f"{name}[{','.join(map(str, i))}]" for i in np.ndindex(*shape)]
 
 
 @dataclass(frozen=True)
@@ -123,13 +148,8 @@ class Result:
         names = ["t"]
         cols = [self.t.reshape(-1, 1)]
         for key, arr in self.signals.items():
-            flat = arr.reshape(arr.shape[0], -1)
-            if arr.ndim == 1:
-                names.append(key)
-            else:
-                idx = np.ndindex(*arr.shape[1:])
-                names += [f"{key}[{','.join(map(str, i))}]" for i in idx]
-            cols.append(flat)
+            names += component_names(key, arr.shape[1:])
+            cols.append(arr.reshape(arr.shape[0], -1))
         return names, np.hstack(cols) if cols else np.zeros((0, 0))
 
     def to_csv(self, path: str | os.PathLike) -> Path:
@@ -138,8 +158,9 @@ class Result:
         Parameters
         ----------
         path : str or os.PathLike
-            The CSV file: a header ``t,plant.y[0],...`` (see :meth:`columns`), then one row per
-            sample at 17 significant digits.
+            The CSV file: a header ``t,plant.y[0],...`` (see :meth:`columns`; a matrix component's
+            name, ``"c.y[0,1]"``, is quoted as the ``csv`` module quotes a field with a comma), then one
+            row per sample at 17 significant digits.
 
         Returns
         -------
@@ -153,8 +174,11 @@ class Result:
         """
         names, data = self.columns()
 
+        header = io.StringIO()
+        csv.writer(header, lineterminator="\n").writerow(names)  # "c.y[0,1]" has a comma: quoted
+
         def write(fh):
-            fh.write((",".join(names) + "\n").encode())
+            fh.write(header.getvalue().encode())
             np.savetxt(fh, data, delimiter=",", fmt="%.17g")
 
         out = atomic_write(path, write)
@@ -243,9 +267,9 @@ class Result:
         if ax is None:
             _, ax = plt.subplots()
         for name in names or self.names:
-            arr = self[name].reshape(len(self.t), -1)
-            for j in range(arr.shape[1]):
-                label = name if arr.shape[1] == 1 else f"{name}[{j}]"
+            values = self[name]
+            arr = values.reshape(len(self.t), -1)
+            for j, label in enumerate(component_names(name, values.shape[1:])):  # the CSV's column names
                 ax.plot(self.t, arr[:, j], label=label, **kwargs)
         for e in self.events:
             ax.axvline(e.time, color="0.8", lw=0.8, zorder=0)
@@ -259,5 +283,29 @@ class Result:
             shown.append(f"... {len(self.signals) - 8} more")
         span = f"[{self.t[0]:g}, {self.t[-1]:g}] s" if len(self.t) else "[]"
         solver = self.solver.get("solver", "?") + (" fused" if self.solver.get("fused") else "")
-        return (f"Result(status={self.status!r}, {len(self.t)} samples over t = {span}, solver={solver}, "
-                f"signals=[{', '.join(shown)}], events={len(self.events)})")
+        settings = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in self._settings())
+        return (f"Result(status={self.status!r}, {len(self.t)} samples over t = {span}, solver={solver}"
+                f"{' (' + settings + ')' if settings else ''}, signals=[{', '.join(shown)}], "
+                f"events={len(self.events)})")
+
+    def _settings(self) -> list[tuple[str, Any]]:
+        keys = ("dt", "rtol", "atol", "record_dt", "max_step")
+        return [(k, self.solver[k]) for k in keys if self.solver.get(k) is not None]
+
+    def _repr_html_(self) -> str:
+        """A notebook's view: status, solver settings, run statistics, and each signal with its shape."""
+        e = html.escape
+        span = f"{self.t[0]:g} to {self.t[-1]:g} s" if len(self.t) else "no samples"
+        solver = str(self.solver.get("solver", "?")) + (" (fused)" if self.solver.get("fused") else "")
+        settings = ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in self._settings())
+        stats = ", ".join(f"{k} = {v:.3g}" if isinstance(v, float) else f"{k} = {v}"
+                          for k, v in self.stats.items() if isinstance(v, (int, float)) and not isinstance(v, bool))
+        status = e(self.status) + (f": {e(self.message)}" if self.message else "")
+        rows = "".join(f"<tr><td><code>{e(n)}</code></td><td>{e(str(tuple(v.shape[1:])))}</td>"
+                       f"<td>{float(np.min(v)) if v.size else float('nan'):.4g}</td>"
+                       f"<td>{float(np.max(v)) if v.size else float('nan'):.4g}</td></tr>"
+                       for n, v in self.signals.items())
+        return (f"<div><b>Result</b>: {status}; {len(self.t)} samples, t = {e(span)}; solver {e(solver)}"
+                f"{' (' + e(settings) + ')' if settings else ''}; {len(self.events)} events"
+                f"{'<br>' + e(stats) if stats else ''}"
+                f"<table><tr><th>signal</th><th>shape</th><th>min</th><th>max</th></tr>{rows}</table></div>")

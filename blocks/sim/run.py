@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 import time as _time
 import warnings
@@ -14,7 +15,18 @@ from .guards import check_first_evaluation, check_recording_size, fastest_mode
 from .evaluator import Evaluator
 from .recorder import Recorder, resolve_signals
 from ..result import EventRecord, Result
-from ..solver_config import EXPLICIT_ADAPTIVE
+from ..solver_config import EXPLICIT_ADAPTIVE, FIXED_STEP
+
+_log = logging.getLogger("blocks")
+
+
+def step_cut_message(cut: dict[str, float], dt: float, n_steps: int) -> str:
+    """Why a fixed-step run took more steps than ``t_final / dt``: the blocks whose updates cut its steps."""
+    listed = ", ".join(f"'{p}' every {v:g} s" for p, v in list(cut.items())[:4]) + (", ..." if len(cut) > 4 else "")
+    return (f"the fixed step dt = {dt:g} s was cut at the sample hits of {listed} ({n_steps} steps in all): give "
+            f"those blocks a period that is a multiple of dt (period={dt:g}) to keep the step, or a smaller dt on "
+            f"purpose; result.stats['step_cut_by'] lists them")
+
 
 __all__ = ["Run"]
 
@@ -309,7 +321,24 @@ class Run:
         if self.rec.record_states:
             res.x = self.rec.x[: self.rec.n].copy()
             res.z = self.rec.z[: self.rec.n].copy()
+        cut = self.off_grid_updates()
+        if cut:
+            res.stats["step_cut_by"] = cut
+            if status == "ok":
+                _log.warning("%s", step_cut_message(cut, self.cfg.dt, self.n_steps))
         return res
+
+    def off_grid_updates(self) -> dict[str, float]:
+        """Blocks whose update period [s] is off the fixed step's grid (each hit cuts a step): path -> period."""
+        h = self.cfg.dt if self.cfg.solver in FIXED_STEP else None
+        if not h:
+            return {}
+        out = {}
+        for path, up in self.ev.update_list:
+            ratio, start = up.period / h, up.offset / h
+            if up.period < h * (1 - 1e-9) or abs(ratio - round(ratio)) > 1e-9 or abs(start - round(start)) > 1e-9:
+                out[path] = float(up.period)
+        return out
 
     def run(self) -> Result:
         # a complex value written into the real buffers would lose its imaginary part with only a warning

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import inspect
+import warnings
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -19,7 +20,8 @@ import numpy as np
 import casadi as ca
 
 from ..context import Context, layout_of
-from ..errors import LinearizationError, ParameterError, UnknownKeywordError, UnknownNameError, suggest
+from ..errors import (LinearizationError, NotEquilibriumWarning, ParameterError, UnknownKeywordError,
+                      UnknownNameError, suggest)
 from ._select import Selection, select
 from .analysis_points import AnalysisPointView
 from .fusion import fuse
@@ -90,7 +92,9 @@ def linearize(diagram: Any, context: Context | None = None, *, inputs: Sequence[
     Returns
     -------
     control.StateSpace
-        ``A = df/dx, B = df/du, C = dy/dx, D = dy/du``, continuous time (``dt=0``; a static
+        ``A = df/dx, B = df/du, C = dy/dx, D = dy/du``, continuous time (``dt=0``, with
+        ``sys.derivative_residual``, the state derivatives ``f`` at the point, shape ``(nx,)``: zero at an
+        equilibrium, else a :class:`~blocks.errors.NotEquilibriumWarning` names the largest; a static
         diagram gives python-control's timebase-free ``dt=None``), or discrete time with
         ``dt=period``: the state just before the discrete work of ``t_k`` (continuous states,
         discrete states, held outputs; states nothing reads, such as a hold's sample, are
@@ -154,12 +158,36 @@ def linearize(diagram: Any, context: Context | None = None, *, inputs: Sequence[
         return state_space(A, B[:, col], C, D[:, col], dt=float(period), states=[names[i] for i in kept],
                            inputs=ins_labels, outputs=out_labels, name=diagram.name)
     jac = ca.Function("linearization", fs.args, [ca.jacobian(fs.xdot, fs.x), ca.jacobian(fs.xdot, fs.u),
-                                                 ca.jacobian(y, fs.x), ca.jacobian(y, fs.u)])
+                                                 ca.jacobian(y, fs.x), ca.jacobian(y, fs.u), fs.xdot])
     nx, nu, ny = lay.nx, fs.u.numel(), y.numel()
-    A, B, C, D = (np.array(m.full(), dtype=float).reshape(shape) for m, shape in
-                  zip(jac(t, ctx.x, ctx.z, u, fs.p0), ((nx, nx), (nx, nu), (ny, nx), (ny, nu))))
-    return state_space(A, B[:, col], C, D[:, col], dt=0 if nx else None, states=state_labels(diagram),
-                       inputs=ins_labels, outputs=out_labels, name=diagram.name)
+    A, B, C, D, xdot = (np.array(m.full(), dtype=float).reshape(shape) for m, shape in
+                        zip(jac(t, ctx.x, ctx.z, u, fs.p0), ((nx, nx), (nx, nu), (ny, nx), (ny, nu), (nx,))))
+    sys = state_space(A, B[:, col], C, D[:, col], dt=0 if nx else None, states=state_labels(diagram),
+                      inputs=ins_labels, outputs=out_labels, name=diagram.name)
+    sys.derivative_residual = xdot
+    _warn_off_equilibrium(diagram, xdot, ctx.x, t)
+    return sys
+
+
+#: a derivative above this (relative to the state's size, at least 1) makes the point no equilibrium
+EQUILIBRIUM_TOL = 1e-8
+
+
+def _warn_off_equilibrium(diagram: Any, xdot: np.ndarray, x: np.ndarray, t: float) -> None:
+    """Warn when the state derivatives at the point are not zero: A, B, C, D then describe the tangent of a
+    moving trajectory (x(t) = x0 + t f(x0) + ...), not small deviations about a rest point."""
+    scale = max(1.0, float(np.max(np.abs(x)))) if x.size else 1.0
+    bad = np.flatnonzero(np.abs(xdot) > EQUILIBRIUM_TOL * scale)
+    if bad.size == 0:
+        return
+    labels = state_labels(diagram)
+    worst = bad[np.argsort(-np.abs(xdot[bad]))][:4]
+    listed = ", ".join(f"d({labels[i]})/dt = {xdot[i]:.3g}" for i in worst) + (", ..." if bad.size > 4 else "")
+    warnings.warn(f"linearize '{diagram.name}': the point at t = {t:g} s is not an equilibrium: the derivative "
+                  f"residual is {listed} (max |dx/dt| = {float(np.max(np.abs(xdot))):.3g}); the system describes "
+                  f"the tangent of a moving trajectory, not deviations about a rest point. Find an equilibrium "
+                  f"with blocks.trim (and pass it as the context), or give x0/u0 of one; the residual is on the "
+                  f"result as sys.derivative_residual", NotEquilibriumWarning, stacklevel=3)
 
 
 @reject_unknown_keywords

@@ -9,6 +9,7 @@ point closest to the guess); a diagram with a numeric-only block with scipy (fin
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field, fields
 from typing import Any, Sequence
 
@@ -21,6 +22,8 @@ from .fusion import fuse
 from .linearization import (discrete_labels, input_offsets, input_vector, operating_context,
                             reject_unknown_keywords)
 from .sampled import hit_expression
+
+_log = logging.getLogger("blocks")
 
 __all__ = ["OperatingPoint", "trim"]
 
@@ -69,7 +72,7 @@ class OperatingPoint(Context):
 def trim(diagram: Any, context: Context | None = None, *, x0: Any = None, u0: Any = None,
          y0: dict[str, Any] | None = None, fixed: Sequence[str] = (), free: Sequence[str] = (),
          unconstrained: Sequence[str] = (), t: float | None = None, params: dict[str, Any] | None = None,
-         method: str = "auto", tol: float = 1e-9, max_iter: int = 200) -> OperatingPoint:
+         method: str = "auto", tol: float = 1e-9, max_iter: int = 200, verbose: bool = False) -> OperatingPoint:
     """Find an operating point: ``dx/dt = 0`` (and the fixed outputs met) for free states and inputs.
 
     Parameters
@@ -103,6 +106,9 @@ def trim(diagram: Any, context: Context | None = None, *, x0: Any = None, u0: An
         Largest accepted absolute residual.
     max_iter : int
         Iteration limit of the solver.
+    verbose : bool
+        Show the solvers' own output (IPOPT's iterations, CasADi's warnings about NaN or Inf met while
+        searching). Default: none of it; what was tried goes to the ``blocks`` logger (DEBUG).
 
     Notes
     -----
@@ -121,7 +127,9 @@ def trim(diagram: Any, context: Context | None = None, *, x0: Any = None, u0: An
     ------
     OperatingPointError
         when no point meets the constraints to ``tol``; ``err.residual`` (with ``err.names``) holds
-        the smallest residual found and ``err.point`` that point.
+        the smallest residual found and ``err.point`` that point. Also, before any search, when a
+        derivative (or fixed output) that must vanish depends on no free state or input and is not
+        zero (``Constant(1) -> Integrator``): the message names it.
     UnknownNameError
         for a name that is no state, input or output (with the closest names).
 
@@ -153,7 +161,9 @@ def trim(diagram: Any, context: Context | None = None, *, x0: Any = None, u0: An
                 raise
     problem = _Problem(diagram, ctx, y0 or {}, fixed, free, unconstrained, fs)
     if fs is not None:
-        v, how = _solve_casadi(problem.casadi_residual(), problem.v0, tol, max_iter)
+        residual = problem.casadi_residual()
+        square = _check_structure(problem, residual, tol)
+        v, how = _solve_casadi(residual, problem.v0, tol, max_iter, verbose, square)
     else:
         v, how = _solve_scipy(problem, tol, max_iter)
     op = problem.point(v, how)
@@ -358,7 +368,35 @@ def _component_names(base: str, n: int, shape: tuple[int, ...], index: Sequence[
     return [f"{base}[{i}]" for i in (index if index is not None else range(n))]
 
 
-def _solve_casadi(residual: Any, v0: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, str]:
+def _check_structure(problem: _Problem, residual: Any, tol: float) -> bool:
+    """Refuse residuals no unknown can move (and that are not zero); True if Newton's Jacobian can be regular.
+
+    A row of the Jacobian that is structurally zero is an equation no free variable enters: its value
+    is what it is. CasADi's Newton solver fails on such a system with a raw RuntimeError ("structurally
+    rank-deficient").
+    """
+    import casadi as ca
+    nv, nr = problem.v0.size, residual.size1_out(0)
+    if nr == 0:
+        return False
+    v = ca.SX.sym("v", nv)
+    jac = ca.jacobian(residual(v), v)
+    moved = set(jac.sparsity().get_triplet()[0]) if nv else set()
+    r0 = np.array(residual(problem.v0).full(), dtype=float).ravel()
+    stuck = [i for i in range(nr) if i not in moved and not abs(r0[i]) <= tol]
+    if stuck:
+        listed = ", ".join(f"{problem.names[i]} = {r0[i]:.6g}" for i in stuck[:6]) + (", ..." if len(stuck) > 6 else "")
+        raise OperatingPointError(
+            f"trim: no operating point exists: {listed} depend{'s' if len(stuck) == 1 else ''} on no free state or "
+            f"input, so nothing can make {'it' if len(stuck) == 1 else 'them'} zero; free an input that drives "
+            f"{'it' if len(stuck) == 1 else 'them'} (free=[...]), change the parameters, or name such states in "
+            f"unconstrained=[...] (a position under a constant speed)", residual=r0, names=problem.names,
+            point=problem.point(problem.v0, "none"))
+    return nv == nr and ca.sprank(jac.sparsity()) == nv
+
+
+def _solve_casadi(residual: Any, v0: np.ndarray, tol: float, max_iter: int, verbose: bool = False,
+                  square: bool = True) -> tuple[np.ndarray, str]:
     import casadi as ca
     nv = v0.size
     nr = residual.size1_out(0)
@@ -371,14 +409,19 @@ def _solve_casadi(residual: Any, v0: np.ndarray, tol: float, max_iter: int) -> t
         val = np.array(residual(w).full()).ravel()
         return float(np.max(np.abs(val))) if val.size else 0.0
 
-    if nr == nv:
+    # CasADi warns on every NaN/Inf met while searching (dozens for an infeasible problem): shown only if asked
+    shown = {"show_eval_warnings": bool(verbose)}
+    if nr == nv and square:  # a structurally singular Jacobian makes CasADi's Newton refuse to start
         rf = ca.rootfinder("trim_newton", "newton", ca.Function("g", [v], [r]),
-                           {"error_on_fail": False, "abstol": tol * 1e-3, "max_iter": max_iter})
+                           {"error_on_fail": False, "abstol": tol * 1e-3, "max_iter": max_iter, **shown})
         w = np.array(rf(v0).full()).ravel()
         if np.all(np.isfinite(w)) and norm(w) <= tol:
             return w, "newton"
-    quiet = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": max_iter,
-             "ipopt.tol": tol * 1e-2, "ipopt.constr_viol_tol": tol * 1e-2, "error_on_fail": False}
+        _log.debug("trim: Newton's method did not converge (residual %.3g); trying IPOPT",
+                   norm(w) if np.all(np.isfinite(w)) else float("nan"))
+    quiet = {"ipopt.print_level": 5 if verbose else 0, "print_time": bool(verbose), "ipopt.sb": "yes",
+             "ipopt.max_iter": max_iter, "ipopt.tol": tol * 1e-2, "ipopt.constr_viol_tol": tol * 1e-2,
+             "error_on_fail": False, **shown}
     if not nr:
         return v0, "none"
     if nr < nv:  # more unknowns than equations: the point closest to the guess that meets them (Simulink's trim)
@@ -387,6 +430,8 @@ def _solve_casadi(residual: Any, v0: np.ndarray, tol: float, max_iter: int) -> t
         w = np.array(sol["x"].full()).ravel()
         if np.all(np.isfinite(w)) and norm(w) <= tol:
             return w, "ipopt"
+        _log.debug("trim: IPOPT found no point meeting the constraints (%s); least squares next",
+                   solver.stats().get("return_status"))
     # more equations than unknowns, or no solution found: least squares (zero residual if a point exists;
     # otherwise the smallest residual, for the error report)
     solver = ca.nlpsol("trim_lsq", "ipopt", {"x": v, "f": 0.5 * ca.sumsqr(r)}, quiet)

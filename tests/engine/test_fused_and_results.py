@@ -146,7 +146,8 @@ def test_result_plot_draws_each_recorded_component():
     res = blocks.simulate(d, 0.2, dt=1e-2, record=["pend.y", "k.y"])
     ax = res.plot()
     labels = [line.get_label() for line in ax.get_lines()]
-    assert labels == ["pend.y[0]", "pend.y[1]", "k.y"]
+    assert labels == ["pend.y[0]", "pend.y[1]", "k.y[0]"]  # k.y has shape (1,): named as in the CSV
+    assert labels == res.columns()[0][1:]
     assert np.array_equal(ax.get_lines()[1].get_ydata(), res["pend.y"][:, 1])
 
 

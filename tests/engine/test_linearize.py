@@ -214,3 +214,31 @@ def test_unknown_keywords_name_the_closest_one():
     with pytest.raises(blocks.errors.UnknownKeywordError, match="'free'"):
         blocks.trim(d, fre=["r"])
     assert blocks.linearize(d, context=d.create_context()).nstates == 3     # a named positional is fine
+
+
+def _relaxing_loop():
+    """x' = 2 - x: the equilibrium is x = 2; at the default x = 0 the derivative is 2."""
+    from blocks import library as Lib
+    b = blocks.DiagramBuilder("relax")
+    b.add(Lib.Integrator(name="plant"))
+    b.add(Lib.Constant(2.0, name="c"))
+    b.add(Lib.Sum("-+", name="s"))
+    b.connect("plant.y", "s.u0")
+    b.connect("c.y", "s.u1")
+    b.connect("s.y", "plant.u")
+    b.export_output("plant.y", "y")
+    return b.build()
+
+
+def test_linearize_off_equilibrium_warns_with_the_residual():
+    import warnings
+    from blocks.errors import NotEquilibriumWarning
+    d = _relaxing_loop()
+    with pytest.warns(NotEquilibriumWarning, match=r"not an equilibrium.*d\(plant_x\)/dt = 2\b.*trim"):
+        sys = blocks.linearize(d)
+    np.testing.assert_array_equal(sys.derivative_residual, [2.0])
+    np.testing.assert_array_equal(sys.A, [[-1.0]])  # the Jacobian itself is right; the point is not a rest point
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # at the equilibrium: no warning, a zero residual
+        at_rest = blocks.linearize(d, x0=[2.0])
+    np.testing.assert_array_equal(at_rest.derivative_residual, [0.0])

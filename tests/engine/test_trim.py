@@ -9,6 +9,7 @@ import pytest
 
 import blocks
 from blocks import Block
+from blocks import library as L
 from blocks.backend import NUMPY
 from blocks.errors import OperatingPointError, UnknownNameError
 from tests.engine._blocks import Pendulum
@@ -168,3 +169,46 @@ def test_steady_motion_with_an_unconstrained_derivative():
     op = blocks.trim(d, y0={"car.v": 30.0}, free=["F"], unconstrained=["car[0]"], fixed=["car[0]"])
     assert float(op.inputs["F"]) == pytest.approx(0.4 * 30.0 ** 2, rel=1e-12)
     np.testing.assert_allclose(op.derivatives, [30.0, 0.0], atol=1e-9)
+
+
+def _sqrt_loop():
+    """x' = sqrt(x) + 1 > 0 wherever it is defined: no equilibrium, and NaN for every trial x < 0."""
+    b = blocks.DiagramBuilder()
+    b.add(L.Integrator(x0=1.0, name="i"))
+    b.add(L.MathFunction("sqrt", name="sq"))
+    b.add(L.Sum("++", name="s"))
+    b.add(L.Constant(1.0, name="c"))
+    b.connect("i.y", "sq.u")
+    b.connect("sq.y", "s.u0")
+    b.connect("c.y", "s.u1")
+    b.connect("s.y", "i.u")
+    return b.build()
+
+
+def test_an_infeasible_trim_keeps_the_solver_output_off_the_terminal(capfd):
+    from blocks.errors import OperatingPointError
+    capfd.readouterr()
+    with pytest.raises(OperatingPointError, match=r"der\(i\)"):
+        blocks.trim(_sqrt_loop())
+    out, err = capfd.readouterr()
+    assert "NaN detected" not in out + err and "CasADi" not in out + err, (out + err)[:500]
+    with pytest.raises(OperatingPointError):
+        blocks.trim(_sqrt_loop(), verbose=True)  # asked for: the solvers' own output is shown
+    out, err = capfd.readouterr()
+    assert "NaN detected" in out + err or "Ipopt" in out + err
+
+
+def test_trim_without_any_equilibrium_names_the_derivative_nothing_moves():
+    from blocks.errors import OperatingPointError
+    b = blocks.DiagramBuilder()
+    b.add(L.Constant(1.0, name="c"))
+    b.add(L.Integrator(name="i"))
+    b.add(L.Integrator(name="j"))
+    b.add(L.Gain(-1.0, name="k"))
+    b.connect("c.y", "i.u")       # i' = 1 whatever the state
+    b.connect("j.y", "k.u")
+    b.connect("k.y", "j.u")       # j' = -j: its equilibrium exists
+    with pytest.raises(OperatingPointError, match=r"der\(i\) = 1 depends on no free state or input") as err:
+        blocks.trim(b.build())
+    assert err.value.names == ["der(i)", "der(j)"] and err.value.residual[0] == 1.0
+    assert err.value.point is not None and "der(j)" not in str(err.value)
