@@ -15,7 +15,7 @@ import numpy as np
 
 from .errors import ParameterError, UnknownNameError, suggest
 
-__all__ = ["Context", "Layout", "layout_of"]
+__all__ = ["Context", "Layout", "layout_of", "flat_params", "flat_inputs"]
 
 
 @dataclass(frozen=True)
@@ -305,3 +305,45 @@ class Context:
 
     def __repr__(self) -> str:
         return f"Context(t={self.t}, nx={self.x.size}, nz={self.z.size})"
+
+
+def flat_params(diagram: Any, ctx: Context) -> np.ndarray:
+    """The parameter values of ``ctx`` as the fused vector ``p`` (layout order, each row-major).
+
+    Parameters
+    ----------
+    diagram : Diagram
+        The diagram ``ctx`` belongs to.
+    ctx : Context
+        Its parameter values.
+
+    Returns
+    -------
+    ndarray, shape (np,)
+    """
+    lay = layout_of(diagram)
+    vals = [np.asarray(ctx.params[b][n], dtype=float).ravel() for b, specs in lay.param_specs.items() for n in specs]
+    return np.concatenate(vals) if vals else np.zeros(0)
+
+
+def flat_inputs(diagram: Any, ctx: Context) -> np.ndarray:
+    """The constant top-level input values of ``ctx`` as the fused vector ``u`` (0 for an unset input).
+
+    Parameters
+    ----------
+    diagram : Diagram
+        The diagram ``ctx`` belongs to.
+    ctx : Context
+        Its input values.
+
+    Returns
+    -------
+    ndarray, shape (nu,)
+    """
+    lay = layout_of(diagram)
+    vals = []
+    for name, shape in lay.input_shapes.items():
+        n = int(np.prod(shape)) if shape else 1
+        v = ctx.inputs.get(name)
+        vals.append(np.zeros(n) if v is None or callable(v) else np.asarray(v, dtype=float).ravel())
+    return np.concatenate(vals) if vals else np.zeros(0)

@@ -1,13 +1,24 @@
 """The compiled kernel: the fused step of one symbolic diagram as C, with the loops over steps and runs.
 
-:func:`batch_kernel` builds it: the step (:func:`blocks.symbolic.step.step_function`: discrete
-updates due at a step's start, then one step of a fixed-step scheme of :mod:`blocks.schemes`), reduced to the recorded signals and
-the event guards and with its parameter-only parts computed once per run, is generated as C by
-CasADi (after common-subexpression elimination, which changes no value); the C loops of
-:mod:`.batch_driver` (one run at a time) or :mod:`.simd_lanes` (4 or 8 runs in vector lanes) are
-compiled with it into one shared library, cached on disk under a hash of the source, and its
-entry point is loaded through the table of :mod:`.abi`. :mod:`.run` runs it
-(:func:`~blocks.compiled.run.batch_simulate`, :func:`~blocks.compiled.run.run_context`).
+:func:`batch_kernel` builds it as a one-way pipeline, each stage taking the previous one's output:
+
+1. the declaration key (:func:`.declaration.declaration_key`, known without fusing): a kernel
+   compiled before for the same declaration and code is loaded from its disk entry, and nothing
+   below runs (a warm start);
+2. the fused system (:func:`fused_system`: :func:`blocks.fuse`, kept on the diagram);
+3. the step parts (:func:`step_parts`): the step (:func:`blocks.symbolic.step.step_function`:
+   discrete updates due at a step's start, then one step of a fixed-step scheme of
+   :mod:`blocks.schemes`) reduced to the recorded signals and the event guards, with its
+   parameter-only parts computed once per run;
+4. the C source (:func:`c_source`): CasADi's C of the step (after common-subexpression
+   elimination, which changes no value) and the C loops of :mod:`.batch_driver` (one run at a
+   time) or :mod:`.simd_lanes` (4 or 8 runs in vector lanes);
+5. the loaded library (:func:`load_library`): compiled into one shared library, cached on disk
+   under a hash of the source, its entry point loaded through the table of :mod:`.abi`.
+
+:mod:`.run` runs it (:func:`~blocks.compiled.run.batch_simulate`, :func:`~blocks.compiled.run.run_context`);
+the run's per-run constants come from the context's flat vectors (:func:`blocks.context.flat_params`),
+not from the fused system.
 
 A right-hand side with call nodes (functions that are never inlined, such as the switches on
 the active slots of the BFNN networks) takes the structured step of
@@ -32,7 +43,7 @@ stacks the whole state at every step.
 from __future__ import annotations
 
 import pickle
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -41,7 +52,7 @@ import numpy as np
 
 from . import abi
 from .batch_driver import CROSSED, DRIVER, LANE_DRIVER
-from ..context import Context
+from ..context import Context, flat_inputs, flat_params
 from ..errors import BlocksError, SymbolicUnsupportedError
 from .compile import cache_dir, compile_source, generate_c, library_intact, optimisation_flags
 from .declaration import declaration_key
@@ -49,10 +60,11 @@ from ..files import atomic_write
 from ..sim.recorder import resolve_signals
 from .simd_lanes import lane_source, simd_target
 from .stages import functions_of, step_source
-from ..symbolic.step import has_calls, parametric_parts, step_function, structured_parts
-from ..symbolic.fusion import flat_inputs, flat_params, fuse
+from ..symbolic.fusion import fuse
+from ..symbolic.step import StructuredParts, has_calls, parametric_parts, step_function, structured_parts
 
-__all__ = ["BatchKernel", "batch_kernel", "flat_step"]
+__all__ = ["BatchKernel", "batch_kernel", "flat_step", "Loop", "KernelLayout", "StepParts", "CSource",
+           "fused_system", "step_parts", "signal_rows", "c_source", "load_library"]
 
 
 @dataclass(frozen=True)
@@ -87,8 +99,8 @@ class BatchKernel:
     Attributes
     ----------
     loop : Loop
-        Sizes, updates and guards of the fused closed loop the kernel was generated from
-        (``fs``, the fused system itself, is fused on first use: a warm start does not need it).
+        Sizes, updates and guards of the fused closed loop the kernel was generated from (known
+        without fusing: a warm start does not fuse).
     signals : dict of str to (slice, shape)
         Rows of each recorded signal in a sample column, and its port shape.
     n_rows : int
@@ -108,12 +120,6 @@ class BatchKernel:
     fn: Any = None
     lanes: int = 1
     constants: Any = None
-    diagram: Any = field(default=None, repr=False)
-
-    @property
-    def fs(self) -> Any:
-        """The fused system of the diagram (:func:`blocks.fuse`)."""
-        return fuse(self.diagram)
 
     def run_constants(self, diagram: Any, ctxs: Sequence[Context]) -> np.ndarray:
         """The step's parameter-only values for each context, (runs, n): computed once per run."""
@@ -152,19 +158,158 @@ def batch_kernel(diagram: Any, method: str = "rk4", record: Sequence[str] | None
     return replace(k, compile_s=0.0, cached=True)
 
 
+# -- the pipeline: declaration key -> fused system -> step parts -> C source -> loaded library ----------------
+# Each stage takes the previous stage's output (and the options: method, recorded signals, SIMD target), and
+# the cache is consulted at each boundary: the declaration's disk entry (a warm start skips every later
+# stage), the fused system kept on the diagram (blocks.fuse), the library under a hash of its C source.
+
+
 def _build_kernel(diagram: Any, method: str, chosen: dict[str, tuple[str, str]], simd: bool) -> BatchKernel:
-    """The kernel from the disk entry of its declaration (a warm start), or from the fused system."""
     target = simd_target() if simd else None
-    decl = declaration_key(diagram, "batch kernel", method, tuple(chosen.items()), target)
-    entry = cache_dir() / f"decl_{decl}.pkl" if decl is not None else None
-    if entry is not None and entry.exists():
-        k = _load_entry(diagram, entry)
-        if k is not None:
-            return k
-    k = _generate(diagram, method, chosen, target)
+    key = declaration_key(diagram, "batch kernel", method, tuple(chosen.items()), target)
+    entry = cache_dir() / f"decl_{key}.pkl" if key is not None else None
+    warm = _load_entry(diagram, entry) if entry is not None and entry.exists() else None
+    if warm is not None:
+        return warm
+    k = load_library(c_source(step_parts(fused_system(diagram), method, chosen), target))
     if entry is not None:
         _save_entry(k, entry)
     return k
+
+
+def fused_system(diagram: Any) -> Any:
+    """Stage 2: the diagram's fused closed loop (:func:`blocks.fuse`), checked for what C cannot run.
+
+    Raises
+    ------
+    SymbolicUnsupportedError
+        For an event with a reset map.
+    """
+    fs = fuse(diagram)
+    for path, ev, _ in fs.guards:
+        if ev.reset is not None:
+            raise SymbolicUnsupportedError(
+                f"event '{ev.name}' of block '{path}' has a reset map, which the compiled paths do not support; "
+                f"run interpreted (fused=False, or a sweep with executor=None or 'processes')", block=path)
+    return fs
+
+
+@dataclass(frozen=True)
+class KernelLayout:
+    """What running a kernel needs besides its library: known at the step parts, kept in the disk entry.
+
+    Attributes
+    ----------
+    name : str
+        The diagram's name (for messages).
+    loop : Loop
+        Sizes, updates and guards of the fused loop.
+    signals : dict of str to (slice, shape)
+        Rows of each recorded signal in a sample column, and its port shape.
+    n_rows : int
+        Rows per sample column: recorded signals, then one per event guard.
+    constants : casadi.Function
+        ``constants(u, p) -> e``: the step's parameter-only values, computed once per run (``u``
+        and ``p`` as :func:`blocks.context.flat_inputs` and :func:`blocks.context.flat_params`).
+    """
+
+    name: str
+    loop: Loop
+    signals: dict
+    n_rows: int
+    constants: Any
+
+
+@dataclass(frozen=True)
+class StepParts:
+    """Stage 3: the step of the fused loop as CasADi functions, and the kernel's layout.
+
+    ``flat`` is the step as one SX function (:func:`flat_step`); a right-hand side with call nodes
+    takes ``structured`` instead (:func:`blocks.symbolic.step.structured_parts`, written in C by
+    :mod:`.stages`).
+    """
+
+    layout: KernelLayout
+    method: str
+    flat: Any = None
+    structured: StructuredParts | None = None
+
+
+def signal_rows(fs: Any, chosen: dict[str, tuple[str, str]]) -> tuple[list[int], dict]:
+    """Rows of :func:`blocks.symbolic.step.signals_and_guards` for the recorded signals, then the guards.
+
+    Returns the rows and, per recorded name, its slice of a sample column and its port shape.
+    """
+    rows: list[int] = []
+    signals: dict[str, tuple[slice, tuple[int, ...]]] = {}
+    leaves = fs.diagram.flat.leaves
+    for name, (leaf, port) in chosen.items():
+        sl = fs.signal_slices[f"{leaf}.{port}"]
+        signals[name] = (slice(len(rows), len(rows) + sl.stop - sl.start),
+                         tuple(leaves[leaf].output_ports[port].shape))
+        rows += list(range(sl.start, sl.stop))
+    n_sig = sum(e.numel() for e in fs.signals.values())
+    rows += [n_sig + g for g in range(len(fs.guards))]
+    return rows, signals
+
+
+def step_parts(fs: Any, method: str, chosen: dict[str, tuple[str, str]]) -> StepParts:
+    """Stage 3: the step of fused system ``fs`` reduced to the recorded signals and the guards."""
+    rows, signals = signal_rows(fs, chosen)
+    if has_calls(fs.f):
+        # call nodes (switches of active slots...) rule out SIMD lanes and make the flat step huge:
+        # the step, in C, calls one right-hand side per stage and combines the stages in loops
+        parts = structured_parts(fs, rows)
+        layout = KernelLayout(fs.diagram.name, Loop.of(fs), signals, len(rows), parts.constants)
+        return StepParts(layout, method, structured=parts)
+    fn, constants = flat_step(fs, method, rows)
+    return StepParts(KernelLayout(fs.diagram.name, Loop.of(fs), signals, len(rows), constants), method, flat=fn)
+
+
+@dataclass(frozen=True)
+class CSource:
+    """Stage 4: the kernel's C, scalar and (where the target allows) in SIMD lanes, with its flags."""
+
+    layout: KernelLayout
+    scalar: str
+    flags: tuple[str, ...]
+    lanes: str | None = None
+    target: Any = None
+
+
+def c_source(parts: StepParts, target: Any) -> CSource:
+    """Stage 4: the C of the step (CasADi's, with the stages of :mod:`.stages` around call nodes) and the loops."""
+    if parts.structured is not None:
+        sp, loop = parts.structured, parts.layout.loop
+        c_src = generate_c(*functions_of(sp)) + step_source(sp, parts.method, loop.nx, loop.nz)
+        # the size the compiler sees: statements of the C; the stage loops in the exact operation order
+        flags = optimisation_flags(c_src.count(";")) + ("-ffp-contract=off",)
+        target = None
+    else:
+        c_src = generate_c(parts.flat)
+        flags = optimisation_flags(parts.flat.n_instructions())
+    lane_src = lane_source(c_src, target) if target else None
+    return CSource(parts.layout, c_src + CROSSED + DRIVER, flags,
+                   None if lane_src is None else c_src + CROSSED + lane_src + LANE_DRIVER, target)
+
+
+def load_library(src: CSource) -> BatchKernel:
+    """Stage 5: the compiled library (from the cache under a hash of its source, or compiled), loaded."""
+    name, lanes = src.layout.name, 1
+    lib = None
+    if src.lanes is not None:
+        try:
+            # no FMA contraction: each lane does exactly the scalar kernel's roundings
+            lib, compile_s, cached = compile_source(src.lanes, src.flags + (src.target[2], "-ffp-contract=off"),
+                                                    ("-lmvec",), "batch", f"the SIMD batch kernel of diagram '{name}'")
+            lanes = src.target[0]
+        except BlocksError:  # no libmvec or no vector ISA support in this toolchain: the scalar kernel
+            lib = None
+    if lib is None:
+        lib, compile_s, cached = compile_source(src.scalar, src.flags, (), "batch", f"the C loop of diagram '{name}'")
+    lay = src.layout
+    return BatchKernel(lay.loop, lay.signals, lay.n_rows, lib, compile_s, cached, abi.load(lib, abi.BATCH), lanes,
+                       lay.constants)
 
 
 def _save_entry(k: BatchKernel, entry: Path) -> None:
@@ -178,6 +323,7 @@ def _save_entry(k: BatchKernel, entry: Path) -> None:
 
 
 def _load_entry(diagram: Any, entry: Path) -> BatchKernel | None:
+    """Stage 1's cache: the kernel of a declaration already compiled (no fusion, no C), or None."""
     try:
         data = pickle.loads(entry.read_bytes())
         lib = entry.parent / data["library"]
@@ -190,56 +336,7 @@ def _load_entry(diagram: Any, entry: Path) -> BatchKernel | None:
         fn = abi.load(str(lib), abi.BATCH)
     except Exception:  # an entry of another version, a damaged file, a library that does not load: rebuild it
         return None
-    return BatchKernel(loop, data["signals"], data["n_rows"], str(lib), 0.0, True, fn, data["lanes"], constants,
-                       diagram)
-
-
-def _generate(diagram: Any, method: str, chosen: dict[str, tuple[str, str]], target: Any) -> BatchKernel:
-    fs = fuse(diagram)
-    for path, ev, _ in fs.guards:
-        if ev.reset is not None:
-            raise SymbolicUnsupportedError(
-                f"event '{ev.name}' of block '{path}' has a reset map, which the compiled paths do not support; "
-                f"run interpreted (fused=False, or a sweep with executor=None or 'processes')", block=path)
-    rows: list[int] = []
-    signals: dict[str, tuple[slice, tuple[int, ...]]] = {}
-    for name, (leaf, port) in chosen.items():
-        sl = fs.signal_slices[f"{leaf}.{port}"]
-        signals[name] = (slice(len(rows), len(rows) + sl.stop - sl.start),
-                         tuple(diagram.flat.leaves[leaf].output_ports[port].shape))
-        rows += list(range(sl.start, sl.stop))
-    n_sig = sum(e.numel() for e in fs.signals.values())
-    rows += [n_sig + g for g in range(len(fs.guards))]
-    structured = has_calls(fs.f)
-    if structured:
-        # call nodes (switches of active slots...) rule out SIMD lanes and make the flat step huge:
-        # the step, in C, calls one right-hand side per stage and combines the stages in loops
-        parts = structured_parts(fs, rows)
-        constants = parts.constants
-        c_src = generate_c(*functions_of(parts)) + step_source(parts, method, fs.x.numel(), fs.z.numel())
-        target = None
-        # the size the compiler sees: statements of the C; the stage loops in the exact operation order
-        flags = optimisation_flags(c_src.count(";")) + ("-ffp-contract=off",)
-    else:
-        fn, constants = flat_step(fs, method, rows)
-        c_src = generate_c(fn)
-        flags = optimisation_flags(fn.n_instructions())
-    lane_src = lane_source(c_src, target) if target else None
-    lanes = 1
-    if lane_src is not None:
-        try:
-            # no FMA contraction: each lane does exactly the scalar kernel's roundings
-            lib, compile_s, cached = compile_source(c_src + CROSSED + lane_src + LANE_DRIVER,
-                                                    flags + (target[2], "-ffp-contract=off"), ("-lmvec",), "batch",
-                                                    f"the SIMD batch kernel of diagram '{diagram.name}'")
-            lanes = target[0]
-        except BlocksError:  # no libmvec or no vector ISA support in this toolchain: the scalar kernel
-            lane_src = None
-    if lane_src is None:
-        lib, compile_s, cached = compile_source(c_src + CROSSED + DRIVER, flags, (), "batch",
-                                                f"the C loop of diagram '{diagram.name}'")
-    return BatchKernel(Loop.of(fs), signals, len(rows), lib, compile_s, cached, abi.load(lib, abi.BATCH), lanes,
-                       constants, diagram)
+    return BatchKernel(loop, data["signals"], data["n_rows"], str(lib), 0.0, True, fn, data["lanes"], constants)
 
 
 def flat_step(fs: Any, method: str, rows: list[int]) -> tuple[Any, Any]:

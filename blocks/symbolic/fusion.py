@@ -23,7 +23,7 @@ import numpy as np
 
 from ..backend import CASADI
 from ..block import LocalContext
-from ..context import Context, layout_of
+from ..context import Context, flat_inputs, flat_params, layout_of  # flat_*: re-exported
 from ..errors import DeclarationError, SymbolicUnsupportedError, UnknownNameError, suggest
 from ..flatten import plan_calls
 
@@ -414,45 +414,3 @@ def _hit_map(diagram: Any, t: Any, x: Any, z: Any, u: Any, p: Any, ctxs: dict[st
     hit = ca.Function("hit", [t, x, z, u, p, flags], [ca.vertcat(*pieces) if pieces else ca.SX(0, 1)],
                       ["t", "x", "z", "u", "p", "flags"], ["z_next"])
     return updates, hit
-
-
-def flat_params(diagram: Any, ctx: Context) -> np.ndarray:
-    """The parameter values of ``ctx`` as the fused vector ``p`` (layout order, each row-major).
-
-    Parameters
-    ----------
-    diagram : Diagram
-        The diagram ``ctx`` belongs to.
-    ctx : Context
-        Its parameter values.
-
-    Returns
-    -------
-    ndarray, shape (np,)
-    """
-    lay = layout_of(diagram)
-    vals = [np.asarray(ctx.params[b][n], dtype=float).ravel() for b, specs in lay.param_specs.items() for n in specs]
-    return np.concatenate(vals) if vals else np.zeros(0)
-
-
-def flat_inputs(diagram: Any, ctx: Context) -> np.ndarray:
-    """The constant top-level input values of ``ctx`` as the fused vector ``u`` (0 for an unset input).
-
-    Parameters
-    ----------
-    diagram : Diagram
-        The diagram ``ctx`` belongs to.
-    ctx : Context
-        Its input values.
-
-    Returns
-    -------
-    ndarray, shape (nu,)
-    """
-    lay = layout_of(diagram)
-    vals = []
-    for name, shape in lay.input_shapes.items():
-        n = int(np.prod(shape)) if shape else 1
-        v = ctx.inputs.get(name)
-        vals.append(np.zeros(n) if v is None or callable(v) else np.asarray(v, dtype=float).ravel())
-    return np.concatenate(vals) if vals else np.zeros(0)

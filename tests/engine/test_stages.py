@@ -23,7 +23,8 @@ from blocks.compiled.compile import compile_source, generate_c, optimisation_fla
 from blocks.compiled.kernel import flat_step
 from blocks.compiled.stages import functions_of, step_source
 from blocks.context import layout_of
-from blocks.symbolic.fusion import flat_inputs, flat_params, fuse
+from blocks.context import flat_inputs, flat_params
+from blocks.symbolic.fusion import fuse
 from blocks.symbolic.step import has_calls, signals_and_guards, structured_parts
 
 _SX = ca.SX.sym("s", 2)

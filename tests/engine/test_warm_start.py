@@ -113,3 +113,35 @@ def test_the_key_is_the_same_in_a_fresh_process():
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
         assert out.returncode == 0, out.stderr[-2000:]
         assert out.stdout.strip() == declaration_key(loop(), "rk4")
+
+
+def test_the_compile_is_a_one_way_pipeline_and_each_stage_gives_the_library_of_the_whole(tmp_path, monkeypatch):
+    """declaration key -> fused system -> step parts -> C source -> loaded library: the stages run one
+    after another on the previous one's output (the kernel they give runs as batch_kernel's), and the
+    compiled paths read nothing of the fused system after stage 2 (no import of fusion but fuse)."""
+    import ast
+    import pathlib
+
+    from blocks.compiled import kernel as K
+    monkeypatch.setenv("BFNN_CACHE", str(tmp_path / "cache"))
+    b = blocks.DiagramBuilder()
+    b.add(L.Integrator(x0=1.0, name="i"))
+    b.add(L.Gain(-0.5, name="k"))
+    b.connect("i.y", "k.u")
+    b.connect("k.y", "i.u")
+    d = b.build()
+    chosen = blocks.sim.recorder.resolve_signals(d, None)
+    fs = K.fused_system(d)
+    parts = K.step_parts(fs, "rk4", chosen)
+    src = K.c_source(parts, None)
+    assert isinstance(parts, K.StepParts) and isinstance(src, K.CSource) and src.layout is parts.layout
+    staged = K.load_library(src)
+    whole = K.batch_kernel(d, "rk4", simd=False)
+    assert staged.library == whole.library and staged.signals == whole.signals  # same source, same library
+    ref = blocks.simulate(d, 1.0, dt=1e-3, fused=True)
+    assert abs(ref["i.y"][-1] - np.exp(-0.5)) < 1e-10
+    root = pathlib.Path(K.__file__).parent
+    for f in root.glob("*.py"):
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.endswith("fusion"):
+                assert f.name == "kernel.py" and [a.name for a in node.names] == ["fuse"], (f.name, node.module)
