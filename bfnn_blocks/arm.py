@@ -7,7 +7,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from blocks import Block, LocalContext, finite, nonnegative, positive, reject_unknown
+from blocks import Block, LocalContext, finite, nonnegative, positive
 from blocks.errors import ParameterError
 
 from . import _m2 as m2
@@ -62,9 +62,8 @@ class TwoLinkArm(Block):
     def __init__(self, *, m1: float = TABLE_I["m1"], m2: float = TABLE_I["m2"], l1: float = TABLE_I["l1"],
                  l2: float = TABLE_I["l2"], I1: float = TABLE_I["I1"], I2: float = TABLE_I["I2"],
                  g: float = TABLE_I["g"], q0: Sequence[float] = PAPER_Q0, qdot0: Sequence[float] = (0.0, 0.0),
-                 input: str = "cartesian", name: str | None = None, **unknown: Any) -> None:
+                 input: str = "cartesian", name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         if input not in ("cartesian", "joint"):
             raise ParameterError(f"block '{self.name}': input must be 'cartesian' or 'joint', got {input!r}",
                                  block=self.name, parameter="input")

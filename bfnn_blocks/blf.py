@@ -22,7 +22,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from blocks import Block, LocalContext, positive, reject_unknown
+from blocks import Block, LocalContext, positive
 
 from . import _m2 as m2
 from ._xp import scalar_ns
@@ -100,9 +100,8 @@ class BLFVirtualControl(Block):
     """
 
     def __init__(self, *, K1: Any = np.diag([40.0, 60.0]), mu: Sequence[float] = (0.5, 0.5),
-                 name: str | None = None, **unknown: Any) -> None:
+                 name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         self.declare_parameter("K1", K1, shape=(2, 2), check=diagonal_positive, doc="virtual-control gain [1/s]")
         self.declare_parameter("mu", mu, shape=(2,), check=positive, doc="barrier widths [m]")
         for port in ("x", "xdot", "x_r", "xdot_r", "xddot_r"):

@@ -24,7 +24,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from blocks import Block, LocalContext, finite, nonnegative, positive, reject_unknown
+from blocks import Block, LocalContext, finite, nonnegative, positive
 from blocks.errors import ParameterError
 
 from . import bfnn, bfnn_active
@@ -93,9 +93,8 @@ class BFNNEstimator(Block):
                  multiplier: str | None, Theta: float, delta: float, Gamma: float = 1.0,
                  eta: float | None = None, N_max: int = 16, period: float = 1e-3,
                  capacity_policy: str = "error", c0: Sequence[float] | None = None,
-                 w0: Sequence[float] | None = None, name: str | None = None, **unknown: Any) -> None:
+                 w0: Sequence[float] | None = None, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown, BFNNEstimator)
         if capacity_policy not in _POLICIES:
             raise ParameterError(f"block '{self.name}': capacity_policy must be one of {_POLICIES}, "
                                  f"got {capacity_policy!r}", block=self.name, parameter="capacity_policy")

@@ -6,7 +6,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from blocks import Block, LocalContext, finite, positive_definite, reject_unknown
+from blocks import Block, LocalContext, finite, positive_definite
 
 from . import _m2 as m2
 from .checks import symmetric_psd
@@ -64,9 +64,8 @@ class ImpedanceReference(Block):
 
     def __init__(self, *, D_m: Any = 0.1 * np.eye(2), C_m: Any = 20.0 * np.eye(2), G_m: Any = 100.0 * np.eye(2),
                  x_r0: Sequence[float] = (0.7, 1.0), xdot_r0: Sequence[float] = (0.0, 0.3),
-                 name: str | None = None, **unknown: Any) -> None:
+                 name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         self.declare_parameter("D_m", D_m, shape=(2, 2), check=positive_definite, doc="target inertia [kg]")
         self.declare_parameter("C_m", C_m, shape=(2, 2), check=symmetric_psd, doc="target damping [N s/m]")
         self.declare_parameter("G_m", G_m, shape=(2, 2), check=symmetric_psd, doc="target stiffness [N/m]")

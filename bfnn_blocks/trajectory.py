@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any, Sequence
 
-from blocks import Block, LocalContext, finite, nonnegative, reject_unknown
+from blocks import Block, LocalContext, finite, nonnegative
 
 from ._xp import scalar_ns
 
@@ -30,9 +30,8 @@ class DesiredTrajectory(Block):
     """
 
     def __init__(self, *, center: Sequence[float] = (1.0, 1.0), radius: float = 0.3, omega: float = 1.0,
-                 name: str | None = None, **unknown: Any) -> None:
+                 name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         self.declare_parameter("center", center, shape=(2,), check=finite, doc="circle centre [m]")
         self.declare_parameter("radius", radius, check=nonnegative, doc="circle radius [m]")
         self.declare_parameter("omega", omega, check=finite, doc="angular rate [rad/s]")
@@ -84,9 +83,8 @@ class FixedTarget(Block):
     outputs ``x_d`` (2,) [m], ``xdot_d`` (2,) [m/s] = 0, ``xddot_d`` (2,) [m/s^2] = 0.
     """
 
-    def __init__(self, *, point: Sequence[float] = (1.0, 1.0), name: str | None = None, **unknown: Any) -> None:
+    def __init__(self, *, point: Sequence[float] = (1.0, 1.0), name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         self.declare_parameter("point", point, shape=(2,), check=finite, doc="set point [m]")
         self.declare_output("x_d", 2, self.calc_x_d, feedthrough=())
         self.declare_output("xdot_d", 2, self.calc_zero, feedthrough=())

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from blocks import Block, LocalContext, finite, nonnegative, reject_unknown
+from blocks import Block, LocalContext, finite, nonnegative
 
 from ._xp import scalar_ns
 
@@ -40,9 +40,8 @@ class Wall(Block):
     a variable-step solver places a step at the start and end of each contact.
     """
 
-    def __init__(self, *, k_w: float = 1000.0, x_w: float = 1.1, name: str | None = None, **unknown: Any) -> None:
+    def __init__(self, *, k_w: float = 1000.0, x_w: float = 1.1, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         self.declare_parameter("k_w", k_w, check=nonnegative, doc="wall stiffness [N/m]")
         self.declare_parameter("x_w", x_w, check=finite, doc="wall position along x [m]")
         self.declare_input("x", 2)

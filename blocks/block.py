@@ -83,15 +83,17 @@ Driven by a unit step from t = 0, ``y(t) = (1 - exp(-a t)) / a``:
 
 from __future__ import annotations
 
+import functools
+import inspect
 import itertools
 from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
-from .checks import finite, nonnegative, positive, positive_definite
+from .checks import Relation, finite, nonnegative, positive, positive_definite, unknown_keyword_error
 from .errors import (BlockNotInitializedError, BlocksError, DeclarationError, ParameterError, UnknownNameError,
                      plain, suggest)
-from .specs import (ALL, CacheSpec, EventSpec, StopTimeSpec, InputPort, LocalContext, OutputPort, ParameterSpec,
+from .specs import (ALL, CacheSpec, ShapeInference, EventSpec, StopTimeSpec, InputPort, LocalContext, OutputPort, ParameterSpec,
                     PeriodicUpdateSpec, SampleTime, Shape, as_sample_time, as_shape)
 
 __all__ = [
@@ -118,7 +120,43 @@ _counter = itertools.count()
 
 
 _BASE_ATTRIBUTES = frozenset({"name", "_inputs", "_outputs", "_params", "_x_shape", "_x_initial", "_z_shape",
-                              "_z_initial", "_updates", "_events", "_caches", "_stop_time"})
+                              "_z_initial", "_updates", "_events", "_caches", "_stop_time", "_relations"})
+
+
+def _keyword_checked(init: Callable[..., None]) -> Callable[..., None]:
+    """Wrap a block class's ``__init__``: unknown keywords are a typed error, the call is recorded.
+
+    Only the outermost constructor of a block (the one of ``type(block)``; ``super().__init__``
+    calls inside it pass through) checks and records. A constructor with ``**kwargs`` of the
+    block's own class forwards them somewhere that checks them; an inherited one (a
+    :class:`blocks.FeedthroughBlock` subclass without its own ``__init__``) takes only its named
+    keywords from the user.
+    """
+    sig = inspect.signature(init)
+    named = frozenset(n for n, prm in sig.parameters.items()
+                      if prm.kind in (prm.POSITIONAL_OR_KEYWORD, prm.KEYWORD_ONLY) and n != "self")
+    open_keywords = any(prm.kind is prm.VAR_KEYWORD for prm in sig.parameters.values())
+    owner = init.__qualname__.rsplit(".", 1)[0]
+
+    @functools.wraps(init)
+    def __init__(self: "Block", *args: Any, **kwargs: Any) -> None:
+        cls = type(self)
+        inner = "_constructor_call" in self.__dict__       # a super().__init__ inside the outer constructor
+        if not (open_keywords and (inner or cls.__qualname__ == owner)):
+            bad = sorted(k for k in kwargs if k not in named)
+            if bad:
+                raise unknown_keyword_error(cls.__name__, str(kwargs.get("name") or cls.__name__.lower()), bad, init)
+        if inner:
+            init(self, *args, **kwargs)
+            return
+        self.__dict__["_constructor_call"] = (args, kwargs)
+        try:
+            init(self, *args, **kwargs)
+        finally:
+            self.__dict__.pop("_constructor_call", None)
+
+    __init__._keyword_checked = True  # type: ignore[attr-defined]
+    return __init__
 
 
 class Block:
@@ -139,6 +177,12 @@ class Block:
     """
 
     symbolic: bool = True
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        init = cls.__dict__.get("__init__")
+        if init is not None and not getattr(init, "_keyword_checked", False):
+            cls.__init__ = _keyword_checked(init)  # type: ignore[method-assign]
 
     def __init__(self, name: str | None = None) -> None:
         if name is None:
@@ -161,6 +205,7 @@ class Block:
         self._sample_time: SampleTime | None = None
         self._hit_update: Callable[[LocalContext], Any] | None = None
         self._stop_time: StopTimeSpec | None = None
+        self._relations: list[tuple[str, Relation]] = []
 
     def __getattr__(self, name: str) -> Any:
         # only reached when normal lookup fails: a subclass that skipped Block.__init__ lacks these
@@ -271,7 +316,8 @@ class Block:
         self._z_initial = initial if callable(initial) else self._coerce(initial, self._z_shape, "initial discrete state")
 
     def declare_parameter(self, name: str, default: Any, shape: int | Sequence[int] | None = None,
-                          check: Callable[[np.ndarray], str | None] | None = None, doc: str = "") -> None:
+                          check: Callable[[np.ndarray], str | None] | Relation | None = None,
+                          doc: str = "") -> None:
         """Declare a parameter (a float array; its value lives in the context).
 
         Parameters
@@ -283,9 +329,12 @@ class Block:
         shape : int or tuple of int, optional
             Shape of the value (a scalar default is broadcast to it). Default: the shape of
             ``default``.
-        check : callable, optional
-            ``check(value) -> None or message``, e.g. :func:`positive`,
-            :func:`positive_definite`. Run on the default and on every override.
+        check : callable or Relation, optional
+            ``check(value) -> None or what the value must be``, e.g. :func:`positive`,
+            :func:`~blocks.checks.in_range`; run on the default and on every override, the
+            message made from what it returns. Or a relation with parameters declared before
+            (:func:`~blocks.checks.ordered`), run on the defaults now and on every complete set
+            of values before a run.
         doc : str
             One line saying what the parameter is, with its unit (shown by reports and FMU
             model descriptions).
@@ -302,9 +351,19 @@ class Block:
                                    block=self.name, parameter=name)
         value = np.asarray(default, dtype=float)
         shp = value.shape if shape is None else as_shape(shape)
-        spec = ParameterSpec(name, self._coerce(value, shp, f"parameter '{name}'"), shp, check, doc)
+        relation = check if isinstance(check, Relation) else None
+        spec = ParameterSpec(name, self._coerce(value, shp, f"parameter '{name}'"), shp,
+                             None if relation else check, doc)  # type: ignore[arg-type]
         self._params[name] = spec
         self.validate_parameter(name, spec.default)
+        if relation is not None:
+            missing = [n for n in relation.names if n not in self._params]
+            if missing:
+                raise DeclarationError(f"block '{self.name}': the check of parameter '{name}' reads {missing}, "
+                                       f"not declared yet; declare it on the last of {list(relation.names)}",
+                                       block=self.name, parameter=name)
+            self._relations.append((name, relation))
+            self.check_relations({n: self._params[n].default for n in relation.names})
 
     def declare_cache(self, name: str, calc: Callable[[LocalContext], Any],
                       depends_on: Iterable[str] = ()) -> None:
@@ -701,8 +760,28 @@ class Block:
                                      block=self.name, parameter=name)
         return arr
 
+    def check_relations(self, p: dict[str, np.ndarray]) -> None:
+        """Run the relations declared with ``declare_parameter(check=ordered(...))`` on the values ``p``.
+
+        Parameters
+        ----------
+        p : dict of str to ndarray
+            Parameter values by name (a relation that reads an absent one is skipped).
+
+        Raises
+        ------
+        ParameterError
+            naming the block and the first parameter the relation reads.
+        """
+        for _, relation in self._relations:
+            msg = relation(p)
+            if msg:
+                raise ParameterError(f"{type(self).__name__} '{self.name}': {msg}", block=self.name,
+                                     parameter=relation.names[0])
+
     def check_parameters(self, p: dict[str, np.ndarray]) -> None:
-        """Cross-parameter checks; override to raise :class:`ParameterError` for inconsistent sets.
+        """Cross-parameter checks: the declared relations (:meth:`check_relations`); override, calling
+        ``super().check_parameters(p)``, to raise :class:`ParameterError` for what they cannot say.
 
         Called before a run with the complete set, after each value passed its own check.
 
@@ -711,6 +790,40 @@ class Block:
         p : dict of str to ndarray
             The block's parameter values for the run, by name, each of its declared shape.
         """
+        self.check_relations(p)
+
+    def declare_inferred_shape(self, ports: Iterable[str] | None = None, default: Sequence[int] = ()) -> None:
+        """Let the block take its shape from what it is wired to, resolved at ``build()`` (:mod:`blocks.shapes`).
+
+        Declare it last, when ``shape`` was not given and no argument fixes it (scalars only).
+        At ``build()`` the diagram builder resolves the shape of the group of ``ports`` from the
+        wiring, and if it differs from ``default`` puts in the block's place one constructed with
+        the same arguments and ``shape=`` that shape (the class's constructor must take ``shape``).
+
+        Parameters
+        ----------
+        ports : iterable of str, optional
+            The input and output ports whose shape is the group shape; default every port.
+        default : tuple of int, default ()
+            The provisional shape the block was declared with, kept when nothing fixes it.
+
+        Raises
+        ------
+        DeclarationError
+            outside the constructor, or when the constructor takes no ``shape``.
+        """
+        call = self.__dict__.get("_constructor_call")
+        if call is None:
+            raise DeclarationError(f"block '{self.name}': declare_inferred_shape is a declaration of the block's "
+                                   f"constructor; call it there", block=self.name)
+        if "shape" not in inspect.signature(type(self).__init__).parameters:
+            raise DeclarationError(f"{type(self).__name__} '{self.name}' infers its shape but its constructor takes "
+                                   f"no shape=; add a shape keyword (None: from the wiring) and pass it on",
+                                   block=self.name)
+        names = set(self._inputs) | set(self._outputs) if ports is None else set(ports)
+        group = frozenset([("in", n) for n in names if n in self._inputs]
+                          + [("out", n) for n in names if n in self._outputs])
+        self._shape_inference = ShapeInference(group, tuple(call[0]), dict(call[1]), tuple(default), tuple(default))
 
     def __repr__(self) -> str:
         return f"<{type(self).__name__} '{self.name}'>"

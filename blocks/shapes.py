@@ -1,12 +1,16 @@
 """Shapes that infer themselves: a block built without a shape takes it from what it is wired to.
 
-A block registers itself with :func:`infer_shape` when its shape was not given and its
-numeric arguments do not fix it (``Gain(2.0)``, ``Sum("+-")``, ``Integrator()``, ``Step()``).
+A block declares :meth:`blocks.Block.declare_inferred_shape` when its shape was not given and
+its numeric arguments do not fix it (``Gain(2.0)``, ``Sum("+-")``, ``Integrator()``, ``Step()``).
 It then has a provisional shape (its default, usually a scalar) and a *group* of ports
 that share one shape (for ``Sum``: every input and the output). At
 :meth:`blocks.DiagramBuilder.build`, :func:`resolve_shapes` joins the groups that are
 wired to each other, collects the shapes of the fixed ports wired to each joined group,
-and rebuilds every block of the group with that shape. Rules:
+and puts in the place of every block of the group whose shape changes a new block of
+that shape: the same class constructed from the same arguments (the block base records
+every constructor call) with ``shape=``. The block object that was added stays what it
+was, a block of the provisional shape; the diagram's block is ``diagram.children[name]``.
+Rules:
 
 * one shape wired to a group: the group takes it;
 * nothing fixed wired to it: the group keeps its default (a scalar);
@@ -23,7 +27,6 @@ shape differences remain the builder's :class:`~blocks.errors.ShapeMismatchError
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Iterable
 
 import numpy as np
@@ -34,56 +37,9 @@ from .errors import ShapeMismatchError
 if TYPE_CHECKING:
     from .diagram import Connection, DiagramBuilder
 
-__all__ = ["infer_shape", "inferred_shape_ports", "resolve_shapes", "ShapeCast"]
+__all__ = ["inferred_shape_ports", "resolve_shapes", "ShapeCast"]
 
 Shape = tuple[int, ...]
-
-
-@dataclass
-class _Inference:
-    ports: frozenset[tuple[str, str]]        # ("in" | "out", port name) sharing the group shape
-    cls: type                                # rebuilt as cls.__init__(block, **args, shape=..., name=...)
-    args: dict[str, Any]                     # (a class and its arguments, not a closure: diagrams pickle)
-    default: Shape
-    current: Shape
-
-    def rebuild(self, block: Block, shape: Shape) -> None:
-        self.cls.__init__(block, **self.args, shape=shape, name=block.name)
-
-    # a set pickles in hash order, which varies between processes: the compiled loop's disk-cache key
-    # (a hash of the pickled diagram) must not
-    def __getstate__(self) -> dict[str, Any]:
-        return {**self.__dict__, "ports": tuple(sorted(self.ports))}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state, ports=frozenset(state["ports"]))
-
-
-def infer_shape(block: Block, cls: type, args: dict[str, Any], ports: Iterable[str] | None = None,
-                default: Shape = ()) -> None:
-    """Mark ``block`` as taking its shape from its wiring, resolved at ``build()``.
-
-    Parameters
-    ----------
-    block : Block
-        The block, already declared with the provisional shape ``default``.
-    cls : type
-        The class whose ``__init__`` re-declares the block: ``cls.__init__(block, **args,
-        shape=shape, name=block.name)``.
-    args : dict
-        The other keyword arguments of that call.
-    ports : iterable of str, optional
-        Names of the input and output ports whose shape is the group shape; default every
-        port of the block.
-    default : tuple of int, default ()
-        The provisional shape, kept when nothing fixed is wired to the group.
-    """
-    names = set(block.input_ports) | set(block.output_ports) if ports is None else set(ports)
-    group = frozenset([("in", n) for n in names if n in block.input_ports]
-                      + [("out", n) for n in names if n in block.output_ports])
-    old = getattr(block, "_shape_inference", None)
-    current = old.current if old is not None else tuple(default)
-    block._shape_inference = _Inference(group, cls, dict(args), tuple(default), current)  # type: ignore[attr-defined]
 
 
 def inferred_shape_ports(block: Any) -> frozenset[tuple[str, str]]:
@@ -109,8 +65,9 @@ def _unambiguous(a: Shape, b: Shape) -> bool:
 def resolve_shapes(builder: "DiagramBuilder") -> None:
     """Give every shape-inferring child of ``builder`` its shape and insert the scalar/(1,) casts.
 
-    Called by :meth:`blocks.DiagramBuilder.build` before validation. Rebuilds the inferring
-    blocks in place and adds :class:`ShapeCast` children and their wires to the builder.
+    Called by :meth:`blocks.DiagramBuilder.build` before validation. Replaces the inferring
+    blocks whose shape changes by blocks of their shape and adds :class:`ShapeCast` children and
+    their wires to the builder.
 
     Parameters
     ----------
@@ -174,9 +131,7 @@ def resolve_shapes(builder: "DiagramBuilder") -> None:
         rec = children[n]._shape_inference
         shape = chosen[find(n)]
         if rec.current != shape:
-            rec.rebuild(children[n], shape)
-            rec.current = shape
-            children[n]._shape_inference = rec
+            children[n] = rec.rebuild(children[n], shape)
     _insert_casts(builder)
 
 

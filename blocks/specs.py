@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import inspect
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
@@ -12,7 +13,7 @@ from .errors import DeclarationError
 if TYPE_CHECKING:
     from .block import Block
 
-__all__ = ["ALL", "Shape", "as_shape", "InputPort", "OutputPort", "ParameterSpec", "CacheSpec",
+__all__ = ["ALL", "ShapeInference", "Shape", "as_shape", "InputPort", "OutputPort", "ParameterSpec", "CacheSpec",
            "PeriodicUpdateSpec", "EventSpec", "StopTimeSpec", "LocalContext", "SampleTime", "as_sample_time"]
 
 ALL = "all"
@@ -380,3 +381,44 @@ class LocalContext:
 
     def __repr__(self) -> str:
         return f"LocalContext(block={self.block!r}, t={self.t!r})"
+
+
+@dataclass
+class ShapeInference:
+    """How a block takes its shape from its wiring (see :meth:`blocks.Block.declare_inferred_shape`).
+
+    Parameters
+    ----------
+    ports : frozenset of (str, str)
+        The ``("in" | "out", port name)`` pairs that share the group shape.
+    args, kwargs : tuple, dict
+        The block's constructor call.
+    default : tuple of int
+        The provisional shape.
+    current : tuple of int
+        The shape the block has now.
+    """
+
+    ports: frozenset[tuple[str, str]]        # ("in" | "out", port name) sharing the group shape
+    args: tuple[Any, ...]                    # the constructor call (positional and keyword arguments),
+    kwargs: dict[str, Any]                   # not a closure: diagrams pickle
+    default: Shape
+    current: Shape
+
+    def rebuild(self, block: "Block", shape: Shape) -> "Block":
+        """A new block of ``type(block)`` and ``block``'s name, constructed with the recorded arguments and ``shape``."""
+        cls = type(block)
+        bound = inspect.signature(cls.__init__).bind(None, *self.args, **self.kwargs)
+        bound.arguments["shape"] = shape
+        bound.arguments["name"] = block.name
+        fresh = cls(*bound.args[1:], **bound.kwargs)
+        fresh._shape_inference = replace(self, current=shape)  # type: ignore[attr-defined]
+        return fresh
+
+    # a set pickles in hash order, which varies between processes: the compiled loop's disk-cache key
+    # (a hash of the pickled diagram) must not
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "ports": tuple(sorted(self.ports))}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state, ports=frozenset(state["ports"]))

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 import blocks
-from blocks import Block, LocalContext, reject_unknown
+from blocks import Block, LocalContext
 from blocks.errors import ParameterError, suggest
 
 from ..arm import TwoLinkArm
@@ -78,10 +78,8 @@ class OneStepArm(Block):
 
     symbolic = False
 
-    def __init__(self, arm: TwoLinkArm, step: float, internal_step: float = 1e-3, *, name: str | None = None,
-                 **unknown: Any) -> None:
+    def __init__(self, arm: TwoLinkArm, step: float, internal_step: float = 1e-3, *, name: str | None = None) -> None:
         super().__init__(arm.name if name is None and isinstance(arm, TwoLinkArm) else name)
-        reject_unknown(self, unknown)
         if not isinstance(arm, TwoLinkArm):
             raise ParameterError(f"block '{self.name}': arm must be a TwoLinkArm, got {type(arm).__name__}",
                                  block=self.name, parameter="arm")

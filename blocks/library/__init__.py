@@ -25,15 +25,20 @@ Conventions
   (Sum, Product, Mux, Function) have inputs ``u0, u1, ...`` (``u`` when there is only
   one) and Demux outputs ``y0, y1, ...``.
 * A block built without ``shape`` whose numeric arguments are scalars takes its shape from
-  what it is wired to, resolved at ``build()`` (:mod:`blocks.shapes`).
+  what it is wired to, resolved at ``build()`` (:mod:`blocks.shapes`); ``shape, name`` in a
+  docstring mean this ``shape`` and the block's name.
+* A memoryless block is a :class:`~blocks.library.feedthrough.FeedthroughBlock` (a source a
+  :class:`~blocks.library.feedthrough.SourceBlock`): one
+  ``calc``, its parameters declared with their checks (:mod:`blocks.checks`), its ports, shape
+  and sample time from the base.
 * Every numeric argument that could be varied is a declared parameter (it lives in the
   context and can be swept); structural choices (shapes, signs, sample times) are fixed
   at construction.
 * Every block is symbolic-capable (CasADi) except :class:`FromFunction` and
   :class:`Function` wrapping a callable without an ``xp`` parameter.
 * Bad arguments raise :class:`~blocks.errors.ParameterError` (a wrong value) or
-  :class:`~blocks.errors.DeclarationError` (a wrong structure, an unknown keyword)
-  naming the block and the argument.
+  :class:`~blocks.errors.DeclarationError` (a wrong structure, an unknown keyword: the
+  :class:`~blocks.Block` base checks every constructor's keywords) naming the block and the argument.
 """
 
 from .control import LQR, PID, Derivative, FirstOrderLowPass, LeadLag, StateFeedback

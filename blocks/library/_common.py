@@ -5,14 +5,15 @@ Nothing here is public API; the blocks in the sibling modules are.
 
 from __future__ import annotations
 
+import functools
 import inspect
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Iterable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
 from ..backend import is_symbolic
 from ..block import Block, as_shape
-from ..checks import reject_unknown  # noqa: F401  (the library blocks import it from here)
+from ..checks import Relation, ordered
 from ..errors import DeclarationError, ParameterError, plain, suggest
 
 try:
@@ -189,20 +190,6 @@ def shapes_argument(block: Block, shapes: int | Sequence[Any], what: str, allow_
     return [block_shape(block, s, f"{what}[{i}]") for i, s in enumerate(shapes)]
 
 
-def infer_later(block: Block, cls: type, shape_given: bool, args: dict[str, Any], ports: Iterable[str] | None = None,
-                default: Shape = ()) -> None:
-    """Let ``block`` take its shape from its wiring at ``build()`` (:mod:`blocks.shapes`).
-
-    Only when no ``shape`` was given, the block is exactly ``cls`` (a subclass may declare more
-    than ``cls.__init__`` would rebuild) and the numeric arguments are scalars (``args`` are
-    the keyword arguments that re-create the block; ``shape=`` is added).
-    """
-    if shape_given or type(block) is not cls:
-        return
-    from ..shapes import infer_shape
-    infer_shape(block, cls, args, ports, default)
-
-
 def floor(xp: Any, value: Any) -> Any:
     """``floor`` on both backends (the namespace has none)."""
     return ca.floor(value) if xp.symbolic else np.floor(value)
@@ -213,44 +200,109 @@ def fmod(xp: Any, a: Any, b: Any) -> Any:
     return ca.fmod(a, b) if xp.symbolic else np.fmod(a, b)
 
 
-def scalar(block: Block, name: str, value: Any, *, positive: bool = False, nonnegative: bool = False) -> float:
-    """A finite float argument (a time, a period, a threshold), or :class:`ParameterError` naming it."""
+def scalar(block: Block, name: str, value: Any, check: Callable[[np.ndarray], str | None] | None = None) -> float:
+    """A finite float argument (a time, a period, a threshold) passing ``check``, or :class:`ParameterError` naming it.
+
+    For arguments that fix the block's structure (a sample period) and so are checked before they
+    are declared; the message is the check's, as for a declared parameter.
+    """
     arr = numeric(block, name, value)
     if arr.shape != ():
         raise ParameterError(f"{type(block).__name__} '{block.name}': {name} must be a scalar, got shape {arr.shape}",
                              block=block.name, parameter=name)
-    v = float(arr)
-    if positive and not v > 0:
-        raise ParameterError(f"{type(block).__name__} '{block.name}': {name} must be > 0, got {value!r}",
+    msg = check(arr) if check is not None else None
+    if msg:
+        raise ParameterError(f"{type(block).__name__} '{block.name}': {name} {msg}, got {plain(value)}",
                              block=block.name, parameter=name)
-    if nonnegative and not v >= 0:
-        raise ParameterError(f"{type(block).__name__} '{block.name}': {name} must be >= 0, got {value!r}",
-                             block=block.name, parameter=name)
-    return v
+    return float(arr)
 
 
-def elementwise(block: Block, cls: type, shape: Any, values: dict[str, Any], args: dict[str, Any],
-                inputs: Sequence[str] = ("u",), docs: dict[str, str] | None = None) -> tuple[Shape, dict[str, np.ndarray]]:
-    """Declare the parameters ``values`` broadcast to one shape, the inputs and nothing else.
+class Param(NamedTuple):
+    """A parameter of a :class:`FeedthroughBlock`: its value, a line saying what it is, its check.
 
-    The block's shape is ``shape``, else the broadcast shape of ``values``; when both leave it
-    open (no ``shape``, scalar values) the block takes its shape from its wiring at ``build()``
-    (``args`` re-create it, see :func:`infer_later`). Returns the shape and the broadcast values.
-    The caller declares its outputs and then calls :func:`infer_later` via the returned flag
-    in ``block._infer_args``.
+    Parameters
+    ----------
+    value : array_like
+        The value given to the constructor (broadcast with the block's other parameters).
+    doc : str
+        What it is, with its unit.
+    check : callable or Relation, optional
+        As for :meth:`blocks.Block.declare_parameter`.
+    scalar : bool, default False
+        A scalar of its own (a time, a period), not broadcast to the block's shape.
     """
-    shp, vals = broadcast_values(block, values, shape) if values else (block_shape(block, () if shape is None
-                                                                                      else shape), {})
-    for k, v in vals.items():
-        block.declare_parameter(k, v, doc=(docs or {}).get(k, ""))
+
+    value: Any
+    doc: str = ""
+    check: Callable[[np.ndarray], str | None] | Relation | None = None
+    scalar: bool = False
+
+
+def limit_parameters(lower: Any, upper: Any, what: str = "limit") -> dict[str, Param]:
+    """``lower`` and ``upper`` as parameters (each left out when None), ``upper`` checked ``>= lower``."""
+    limits = {k: Param(v, f"{k} {what}") for k, v in (("lower", lower), ("upper", upper)) if v is not None}
+    if len(limits) == 2:
+        limits["upper"] = limits["upper"]._replace(check=ordered("lower", "upper"))
+    return limits
+
+
+def clip(xp: Any, value: Any, p: Mapping[str, Any], lower: bool, upper: bool) -> Any:
+    """``value`` clipped to the parameters ``p["lower"]`` and ``p["upper"]`` where the block has them."""
+    if lower:
+        value = xp.maximum(value, p["lower"])
+    if upper:
+        value = xp.minimum(value, p["upper"])
+    return value
+
+
+def shape_is_open(shape: Any, values: Mapping[str, Any]) -> bool:
+    """True when neither ``shape`` nor a value fixes the block's shape (it then comes from the wiring)."""
+    given = [v if isinstance(v, Param) else Param(v) for v in values.values()]
+    return shape is None and all(np.ndim(v.value) == 0 for v in given if not v.scalar)
+
+
+def declare_shaped(block: Block, shape: Any, parameters: Mapping[str, Any], inputs: Sequence[str] = ("u",)) -> Shape:
+    """Declare ``parameters`` broadcast to one shape, then the ``inputs`` of that shape; return the shape.
+
+    The shape is ``shape``, else the broadcast shape of the values; each value is a
+    :class:`~blocks.library.feedthrough.Param` (value, doc, check, scalar) or a plain value. The
+    ``scalar`` ones (a time, a period) are declared first, as scalars. When :func:`shape_is_open`,
+    the caller declares its outputs and then ``declare_inferred_shape``.
+    """
+    given = {k: v if isinstance(v, Param) else Param(v) for k, v in parameters.items()}
+    for k, v in given.items():
+        if v.scalar:
+            block.declare_parameter(k, scalar(block, k, v.value), check=v.check, doc=v.doc)
+    values = {k: v.value for k, v in given.items() if not v.scalar}
+    shp, arrays = broadcast_values(block, values, shape) if values else (block_shape(block, () if shape is None
+                                                                                        else shape), {})
+    for k, v in arrays.items():
+        block.declare_parameter(k, v, check=given[k].check, doc=given[k].doc)
     for n in inputs:
         block.declare_input(n, shp)
-    open_shape = shape is None and all(np.ndim(v) == 0 for v in values.values())
-    block._infer_args = (cls, not open_shape, args)  # type: ignore[attr-defined]
-    return shp, vals
+    return shp
 
 
-def finish_elementwise(block: Block, ports: Iterable[str] | None = None) -> None:
-    """Register shape inference prepared by :func:`elementwise` (call after declaring the outputs)."""
-    cls, given, args = block._infer_args  # type: ignore[attr-defined]
-    infer_later(block, cls, given, args, ports)
+def parameter_value(pname: str) -> Callable[[dict[str, np.ndarray]], np.ndarray]:
+    """``initial(p) = p[pname]``: an initial state that follows a parameter (a partial, not a closure: diagrams pickle)."""
+    return functools.partial(_parameter_value, pname)
+
+
+def _parameter_value(pname: str, p: dict[str, np.ndarray]) -> np.ndarray:
+    return p[pname]
+
+
+def declare_shaped_state(block: Block, shape: Any, parameters: Mapping[str, Any], calc: Callable[..., Any],
+                         feedthrough: Any = "all") -> Shape:
+    """An element-wise block with a continuous state: ``u``, state and ``y`` of one shape, state from ``x0``.
+
+    Declares ``parameters`` (they include ``x0``) and ``u`` with :func:`declare_shaped`, the
+    state initialised from parameter ``x0``, the output ``y = calc(ctx)`` and the inferred shape
+    when it is open. Returns the shape.
+    """
+    shp = declare_shaped(block, shape, parameters)
+    block.declare_state(shp, initial=parameter_value("x0"))
+    block.declare_output("y", shp, calc, feedthrough=feedthrough)
+    if shape_is_open(shape, parameters):
+        block.declare_inferred_shape()
+    return shp

@@ -12,22 +12,13 @@ import numpy as np
 
 from ..block import Block, LocalContext
 from ..errors import DeclarationError, ParameterError
-from ._common import elementwise, finish_elementwise, numeric, reject_unknown
+from ..checks import nonnegative, positive
+from ._common import declare_shaped, declare_shaped_state, limit_parameters, numeric, shape_is_open
+from .feedthrough import Param
 
 __all__ = ["PID", "LeadLag", "FirstOrderLowPass", "Derivative", "StateFeedback", "LQR"]
 
 _ANTI_WINDUP = ("none", "back_calculation", "clamping")
-
-
-def initial_x0(p: dict[str, np.ndarray]) -> np.ndarray:
-    """The initial state of a block: its parameter ``x0`` (module-level, so that the block pickles)."""
-    return p["x0"]
-
-
-def _positive(block: Block, name: str, value: Any) -> None:
-    if np.any(np.asarray(value, dtype=float) <= 0):
-        raise ParameterError(f"{type(block).__name__} '{block.name}': {name} must be > 0, got {value!r}",
-                             block=block.name, parameter=name)
 
 
 class PID(Block):
@@ -67,16 +58,11 @@ class PID(Block):
         Back-calculation gain ``Kb`` [1/s], >= 0.
     x0 : float, default 0.0
         Initial integral term (unit of ``u``).
-    shape : int or tuple of int, optional
-        Shape of ``r``, ``y`` and ``u`` (element-wise controllers); default: from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of ``r``, ``y`` and ``u`` (element-wise controllers); default: from the wiring; and the block's name.
 
-    Ports
-    -----
-    r : input, reference, ``shape``
-    y : input, measurement, ``shape``
-    u : output, control, ``shape``; direct feedthrough from ``r`` and ``y``
+    Ports: r : input, reference, ``shape``; y : input, measurement, ``shape``; u : output, control, ``shape``;
+    direct feedthrough from ``r`` and ``y``.
 
     Notes
     -----
@@ -88,55 +74,35 @@ class PID(Block):
     def __init__(self, P: Any = 1.0, I: Any = 0.0, D: Any = 0.0, N: Any = 100.0, *, b: Any = 1.0, c: Any = 1.0,
                  form: str = "parallel", lower: Any = None, upper: Any = None,
                  anti_windup: str = "back_calculation", tracking_gain: Any = 1.0, x0: Any = 0.0,
-                 shape: Any = None, name: str | None = None, **unknown: Any) -> None:
+                 shape: Any = None, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         if form not in ("parallel", "ideal"):
             raise DeclarationError(f"PID '{self.name}': form must be 'parallel' or 'ideal', got {form!r}",
                                    block=self.name, parameter="form")
         if anti_windup not in _ANTI_WINDUP:
             raise DeclarationError(f"PID '{self.name}': anti_windup must be one of {', '.join(_ANTI_WINDUP)}, got "
                                    f"{anti_windup!r}", block=self.name, parameter="anti_windup")
-        _positive(self, "N", N)
-        if np.any(np.asarray(tracking_gain, dtype=float) < 0):
-            raise ParameterError(f"PID '{self.name}': tracking_gain must be >= 0, got {tracking_gain!r}",
-                                 block=self.name, parameter="tracking_gain")
         self.form, self.anti_windup = form, anti_windup
-        values = {"P": P, "I": I, "D": D, "N": N, "b": b, "c": c, "tracking_gain": tracking_gain, "x0": x0}
-        limits = {k: v for k, v in (("lower", lower), ("upper", upper)) if v is not None}
+        values = {"P": Param(P, "proportional gain"), "I": Param(I, "integral gain [1/s]"),
+                  "D": Param(D, "derivative gain [s]"), "N": Param(N, "derivative filter [rad/s]", positive),
+                  "b": Param(b, "set-point weight (P)"), "c": Param(c, "set-point weight (D)"),
+                  "tracking_gain": Param(tracking_gain, "back-calculation gain [1/s]", nonnegative),
+                  "x0": Param(x0, "initial integral term")}
+        limits = limit_parameters(lower, upper, "output limit")
         values.update(limits)
-        args = dict(values, form=form, anti_windup=anti_windup, lower=lower, upper=upper)
-        shp, vals = elementwise(self, PID, shape, values, args, inputs=("r", "y"),
-                                docs={"P": "proportional gain", "I": "integral gain [1/s]",
-                                      "D": "derivative gain [s]", "N": "derivative filter [rad/s]",
-                                      "b": "set-point weight (P)", "c": "set-point weight (D)",
-                                      "tracking_gain": "back-calculation gain [1/s]", "x0": "initial integral term"})
-        self.check_parameters(vals)
+        shp = declare_shaped(self, shape, values, ("r", "y"))
         self._has_lower, self._has_upper = "lower" in limits, "upper" in limits
         self._shape = shp
         n = int(np.prod(shp)) if shp else 1
         self._n = n
         self.declare_state((2 * n,), initial=self._initial_state)
         self.declare_output("u", shp, self.calc_u)
-        finish_elementwise(self)
+        if shape_is_open(shape, values):
+            self.declare_inferred_shape()
 
     def _initial_state(self, p: dict[str, np.ndarray]) -> np.ndarray:
         # a method, not a lambda: the block pickles (process pools, Dask, the warm-start key)
         return np.concatenate([np.ravel(p["x0"]), np.zeros(self._n)])
-
-    def check_parameters(self, p: dict[str, np.ndarray]) -> None:
-        """Refuse ``N <= 0`` and ``lower > upper``.
-
-        Parameters
-        ----------
-        p : dict of str to ndarray
-            Parameter values.
-        """
-        if "N" in p and np.any(np.asarray(p["N"]) <= 0):
-            raise ParameterError(f"PID '{self.name}': N must be > 0, got {p['N']!r}", block=self.name, parameter="N")
-        if "lower" in p and "upper" in p and np.any(np.asarray(p["lower"]) > np.asarray(p["upper"])):
-            raise ParameterError(f"PID '{self.name}': lower must be <= upper, got {p['lower']!r} > {p['upper']!r}",
-                                 block=self.name, parameter="lower")
 
     # -- the two state halves in the port's shape (scalar, vector or matrix)
     def _split(self, ctx: LocalContext) -> tuple[Any, Any]:
@@ -206,30 +172,19 @@ class LeadLag(Block):
         Pole time constant [s], > 0.
     x0 : array_like, default 0.0
         Initial filter state (unit of ``u``).
-    shape : int or tuple of int, optional
-        Shape of ``u`` and ``y``; default from the arguments, or from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of ``u`` and ``y``; default from the arguments, or from the wiring; and the block's name.
 
-    Ports
-    -----
-    u : input, ``shape``
-    y : output, ``shape``; direct feedthrough (``K T_lead / T_lag``). Sample time: continuous.
+    Ports: u : input, ``shape``; y : output, ``shape``; direct feedthrough (``K T_lead / T_lag``). Sample
+    time: continuous.
     """
 
     def __init__(self, K: Any = 1.0, T_lead: Any = 1.0, T_lag: Any = 0.1, *, x0: Any = 0.0, shape: Any = None,
-                 name: str | None = None, **unknown: Any) -> None:
+                 name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
-        _positive(self, "T_lag", T_lag)
-        if np.any(np.asarray(T_lead, dtype=float) < 0):
-            raise ParameterError(f"LeadLag '{self.name}': T_lead must be >= 0, got {T_lead!r}", block=self.name,
-                                 parameter="T_lead")
-        vals = {"K": K, "T_lead": T_lead, "T_lag": T_lag, "x0": x0}
-        shp, _ = elementwise(self, LeadLag, shape, vals, dict(vals))
-        self.declare_state(shp, initial=initial_x0)
-        self.declare_output("y", shp, self.calc_y)
-        finish_elementwise(self)
+        vals = {"K": Param(K, "gain"), "T_lead": Param(T_lead, "lead time constant [s]", nonnegative),
+                "T_lag": Param(T_lag, "lag time constant [s]", positive), "x0": Param(x0, "initial state")}
+        declare_shaped_state(self, shape, vals, self.calc_y)
 
     def calc_y(self, ctx: LocalContext) -> Any:
         p = ctx.p
@@ -249,26 +204,16 @@ class FirstOrderLowPass(Block):
         Time constant [s], > 0 (cut-off ``1 / (2 pi tau)`` Hz).
     x0 : array_like, default 0.0
         Initial output.
-    shape : int or tuple of int, optional
-        Shape of ``u`` and ``y``; default from the arguments, or from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of ``u`` and ``y``; default from the arguments, or from the wiring; and the block's name.
 
-    Ports
-    -----
-    u : input, ``shape``
-    y : output, ``shape``; no direct feedthrough. Sample time: continuous.
+    Ports: u : input, ``shape``; y : output, ``shape``; no direct feedthrough. Sample time: continuous.
     """
 
-    def __init__(self, tau: Any = 1.0, *, x0: Any = 0.0, shape: Any = None, name: str | None = None,
-                 **unknown: Any) -> None:
+    def __init__(self, tau: Any = 1.0, *, x0: Any = 0.0, shape: Any = None, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
-        _positive(self, "tau", tau)
-        shp, _ = elementwise(self, FirstOrderLowPass, shape, {"tau": tau, "x0": x0}, {"tau": tau, "x0": x0})
-        self.declare_state(shp, initial=initial_x0)
-        self.declare_output("y", shp, self.calc_y, feedthrough=())
-        finish_elementwise(self)
+        vals = {"tau": Param(tau, "time constant [s]", positive), "x0": Param(x0, "initial output")}
+        declare_shaped_state(self, shape, vals, self.calc_y, feedthrough=())
 
     def calc_y(self, ctx: LocalContext) -> Any:
         return ctx.x
@@ -289,26 +234,17 @@ class Derivative(Block):
         Filter bandwidth [rad/s], > 0.
     x0 : array_like, default 0.0
         Initial filter state: set it to ``u(0)`` to start without a spike.
-    shape : int or tuple of int, optional
-        Shape of ``u`` and ``y``; default from the arguments, or from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of ``u`` and ``y``; default from the arguments, or from the wiring; and the block's name.
 
-    Ports
-    -----
-    u : input, ``shape``
-    y : output, ``shape`` (unit of u per s); direct feedthrough. Sample time: continuous.
+    Ports: u : input, ``shape``; y : output, ``shape`` (unit of u per s); direct feedthrough. Sample time:
+    continuous.
     """
 
-    def __init__(self, N: Any = 100.0, *, x0: Any = 0.0, shape: Any = None, name: str | None = None,
-                 **unknown: Any) -> None:
+    def __init__(self, N: Any = 100.0, *, x0: Any = 0.0, shape: Any = None, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
-        _positive(self, "N", N)
-        shp, _ = elementwise(self, Derivative, shape, {"N": N, "x0": x0}, {"N": N, "x0": x0})
-        self.declare_state(shp, initial=initial_x0)
-        self.declare_output("y", shp, self.calc_y)
-        finish_elementwise(self)
+        vals = {"N": Param(N, "filter bandwidth [rad/s]", positive), "x0": Param(x0, "initial filter state")}
+        declare_shaped_state(self, shape, vals, self.calc_y)
 
     def calc_y(self, ctx: LocalContext) -> Any:
         return ctx.p["N"] * (ctx.u["u"] - ctx.x)
@@ -329,16 +265,12 @@ class StateFeedback(Block):
     name : str, optional
         Block name.
 
-    Ports
-    -----
-    x : input, ``(n,)``
-    r : input, ``(n,)`` (with ``reference=True``)
-    u : output, ``(m,)``; direct feedthrough. Sample time: inherited.
+    Ports: x : input, ``(n,)``; r : input, ``(n,)`` (with ``reference=True``); u : output, ``(m,)``; direct
+    feedthrough. Sample time: inherited.
     """
 
-    def __init__(self, K: Any, *, reference: bool = False, name: str | None = None, **unknown: Any) -> None:
+    def __init__(self, K: Any, *, reference: bool = False, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         k = numeric(self, "K", K)
         if k.ndim == 1:
             k = k.reshape(1, -1)
@@ -386,11 +318,8 @@ class LQR(StateFeedback):
     name : str, optional
         Block name.
 
-    Ports
-    -----
-    x : input, state ``(n,)`` (the plant's state, in its order)
-    r : input, ``(n,)`` (with ``reference=True``)
-    u : output, ``(m,)``; direct feedthrough. Sample time: inherited.
+    Ports: x : input, state ``(n,)`` (the plant's state, in its order); r : input, ``(n,)`` (with
+    ``reference=True``); u : output, ``(m,)``; direct feedthrough. Sample time: inherited.
 
     Attributes
     ----------
@@ -401,10 +330,9 @@ class LQR(StateFeedback):
     """
 
     def __init__(self, model: Any, Q: Any, R: Any, *, reference: bool = False, linearize_kw: dict | None = None,
-                 name: str | None = None, **unknown: Any) -> None:
+                 name: str | None = None) -> None:
         import control as ct  # heavy: imported only for a design
         Block.__init__(self, name)
-        reject_unknown(self, unknown)
         sys = self._model(model, linearize_kw, ct)
         try:
             K, S, E = ct.lqr(sys, np.asarray(Q, dtype=float), np.asarray(R, dtype=float))

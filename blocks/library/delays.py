@@ -24,7 +24,9 @@ import numpy as np
 
 from ..block import Block, LocalContext
 from ..errors import ParameterError
-from ._common import elementwise, finish_elementwise, reject_unknown, scalar
+from ..checks import positive
+from ._common import declare_shaped, scalar, shape_is_open
+from .feedthrough import Param
 
 __all__ = ["TransportDelay", "VariableTransportDelay"]
 
@@ -80,24 +82,18 @@ class TransportDelay(_HistoryBuffer):
         step). Give the solver's step for an exact delay on its grid.
     initial : array_like, default 0.0
         Output before ``t = delay`` (the history before ``t = 0``); a declared parameter.
-    shape : int or tuple of int, optional
-        Shape of ``u`` and ``y``; default from ``initial``, or from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of ``u`` and ``y``; default from ``initial``, or from the wiring; and the block's name.
 
-    Ports
-    -----
-    u : input, ``shape``
-    y : output, ``shape``; no direct feedthrough. Sample time: continuous output, history
-    sampled every ``period`` (a hybrid block).
+    Ports: u : input, ``shape``; y : output, ``shape``; no direct feedthrough. Sample time: continuous output,
+    history; sampled every ``period`` (a hybrid block).
     """
 
     def __init__(self, delay: float, *, period: float | None = None, initial: Any = 0.0, shape: Any = None,
-                 name: str | None = None, **unknown: Any) -> None:
+                 name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
-        self.delay = scalar(self, "delay", delay, positive=True)
-        self.period = min(1e-3, self.delay) if period is None else scalar(self, "period", period, positive=True)
+        self.delay = scalar(self, "delay", delay, positive)
+        self.period = min(1e-3, self.delay) if period is None else scalar(self, "period", period, positive)
         ratio = self.delay / self.period
         m = int(np.floor(ratio + _TOL))
         if m < 1:
@@ -105,12 +101,12 @@ class TransportDelay(_HistoryBuffer):
                                  f"({self.period} s); give a smaller period", block=self.name, parameter="delay")
         frac = ratio - m
         self._m, self._f = m, (0.0 if abs(frac) < _TOL else frac)
-        shp, _ = elementwise(self, TransportDelay, shape, {"initial": initial},
-                             {"delay": delay, "period": period, "initial": initial},
-                             docs={"initial": "output before t = delay"})
+        values = {"initial": Param(initial, "output before t = delay")}
+        shp = declare_shaped(self, shape, values)
         self._declare_buffer(shp, m + 2)
         self.declare_output("y", shp, self.calc_y, feedthrough=())
-        finish_elementwise(self)
+        if shape_is_open(shape, values):
+            self.declare_inferred_shape()
 
     def calc_y(self, ctx: LocalContext) -> Any:
         xp, m, f = ctx.xp, self._m, self._f
@@ -146,36 +142,29 @@ class VariableTransportDelay(_HistoryBuffer):
         Sample period of the history [s].
     initial : array_like, default 0.0
         History before ``t = 0``; a declared parameter.
-    shape : int or tuple of int, optional
-        Shape of ``u`` and ``y``; default from ``initial``, or from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of ``u`` and ``y``; default from ``initial``, or from the wiring; and the block's name.
 
-    Ports
-    -----
-    u : input, ``shape``
-    tau : input, delay [s], scalar
-    y : output, ``shape``; direct feedthrough from ``tau`` only
-    Sample time: continuous; the history buffer is refreshed every ``period``.
+    Ports: u : input, ``shape``; tau : input, delay [s], scalar; y : output, ``shape``; direct feedthrough
+    from ``tau`` only; Sample time: continuous; the history buffer is refreshed every ``period``.
     """
 
     def __init__(self, max_delay: float, *, period: float = 1e-3, initial: Any = 0.0, shape: Any = None,
-                 name: str | None = None, **unknown: Any) -> None:
+                 name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
-        self.max_delay = scalar(self, "max_delay", max_delay, positive=True)
-        self.period = scalar(self, "period", period, positive=True)
+        self.max_delay = scalar(self, "max_delay", max_delay, positive)
+        self.period = scalar(self, "period", period, positive)
         if self.max_delay < self.period * (1 - _TOL):
             raise ParameterError(f"VariableTransportDelay '{self.name}': max_delay ({self.max_delay} s) must be >= "
                                  f"period ({self.period} s)", block=self.name, parameter="max_delay")
         self._kmax = int(np.ceil(self.max_delay / self.period - _TOL))
-        shp, _ = elementwise(self, VariableTransportDelay, shape, {"initial": initial},
-                             {"max_delay": max_delay, "period": period, "initial": initial},
-                             docs={"initial": "history before t = 0"})
+        values = {"initial": Param(initial, "history before t = 0")}
+        shp = declare_shaped(self, shape, values)
         self.declare_input("tau", ())
         self._declare_buffer(shp, self._kmax + 2)
         self.declare_output("y", shp, self.calc_y, feedthrough=("tau",))
-        finish_elementwise(self, ("u", "y"))
+        if shape_is_open(shape, values):
+            self.declare_inferred_shape(("u", "y"))
 
     def calc_y(self, ctx: LocalContext) -> Any:
         xp = ctx.xp

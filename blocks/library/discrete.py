@@ -15,7 +15,7 @@ import numpy as np
 
 from ..block import Block, LocalContext, SampleTime
 from ..errors import ParameterError, plain
-from ._common import broadcast_values, reject_unknown
+from ._common import broadcast_values
 
 __all__ = ["ZeroOrderHold", "UnitDelay"]
 
@@ -46,17 +46,13 @@ class ZeroOrderHold(Block):
     name : str, optional
         Block name.
 
-    Ports
-    -----
-    u : input, ``shape``
-    y : output, ``shape``; direct feedthrough from ``u`` at the hits
-    Sample time: discrete, ``(period, offset)``.
+    Ports: u : input, ``shape``; y : output, ``shape``; direct feedthrough from ``u`` at the hits; Sample
+    time: discrete, ``(period, offset)``.
     """
 
     def __init__(self, period: float, shape: Any = None, offset: float = 0.0, *, initial: Any = 0.0,
-                 name: str | None = None, **unknown: Any) -> None:
+                 name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         self.period = _time(self, "period", period, strict=True)
         self.offset = _time(self, "offset", offset, strict=False)
         _check_offset(self)
@@ -94,28 +90,14 @@ class UnitDelay(Block):
     name : str, optional
         Block name.
 
-    Ports
-    -----
-    u : input, ``shape``
-    y : output, ``shape``; no direct feedthrough
-    Sample time: inherited by default, discrete ``(period, offset)`` when a period is given.
+    Ports: u : input, ``shape``; y : output, ``shape``; no direct feedthrough; Sample time: inherited by
+    default, discrete ``(period, offset)`` when a period is given.
     """
 
     def __init__(self, period: float | None = None, shape: Any = None, offset: float = 0.0, *,
-                 x0: Any = 0.0, name: str | None = None, **unknown: Any) -> None:
+                 x0: Any = 0.0, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
-        self.offset = _time(self, "offset", offset, strict=False)
-        if period is None:
-            if self.offset:
-                raise ParameterError(f"UnitDelay '{self.name}': an offset needs a period", block=self.name,
-                                     parameter="offset")
-            self.period = None
-            self.declare_sample_time(SampleTime.inherited())
-        else:
-            self.period = _time(self, "period", period, strict=True)
-            _check_offset(self)
-            self.declare_sample_time(SampleTime.discrete(self.period, self.offset))
+        declare_rate(self, period, offset)
         shp, vals = broadcast_values(self, {"x0": x0}, shape)
         self.declare_parameter("x0", vals["x0"], doc="initial state: the output at the first hit")
         self.declare_input("u", shp)
@@ -129,6 +111,22 @@ class UnitDelay(Block):
 
     def calc_y(self, ctx: LocalContext) -> Any:
         return ctx.z
+
+
+def declare_rate(block: Block, period: float | None, offset: float = 0.0) -> None:
+    """Set ``block.period``, ``block.offset`` and declare the sample time: discrete ``(period, offset)``, or
+    inherited without a period (an offset then is an error)."""
+    block.offset = _time(block, "offset", offset, strict=False)
+    if period is None:
+        if block.offset:
+            raise ParameterError(f"{type(block).__name__} '{block.name}': an offset needs a period", block=block.name,
+                                 parameter="offset")
+        block.period = None
+        block.declare_sample_time(SampleTime.inherited())
+    else:
+        block.period = _time(block, "period", period, strict=True)
+        _check_offset(block)
+        block.declare_sample_time(SampleTime.discrete(block.period, block.offset))
 
 
 def _held_initial(p: dict[str, np.ndarray]) -> np.ndarray:

@@ -20,7 +20,8 @@ import numpy as np
 
 from ..block import Block, LocalContext, SampleTime
 from ..errors import DeclarationError, ParameterError
-from ._common import numeric, reject_unknown, scalar
+from ..checks import positive
+from ._common import Param, clip, declare_shaped, limit_parameters, numeric, scalar
 
 __all__ = ["DiscretePID", "DiscreteIntegrator", "KalmanFilter"]
 
@@ -82,29 +83,26 @@ class DiscretePID(Block):
     name : str, optional
         Block name.
 
-    Ports
-    -----
-    r, y : inputs, scalars (sampled at the hits)
-    u : output, scalar, held; direct feedthrough from ``r`` and ``y``. Sample time: discrete ``T``.
+    Ports: r, y : inputs, scalars (sampled at the hits); u : output, scalar, held; direct feedthrough from
+    ``r`` and ``y``. Sample time: discrete ``T``.
     """
 
     def __init__(self, P: float = 1.0, I: float = 0.0, D: float = 0.0, N: float = 100.0, *, period: float = 0.01,
                  method: str = "forward_euler", b: float = 1.0, c: float = 1.0, lower: Any = None,
                  upper: Any = None, anti_windup: str = "back_calculation", tracking_gain: float = 1.0,
-                 x0: float = 0.0, name: str | None = None, **unknown: Any) -> None:
+                 x0: float = 0.0, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
-        self.period = scalar(self, "period", period, positive=True)
+        self.period = scalar(self, "period", period, positive)
         self.method, self._c = method, _method(self, method)
         if anti_windup not in ("back_calculation", "clamping", "none"):
             raise DeclarationError(f"DiscretePID '{self.name}': anti_windup must be back_calculation, clamping or "
                                    f"none, got {anti_windup!r}", block=self.name, parameter="anti_windup")
         self.anti_windup = anti_windup
-        values = {"P": P, "I": I, "D": D, "N": N, "b": b, "c": c, "tracking_gain": tracking_gain, "x0": x0}
-        values.update({k: v for k, v in (("lower", lower), ("upper", upper)) if v is not None})
-        for k, v in values.items():
-            self.declare_parameter(k, scalar(self, k, v))
-        self.check_parameters({k: np.asarray(v, dtype=float) for k, v in values.items()})
+        values = {"P": Param(P, "proportional gain"), "I": Param(I, "integral gain [1/s]"),
+                  "D": Param(D, "derivative gain [s]"), "N": Param(N, "derivative filter [rad/s]", positive),
+                  "b": Param(b, "set-point weight (P)"), "c": Param(c, "set-point weight (D)"),
+                  "tracking_gain": Param(tracking_gain, "back-calculation gain [1/s]"), "x0": Param(x0, "initial integral")}
+        declare_shaped(self, (), {**values, **limit_parameters(lower, upper, "output limit")}, ())
         self._lo, self._hi = lower is not None, upper is not None
         self.declare_input("r", ())
         self.declare_input("y", ())
@@ -113,34 +111,13 @@ class DiscretePID(Block):
         self.declare_output("u", (), self.calc_u)
         self.declare_update(self.update)
 
-    def check_parameters(self, p: dict[str, np.ndarray]) -> None:
-        """Refuse ``N <= 0`` and ``lower > upper``.
-
-        Parameters
-        ----------
-        p : dict of str to ndarray
-            Parameter values.
-        """
-        if "N" in p and float(p["N"]) <= 0:
-            raise ParameterError(f"DiscretePID '{self.name}': N must be > 0", block=self.name, parameter="N")
-        if "lower" in p and "upper" in p and float(p["lower"]) > float(p["upper"]):
-            raise ParameterError(f"DiscretePID '{self.name}': lower must be <= upper", block=self.name,
-                                 parameter="lower")
-
     def _terms(self, ctx: LocalContext) -> tuple[Any, Any, Any, Any]:
         p, r, y, z = ctx.p, ctx.u["r"], ctx.u["y"], ctx.z
         cT = self._c * self.period
         e, ed = r - y, p["c"] * r - y
         f = (z[1] + cT * p["N"] * ed) / (1.0 + cT * p["N"])
         v = p["P"] * (p["b"] * r - y) + z[0] + cT * p["I"] * e + p["D"] * p["N"] * (ed - f)
-        return v, e, ed - f, self._sat(ctx.xp, v, p)
-
-    def _sat(self, xp: Any, v: Any, p: dict) -> Any:
-        if self._lo:
-            v = xp.maximum(v, p["lower"])
-        if self._hi:
-            v = xp.minimum(v, p["upper"])
-        return v
+        return v, e, ed - f, clip(ctx.xp, v, p, self._lo, self._hi)
 
     def calc_u(self, ctx: LocalContext) -> Any:
         return self._terms(ctx)[3]
@@ -182,27 +159,18 @@ class DiscreteIntegrator(Block):
     name : str, optional
         Block name.
 
-    Ports
-    -----
-    u : input, scalar
-    reset : input, scalar (with ``reset=True``)
-    y : output, scalar, held; direct feedthrough from ``u`` unless forward Euler. Sample time: discrete ``T``.
+    Ports: u : input, scalar; reset : input, scalar (with ``reset=True``); y : output, scalar, held; direct
+    feedthrough from ``u`` unless forward Euler. Sample time: discrete ``T``.
     """
 
     def __init__(self, K: float = 1.0, *, period: float = 0.01, method: str = "forward_euler", lower: Any = None,
-                 upper: Any = None, x0: float = 0.0, reset: bool = False, name: str | None = None,
-                 **unknown: Any) -> None:
+                 upper: Any = None, x0: float = 0.0, reset: bool = False, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
-        self.period = scalar(self, "period", period, positive=True)
+        self.period = scalar(self, "period", period, positive)
         self._c = _method(self, method)
         self.method, self.reset = method, bool(reset)
-        for k, v in (("K", K), ("x0", x0), ("lower", lower), ("upper", upper)):
-            if v is not None:
-                self.declare_parameter(k, scalar(self, k, v))
-        if lower is not None and upper is not None and float(lower) > float(upper):
-            raise ParameterError(f"DiscreteIntegrator '{self.name}': lower must be <= upper", block=self.name,
-                                 parameter="lower")
+        declare_shaped(self, (), {"K": Param(K, "gain"), "x0": Param(x0, "initial state"),
+                                  **limit_parameters(lower, upper)}, ())
         self._lo, self._hi = lower is not None, upper is not None
         self.declare_input("u", ())
         if self.reset:
@@ -213,13 +181,6 @@ class DiscreteIntegrator(Block):
         self.declare_output("y", (), self.calc_y, feedthrough=ft)
         self.declare_update(self.update)
 
-    def _sat(self, xp: Any, v: Any, p: dict) -> Any:
-        if self._lo:
-            v = xp.maximum(v, p["lower"])
-        if self._hi:
-            v = xp.minimum(v, p["upper"])
-        return v
-
     def _reset(self, ctx: LocalContext, value: Any, fallback: Any) -> Any:
         if not self.reset:
             return value
@@ -228,13 +189,14 @@ class DiscreteIntegrator(Block):
     def calc_y(self, ctx: LocalContext) -> Any:
         p = ctx.p
         # forward Euler declares no feedthrough from u, so it must not read u here (it may not be computed yet)
-        y = self._sat(ctx.xp, ctx.z + self._c * self.period * p["K"] * ctx.u["u"] if self._c else ctx.z, p)
+        y = clip(ctx.xp, ctx.z + self._c * self.period * p["K"] * ctx.u["u"] if self._c else ctx.z, p, self._lo,
+                 self._hi)
         return self._reset(ctx, y, p["x0"])
 
     def update(self, ctx: LocalContext) -> Any:
         """The next state."""
         p = ctx.p
-        x = self._sat(ctx.xp, ctx.z + self.period * p["K"] * ctx.u["u"], p)
+        x = clip(ctx.xp, ctx.z + self.period * p["K"] * ctx.u["u"], p, self._lo, self._hi)
         return self._reset(ctx, x, p["x0"])
 
 
@@ -272,18 +234,14 @@ class KalmanFilter(Block):
     L, P, poles : ndarray
         Gain, error covariance (``None`` for a given ``L``) and estimator eigenvalues.
 
-    Ports
-    -----
-    u : input, ``(m,)`` (absent when the model has no inputs)
-    y : input, ``(p,)``, the measurement
+    Ports: u : input, ``(m,)`` (absent when the model has no inputs); y : input, ``(p,)``, the measurement;
     x_hat : output, ``(n,)``, held. Sample time: discrete ``sys.dt``.
     """
 
     def __init__(self, sys: Any, G: Any = None, QN: Any = None, RN: Any = None, *, L: Any = None, x0: Any = None,
-                 name: str | None = None, **unknown: Any) -> None:
+                 name: str | None = None) -> None:
         import control as ct
         super().__init__(name)
-        reject_unknown(self, unknown)
         if not isinstance(sys, ct.StateSpace) or not sys.dt or sys.dt is True:
             raise DeclarationError(f"KalmanFilter '{self.name}': sys must be a discrete control.StateSpace with a "
                                    "numeric dt (e.g. control.c2d(plant, T))", block=self.name, parameter="sys")

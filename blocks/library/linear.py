@@ -11,7 +11,8 @@ import numpy as np
 
 from ..block import Block, LocalContext, SampleTime
 from ..errors import DeclarationError, ParameterError
-from ._common import broadcast_values, infer_later, lift, numeric, reject_unknown
+from ._common import broadcast_values, declare_shaped_state, lift, numeric
+from .feedthrough import Param
 from .realization import is_proper, realize
 
 __all__ = ["Integrator", "StateSpace", "TransferFunction", "DiscreteStateSpace", "DiscreteTransferFunction"]
@@ -45,22 +46,14 @@ class Integrator(Block):
     name : str, optional
         Block name.
 
-    Ports
-    -----
-    u : input, ``shape`` (unit of ``y`` per second)
-    y : output, ``shape``; no direct feedthrough (it breaks algebraic loops)
-    Sample time: continuous.
+    Ports: u : input, ``shape`` (unit of ``y`` per second); y : output, ``shape``; no direct feedthrough (it
+    breaks algebraic loops); Sample time: continuous.
     """
 
-    def __init__(self, shape: Any = None, x0: Any = 0.0, *, name: str | None = None, **unknown: Any) -> None:
+    def __init__(self, shape: Any = None, x0: Any = 0.0, *, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
-        shp, vals = broadcast_values(self, {"x0": x0}, shape)
-        self.declare_parameter("x0", vals["x0"], doc="initial state")
-        self.declare_input("u", shp)
-        self.declare_state(shp, initial=_initial_from("x0"))
-        self.declare_output("y", shp, self.calc_y, feedthrough=())
-        infer_later(self, Integrator, shape is not None or np.ndim(x0) > 0, {"x0": x0})
+        values = {"x0": Param(x0, "initial state")}
+        declare_shaped_state(self, shape, values, self.calc_y, feedthrough=())
 
     def calc_y(self, ctx: LocalContext) -> Any:
         return ctx.x
@@ -107,10 +100,8 @@ class StateSpace(Block):
     name : str, optional
         Block name.
 
-    Ports
-    -----
-    u : input, ``(m,)`` (absent when ``m == 0``)
-    y : output, ``(p,)``; direct feedthrough from ``u`` exactly when ``D != 0``
+    Ports: u : input, ``(m,)`` (absent when ``m == 0``); y : output, ``(p,)``; direct feedthrough from ``u``
+    exactly when ``D != 0``.
 
     Notes
     -----
@@ -120,9 +111,8 @@ class StateSpace(Block):
     structural and cannot be swept.
     """
 
-    def __init__(self, sys: Any, x0: Any = None, *, name: str | None = None, **unknown: Any) -> None:
+    def __init__(self, sys: Any, x0: Any = None, *, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         A, B, C, D, dt = self._matrices(sys)
         n, m, p = A.shape[0], B.shape[1], C.shape[0]
         if p == 0:
@@ -276,15 +266,12 @@ class TransferFunction(StateSpace):
     name : str, optional
         Block name.
 
-    Ports
-    -----
-    u : input, ``(ninputs,)``
-    y : output, ``(noutputs,)``; direct feedthrough exactly when the realisation's ``D != 0``
+    Ports: u : input, ``(ninputs,)``; y : output, ``(noutputs,)``; direct feedthrough exactly when the
+    realisation's ``D != 0``.
     """
 
-    def __init__(self, tf: Any, x0: Any = None, *, name: str | None = None, **unknown: Any) -> None:
+    def __init__(self, tf: Any, x0: Any = None, *, name: str | None = None) -> None:
         Block.__init__(self, name)
-        reject_unknown(self, unknown)
         if not _control_isinstance(tf, "TransferFunction"):
             raise DeclarationError(f"TransferFunction '{self.name}': expected a control.TransferFunction "
                                    f"(e.g. control.tf([1], [1, 2])), got {type(tf).__name__}", block=self.name)
@@ -318,17 +305,12 @@ class DiscreteStateSpace(StateSpace):
     name : str, optional
         Block name.
 
-    Ports
-    -----
-    u : input, ``(m,)``
-    y : output, ``(p,)``; direct feedthrough exactly when ``D != 0``
-    Sample time: discrete at ``dt``.
+    Ports: u : input, ``(m,)``; y : output, ``(p,)``; direct feedthrough exactly when ``D != 0``; Sample time:
+    discrete at ``dt``.
     """
 
-    def __init__(self, A: Any, B: Any, C: Any, D: Any, dt: float, x0: Any = None, *, name: str | None = None,
-                 **unknown: Any) -> None:
+    def __init__(self, A: Any, B: Any, C: Any, D: Any, dt: float, x0: Any = None, *, name: str | None = None) -> None:
         Block.__init__(self, name)
-        reject_unknown(self, unknown)
         sys = _discrete_system(self, lambda: _ct().ss(A, B, C, D, dt), dt)
         StateSpace.__init__(self, sys, x0, name=self.name)
 
@@ -350,17 +332,12 @@ class DiscreteTransferFunction(TransferFunction):
     name : str, optional
         Block name.
 
-    Ports
-    -----
-    u : input, ``(1,)``
-    y : output, ``(1,)``; direct feedthrough exactly when ``deg num == deg den``
+    Ports: u : input, ``(1,)``; y : output, ``(1,)``; direct feedthrough exactly when ``deg num == deg den``;
     Sample time: discrete at ``dt``.
     """
 
-    def __init__(self, num: Any, den: Any, dt: float, x0: Any = None, *, name: str | None = None,
-                 **unknown: Any) -> None:
+    def __init__(self, num: Any, den: Any, dt: float, x0: Any = None, *, name: str | None = None) -> None:
         Block.__init__(self, name)
-        reject_unknown(self, unknown)
         tf = _discrete_system(self, lambda: _ct().tf(num, den, dt), dt)
         TransferFunction.__init__(self, tf, x0, name=self.name)
 

@@ -6,9 +6,10 @@ from typing import Any
 
 import numpy as np
 
-from ..block import Block, LocalContext
+from ..block import LocalContext
 from ..errors import DeclarationError
-from ._common import elementwise, finish_elementwise, fmod, reject_unknown, suggest
+from ._common import fmod, suggest
+from .feedthrough import FeedthroughBlock
 
 __all__ = ["MathFunction", "MATH_FUNCTIONS"]
 
@@ -31,7 +32,7 @@ MATH_FUNCTIONS: dict[str, tuple[int, Any]] = {
 }
 
 
-class MathFunction(Block):
+class MathFunction(FeedthroughBlock):
     """``y = f(u)`` or ``y = f(u0, u1)`` element-wise for a named elementary function.
 
     Functions of one input: ``sin cos tan asin acos atan sinh cosh tanh exp log log10 sqrt
@@ -43,31 +44,23 @@ class MathFunction(Block):
     ----------
     function : str
         One of the names above (:data:`MATH_FUNCTIONS`).
-    shape : int or tuple of int, optional
-        Shape of the inputs and of ``y``; default: from the wiring (a scalar if nothing fixes it).
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of the inputs and of ``y``; default: from the wiring (a scalar if nothing fixes it); and the block's name.
 
-    Ports
-    -----
-    u (one input) or u0, u1 (two inputs) : inputs, ``shape``
-    y : output, ``shape``; direct feedthrough. Sample time: inherited.
+    Ports: u (one input) or u0, u1 (two inputs) : inputs, ``shape``; y : output, ``shape``; direct
+    feedthrough. Sample time: inherited.
     """
 
-    def __init__(self, function: str, *, shape: Any = None, name: str | None = None, **unknown: Any) -> None:
-        super().__init__(name)
-        reject_unknown(self, unknown)
+    def __init__(self, function: str, *, shape: Any = None, name: str | None = None) -> None:
         if function not in MATH_FUNCTIONS:
-            raise DeclarationError(f"MathFunction '{self.name}': unknown function {function!r}."
+            raise DeclarationError(f"MathFunction '{name}': unknown function {function!r}."
                                    + suggest(str(function), MATH_FUNCTIONS)
-                                   + f" Known: {', '.join(MATH_FUNCTIONS)}", block=self.name, parameter="function")
+                                   + f" Known: {', '.join(MATH_FUNCTIONS)}", block=name, parameter="function")
         self.function = function
         n = MATH_FUNCTIONS[function][0]  # the function is looked up by name when called: the block pickles
-        self._inputs_order = ("u",) if n == 1 else ("u0", "u1")
-        shp, _ = elementwise(self, MathFunction, shape, {}, {"function": function}, inputs=self._inputs_order)
-        self.declare_output("y", shp, self.calc_y)
-        finish_elementwise(self)
+        self.inputs = ("u",) if n == 1 else ("u0", "u1")
+        super().__init__(shape=shape, name=name)
 
-    def calc_y(self, ctx: LocalContext) -> Any:
+    def calc(self, ctx: LocalContext) -> Any:
         u = ctx.u
-        return MATH_FUNCTIONS[self.function][1](ctx.xp, *(u[n] for n in self._inputs_order))
+        return MATH_FUNCTIONS[self.function][1](ctx.xp, *(u[n] for n in self.inputs))

@@ -17,8 +17,9 @@ from typing import Any
 import numpy as np
 
 from ..block import Block, LocalContext
-from ..errors import ParameterError
-from ._common import element_indices, elementwise, finish_elementwise, pick, reject_unknown, scalar
+from ..checks import negative, nonnegative, ordered, positive
+from ._common import declare_shaped, element_indices, pick, scalar, shape_is_open
+from .feedthrough import Param
 
 __all__ = ["RateLimiter", "Backlash", "Relay"]
 
@@ -75,50 +76,28 @@ class RateLimiter(Block):
         Refresh period of the memory [s]; use the solver step (or a multiple of it).
     initial : array_like, default 0.0
         Output at ``t = 0`` (the ramp starts from it).
-    shape : int or tuple of int, optional
-        Shape of ``u`` and ``y``; default from the arguments, or from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of ``u`` and ``y``; default from the arguments, or from the wiring; and the block's name.
 
-    Ports
-    -----
-    u : input, ``shape``
-    y : output, ``shape``; direct feedthrough
-    Sample time: continuous; the memory is refreshed every ``period``.
+    Ports: u : input, ``shape``; y : output, ``shape``; direct feedthrough; Sample time: continuous; the
+    memory is refreshed every ``period``.
     """
 
     def __init__(self, rising: Any = 1.0, falling: Any = None, *, period: float = 1e-3, initial: Any = 0.0,
-                 shape: Any = None, name: str | None = None, **unknown: Any) -> None:
+                 shape: Any = None, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         falling = -np.asarray(rising, dtype=float) if falling is None else falling
-        self.period = scalar(self, "period", period, positive=True)
-        shp, vals = elementwise(self, RateLimiter, shape, {"rising": rising, "falling": falling, "initial": initial},
-                                {"rising": rising, "falling": falling, "period": period, "initial": initial},
-                                docs={"rising": "largest rate [1/s]", "falling": "smallest rate [1/s]",
-                                      "initial": "output at t = 0"})
-        self.check_parameters(vals)
+        self.period = scalar(self, "period", period, positive)
+        values = {"rising": Param(rising, "largest rate [1/s]", positive),
+                  "falling": Param(falling, "smallest rate [1/s]", negative), "initial": Param(initial, "output at t = 0")}
+        shp = declare_shaped(self, shape, values)
         self._shape = shp
         n = _size(shp)
         self.declare_discrete_state((1 + n,), initial=_rate_limiter_initial)
         self.declare_periodic_update(self.period, self.update)
         self.declare_output("y", shp, self.calc_y)
-        finish_elementwise(self)
-
-    def check_parameters(self, p: dict[str, np.ndarray]) -> None:
-        """Refuse ``rising <= 0`` or ``falling >= 0``.
-
-        Parameters
-        ----------
-        p : dict of str to ndarray
-            Parameter values.
-        """
-        if "rising" in p and np.any(np.asarray(p["rising"]) <= 0):
-            raise ParameterError(f"RateLimiter '{self.name}': rising must be > 0, got {p['rising']!r}",
-                                 block=self.name, parameter="rising")
-        if "falling" in p and np.any(np.asarray(p["falling"]) >= 0):
-            raise ParameterError(f"RateLimiter '{self.name}': falling must be < 0, got {p['falling']!r}",
-                                 block=self.name, parameter="falling")
+        if shape_is_open(shape, values):
+            self.declare_inferred_shape()
 
     def calc_y(self, ctx: LocalContext) -> Any:
         xp, z, p = ctx.xp, ctx.z, ctx.p
@@ -152,34 +131,25 @@ class Backlash(Block):
         Refresh period of the memory [s].
     initial : array_like, default 0.0
         Output at ``t = 0``.
-    shape : int or tuple of int, optional
-        Shape of ``u`` and ``y``; default from the arguments, or from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of ``u`` and ``y``; default from the arguments, or from the wiring; and the block's name.
 
-    Ports
-    -----
-    u : input, ``shape``
-    y : output, ``shape``; direct feedthrough
-    Sample time: continuous; the memory is refreshed every ``period``.
+    Ports: u : input, ``shape``; y : output, ``shape``; direct feedthrough; Sample time: continuous; the
+    memory is refreshed every ``period``.
     """
 
     def __init__(self, width: Any = 1.0, *, period: float = 1e-3, initial: Any = 0.0, shape: Any = None,
-                 name: str | None = None, **unknown: Any) -> None:
+                 name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
-        if np.any(np.asarray(width, dtype=float) < 0):
-            raise ParameterError(f"Backlash '{self.name}': width must be >= 0, got {width!r}",
-                                 block=self.name, parameter="width")
-        self.period = scalar(self, "period", period, positive=True)
-        shp, _ = elementwise(self, Backlash, shape, {"width": width, "initial": initial},
-                             {"width": width, "period": period, "initial": initial},
-                             docs={"width": "dead band width", "initial": "output at t = 0"})
+        self.period = scalar(self, "period", period, positive)
+        values = {"width": Param(width, "dead band width", nonnegative), "initial": Param(initial, "output at t = 0")}
+        shp = declare_shaped(self, shape, values)
         self._shape = shp
         self.declare_discrete_state((_size(shp),), initial=_backlash_initial)
         self.declare_periodic_update(self.period, self.update)
         self.declare_output("y", shp, self.calc_y)
-        finish_elementwise(self)
+        if shape_is_open(shape, values):
+            self.declare_inferred_shape()
 
     def calc_y(self, ctx: LocalContext) -> Any:
         xp, u, half = ctx.xp, ctx.u["u"], 0.5 * ctx.p["width"]
@@ -218,28 +188,22 @@ class Relay(Block):
         Refresh period of the on/off memory [s].
     initially_on : bool, default False
         State at ``t = 0``.
-    shape : int or tuple of int, optional
-        Shape of ``u`` and ``y`` (each element its own relay); default from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of ``u`` and ``y`` (each element its own relay); default from the wiring; and the block's name.
 
-    Ports
-    -----
-    u : input, ``shape``
-    y : output, ``shape``; direct feedthrough
-    Sample time: continuous; the on/off memory is refreshed every ``period``.
+    Ports: u : input, ``shape``; y : output, ``shape``; direct feedthrough; Sample time: continuous; the
+    on/off memory is refreshed every ``period``.
     """
 
     def __init__(self, on_threshold: Any = 0.5, off_threshold: Any = -0.5, on_value: Any = 1.0,
                  off_value: Any = 0.0, *, period: float = 1e-3, initially_on: bool = False, shape: Any = None,
-                 name: str | None = None, **unknown: Any) -> None:
+                 name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
-        self.period = scalar(self, "period", period, positive=True)
-        vals_in = {"on_threshold": on_threshold, "off_threshold": off_threshold, "on_value": on_value,
-                   "off_value": off_value}
-        shp, vals = elementwise(self, Relay, shape, vals_in, dict(vals_in, period=period, initially_on=initially_on))
-        self.check_parameters(vals)
+        self.period = scalar(self, "period", period, positive)
+        values = {"on_threshold": Param(on_threshold, "switch-on level"),
+                  "off_threshold": Param(off_threshold, "switch-off level", ordered("off_threshold", "on_threshold")),
+                  "on_value": Param(on_value, "output when on"), "off_value": Param(off_value, "output when off")}
+        shp = declare_shaped(self, shape, values)
         self._shape = shp
         on0 = 1.0 if initially_on else 0.0
         self.declare_discrete_state((_size(shp),), initial=on0)
@@ -248,21 +212,8 @@ class Relay(Block):
         for label, idx in element_indices(shp):
             self.declare_event(f"on{label}", partial(self._guard, "on_threshold", idx), direction=1)
             self.declare_event(f"off{label}", partial(self._guard, "off_threshold", idx), direction=-1)
-        finish_elementwise(self)
-
-    def check_parameters(self, p: dict[str, np.ndarray]) -> None:
-        """Refuse ``off_threshold > on_threshold``.
-
-        Parameters
-        ----------
-        p : dict of str to ndarray
-            Parameter values.
-        """
-        if "on_threshold" in p and "off_threshold" in p and np.any(np.asarray(p["off_threshold"])
-                                                                   > np.asarray(p["on_threshold"])):
-            raise ParameterError(f"Relay '{self.name}': off_threshold must be <= on_threshold, got "
-                                 f"{p['off_threshold']!r} > {p['on_threshold']!r}", block=self.name,
-                                 parameter="off_threshold")
+        if shape_is_open(shape, values):
+            self.declare_inferred_shape()
 
     def _on(self, ctx: LocalContext) -> Any:
         xp, u, p = ctx.xp, ctx.u["u"], ctx.p

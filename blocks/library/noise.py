@@ -30,7 +30,9 @@ import numpy as np
 
 from ..block import Block, LocalContext, SampleTime
 from ..errors import DeclarationError, ParameterError
-from ._common import broadcast_values, fmod, infer_later, reject_unknown, scalar
+from ..checks import nonnegative, ordered, positive
+from ._common import declare_shaped, fmod, scalar, shape_is_open
+from .feedthrough import Param
 
 __all__ = ["RandomSource", "WhiteNoise", "BandLimitedWhiteNoise", "path_seed", "uniform_stream"]
 
@@ -115,42 +117,36 @@ class RandomSource(Block):
     seed : int, optional
         Seed; a declared parameter (sweepable, recorded with every result). Default:
         :func:`path_seed` of the block's path in the simulated diagram (independent default streams).
-    shape : int or tuple of int, optional
-        Shape of ``y`` (independent elements); default from the arguments, or from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of ``y`` (independent elements); default from the arguments, or from the wiring; and the block's name.
 
-    Ports
-    -----
-    y : output, ``shape``; no inputs. Sample time: discrete, ``period`` (held between draws).
+    Ports: y : output, ``shape``; no inputs. Sample time: discrete, ``period`` (held between draws).
     """
 
     def __init__(self, distribution: str = "gaussian", *, mean: Any = 0.0, std: Any = 1.0, low: Any = 0.0,
                  high: Any = 1.0, period: float = 1e-3, seed: int | None = None, shape: Any = None,
-                 name: str | None = None, **unknown: Any) -> None:
+                 name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         if distribution not in ("gaussian", "uniform"):
             raise DeclarationError(f"{type(self).__name__} '{self.name}': distribution must be 'gaussian' or "
                                    f"'uniform', got {distribution!r}", block=self.name, parameter="distribution")
         self.distribution = distribution
-        self.period = scalar(self, "period", period, positive=True)
-        values = {"mean": mean, "std": std} if distribution == "gaussian" else {"low": low, "high": high}
-        shp, vals = broadcast_values(self, values, shape)
-        self.check_parameters(vals)
+        self.period = scalar(self, "period", period, positive)
         self._path_seeded = seed is None  # the default seed comes from the block's path (parameters_at)
-        self.declare_parameter("seed", 0.0 if seed is None else scalar(self, "seed", seed), check=_seed_check,
-                               doc="generator seed (default: from the block's path in the diagram)")
-        for k, v in vals.items():
-            self.declare_parameter(k, v)
+        values = ({"mean": Param(mean, "mean"), "std": Param(std, "standard deviation", nonnegative)}
+                  if distribution == "gaussian" else
+                  {"low": Param(low, "lower bound"), "high": Param(high, "upper bound", ordered("low", "high"))})
+        values = {"seed": Param(0.0 if seed is None else seed, "generator seed (default: from the block's path in "
+                                "the diagram)", _seed_check, scalar=True), **values}
+        shp = declare_shaped(self, shape, values, ())
         self._shape = shp
         n = self._n = int(np.prod(shp)) if shp else 1
         self.declare_sample_time(SampleTime.discrete(self.period))
         self.declare_discrete_state((2 * n,), initial=self._initial_streams)
         self.declare_output("y", shp, self.calc_y, feedthrough=())
         self.declare_update(self.update)
-        args = dict(distribution=distribution, mean=mean, std=std, low=low, high=high, period=period, seed=seed)
-        infer_later(self, RandomSource, shape is not None or any(np.ndim(v) for v in values.values()), args)
+        if shape_is_open(shape, values):
+            self.declare_inferred_shape()
 
     def _initial_streams(self, p: dict[str, np.ndarray]) -> np.ndarray:
         # a method, not a closure: the block pickles
@@ -169,21 +165,6 @@ class RandomSource(Block):
         if self._path_seeded:
             params["seed"] = replace(params["seed"], default=np.array(float(path_seed(path))))
         return params
-
-    def check_parameters(self, p: dict[str, np.ndarray]) -> None:
-        """Refuse ``std < 0`` and ``low > high``.
-
-        Parameters
-        ----------
-        p : dict of str to ndarray
-            Parameter values.
-        """
-        if "std" in p and np.any(np.asarray(p["std"]) < 0):
-            raise ParameterError(f"{type(self).__name__} '{self.name}': std must be >= 0, got {p['std']!r}",
-                                 block=self.name, parameter="std")
-        if "low" in p and "high" in p and np.any(np.asarray(p["low"]) > np.asarray(p["high"])):
-            raise ParameterError(f"{type(self).__name__} '{self.name}': low must be <= high, got {p['low']!r} > "
-                                 f"{p['high']!r}", block=self.name, parameter="low")
 
     def _draw(self, ctx: LocalContext) -> tuple[Any, Any, Any]:
         xp, z, n, p = ctx.xp, ctx.z, self._n, ctx.p
@@ -226,22 +207,15 @@ class WhiteNoise(RandomSource):
         Sample period [s].
     seed : int, optional
         Seed (a declared parameter); default :func:`path_seed` of the block's path (independent streams).
-    shape : int or tuple of int, optional
-        Shape of ``y``; default from the arguments, or from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of ``y``; default from the arguments, or from the wiring; and the block's name.
 
-    Ports
-    -----
-    y : output, ``shape``. Sample time: discrete, ``period``.
+    Ports: y : output, ``shape``. Sample time: discrete, ``period``.
     """
 
     def __init__(self, std: Any = 1.0, *, mean: Any = 0.0, period: float = 1e-3, seed: int | None = None,
-                 shape: Any = None, name: str | None = None, **unknown: Any) -> None:
-        RandomSource.__init__(self, "gaussian", mean=mean, std=std, period=period, seed=seed, shape=shape,
-                              name=name, **unknown)
-        infer_later(self, WhiteNoise, shape is not None or np.ndim(std) > 0 or np.ndim(mean) > 0,
-                    dict(std=std, mean=mean, period=period, seed=seed))
+                 shape: Any = None, name: str | None = None) -> None:
+        super().__init__("gaussian", mean=mean, std=std, period=period, seed=seed, shape=shape, name=name)
 
 
 class BandLimitedWhiteNoise(RandomSource):
@@ -259,14 +233,10 @@ class BandLimitedWhiteNoise(RandomSource):
         Sample period [s].
     seed : int, optional
         Seed (a declared parameter); default :func:`path_seed` of the block's path (independent streams).
-    shape : int or tuple of int, optional
-        Shape of ``y``; default from ``power``, or from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of ``y``; default from ``power``, or from the wiring; and the block's name.
 
-    Ports
-    -----
-    y : output, ``shape``. Sample time: discrete, ``period``.
+    Ports: y : output, ``shape``. Sample time: discrete, ``period``.
 
     Notes
     -----
@@ -275,14 +245,11 @@ class BandLimitedWhiteNoise(RandomSource):
     """
 
     def __init__(self, power: Any = 0.1, *, period: float = 0.1, seed: int | None = None, shape: Any = None,
-                 name: str | None = None, **unknown: Any) -> None:
+                 name: str | None = None) -> None:
         pw = np.asarray(power, dtype=float)
         if np.any(pw < 0):
             raise ParameterError(f"BandLimitedWhiteNoise '{name}': power must be >= 0, got {power!r}", block=name,
                                  parameter="power")
         self.power = pw
         per = float(period) if np.ndim(period) == 0 and float(period) > 0 else period
-        RandomSource.__init__(self, "gaussian", std=np.sqrt(pw / per), period=period, seed=seed, shape=shape,
-                              name=name, **unknown)
-        infer_later(self, BandLimitedWhiteNoise, shape is not None or pw.ndim > 0,
-                    dict(power=power, period=period, seed=seed))
+        super().__init__("gaussian", std=np.sqrt(pw / per), period=period, seed=seed, shape=shape, name=name)

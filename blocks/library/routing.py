@@ -12,7 +12,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..block import Block, LocalContext
-from ._common import reject_unknown, shapes_argument, variadic_names
+from ._common import shapes_argument, variadic_names
 
 __all__ = ["Mux", "Demux"]
 
@@ -32,16 +32,12 @@ class Mux(Block):
     name : str, optional
         Block name.
 
-    Ports
-    -----
-    u0, u1, ... : inputs, ``shapes[i]`` (a single input is named ``u``)
-    y : output, ``(sum of input sizes,)``; direct feedthrough from every input
-    Sample time: inherited.
+    Ports: u0, u1, ... : inputs, ``shapes[i]`` (a single input is named ``u``); y : output, ``(sum of input
+    sizes,)``; direct feedthrough from every input; Sample time: inherited.
     """
 
-    def __init__(self, shapes: int | Sequence[Any], *, name: str | None = None, **unknown: Any) -> None:
+    def __init__(self, shapes: int | Sequence[Any], *, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         shps = shapes_argument(self, shapes, "shapes")
         names = variadic_names("u", len(shps))
         for n, s in zip(names, shps):
@@ -72,16 +68,12 @@ class Demux(Block):
     name : str, optional
         Block name.
 
-    Ports
-    -----
-    u : input, ``(sum of output sizes,)``
-    y0, y1, ... : outputs, ``sizes[i]`` (a single output is named ``y``); direct feedthrough
-    Sample time: inherited.
+    Ports: u : input, ``(sum of output sizes,)``; y0, y1, ... : outputs, ``sizes[i]`` (a single output is
+    named ``y``); direct feedthrough; Sample time: inherited.
     """
 
-    def __init__(self, sizes: int | Sequence[Any], *, name: str | None = None, **unknown: Any) -> None:
+    def __init__(self, sizes: int | Sequence[Any], *, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         shps = shapes_argument(self, sizes, "sizes")
         self.declare_input("u", (sum(_size(s) for s in shps),))
         start = 0

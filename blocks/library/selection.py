@@ -8,7 +8,7 @@ import numpy as np
 
 from ..block import Block, LocalContext
 from ..errors import DeclarationError
-from ._common import elementwise, finish_elementwise, reject_unknown, scalar, variadic_names
+from ._common import declare_shaped, scalar, variadic_names
 
 try:
     import casadi as ca
@@ -34,34 +34,28 @@ class Switch(Block):
         Threshold on the control input (unit of ``u1``); a declared parameter.
     criterion : {">=", ">", "!="}, default ">="
         Test applied to ``u1`` (``"!="`` compares with 0 and ignores ``threshold``).
-    shape : int or tuple of int, optional
-        Shape of ``u0``, ``u2`` and ``y``; default: from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of ``u0``, ``u2`` and ``y``; default: from the wiring; and the block's name.
 
-    Ports
-    -----
-    u0, u2 : inputs, ``shape``
-    u1 : input, control, scalar
-    y : output, ``shape``; direct feedthrough from all inputs. Sample time: inherited.
+    Ports: u0, u2 : inputs, ``shape``; u1 : input, control, scalar; y : output, ``shape``; direct feedthrough
+    from all inputs. Sample time: inherited.
     """
 
     def __init__(self, threshold: float = 0.0, criterion: str = ">=", *, shape: Any = None,
-                 name: str | None = None, **unknown: Any) -> None:
+                 name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         if criterion not in _CRITERIA:
             raise DeclarationError(f"Switch '{self.name}': criterion must be one of {', '.join(_CRITERIA)}, got "
                                    f"{criterion!r}", block=self.name, parameter="criterion")
         self.criterion = criterion
         self.declare_parameter("threshold", scalar(self, "threshold", threshold), doc="threshold on u1")
-        shp, _ = elementwise(self, Switch, shape, {}, {"threshold": threshold, "criterion": criterion},
-                             inputs=("u0",))
+        shp = declare_shaped(self, shape, {}, ("u0",))
         self.declare_input("u1", ())
         self.declare_input("u2", shp)
         self.declare_output("y", shp, self.calc_y)
         self.declare_event("switch", self.guard, direction=0)
-        finish_elementwise(self, ("u0", "u2", "y"))
+        if shape is None:
+            self.declare_inferred_shape(("u0", "u2", "y"))
 
     def guard(self, ctx: LocalContext) -> Any:
         """``u1 - threshold`` (``u1`` for ``"!="``)."""
@@ -89,21 +83,15 @@ class MinMax(Block):
         Which extreme.
     n_inputs : int, default 2
         Number of inputs.
-    shape : int or tuple of int, optional
-        Shape of every input (and of ``y`` when ``n_inputs >= 2``); default: from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of every input (and of ``y`` when ``n_inputs >= 2``); default: from the wiring; and the block's name.
 
-    Ports
-    -----
-    u0, u1, ... : inputs, ``shape`` (``u`` when there is one)
-    y : output, ``shape`` (a scalar for one input); direct feedthrough. Sample time: inherited.
+    Ports: u0, u1, ... : inputs, ``shape`` (``u`` when there is one); y : output, ``shape`` (a scalar for one
+    input); direct feedthrough. Sample time: inherited.
     """
 
-    def __init__(self, function: str = "min", n_inputs: int = 2, *, shape: Any = None, name: str | None = None,
-                 **unknown: Any) -> None:
+    def __init__(self, function: str = "min", n_inputs: int = 2, *, shape: Any = None, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         if function not in ("min", "max"):
             raise DeclarationError(f"MinMax '{self.name}': function must be 'min' or 'max', got {function!r}",
                                    block=self.name, parameter="function")
@@ -112,10 +100,10 @@ class MinMax(Block):
                                    block=self.name, parameter="n_inputs")
         self.function = function
         self._names = variadic_names("u", int(n_inputs))
-        shp, _ = elementwise(self, MinMax, shape, {}, {"function": function, "n_inputs": n_inputs},
-                             inputs=self._names)
+        shp = declare_shaped(self, shape, {}, self._names)
         self.declare_output("y", shp if n_inputs > 1 else (), self.calc_y)
-        finish_elementwise(self, self._names + ([] if n_inputs == 1 else ["y"]))
+        if shape is None:
+            self.declare_inferred_shape(self._names + ([] if n_inputs == 1 else ["y"]))
 
     def calc_y(self, ctx: LocalContext) -> Any:
         xp, u = ctx.xp, ctx.u

@@ -10,9 +10,10 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from ..block import Block, LocalContext
-from ..errors import DeclarationError, ParameterError
-from ._common import (accepts_keyword, block_shape, broadcast_values, check_call_signature, fix_result_shape,
-                      infer_later, lift, numeric, reject_unknown)
+from ..errors import DeclarationError
+from ._common import (accepts_keyword, block_shape, broadcast_values, check_call_signature, declare_shaped,
+                      fix_result_shape, lift, numeric, shape_is_open)
+from .feedthrough import Param, SourceBlock
 
 __all__ = ["Constant", "Step", "Sine", "Clock", "FromFunction"]
 
@@ -25,21 +26,16 @@ class Constant(Block):
     value : array_like
         The output value (any unit); its shape (scalar, vector or matrix) is the
         shape of ``y``. Declared as parameter ``value``, so it can be swept.
-    shape : int or tuple of int, optional
+    shape, name
         Shape of ``y`` (``value`` broadcast to it). A scalar ``value`` without ``shape``
-        takes the shape of what it is wired to at ``build()`` (:mod:`blocks.shapes`).
-    name : str, optional
-        Block name.
+        takes the shape of what it is wired to at ``build()`` (:mod:`blocks.shapes`); and the block's name.
 
-    Ports
-    -----
-    y : output, shape of ``value``
-    Sample time: constant (``inf``): computed once; a block fed only by constants is constant too.
+    Ports: y : output, shape of ``value``; Sample time: constant (``inf``): computed once; a block fed only by
+    constants is constant too.
     """
 
-    def __init__(self, value: Any, *, shape: Any = None, name: str | None = None, **unknown: Any) -> None:
+    def __init__(self, value: Any, *, shape: Any = None, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         arr = numeric(self, "value", value)
         if shape is not None:
             _, vals = broadcast_values(self, {"value": arr}, shape)
@@ -48,7 +44,8 @@ class Constant(Block):
         self.declare_parameter("value", arr, doc="output value")
         self.declare_sample_time("constant")  # a Gain after it stays constant; after a hold, discrete
         self.declare_output("y", shape_, self.calc_y, feedthrough=())
-        infer_later(self, Constant, shape is not None or arr.ndim > 0, {"value": value})
+        if shape_is_open(shape, {"value": arr}):
+            self.declare_inferred_shape()
 
     def calc_y(self, ctx: LocalContext) -> Any:
         return lift(ctx.xp, ctx.p["value"])
@@ -67,34 +64,22 @@ class Step(Block):
         Time of the step [s].
     initial, final : array_like
         Output before and after the step (any unit); broadcast to one shape.
-    shape : tuple of int, optional
+    shape, name
         Shape of ``y``; default: the broadcast shape of ``initial`` and ``final``, or for
-        scalars the shape of what the block is wired to (resolved at ``build()``).
-    name : str, optional
-        Block name.
+        scalars the shape of what the block is wired to (resolved at ``build()``); and the block's name.
 
-    Ports
-    -----
-    y : output, ``shape``
-    Sample time: continuous (no inputs).
+    Ports: y : output, ``shape``; Sample time: continuous (no inputs).
     """
 
     def __init__(self, step_time: float = 1.0, initial: Any = 0.0, final: Any = 1.0, *,
-                 shape: Any = None, name: str | None = None, **unknown: Any) -> None:
+                 shape: Any = None, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
-        st = numeric(self, "step_time", step_time)
-        if st.shape != ():
-            raise ParameterError(f"Step '{self.name}': step_time must be a scalar time [s], got shape {st.shape}",
-                                 block=self.name, parameter="step_time")
-        shp, vals = broadcast_values(self, {"initial": initial, "final": final}, shape)
-        self.declare_parameter("step_time", st, doc="time of the step [s]")
-        self.declare_parameter("initial", vals["initial"], doc="output before the step")
-        self.declare_parameter("final", vals["final"], doc="output from the step on")
-        self.declare_output("y", shp, self.calc_y, feedthrough=())
+        values = {"step_time": Param(step_time, "time of the step [s]", scalar=True),
+                  "initial": Param(initial, "output before the step"), "final": Param(final, "output from the step on")}
+        self.declare_output("y", declare_shaped(self, shape, values, ()), self.calc_y, feedthrough=())
         self.declare_event("step", self.step_guard, direction=1)
-        infer_later(self, Step, shape is not None or np.ndim(initial) > 0 or np.ndim(final) > 0,
-                    {"step_time": step_time, "initial": initial, "final": final})
+        if shape_is_open(shape, values):
+            self.declare_inferred_shape()
 
     def calc_y(self, ctx: LocalContext) -> Any:
         p, xp = ctx.p, ctx.xp
@@ -107,7 +92,7 @@ class Step(Block):
         return ctx.t - ctx.p["step_time"]
 
 
-class Sine(Block):
+class Sine(SourceBlock):
     """A sinusoid ``y = amplitude * sin(frequency * t + phase) + bias``.
 
     Parameters
@@ -120,33 +105,20 @@ class Sine(Block):
         Phase [rad].
     bias : array_like
         Offset added to the sinusoid (unit of ``y``).
-    shape : tuple of int, optional
+    shape, name
         Shape of ``y``; default: the broadcast shape of the four arguments, or for scalars
-        the shape of what the block is wired to (resolved at ``build()``).
-    name : str, optional
-        Block name.
+        the shape of what the block is wired to (resolved at ``build()``); and the block's name.
 
-    Ports
-    -----
-    y : output, ``shape``
-    Sample time: continuous (no inputs).
+    Ports: y : output, ``shape``; Sample time: continuous (no inputs).
     """
 
     def __init__(self, amplitude: Any = 1.0, frequency: Any = 1.0, phase: Any = 0.0, bias: Any = 0.0, *,
-                 shape: Any = None, name: str | None = None, **unknown: Any) -> None:
-        super().__init__(name)
-        reject_unknown(self, unknown)
-        shp, vals = broadcast_values(self, {"amplitude": amplitude, "frequency": frequency, "phase": phase,
-                                            "bias": bias}, shape)
-        self.declare_parameter("amplitude", vals["amplitude"], doc="amplitude")
-        self.declare_parameter("frequency", vals["frequency"], doc="angular frequency [rad/s]")
-        self.declare_parameter("phase", vals["phase"], doc="phase [rad]")
-        self.declare_parameter("bias", vals["bias"], doc="offset")
-        self.declare_output("y", shp, self.calc_y, feedthrough=())
-        args = {"amplitude": amplitude, "frequency": frequency, "phase": phase, "bias": bias}
-        infer_later(self, Sine, shape is not None or any(np.ndim(v) for v in args.values()), args)
+                 shape: Any = None, name: str | None = None) -> None:
+        super().__init__(shape=shape, name=name, _parameters={
+            "amplitude": Param(amplitude, "amplitude"), "frequency": Param(frequency, "angular frequency [rad/s]"),
+            "phase": Param(phase, "phase [rad]"), "bias": Param(bias, "offset")})
 
-    def calc_y(self, ctx: LocalContext) -> Any:
+    def calc(self, ctx: LocalContext) -> Any:
         p = ctx.p
         return p["amplitude"] * ctx.xp.sin(p["frequency"] * ctx.t + p["phase"]) + p["bias"]
 
@@ -159,15 +131,11 @@ class Clock(Block):
     name : str, optional
         Block name.
 
-    Ports
-    -----
-    y : output, scalar, [s]
-    Sample time: continuous (no inputs).
+    Ports: y : output, scalar, [s]; Sample time: continuous (no inputs).
     """
 
-    def __init__(self, *, name: str | None = None, **unknown: Any) -> None:
+    def __init__(self, *, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         self.declare_output("y", (), self.calc_y, feedthrough=())
 
     def calc_y(self, ctx: LocalContext) -> Any:
@@ -202,16 +170,12 @@ class FromFunction(Block):
     name : str, optional
         Block name.
 
-    Ports
-    -----
-    y : output, ``shape``
-    Sample time: continuous (no inputs).
+    Ports: y : output, ``shape``; Sample time: continuous (no inputs).
     """
 
     def __init__(self, fn: Callable[..., Any], shape: Any = (), *, params: Mapping[str, Any] | None = None,
-                 symbolic: bool | None = None, name: str | None = None, **unknown: Any) -> None:
+                 symbolic: bool | None = None, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         if not callable(fn):
             raise DeclarationError(f"FromFunction '{self.name}': fn must be callable, got {fn!r}", block=self.name)
         self._fn = fn

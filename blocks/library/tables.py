@@ -17,7 +17,7 @@ import numpy as np
 from ..block import Block, LocalContext
 from ..errors import DeclarationError, ParameterError
 from . import _interp
-from ._common import block_shape, elementwise, finish_elementwise, lift, numeric, reject_unknown
+from ._common import block_shape, declare_shaped, lift, numeric
 
 try:
     import casadi as ca
@@ -64,21 +64,15 @@ class LookupTable1D(Block):
         Table values (unit of ``y``); declared as parameter ``y``.
     method : {"linear", "nearest", "cubic"}, default "linear"
     extrapolation : {"clip", "extrapolate"}, default "clip"
-    shape : int or tuple of int, optional
-        Shape of ``u`` and ``y`` (the table is applied to each element); default: from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of ``u`` and ``y`` (the table is applied to each element); default: from the wiring; and the block's name.
 
-    Ports
-    -----
-    u : input, ``shape``
-    y : output, ``shape``; direct feedthrough. Sample time: inherited.
+    Ports: u : input, ``shape``; y : output, ``shape``; direct feedthrough. Sample time: inherited.
     """
 
     def __init__(self, x: Any, y: Any, method: str = "linear", extrapolation: str = "clip", *,
-                 shape: Any = None, name: str | None = None, **unknown: Any) -> None:
+                 shape: Any = None, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         self.x = _breakpoints(self, "x", x)
         vals = numeric(self, "y", y)
         if vals.shape != self.x.shape:
@@ -88,10 +82,9 @@ class LookupTable1D(Block):
         self.extrapolation = _choice(self, "extrapolation", extrapolation, ("clip", "extrapolate"))
         self._basis = _interp.cubic_basis(self.x) if method == "cubic" else None
         self.declare_parameter("y", vals, doc="table values")
-        shp, _ = elementwise(self, LookupTable1D, shape, {},
-                             {"x": x, "y": y, "method": method, "extrapolation": extrapolation})
-        self.declare_output("y", shp, self.calc_y)
-        finish_elementwise(self)
+        self.declare_output("y", declare_shaped(self, shape, {}), self.calc_y)
+        if shape is None:
+            self.declare_inferred_shape()
 
     def calc_y(self, ctx: LocalContext) -> Any:
         xp, u, tab = ctx.xp, ctx.u["u"], ctx.p["y"]
@@ -122,21 +115,15 @@ class LookupTable2D(Block):
         Values ``table[i, j] = f(x0[i], x1[j])``; declared as parameter ``table``.
     method : {"linear", "nearest"}, default "linear"
     extrapolation : {"clip", "extrapolate"}, default "clip"
-    shape : int or tuple of int, optional
-        Shape of ``u0``, ``u1`` and ``y``; default: from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of ``u0``, ``u1`` and ``y``; default: from the wiring; and the block's name.
 
-    Ports
-    -----
-    u0, u1 : inputs, ``shape``
-    y : output, ``shape``; direct feedthrough. Sample time: inherited.
+    Ports: u0, u1 : inputs, ``shape``; y : output, ``shape``; direct feedthrough. Sample time: inherited.
     """
 
     def __init__(self, x0: Any, x1: Any, table: Any, method: str = "linear", extrapolation: str = "clip", *,
-                 shape: Any = None, name: str | None = None, **unknown: Any) -> None:
+                 shape: Any = None, name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         self.x0 = _breakpoints(self, "x0", x0)
         self.x1 = _breakpoints(self, "x1", x1)
         tab = numeric(self, "table", table)
@@ -147,10 +134,9 @@ class LookupTable2D(Block):
         self.method = _choice(self, "method", method, ("linear", "nearest"))
         self.extrapolation = _choice(self, "extrapolation", extrapolation, ("clip", "extrapolate"))
         self.declare_parameter("table", tab, doc="table values, (len(x0), len(x1))")
-        shp, _ = elementwise(self, LookupTable2D, shape, {}, {"x0": x0, "x1": x1, "table": table, "method": method,
-                                                              "extrapolation": extrapolation}, inputs=("u0", "u1"))
-        self.declare_output("y", shp, self.calc_y)
-        finish_elementwise(self)
+        self.declare_output("y", declare_shaped(self, shape, {}, ("u0", "u1")), self.calc_y)
+        if shape is None:
+            self.declare_inferred_shape()
 
     def calc_y(self, ctx: LocalContext) -> Any:
         xp, T = ctx.xp, ctx.p["table"]
@@ -200,9 +186,7 @@ class FromData(Block):
     name : str, optional
         Block name.
 
-    Ports
-    -----
-    y : output, ``values.shape[1:]``; no inputs. Sample time: continuous (a function of time).
+    Ports: y : output, ``values.shape[1:]``; no inputs. Sample time: continuous (a function of time).
 
     See Also
     --------
@@ -210,9 +194,8 @@ class FromData(Block):
     """
 
     def __init__(self, t: Any, values: Any, method: str = "linear", after: str = "hold", *,
-                 name: str | None = None, **unknown: Any) -> None:
+                 name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         self.t = _breakpoints(self, "t", t, minimum=1 if method == "hold" else 2)
         vals = numeric(self, "values", values)
         if vals.ndim not in (1, 2) or vals.shape[0] != self.t.size:

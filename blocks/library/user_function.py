@@ -7,7 +7,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 from ..block import ALL, Block, LocalContext
 from ..errors import DeclarationError
 from ._common import (accepts_keyword, block_shape, check_call_signature, fix_result_shape, lift, numeric,
-                      reject_unknown, shapes_argument, variadic_names)
+                      shapes_argument, variadic_names)
 
 __all__ = ["Function"]
 
@@ -51,19 +51,14 @@ class Function(Block):
     name : str, optional
         Block name.
 
-    Ports
-    -----
-    inputs : as given by ``input_shapes``
-    y : output, ``output_shape``
-    Sample time: inherited.
+    Ports: inputs : as given by ``input_shapes``; y : output, ``output_shape``; Sample time: inherited.
     """
 
     def __init__(self, fn: Callable[..., Any], input_shapes: int | Sequence[Any] | Mapping[str, Any] = (),
                  output_shape: Any = (), feedthrough: bool | str | Iterable[str] = True, *, time: bool = False,
                  params: Mapping[str, Any] | None = None, symbolic: bool | None = None,
-                 name: str | None = None, **unknown: Any) -> None:
+                 name: str | None = None) -> None:
         super().__init__(name)
-        reject_unknown(self, unknown)
         if not callable(fn):
             raise DeclarationError(f"Function '{self.name}': fn must be callable, got {fn!r}", block=self.name)
         self._fn = fn

@@ -12,22 +12,14 @@ from typing import Any
 
 import numpy as np
 
-from ..block import Block, LocalContext
-from ..errors import ParameterError
-from ._common import broadcast_values, floor, infer_later, reject_unknown, scalar
+from ..block import LocalContext
+from ..checks import in_range, nonnegative, positive
+from ._common import floor
+from .feedthrough import Param, SourceBlock
 
 __all__ = ["Ramp", "Pulse", "Square", "Chirp"]
 
 _EDGE = 1e-9
-
-
-def _source(block: Block, cls: type, shape: Any, values: dict[str, Any], args: dict[str, Any],
-            docs: dict[str, str]) -> None:
-    shp, vals = broadcast_values(block, values, shape)
-    for k, v in vals.items():
-        block.declare_parameter(k, v, doc=docs.get(k, ""))
-    block.declare_output("y", shp, block.calc_y, feedthrough=())
-    infer_later(block, cls, shape is not None or any(np.ndim(v) for v in values.values()), args)
 
 
 def _phase(xp: Any, t: Any, period: Any, delay: Any) -> Any:
@@ -36,7 +28,7 @@ def _phase(xp: Any, t: Any, period: Any, delay: Any) -> Any:
     return s - floor(xp, s + _EDGE)
 
 
-class Ramp(Block):
+class Ramp(SourceBlock):
     """``y = initial + slope * max(0, t - start_time)``.
 
     A witness event ``start`` (guard ``t - start_time``) lets event-locating solvers land on the kink.
@@ -49,37 +41,29 @@ class Ramp(Block):
         Time the ramp starts [s].
     initial : array_like, default 0.0
         Output before the start.
-    shape : int or tuple of int, optional
-        Shape of ``y``; default from the arguments, or from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of ``y``; default from the arguments, or from the wiring; and the block's name.
 
-    Ports
-    -----
-    y : output, ``shape``; no inputs
-    Sample time: continuous (no inputs).
+    Ports: y : output, ``shape``; no inputs; Sample time: continuous (no inputs).
     """
 
     def __init__(self, slope: Any = 1.0, start_time: float = 0.0, initial: Any = 0.0, *, shape: Any = None,
-                 name: str | None = None, **unknown: Any) -> None:
-        super().__init__(name)
-        reject_unknown(self, unknown)
-        self.declare_parameter("start_time", scalar(self, "start_time", start_time), doc="start [s]")
-        _source(self, Ramp, shape, {"slope": slope, "initial": initial},
-                {"slope": slope, "start_time": start_time, "initial": initial},
-                {"slope": "rate [1/s]", "initial": "output before the start"})
+                 name: str | None = None) -> None:
+        super().__init__(shape=shape, name=name, _parameters={
+            "start_time": Param(start_time, "start [s]", scalar=True), "slope": Param(slope, "rate [1/s]"),
+            "initial": Param(initial, "output before the start")})
         self.declare_event("start", self.guard, direction=1)
 
     def guard(self, ctx: LocalContext) -> Any:
         """``t - start_time``."""
         return ctx.t - ctx.p["start_time"]
 
-    def calc_y(self, ctx: LocalContext) -> Any:
+    def calc(self, ctx: LocalContext) -> Any:
         p = ctx.p
         return p["initial"] + p["slope"] * ctx.xp.maximum(ctx.t - p["start_time"], 0.0)
 
 
-class Pulse(Block):
+class Pulse(SourceBlock):
     """A pulse train: ``amplitude`` for a fraction ``duty`` of each period, else 0, from ``delay`` on.
 
     Equation: with ``phi = frac((t - delay) / period)``,
@@ -95,40 +79,27 @@ class Pulse(Block):
         Fraction of the period the pulse is high, in (0, 1].
     delay : float, default 0.0
         Time of the first rising edge [s].
-    shape : int or tuple of int, optional
-        Shape of ``y``; default from ``amplitude``, or from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of ``y``; default from ``amplitude``, or from the wiring; and the block's name.
 
-    Ports
-    -----
-    y : output, ``shape``; no inputs
-    Sample time: continuous (no inputs).
+    Ports: y : output, ``shape``; no inputs; Sample time: continuous (no inputs).
     """
 
     def __init__(self, amplitude: Any = 1.0, period: float = 1.0, duty: float = 0.5, delay: float = 0.0, *,
-                 shape: Any = None, name: str | None = None, **unknown: Any) -> None:
-        super().__init__(name)
-        reject_unknown(self, unknown)
-        period_ = scalar(self, "period", period, positive=True)
-        duty_ = scalar(self, "duty", duty)
-        if not 0 < duty_ <= 1:
-            raise ParameterError(f"Pulse '{self.name}': duty must be in (0, 1], got {duty!r}", block=self.name,
-                                 parameter="duty")
-        self.declare_parameter("period", period_, doc="period [s]")
-        self.declare_parameter("duty", duty_, doc="fraction of the period high")
-        self.declare_parameter("delay", scalar(self, "delay", delay), doc="first rising edge [s]")
-        _source(self, Pulse, shape, {"amplitude": amplitude},
-                {"amplitude": amplitude, "period": period, "duty": duty, "delay": delay}, {"amplitude": "height"})
+                 shape: Any = None, name: str | None = None) -> None:
+        super().__init__(shape=shape, name=name, _parameters={
+            "period": Param(period, "period [s]", positive, scalar=True),
+            "duty": Param(duty, "fraction of the period high", in_range(0, 1, low_open=True), scalar=True),
+            "delay": Param(delay, "first rising edge [s]", scalar=True), "amplitude": Param(amplitude, "height")})
 
-    def calc_y(self, ctx: LocalContext) -> Any:
+    def calc(self, ctx: LocalContext) -> Any:
         xp, p = ctx.xp, ctx.p
         phi = _phase(xp, ctx.t, p["period"], p["delay"])
         on = xp.where(ctx.t >= p["delay"] - _EDGE * p["period"], xp.where(phi < p["duty"], 1.0, 0.0), 0.0)
         return p["amplitude"] * on
 
 
-class Square(Block):
+class Square(SourceBlock):
     """A square wave ``y = bias + amplitude`` for the first half of each period, ``bias - amplitude`` after.
 
     Equal to ``bias + amplitude * sign(sin(2 pi frequency t))`` away from the edges (Simulink's
@@ -142,32 +113,26 @@ class Square(Block):
         Frequency [Hz], > 0.
     bias : array_like, default 0.0
         Offset.
-    shape : int or tuple of int, optional
-        Shape of ``y``; default from the arguments, or from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of ``y``; default from the arguments, or from the wiring; and the block's name.
 
-    Ports
-    -----
-    y : output, ``shape``; no inputs
-    Sample time: continuous (no inputs).
+    Ports: ``y`` of ``shape``, no inputs. Sample time: continuous; the edges are no events, so give an adaptive
+    solver a ``max_step`` below half a period.
     """
 
     def __init__(self, amplitude: Any = 1.0, frequency: float = 1.0, bias: Any = 0.0, *, shape: Any = None,
-                 name: str | None = None, **unknown: Any) -> None:
-        super().__init__(name)
-        reject_unknown(self, unknown)
-        self.declare_parameter("frequency", scalar(self, "frequency", frequency, positive=True), doc="[Hz]")
-        _source(self, Square, shape, {"amplitude": amplitude, "bias": bias},
-                {"amplitude": amplitude, "frequency": frequency, "bias": bias}, {})
+                 name: str | None = None) -> None:
+        super().__init__(shape=shape, name=name, _parameters={
+            "frequency": Param(frequency, "[Hz]", positive, scalar=True), "amplitude": Param(amplitude, "half height"),
+            "bias": Param(bias, "offset")})
 
-    def calc_y(self, ctx: LocalContext) -> Any:
+    def calc(self, ctx: LocalContext) -> Any:
         xp, p = ctx.xp, ctx.p
         phi = _phase(xp, ctx.t, 1.0 / p["frequency"], 0.0)
         return p["bias"] + p["amplitude"] * xp.where(phi < 0.5, 1.0, -1.0)
 
 
-class Chirp(Block):
+class Chirp(SourceBlock):
     """A linear frequency sweep ``y = amplitude * cos(2 pi (f0 t + (f1 - f0) t^2 / (2 t1)) + phase)``.
 
     The instantaneous frequency ``f0 + (f1 - f0) t / t1`` [Hz] is ``f0`` at ``t = 0`` and ``f1``
@@ -186,29 +151,22 @@ class Chirp(Block):
         Time at which ``f1`` is reached [s], > 0.
     phase : float, default 0.0
         Phase [rad].
-    shape : int or tuple of int, optional
-        Shape of ``y``; default from ``amplitude``, or from the wiring.
-    name : str, optional
-        Block name.
+    shape, name
+        Shape of ``y``; default from ``amplitude``, or from the wiring; and the block's name.
 
-    Ports
-    -----
-    y : output, ``shape``; no inputs
-    Sample time: continuous (no inputs).
+    Ports: y : output, ``shape``; no inputs; Sample time: continuous (no inputs).
     """
 
     def __init__(self, amplitude: Any = 1.0, f0: float = 0.1, f1: float = 10.0, t1: float = 10.0,
-                 phase: float = 0.0, *, shape: Any = None, name: str | None = None, **unknown: Any) -> None:
-        super().__init__(name)
-        reject_unknown(self, unknown)
-        for k, v in (("f0", f0), ("f1", f1)):
-            self.declare_parameter(k, scalar(self, k, v, nonnegative=True), doc="[Hz]")
-        self.declare_parameter("t1", scalar(self, "t1", t1, positive=True), doc="[s]")
-        self.declare_parameter("phase", scalar(self, "phase", phase), doc="[rad]")
-        _source(self, Chirp, shape, {"amplitude": amplitude},
-                {"amplitude": amplitude, "f0": f0, "f1": f1, "t1": t1, "phase": phase}, {})
+                 phase: float = 0.0, *, shape: Any = None, name: str | None = None) -> None:
+        super().__init__(shape=shape, name=name, _parameters={
+            "f0": Param(f0, "start frequency [Hz]", nonnegative, scalar=True),
+            "f1": Param(f1, "frequency at t1 [Hz]", nonnegative, scalar=True),
+            "t1": Param(t1, "time f1 is reached [s]", positive, scalar=True),
+            "phase": Param(phase, "[rad]", scalar=True), "amplitude": Param(amplitude, "amplitude")})
 
-    def calc_y(self, ctx: LocalContext) -> Any:
+    def calc(self, ctx: LocalContext) -> Any:
         p, t = ctx.p, ctx.t
         arg = 2.0 * np.pi * (p["f0"] * t + (p["f1"] - p["f0"]) * t * t / (2.0 * p["t1"])) + p["phase"]
         return p["amplitude"] * ctx.xp.cos(arg)
+

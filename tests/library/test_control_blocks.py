@@ -103,7 +103,7 @@ def test_pid_linearizes_to_the_analytic_matrices_and_fused_agrees():
 
 
 def test_pid_errors():
-    with pytest.raises(ParameterError, match="N must be > 0"):
+    with pytest.raises(ParameterError, match="'N' must be > 0"):
         L.PID(1.0, N=0.0)
     with pytest.raises(DeclarationError, match="anti_windup must be one of"):
         L.PID(1.0, anti_windup="integrator_clamp")

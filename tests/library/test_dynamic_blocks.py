@@ -26,7 +26,7 @@ def test_ramp_pulse_square_chirp():
     np.testing.assert_allclose(at(sq, t), np.where(np.mod(t * 0.5 + 1e-12, 1.0) < 0.5, 3.0, -1.0))
     c = L.Chirp(1.5, f0=0.2, f1=3.0, t1=2.0, phase=0.4)
     np.testing.assert_allclose(at(c, t), 1.5 * chirp(t, 0.2, 2.0, 3.0, "linear", phi=np.degrees(0.4)), atol=1e-13)
-    with pytest.raises(ParameterError, match="duty must be in"):
+    with pytest.raises(ParameterError, match="'duty' must be in"):
         L.Pulse(duty=1.5)
 
 

@@ -60,7 +60,7 @@ def test_vector_noise_has_independent_elements_and_errors():
     assert np.all(np.abs(c[np.triu_indices(3, 1)]) < 4 / np.sqrt(y.shape[0]))
     with pytest.raises(ParameterError, match="seed' must be a non-negative integer"):
         L.WhiteNoise(seed=1.5)
-    with pytest.raises(ParameterError, match="std must be >= 0"):
+    with pytest.raises(ParameterError, match="parameter 'std' must be >= 0"):
         L.WhiteNoise(-1.0)
 
 

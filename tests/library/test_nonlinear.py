@@ -56,7 +56,7 @@ def test_one_sided_saturation():
 
 
 def test_saturation_errors():
-    with pytest.raises(ParameterError, match=r"'sat': lower must be <= upper, but lower\[1\] = 3.0 > upper = 2.0") as e:
+    with pytest.raises(ParameterError, match=r"'sat': lower must be <= upper element-wise, but lower\[1\] = 3 > upper\[1\] = 2") as e:
         L.Saturation([0.0, 3.0], 2.0, name="sat")
     assert (e.value.block, e.value.parameter) == ("sat", "lower")
     s = L.Saturation(-1.0, 1.0, name="s")
