@@ -4,7 +4,9 @@ The same equations three ways, timed in one run:
 
 1. the interpreted engine, as four blocks (reference, controller, plant, wall);
 2. the fused path (the whole loop compiled to C; its one-time compile reported apart);
-3. a monolithic numpy RK4 loop, the baseline.
+3. a monolithic numpy RK4 loop, the baseline;
+4. the same loop compiled by numba (``@njit``, its JIT compile excluded), the compiled baseline the fused
+   path is measured against (when numba is installed: it is in the ``test`` extra, not a dependency).
 
 Plant: m = 10 kg, l = 1 m, I = 0.83 kg m^2 about the centre of mass at l/2, g = 9.8 m/s^2,
 in a vertical plane. Wall: f = [k_w max(0, x1 - 1.1), 0], k_w = 1000 N/m, entering as -J^T f.
@@ -189,6 +191,71 @@ def monolithic(t_final=T_FINAL, h=H, k_w=1000.0):
     return out
 
 
+def numba_loop():
+    """The monolithic loop in plain scalar code compiled by numba, or None without numba.
+
+    Returns a function ``(t_final, h, k_w) -> states (n+1, 4)``; the first call compiles it.
+    """
+    try:
+        from numba import njit
+    except ImportError:
+        return None
+    m, l, lc, inertia, g = M, L, LC, INERTIA, GRAV
+    Kp, Kd, x_w = 400.0, 40.0, 1.1
+
+    @njit(cache=False, fastmath=False)
+    def rhs(t, s, k_w, out):
+        q1, q2, qd1, qd2 = s[0], s[1], s[2], s[3]
+        c1, s1, c2, s2 = math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2)
+        c12, s12 = c1 * c2 - s1 * s2, s1 * c2 + c1 * s2
+        d22 = m * lc * lc + inertia
+        d12 = d22 + m * l * lc * c2
+        d11 = d12 + m * l * l + m * lc * lc + inertia + m * l * lc * c2
+        hh = -m * l * lc * s2
+        cq1 = hh * qd2 * qd1 + hh * (qd1 + qd2) * qd2
+        cq2 = -hh * qd1 * qd1
+        g2 = m * lc * g * c12
+        g1 = (m * lc + m * l) * g * c1 + g2
+        j11, j12, j21, j22 = -l * s1 - l * s12, -l * s12, l * c1 + l * c12, l * c12
+        ct, st = math.cos(t), math.sin(t)
+        x, y = l * c1 + l * c12, l * s1 + l * s12
+        fx = Kp * (1.0 - 0.3 * ct - x) + Kd * (0.3 * st - (j11 * qd1 + j12 * qd2))
+        fy = Kp * (1.0 + 0.3 * st - y) + Kd * (0.3 * ct - (j21 * qd1 + j22 * qd2))
+        fw = k_w * max(0.0, x - x_w)
+        r1 = j11 * fx + j21 * fy + g1 - j11 * fw - cq1 - g1
+        r2 = j12 * fx + j22 * fy + g2 - j12 * fw - cq2 - g2
+        det = d11 * d22 - d12 * d12
+        out[0], out[1] = qd1, qd2
+        out[2], out[3] = (d22 * r1 - d12 * r2) / det, (d11 * r2 - d12 * r1) / det
+
+    @njit(cache=False, fastmath=False)
+    def run(t_final, h, k_w):
+        n = int(round(t_final / h))
+        s = np.array([Q0[0], Q0[1], 0.0, 0.0])
+        out = np.empty((n + 1, 4))
+        out[0] = s
+        k1, k2, k3, k4, tmp = np.empty(4), np.empty(4), np.empty(4), np.empty(4), np.empty(4)
+        t = 0.0
+        for k in range(n):
+            rhs(t, s, k_w, k1)
+            for i in range(4):
+                tmp[i] = s[i] + h / 2 * k1[i]
+            rhs(t + h / 2, tmp, k_w, k2)
+            for i in range(4):
+                tmp[i] = s[i] + h / 2 * k2[i]
+            rhs(t + h / 2, tmp, k_w, k3)
+            for i in range(4):
+                tmp[i] = s[i] + h * k3[i]
+            rhs(t + h, tmp, k_w, k4)
+            for i in range(4):
+                s[i] = s[i] + h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i])
+            t = (k + 1) * h
+            out[k + 1] = s
+        return out
+
+    return run
+
+
 def best_of(fn, repeat):
     """Best CPU time of ``repeat`` calls: CPU time is what the run costs, wall time also counts the other
     processes of a shared machine."""
@@ -294,6 +361,16 @@ def main(repeat: int = 3) -> dict:
                   for _ in range(max(repeat, 5))]
     t_fused, fres = min(fused_runs, key=lambda r: r[0])
     loop_fused = min(r.stats["run_s"] for _, r in fused_runs)
+    nb = numba_loop()
+    t_numba = t_fused_vs = math.inf
+    err_numba = math.nan
+    if nb is not None:
+        nb(0.01, H, 1000.0)  # the JIT compile, not timed
+        for _ in range(max(repeat, 5)):  # interleaved with fused runs: the ratio is of the same moments
+            tn, nres = best_of(lambda: nb(T_FINAL, H, 1000.0), 1)
+            tf, _ = best_of(lambda: blocks.simulate(d, T_FINAL, solver="rk4", dt=H, record=["arm.q"], fused=True), 1)
+            t_numba, t_fused_vs = min(t_numba, tn), min(t_fused_vs, tf)
+        err_numba = float(np.abs(nres - ref).max())
     err_eng = np.abs(res["arm.q"] - ref).max()
     err_fused = np.abs(fres["arm.q"] - ref).max()
     n_evals = 4 * int(round(T_FINAL / H))
@@ -311,6 +388,8 @@ def main(repeat: int = 3) -> dict:
         "fused_first_call_s": t_first, "fused_compile_s": first.stats["compile_s"],
         "fused_first_call_cached": bool(first.stats["cached"]),
         "fused_over_numpy": t_fused / t_mono,
+        "numba_s": t_numba, "fused_beside_numba_s": t_fused_vs, "fused_over_numba": t_fused_vs / t_numba,
+        "max_abs_diff_numba_vs_numpy": err_numba,
         "max_abs_diff_engine_vs_numpy": float(err_eng), "max_abs_diff_fused_vs_numpy": float(err_fused),
     }
     print(f"arm_wall_pd: 20 s, RK4 h = 1 ms, 4 blocks (best CPU time of {repeat}; load {os.getloadavg()[0]:.1f})")
@@ -325,7 +404,12 @@ def main(repeat: int = 3) -> dict:
           f"   (loop only {loop_fused * 1e3:.2f} ms)")
     print(f"    one-time compile        : {first.stats['compile_s']:9.2f} s    (first call {t_first:.2f} s, "
           f"cached: {first.stats['cached']})")
-    print(f"  max |q - q_numpy|         : engine {err_eng:.2e}, fused {err_fused:.2e}")
+    if nb is not None:
+        print(f"  numba loop (@njit)        : {t_numba * 1e3:9.2f} ms   fused beside it {t_fused_vs * 1e3:.2f} ms: "
+              f"fused / numba = {t_fused_vs / t_numba:.2f} x (target <= 1.2 x; interleaved, best of {max(repeat, 5)})")
+    else:
+        print("  numba loop                : not measured (numba is not installed: pip install numba)")
+    print(f"  max |q - q_numpy|         : engine {err_eng:.2e}, fused {err_fused:.2e}, numba {err_numba:.2e}")
     return figures
 
 
@@ -334,9 +418,17 @@ def targets(figures: dict) -> list:
     generation, compiler, one run), against the monolithic numpy loop of the same run."""
     import targets as T
     cached = "" if not figures["fused_first_call_cached"] else "; the library was already on disk"
-    return [T.Target(T.COLD_COMPILE_ARM_WALL_PD, figures["fused_first_call_s"], 0.3, "s",
+    rows = [T.Target(T.COLD_COMPILE_ARM_WALL_PD, figures["fused_first_call_s"], 0.3, "s",
                      baseline=figures["monolithic_numpy_s"], baseline_label="monolithic numpy loop, 20 s",
                      note=f"first fused call; compiler {figures['fused_compile_s']:.2f} s of it{cached}")]
+    if math.isfinite(figures["numba_s"]):
+        # the limit is 1.2 x the numba loop of this run: the row's figure and limit are both in ms
+        rows.append(T.Target(T.ARM_WALL_PD_VS_NUMBA, figures["fused_beside_numba_s"] * 1e3,
+                             1.2 * figures["numba_s"] * 1e3, "ms", baseline=figures["numba_s"] * 1e3,
+                             baseline_label="the same loop under numba @njit",
+                             note=f"limit 1.2 x the baseline; numba vs numpy loop "
+                                  f"{figures['max_abs_diff_numba_vs_numpy']:.1e} rad"))
+    return rows
 
 
 if __name__ == "__main__":

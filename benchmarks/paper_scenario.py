@@ -404,9 +404,10 @@ def main(repeat: int = 3, t_final: float = T_FINAL) -> dict:
 
 
 def targets(figures: dict) -> list:
-    """Issue 15's paper-loop targets: the fused run (<= 50 ms for 20 s simulated, against the hand-written C
-    loop of the same run) and its cold compile (<= 3 s: the first fused call in this run, fusion, C
-    generation, compiler and one run, against the monolithic numpy/Python loop of the same run)."""
+    """The paper-loop targets: the fused run (<= 1.25 x the hand-written C loop of the same run, 20 s
+    simulated), its cold compile (<= 3 s: the first fused call in this run, fusion, C generation, compiler
+    and one run, against the monolithic numpy/Python loop of the same run) and the interpreted run (<= 1.2 x
+    that monolithic loop, CPU time)."""
     import targets as T
     base = dict(baseline=figures["monolithic_s"], baseline_label=f"monolithic loop, {figures['t_final_s']:g} s")
     agree = (f"x vs monolithic {figures['fused_vs_monolithic']['x_m']:.1e} m, node counts "
@@ -415,8 +416,15 @@ def targets(figures: dict) -> list:
     rows = [T.Target(T.COLD_COMPILE_PAPER, figures["fused_first_call_s"], 3.0, "s",
                      note=f"first fused call; compiler {figures['fused_compile_s']:.2f} s of it{cached}", **base)]
     if figures["t_final_s"] == T_FINAL:
-        rows.append(T.Target(T.PAPER_FUSED, figures["fused_s"] * 1e3, 50.0, "ms", baseline=figures["hand_c_s"] * 1e3,
-                             baseline_label="the same loop written by hand in C", note=agree))
+        # the limits are multiples of the baseline measured in this run
+        rows.append(T.Target(T.PAPER_FUSED, figures["fused_s"] * 1e3, 1.25 * figures["hand_c_s"] * 1e3, "ms",
+                             baseline=figures["hand_c_s"] * 1e3, baseline_label="the same loop written by hand in C",
+                             note=f"limit 1.25 x the baseline; {agree}"))
+        eng = figures["engine_vs_monolithic"]
+        rows.append(T.Target(T.PAPER_INTERPRETED, figures["engine_cpu_s"], 1.2 * figures["monolithic_cpu_s"], "s",
+                             baseline=figures["monolithic_cpu_s"], baseline_label="monolithic numpy/Python loop",
+                             note=f"CPU; limit 1.2 x the baseline; x vs monolithic {eng['x_m']:.1e} m, node counts "
+                                  f"{'equal' if eng['nodes_equal'] else 'DIFFER'}"))
     return rows
 
 

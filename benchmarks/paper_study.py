@@ -5,7 +5,7 @@ A 16 x 16 grid over the adaptation gain Gamma and the sigma-modification scale o
 compiled kernel's one-time compile reported apart (it is made before the timing). The baseline, measured
 in the same run: serial ``simulate(..., fused=True)`` runs of a few grid points (the same kernel, one
 run at a time in this process), extrapolated to the whole grid. Their metrics are compared with the
-batch's (equal to 1e-9 relative). Target: the 256 runs in <= 10 s on this 2-core machine.
+batch's (equal to 1e-9 relative). Target: the 256 runs in <= 8 s on this 2-core machine.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from bfnn_blocks.cli.sweep import paper_factory
 from bfnn_blocks.scenario.study import DELTA_SCALE_GRID, GAMMA_GRID, STUDY_RECORD, study_metrics, study_points
 
 T_FINAL, H = 20.0, 1e-3
-TARGET_S = 10.0
+TARGET_S = 8.0
 
 
 def _cpu_timed(fn):
@@ -95,7 +95,7 @@ def main(n_subset: int = 3, repeats: int = 2) -> dict:
 
 
 def targets(figures: dict) -> list:
-    """Issue 15's batch target: the 256 runs in <= 10 s (wall) on this machine, against serial fused runs of
+    """The batch target: the 256 runs in <= 8 s (wall) on this machine, against serial fused runs of
     grid points extrapolated to the grid in the same run; the note gives the agreement of their metrics."""
     import targets as T
     return [T.Target(T.PAPER_BATCH, figures["batch_total_s"], TARGET_S, "s",

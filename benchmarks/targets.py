@@ -27,8 +27,14 @@ MAKE_DEMO = "make demo on a fresh clone, venv included"
 MAKE_TEST = "make test"
 PAPER_FUSED = "paper loop fused, 20 s simulated"
 PAPER_BATCH = "256 paper-scenario runs in one batch"
+ARM_WALL_PD_VS_NUMBA = "arm-wall-pd fused, 20 s simulated, within 1.2 x a numba loop"
+PAPER_INTERPRETED = "paper loop interpreted, within 1.2 x the monolithic numpy loop"
+CHAIN_STEP_GROWTH = "Gain/Integrator chain 250 -> 2000 blocks: interpreted step time grows <= 9 x"
+CHAIN_COMPILE_GROWTH = "Gain/Integrator chain 250 -> 2000 blocks: fused cold compile grows <= 9 x"
+CHAIN_NEIGHBOURS = "Gain/Integrator chain: no size near 500 blocks 5 x slower than its neighbours"
 ISSUE_15 = (COLD_COMPILE_PAPER, COLD_COMPILE_ARM_WALL_PD, WARM_START, IMPORT_LIBRARY, IMPORT_BLOCKS, MAKE_DEMO,
-            MAKE_TEST, PAPER_FUSED, PAPER_BATCH)
+            MAKE_TEST, PAPER_FUSED, PAPER_BATCH, ARM_WALL_PD_VS_NUMBA, PAPER_INTERPRETED, CHAIN_STEP_GROWTH,
+            CHAIN_COMPILE_GROWTH, CHAIN_NEIGHBOURS)
 
 
 @dataclass(frozen=True)

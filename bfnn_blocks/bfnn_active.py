@@ -39,9 +39,12 @@ from typing import Any
 
 import casadi as ca
 
+from blocks.compiled import c_bodies
+
 from .bfnn import _FAR, NetworkLayout
 
-__all__ = ["network_function", "insert_function", "grow_function", "network_call", "rate_call", "grow_call"]
+__all__ = ["network_function", "rate_function", "insert_function", "grow_function", "network_call", "rate_call",
+           "grow_call"]
 
 
 def _fmin_chain(v: Any, k: int) -> Any:
@@ -99,7 +102,128 @@ def network_function(lay: NetworkLayout) -> Any:
     sw = ca.Function.conditional(f"net_{_key(lay)}_switch", [general] + cases, general)
     k_mx = ca.MX.sym("count")
     args_mx = [ca.MX.sym(f"a{i}", c.sparsity_in(i)) for i in range(c.n_in())]
+    c_bodies.register(f"net_{_key(lay)}", _network_c(lay))
     return ca.Function(f"net_{_key(lay)}", [k_mx] + args_mx, sw.call([k_mx] + args_mx), {"never_inline": True})
+
+
+# C of the compiled kernels (blocks.compiled.c_bodies), in place of the CasADi functions' generated code:
+# loops over the count read at run time, performing the cases' (or the masked form's) IEEE operations in
+# their order; a NaN-propagating fmin as the generated helper; a null input pointer is zeros, a null
+# output pointer an output not wanted.
+_C_PRELUDE = """  static const casadi_real zero[{zeros}];
+  const casadi_real *X = arg[{ix}] ? arg[{ix}] : zero, *Z = arg[{iz}] ? arg[{iz}] : zero;
+  casadi_real cnt = {count};
+  casadi_int j, l, k;
+  (void)iw; (void)w; (void)mem;
+  if (!(cnt >= 1. && cnt < {N} + 1.)) {{  /* outside 1..N (growth never gives it): NaN, as the default case */
+    for (l = 0; l < {n_res}; ++l) if (res[l]) for (j = 0; j < {res_sizes}[l]; ++j) res[l][j] = NAN;
+    return 0;
+  }}
+  k = (casadi_int)cnt;
+#ifndef FMIN_NAN
+#define FMIN_NAN(x, y) (((x) != (x) || (y) != (y)) ? (x) + (y) : fmin((x), (y)))
+#define FMAX_NAN(x, y) (((x) != (x) || (y) != (y)) ? (x) + (y) : fmax((x), (y)))
+#endif
+"""
+
+
+def _distances_c(lay: NetworkLayout, out: str) -> str:
+    """C: ``d2[j]`` (11) to the ``k`` active centres (coordinates summed in order) and ``d2min``, their fmin chain."""
+    n = lay.n
+    return f"""  for (j = 0; j < k; ++j) {{
+    e = Z[j * {n}] - xi[0];
+    acc = e * e;
+    for (l = 1; l < {n}; ++l) {{ e = Z[j * {n} + l] - xi[l]; acc = acc + e * e; }}
+    {out}
+  }}
+"""
+
+
+def _output_c(lay: NetworkLayout) -> str:
+    """C: the regressor ``th`` (10) over the ``k`` active slots and the output ``f`` (14), from ``d2``."""
+    m, a = lay.m, lay.N * (lay.n + 1)
+    return _distances_c(lay, "d2[j] = acc;") + f"""  d2min = d2[0];
+  for (j = 1; j < k; ++j) d2min = FMIN_NAN(d2min, d2[j]);
+  if (k == 1) {{
+    th[0] = 1.;  /* the one-node case: CasADi folds exp(0) / exp(0) to 1 */
+  }} else {{
+    eta2 = eta * eta;
+    for (j = 0; j < k; ++j) th[j] = exp((d2min - d2[j]) / eta2);
+    sum = th[0];
+    for (j = 1; j < k; ++j) sum = sum + th[j];
+    for (j = 0; j < k; ++j) th[j] = th[j] / sum;
+  }}
+  for (l = 0; l < {m}; ++l) {{
+    acc = (X[l] + Z[{a} + l]) * th[0];
+    for (j = 1; j < k; ++j) acc = acc + (X[j * {m} + l] + Z[{a} + j * {m} + l]) * th[j];
+    f[l] = acc;
+  }}
+"""
+
+
+def _inputs_c(lay: NetworkLayout, i_xi: int, i_eta: int) -> str:
+    return f"""  casadi_real xi[{lay.n}], d2[{lay.N}], th[{lay.N}], f[{lay.m}], eta, eta2, d2min, e, acc, sum;
+  for (l = 0; l < {lay.n}; ++l) xi[l] = arg[{i_xi}] ? arg[{i_xi}][l] : 0.;
+  eta = arg[{i_eta}] ? arg[{i_eta}][0] : 0.;
+  (void)eta2; (void)sum; (void)d2; (void)th; (void)f;
+"""
+
+
+def _network_c(lay: NetworkLayout) -> str:
+    """The body of :func:`network_function` in C: the case of the run-time ``count``, as loops."""
+    N, m = lay.N, lay.m
+    head = _C_PRELUDE.format(zeros=max(N * m, lay.z_size), ix=1, iz=2, count="arg[0] ? arg[0][0] : 0.", N=N,
+                             n_res=3, res_sizes=f"((const casadi_int[]){{{m}, {N}, 1}})")
+    return head + _inputs_c(lay, 3, 4) + _output_c(lay) + f"""  if (res[0]) for (l = 0; l < {m}; ++l) res[0][l] = f[l];
+  if (res[1]) {{ for (j = 0; j < k; ++j) res[1][j] = th[j]; for (; j < {N}; ++j) res[1][j] = 0.; }}
+  if (res[2]) res[2][0] = d2min;
+  return 0;
+"""
+
+
+def _grow_c(lay: NetworkLayout) -> str:
+    """The body of :func:`grow_function` in C: the nearest active centre decides, the insertion as loops."""
+    N, n, m = lay.N, lay.n, lay.m
+    a, i_count, i_sat, zs = N * (n + 1), N * (n + m + 1), N * (n + m + 1) + 1, lay.z_size
+    head = _C_PRELUDE.format(zeros=max(N * m, zs), ix=1, iz=2, count="arg[0] ? arg[0][0] : 0.", N=N,
+                             n_res=1, res_sizes=f"((const casadi_int[]){{{zs}}})")
+    return head + _inputs_c(lay, 3, 4) + f"""  casadi_real theta2 = arg[5] ? arg[5][0] : 0., *zn = res[0];
+  if (!zn) return 0;
+  for (j = 0; j < {zs}; ++j) zn[j] = Z[j];
+""" + _distances_c(lay, "d2min = j ? FMIN_NAN(d2min, acc) : acc;") + f"""  if (!(d2min > theta2)) return 0;  /* no node needed: Z as it was */
+  if (k < {N}) {{
+""" + _output_c(lay) + f"""    for (l = 0; l < {n}; ++l) zn[k * {n} + l] = xi[l];
+    zn[{N * n} + k] = Z[{N * n} + k] + 1.;
+    for (l = 0; l < {m}; ++l) zn[{a} + k * {m} + l] = f[l] - X[k * {m} + l];
+    zn[{i_count}] = Z[{i_count}] + 1.;
+    zn[{i_sat}] = FMAX_NAN(Z[{i_sat}], 0.);
+  }} else {{
+    zn[{i_sat}] = FMAX_NAN(Z[{i_sat}], 1.);  /* full: only the saturated flag */
+  }}
+  return 0;
+"""
+
+
+def _rate_c(lay: NetworkLayout) -> str:
+    """The body of :func:`rate_function` in C: the law on the ``count`` active slots, zeros beyond."""
+    N, n, m = lay.N, lay.n, lay.m
+    a, i_count = N * (n + 1), N * (n + m + 1)
+    head = _C_PRELUDE.format(zeros=max(N * m, lay.z_size), ix=1, iz=2, count=f"Z[{i_count}]", N=N,
+                             n_res=1, res_sizes=f"((const casadi_int[]){{{N * m}}})")
+    return head + f"""  casadi_real sig[{m}], ng, delta, mask, thj;
+  if (!res[0]) return 0;
+  for (l = 0; l < {m}; ++l) sig[l] = arg[3] ? arg[3][l] : 0.;
+  delta = arg[4] ? arg[4][0] : 0.;
+  ng = -(arg[5] ? arg[5][0] : 0.);
+  for (j = 0; j < k; ++j) {{
+    thj = arg[0] ? arg[0][j] : 0.;
+    mask = Z[{N * n} + j];
+    for (l = 0; l < {m}; ++l)
+      res[0][j * {m} + l] = (ng * (sig[l] * thj + delta * (X[j * {m} + l] + Z[{a} + j * {m} + l]))) * mask;
+  }}
+  for (j = k * {m}; j < {N * m}; ++j) res[0][j] = 0.;
+  return 0;
+"""
 
 
 def _invalid(lay: NetworkLayout, count: Any) -> Any:
@@ -165,6 +289,7 @@ def grow_function(lay: NetworkLayout) -> Any:
     XI, ETA, TH2 = ca.MX.sym("xi", n), ca.MX.sym("eta"), ca.MX.sym("theta2")
     f = network_function(lay)(K, X, ZM, XI, ETA)[0]
     z_new = ca.if_else(need_fn(K, ZM, XI, TH2), insert_function(lay)(K, X, ZM, XI, f), ZM, True)
+    c_bodies.register(f"grow_{_key(lay)}", _grow_c(lay))
     return ca.Function(f"grow_{_key(lay)}", [K, X, ZM, XI, ETA, TH2], [z_new], {"never_inline": True})
 
 
@@ -175,22 +300,35 @@ def network_call(lay: NetworkLayout, X: Any, Z: Any, xi: Any, eta: Any) -> tuple
     return f, th
 
 
-def rate_call(lay: NetworkLayout, th: Any, X: Any, Z: Any, sig: Any, delta: Any, gamma: Any) -> Any:
-    """``dX/dt`` (N*m, 1) of the adaptive law (26), inline over all slots (SX).
+@functools.lru_cache(maxsize=None)
+def rate_function(lay: NetworkLayout) -> Any:
+    """``(vartheta (N), X, Z, sig (m), delta, Gamma) -> dX/dt (N*m)``: the adaptive law (26) over all slots.
 
     ``-Gamma (vartheta_j sig + delta W_j)`` per weight (the numpy fast path's operations), times
     the slot's mask: 1 (exact) on an active slot, 0 on an inactive one, and NaN with a NaN
-    regressor (a ``count`` outside ``1..N``).
+    regressor (a ``count`` outside ``1..N``). An SX function that is never inlined: symbolic
+    work differentiates its masked form, and the compiled kernels run C over the ``count``
+    active slots instead (writing zeros beyond them, as the mask gives for the zero regressor
+    and weights of a slot never grown).
     """
     N, n, m = lay.N, lay.n, lay.m
     a = N * (n + 1)
+    th, X, Z = ca.SX.sym("th", N), ca.SX.sym("X", N * m), ca.SX.sym("Z", lay.z_size)
+    sig, delta, gamma = ca.SX.sym("sig", m), ca.SX.sym("delta"), ca.SX.sym("gamma")
     mask = lay.mask(Z)
     rows = []
     for j in range(N):
         for l in range(m):
             w = X[j * m + l] + Z[a + j * m + l]
             rows.append(-gamma * (sig[l] * th[j] + delta * w) * mask[j])
-    return ca.vertcat(*rows)
+    name = f"rate_{_key(lay)}"
+    c_bodies.register(name, _rate_c(lay))
+    return ca.Function(name, [th, X, Z, sig, delta, gamma], [ca.vertcat(*rows)], {"never_inline": True})
+
+
+def rate_call(lay: NetworkLayout, th: Any, X: Any, Z: Any, sig: Any, delta: Any, gamma: Any) -> Any:
+    """``dX/dt`` (N*m, 1) of the adaptive law (26): one call node of :func:`rate_function` (SX)."""
+    return rate_function(lay)(th, X, Z, sig, delta, gamma)
 
 
 def grow_call(lay: NetworkLayout, X: Any, Z: Any, xi: Any, eta: Any, theta: Any) -> Any:

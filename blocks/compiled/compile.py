@@ -22,6 +22,7 @@ import casadi as ca
 
 from ..errors import BlocksError, OutputFileError
 from ..files import atomic_write
+from . import c_bodies
 from .units import split_units
 
 _log = logging.getLogger("blocks")
@@ -100,7 +101,11 @@ def optimisation_flags(n_instructions: int) -> tuple[str, ...]:
 
 
 def generate_c(fn: Any, *more: Any) -> str:
-    """C source of CasADi Function ``fn`` and of any ``more`` (one file: shared helpers, each exported)."""
+    """C source of CasADi Function ``fn`` and of any ``more`` (one file: shared helpers, each exported).
+
+    Functions with a registered C body (:mod:`.c_bodies`: loops of run-time length) get it in place of
+    CasADi's code, and the generated functions nothing calls any more are left out.
+    """
     name = fn.name()
     with tempfile.TemporaryDirectory() as tmp:  # CasADi's code generator writes into the working folder
         cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
@@ -112,7 +117,7 @@ def generate_c(fn: Any, *more: Any) -> str:
             cg.generate()
         finally:
             os.chdir(cwd)
-        return _nan_propagating(Path(tmp, f"{name}.c").read_text())
+        return c_bodies.apply(_nan_propagating(Path(tmp, f"{name}.c").read_text()))
 
 
 def _nan_propagating(src: str) -> str:

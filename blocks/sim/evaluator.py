@@ -328,14 +328,18 @@ class Evaluator:
         env["_ravel"] = np.ravel
         if len(lines) == 1:
             lines.append("    pass")
-        # the names are bound as closure cells of a factory: a cell load is cheaper than a global lookup
-        free = sorted(env)
-        body = "\n".join("    " + line for line in lines)
-        src = f"def _make({', '.join(free)}):\n{body}\n    return _eval"
-        code = compile(src, f"<blocks evaluator {mode}>", "exec")
-        scope: dict[str, Any] = {}
+        # the names are the globals of the generated function, not closure cells of a factory: CPython copies
+        # every free variable into the frame at each call, and a frame of thousands of cells (a diagram of
+        # hundreds of blocks) crosses the interpreter's 16 kB data-stack chunks, so that, depending on the
+        # depth it is called at, every block call from it maps and unmaps a fresh chunk (5-25 x slower).
+        # A specialised global load costs about what a cell load does, and the frame stays small.
+        body = "\n".join(lines)
+        code = compile(body, f"<blocks evaluator {mode}>", "exec")
+        scope: dict[str, Any] = dict(env)
+        scope["__builtins__"] = __builtins__
         exec(code, scope)
-        fn = scope["_make"](**env)
+        fn = scope["_eval"]
+        src = body
         fn.__source__ = src  # kept for debugging and for the docs
         return fn
 
@@ -463,7 +467,7 @@ class Evaluator:
         while tb is not None:
             code = tb.tb_frame.f_code
             if code.co_filename.startswith("<blocks evaluator"):
-                mode, line = code.co_filename[len("<blocks evaluator "):-1], tb.tb_lineno - 1  # line 1: the factory
+                mode, line = code.co_filename[len("<blocks evaluator "):-1], tb.tb_lineno  # line k + 1: lines[k]
                 # a line that stores the value of a call (into a held slot, a consumer's input) is the call's
                 owned = [k for k in self._owners if k[0] == mode and k[1] <= line]
                 key = max(owned, key=lambda k: k[1]) if owned else None

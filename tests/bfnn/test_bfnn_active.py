@@ -91,17 +91,32 @@ def test_derivatives_through_the_call_node_equal_the_masked_forms():
         assert np.abs(np.array(jac(x, z, q, 0.4)) - np.array(jac_ref(x, z, q, 0.4))).max() < 1e-12
 
 
-def test_the_generated_code_gives_the_interpreted_values():
-    lay = LAYOUTS[1]
-    X, Z, xi, eta, *_ = _symbols(lay)
-    fn = ca.Function("net", [X, Z, xi, eta], list(bfnn_active.network_call(lay, X, Z, xi, eta)))
+@pytest.mark.parametrize("lay", LAYOUTS, ids=str)
+def test_the_generated_loops_give_casadis_values_bit_for_bit_for_every_count(lay, tmp_path, monkeypatch):
+    """Generated C runs hand-written loops over the active count (blocks.compiled.c_bodies) in place of
+    the switch and the masked law; CasADi evaluates its own forms: the same IEEE operations, every count."""
+    monkeypatch.setenv("BFNN_CACHE", str(tmp_path))
     from blocks.compiled.compile import compile_function
+    X, Z, xi, eta, _, sig, delta, gamma = _symbols(lay)
+    f, th = bfnn_active.network_call(lay, X, Z, xi, eta)
+    fn = ca.Function("net_rate", [X, Z, xi, eta, sig, delta, gamma],
+                     [f, th, bfnn_active.rate_call(lay, th, X, Z, sig, delta, gamma)])
     compiled, _ = compile_function(fn)
-    for k in (1, 2, lay.N):
+    for k in range(1, lay.N + 1):
         p = RNG.uniform(-1, 1, lay.n)
         x, z = _state(lay, k, p)
-        for a, b in zip(compiled(x, z, p, 0.4), fn(x, z, p, 0.4)):
-            assert np.abs(np.array(a) - np.array(b)).max() == 0.0
+        vals = [x, z, p + RNG.uniform(-0.3, 0.3, lay.n), 0.4, RNG.normal(size=lay.m), 1.5, 0.7]
+        for a, b in zip(compiled(*vals), fn(*vals)):
+            assert np.array_equal(np.array(a), np.array(b))
+
+
+def test_the_generated_code_has_no_case_per_count():
+    """The switch's cases are not in the generated C: its one body loops to the count read at run time."""
+    from blocks.compiled.compile import generate_c
+    lay = LAYOUTS[0]
+    X, Z, xi, eta, *_ = _symbols(lay)
+    src = generate_c(ca.Function("net", [X, Z, xi, eta], list(bfnn_active.network_call(lay, X, Z, xi, eta))))
+    assert src.count("static int casadi_f") == 2 and "for (j = 0; j < k; ++j)" in src
 
 
 def test_the_generated_growth_writes_the_computed_slot_as_casadi_does(tmp_path, monkeypatch):
@@ -120,8 +135,11 @@ def test_the_generated_growth_writes_the_computed_slot_as_casadi_does(tmp_path, 
                 assert np.array_equal(got, want)
 
 
-def test_a_count_outside_the_slots_gives_nan_not_a_silent_value():
-    """Growth never produces count 0 or > N (the numpy path raises on it); the compiled switch gives NaN."""
+def test_a_count_outside_the_slots_gives_nan_not_a_silent_value(tmp_path, monkeypatch):
+    """Growth never produces count 0 or > N (the numpy path raises on it); CasADi's switch and the
+    generated loops give NaN."""
+    monkeypatch.setenv("BFNN_CACHE", str(tmp_path))
+    from blocks.compiled.compile import compile_function
     lay = LAYOUTS[0]
     X, Z, xi, eta, theta, sig, delta, gamma = _symbols(lay)
     f, th = bfnn_active.network_call(lay, X, Z, xi, eta)
@@ -130,7 +148,9 @@ def test_a_count_outside_the_slots_gives_nan_not_a_silent_value():
                       bfnn_active.grow_call(lay, X, Z, xi, eta, theta)])
     p = RNG.uniform(-1, 1, lay.n)
     x, z = _state(lay, 2, p)
+    compiled, _ = compile_function(fn)
     for count in (0.0, lay.N + 1.0):
         z[lay.N * (lay.n + lay.m + 1)] = count
-        for out in fn(x, z, p, 0.4, 0.5, RNG.normal(size=lay.m), 1.5, 0.7):
-            assert np.all(np.isnan(np.array(out)))
+        for f_ in (fn, compiled):
+            for out in f_(x, z, p, 0.4, 0.5, RNG.normal(size=lay.m), 1.5, 0.7):
+                assert np.all(np.isnan(np.array(out)))
