@@ -315,7 +315,32 @@ def _best_of(fns: list, repeat: int) -> list[tuple[float, float, Any]]:
     return [tuple(b) for b in best]
 
 
-def main(repeat: int = 3, t_final: float = T_FINAL) -> dict:
+def _callgrind_child(t_final: float) -> None:
+    """Under callgrind: regions ``fused`` (one fused run, compiled before) and ``hand_c`` (the C loop)."""
+    import blocks
+    from bfnn_blocks import paper_diagram
+    from hand_c import hand_c
+    from instructions import region
+    d = paper_diagram()
+    blocks.simulate(d, t_final, solver="rk4", dt=H, record=RECORD, fused=True)
+    this = sys.modules[__name__]
+    hand_c(t_final, H, this)
+    with region("fused"):
+        blocks.simulate(d, t_final, solver="rk4", dt=H, record=RECORD, fused=True)
+    with region("hand_c"):
+        hand_c(t_final, H, this)
+
+
+def instructions_fused_and_hand_c(t_final: float) -> dict | None:
+    """Instructions (callgrind) of one fused run and of the hand-written C loop, or None without valgrind."""
+    import instructions
+    if not instructions.available():
+        return None
+    c = instructions.count(__file__, ["--callgrind-child", str(t_final)])
+    return {"fused": c["fused"], "hand_c": c["hand_c"], "ratio": c["fused"] / c["hand_c"]}
+
+
+def main(repeat: int = 3, t_final: float = T_FINAL, count_instructions: bool = True) -> dict:
     """Time the scenario three ways, check the trajectories agree, print and return the figures."""
     import blocks
     from bfnn_blocks import paper_diagram
@@ -359,7 +384,7 @@ def main(repeat: int = 3, t_final: float = T_FINAL) -> dict:
         "fused_first_call_cached_on_disk": first.stats["cached"],
         "engine_vs_monolithic": diff, "fused_vs_monolithic": diff_fused,
         "nodes_final": dict(zip("DCG", mono["nodes"][-1].astype(int).tolist())),
-        "target_engine_ratio": 1.2, "target_fused_s": 0.05,
+        "target_engine_ratio": 1.2, "target_fused_over_hand_c": 1.25,
     }
     if not (diff["x_m"] <= 1e-9 and diff["nodes_equal"]):
         # a discontinuous sgn can amplify rounding differences: check the start and the smooth variant
@@ -368,8 +393,10 @@ def main(repeat: int = 3, t_final: float = T_FINAL) -> dict:
         r_tanh = blocks.simulate(d_tanh, t_final, solver="rk4", dt=H, record=RECORD)
         figures["engine_vs_monolithic_tanh"] = compare(engine_trajectory(r_tanh, d_tanh),
                                                        monolithic(t_final, sign="tanh"))
-    figures["engine_ratio_met"] = figures["engine_over_monolithic"] <= 1.2
-    figures["fused_target_met"] = t_fused <= 0.05
+    figures["engine_ratio_met"] = figures["engine_over_monolithic_cpu"] <= 1.2
+    figures["fused_target_met"] = c_fused <= 1.25 * c_hand
+    ir = instructions_fused_and_hand_c(t_final) if count_instructions else None
+    figures["instructions"] = ir
 
     def yes(ok: bool) -> str:
         return "met" if ok else "NOT met"
@@ -380,13 +407,17 @@ def main(repeat: int = 3, t_final: float = T_FINAL) -> dict:
           f"best of {repeat} interleaved (fused: {max(repeat, 5)}), wall [CPU of this process]")
     print(f"  monolithic numpy/Python : {t_mono * 1e3:9.1f} ms [{c_mono * 1e3:9.1f}]   (baseline)")
     print(f"  interpreted engine      : {t_eng * 1e3:9.1f} ms [{c_eng * 1e3:9.1f}]   ratio {t_eng / t_mono:5.2f} x "
-          f"[{c_eng / c_mono:5.2f}]   target <= 1.2 x: {yes(figures['engine_ratio_met'])}")
+          f"[{c_eng / c_mono:5.2f}]   target <= 1.2 x (CPU): {yes(figures['engine_ratio_met'])}")
     print(f"  fused compiled path     : {t_fused * 1e3:9.2f} ms [{c_fused * 1e3:9.2f}]   ratio "
-          f"{t_fused / t_mono:7.4f} x   (loop only {min(loops) * 1e3:.2f} ms)   target <= 50 ms: "
-          f"{yes(figures['fused_target_met'])}")
+          f"{t_fused / t_mono:7.4f} x   (loop only {min(loops) * 1e3:.2f} ms)")
     print(f"  hand-written C loop     : {t_hand * 1e3:9.2f} ms [{c_hand * 1e3:9.2f}]   (benchmarks/c/paper_loop.c, "
-          f"active nodes only, cc -O2: the compiled limit); fused / hand C = {t_fused / t_hand:.2f} x; x vs "
-          f"monolithic {diff_hand['x_m']:.1e} m, node counts {'equal' if diff_hand['nodes_equal'] else 'DIFFER'}")
+          f"active nodes only, cc -O2: the compiled limit); x vs monolithic {diff_hand['x_m']:.1e} m, node counts "
+          f"{'equal' if diff_hand['nodes_equal'] else 'DIFFER'}")
+    print(f"    fused / hand C        : {t_fused / t_hand:.2f} x wall, {c_fused / c_hand:.2f} x CPU   target <= 1.25 x "
+          f"(CPU): {yes(figures['fused_target_met'])}")
+    if ir:
+        print(f"    instructions          : fused {ir['fused'] / 1e6:.1f} M, hand C {ir['hand_c'] / 1e6:.1f} M: "
+              f"{ir['ratio']:.2f} x (callgrind, one run each)")
     print(f"    one-time compile      : {first.stats['compile_s']:9.2f} s    (first call {t_first:.2f} s, "
           f"library already on disk: {first.stats['cached']})")
     print(f"  max |engine - monolithic| over {t_final:g} s: x {diff['x_m']:.2e} m, q {diff['q_rad']:.2e} rad, "
@@ -417,9 +448,11 @@ def targets(figures: dict) -> list:
                      note=f"first fused call; compiler {figures['fused_compile_s']:.2f} s of it{cached}", **base)]
     if figures["t_final_s"] == T_FINAL:
         # the limits are multiples of the baseline measured in this run
-        rows.append(T.Target(T.PAPER_FUSED, figures["fused_s"] * 1e3, 1.25 * figures["hand_c_s"] * 1e3, "ms",
-                             baseline=figures["hand_c_s"] * 1e3, baseline_label="the same loop written by hand in C",
-                             note=f"limit 1.25 x the baseline; {agree}"))
+        ir = figures.get("instructions")
+        counted = f"; instructions {ir['ratio']:.2f} x (callgrind)" if ir else ""
+        rows.append(T.Target(T.PAPER_FUSED, figures["fused_cpu_s"] * 1e3, 1.25 * figures["hand_c_cpu_s"] * 1e3, "ms",
+                             baseline=figures["hand_c_cpu_s"] * 1e3, baseline_label="the same loop written by hand in C",
+                             note=f"CPU; limit 1.25 x the baseline{counted}; {agree}"))
         eng = figures["engine_vs_monolithic"]
         rows.append(T.Target(T.PAPER_INTERPRETED, figures["engine_cpu_s"], 1.2 * figures["monolithic_cpu_s"], "s",
                              baseline=figures["monolithic_cpu_s"], baseline_label="monolithic numpy/Python loop",
@@ -429,4 +462,10 @@ def targets(figures: dict) -> list:
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 3, float(sys.argv[2]) if len(sys.argv) > 2 else T_FINAL)
+    if sys.argv[1:2] == ["--callgrind-child"]:
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        _callgrind_child(float(sys.argv[2]))
+    elif sys.argv[1:2] == ["--callgrind"]:
+        print(instructions_fused_and_hand_c(float(sys.argv[2]) if len(sys.argv) > 2 else T_FINAL))
+    else:
+        main(int(sys.argv[1]) if len(sys.argv) > 1 else 3, float(sys.argv[2]) if len(sys.argv) > 2 else T_FINAL)
