@@ -27,15 +27,12 @@ shape differences remain the builder's :class:`~blocks.errors.ShapeMismatchError
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING, Any, Iterable
+from typing import Any, Iterable
 
 import numpy as np
 
 from .block import Block, LocalContext
 from .errors import ShapeMismatchError
-
-if TYPE_CHECKING:
-    from .diagram import Connection, DiagramBuilder
 
 __all__ = ["inferred_shape_ports", "resolve_shapes", "ShapeCast"]
 
@@ -62,7 +59,7 @@ def _unambiguous(a: Shape, b: Shape) -> bool:
     return {tuple(a), tuple(b)} == {(), (1,)}
 
 
-def resolve_shapes(builder: "DiagramBuilder") -> None:
+def resolve_shapes(builder: Any) -> None:
     """Give every shape-inferring child of ``builder`` its shape and insert the scalar/(1,) casts.
 
     Called by :meth:`blocks.DiagramBuilder.build` before validation. Replaces the inferring
@@ -135,9 +132,9 @@ def resolve_shapes(builder: "DiagramBuilder") -> None:
     _insert_casts(builder)
 
 
-def _insert_casts(builder: "DiagramBuilder") -> None:
+def _insert_casts(builder: Any) -> None:
     children = builder._children
-    new: list[Connection] = []
+    new: list = []  # of diagram.Connection (diagram.py imports this module, not the reverse)
     for c in builder._connections:
         src = tuple(children[c.src_block].output_port(c.src).shape)
         dst = tuple(children[c.dst_block].input_port(c.dst).shape)

@@ -4,14 +4,11 @@ from __future__ import annotations
 
 import inspect
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any, Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from .errors import DeclarationError
-
-if TYPE_CHECKING:
-    from .block import Block
 
 __all__ = ["ALL", "ShapeInference", "Shape", "as_shape", "InputPort", "OutputPort", "ParameterSpec", "CacheSpec",
            "PeriodicUpdateSpec", "EventSpec", "StopTimeSpec", "LocalContext", "SampleTime", "as_sample_time"]
@@ -174,7 +171,7 @@ class InputPort:
         connected.
     """
 
-    block: "Block"
+    block: Any  # the Block that declared it (block.py imports this module, not the reverse)
     name: str
     shape: Shape
     default: np.ndarray | None = None
@@ -206,7 +203,7 @@ class OutputPort:
         from the parameters; None: zeros.
     """
 
-    block: "Block"
+    block: Any  # the Block that declared it (block.py imports this module, not the reverse)
     name: str
     shape: Shape
     calc: Callable[["LocalContext"], Any]
@@ -405,7 +402,7 @@ class ShapeInference:
     default: Shape
     current: Shape
 
-    def rebuild(self, block: "Block", shape: Shape) -> "Block":
+    def rebuild(self, block: Any, shape: Shape) -> Any:
         """A new block of ``type(block)`` and ``block``'s name, constructed with the recorded arguments and ``shape``."""
         cls = type(block)
         bound = inspect.signature(cls.__init__).bind(None, *self.args, **self.kwargs)

@@ -11,16 +11,13 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
 from blocks.files import atomic_write
 
 from .result import CheckResult
-
-if TYPE_CHECKING:
-    from .report import CaseReport, StabilityReport
 
 __all__ = ["markdown_summary", "write_figures", "TITLES", "WHY"]
 
@@ -144,7 +141,7 @@ def _cell(c: CheckResult | None) -> str:
     return ("holds" if c.holds else "**fails**") + f", {_amount(c)}{_where(c)}"
 
 
-def _case_title(case: "CaseReport") -> str:
+def _case_title(case: Any) -> str:
     g = ", ".join(f"{k} = diag({v[0]:g}, {v[1]:g})" for k, v in case.gains.items())
     who = {"paper": "the paper's gains", "high_gain": "high feedback gain"}.get(case.name, f"gains '{case.name}'")
     mode = ("the BFNN estimates (the learning controller)" if case.mode == "bfnn"
@@ -152,12 +149,12 @@ def _case_title(case: "CaseReport") -> str:
     return f"{who[0].upper()}{who[1:]} ({g}), controller with {mode}, {case.sign}(z2) in (21)"
 
 
-def _figure_name(case: "CaseReport") -> str:
+def _figure_name(case: Any) -> str:
     """File name of the figure of ``case`` (see :func:`write_figures`)."""
     return f"stability_{case.name}_{case.mode}.png"
 
 
-def write_figures(report: "StabilityReport", out: str | Path) -> dict[tuple[str, str], Path]:
+def write_figures(report: Any, out: str | Path) -> dict[tuple[str, str], Path]:
     """One figure per case: V1 along the run with the bounds (30), and dV1/dt against the bound (28).
 
     Parameters
@@ -207,7 +204,7 @@ def write_figures(report: "StabilityReport", out: str | Path) -> dict[tuple[str,
     return written
 
 
-def _verdict(report: "StabilityReport") -> str:
+def _verdict(report: Any) -> str:
     checks = report.all_checks()
     must = [c for _, c in checks if c.kind == "property"]
     errors = report.errors()
@@ -235,7 +232,7 @@ def _labels(names: list[str], short: bool) -> str:
     return "; ".join(full)
 
 
-def _case_section(case: "CaseReport", figures: Mapping[tuple[str, str], Any]) -> list[str]:
+def _case_section(case: Any, figures: Mapping[tuple[str, str], Any]) -> list[str]:
     k = case.constants
     lines = [f"### {_case_title(case)}", ""]
     run = case.info
@@ -295,12 +292,12 @@ def _eq_key(eq: str) -> tuple[int, str]:
     return (int(digits[0]) if digits else 999, eq)
 
 
-def _short_case(case: "CaseReport") -> str:
+def _short_case(case: Any) -> str:
     who = {"paper": "paper's gains", "high_gain": "high gain"}.get(case.name, f"gains '{case.name}'")
     return f"{who}, {'BFNN' if case.mode == 'bfnn' else 'exact model'}"
 
 
-def _findings(report: "StabilityReport") -> list[str]:
+def _findings(report: Any) -> list[str]:
     """Every claim that fails somewhere, once: where, by how much, and why."""
     found: dict[str, list[str]] = {}
     notes: dict[str, dict[str, list[str]]] = {}
@@ -330,7 +327,7 @@ def _findings(report: "StabilityReport") -> list[str]:
     return lines or ["Nothing fails."]
 
 
-def markdown_summary(report: "StabilityReport", figures: Mapping[tuple[str, str], Any] | None = None) -> str:
+def markdown_summary(report: Any, figures: Mapping[tuple[str, str], Any] | None = None) -> str:
     """The whole ``stability_summary.md`` text.
 
     Parameters

@@ -128,20 +128,15 @@ def test_no_private_names_cross_a_package_boundary():
 PACKAGES = ("blocks", "fmu", "bfnn_blocks")
 
 
-def _is_type_checking(test):
-    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
-        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
-
-
 def _imports(body):
-    """Every import a module can run: at module level and inside functions, classes, with/try/if blocks;
-    not those under ``if TYPE_CHECKING:`` (annotations only, never run)."""
+    """Every import a module names: at module level and inside functions, classes, with/try/if blocks,
+    those under ``if TYPE_CHECKING:`` included (an import for annotations only is a seam all the same:
+    the two modules know each other)."""
     for node in body:
         if isinstance(node, (ast.Import, ast.ImportFrom)):
             yield node
         elif isinstance(node, ast.If):
-            if not _is_type_checking(node.test):
-                yield from _imports(node.body)
+            yield from _imports(node.body)
             yield from _imports(node.orelse)
         elif isinstance(node, ast.Try):
             for part in (node.body, *(h.body for h in node.handlers), node.orelse, node.finalbody):
@@ -210,25 +205,27 @@ def cycles(graph):
     return found
 
 
-def test_the_cycle_finder_finds_a_lazy_circle_and_ignores_type_checking(tmp_path):
-    """Truth: a small package written here (a lazy import inside a function closes a circle; one under
-    TYPE_CHECKING does not)."""
+def test_the_cycle_finder_finds_a_lazy_circle_and_a_type_only_one(tmp_path):
+    """Truth: a small package written here (a lazy import inside a function closes a circle, and so does
+    one under TYPE_CHECKING)."""
     pkg = tmp_path / "blocks"
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
     (pkg / "a.py").write_text("from .b import g\n")
     (pkg / "b.py").write_text("def g():\n    from . import a\n")
-    (pkg / "c.py").write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from .a import x\n")
-    (pkg / "d.py").write_text("from blocks.c import y\nimport numpy\n")
+    (pkg / "c.py").write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from .d import y\n")
+    (pkg / "d.py").write_text("from blocks.c import x\nimport numpy\n")
+    (pkg / "e.py").write_text("from blocks.d import y\n")
     graph = import_graph(tmp_path)
     assert graph["blocks.a"] == {"blocks.b"} and graph["blocks.b"] == {"blocks.a"}
-    assert graph["blocks.c"] == set() and graph["blocks.d"] == {"blocks.c"}
-    assert cycles(graph) == [["blocks.a", "blocks.b"]]
+    assert graph["blocks.c"] == {"blocks.d"} and graph["blocks.d"] == {"blocks.c"}
+    assert graph["blocks.e"] == {"blocks.d"}
+    assert sorted(cycles(graph)) == [["blocks.a", "blocks.b"], ["blocks.c", "blocks.d"]]
 
 
 def test_no_import_cycles_and_imports_point_one_way():
-    """No circle of modules in blocks, fmu, bfnn_blocks (a lazy import inside a function counts: it is a
-    circle of files all the same), and bfnn_blocks -> fmu -> blocks: blocks imports neither, fmu not
+    """No circle of modules in blocks, fmu, bfnn_blocks (a lazy import inside a function and one for type
+    annotations only count: each is a circle of files all the same), and bfnn_blocks -> fmu -> blocks: blocks imports neither, fmu not
     bfnn_blocks."""
     root = pathlib.Path(blocks.__file__).resolve().parent.parent
     graph = import_graph(root)
