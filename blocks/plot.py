@@ -1,9 +1,12 @@
 """A picture of a diagram with matplotlib alone (no Graphviz binary needed): :func:`plot_diagram`.
 
-Layout: at every level the blocks are placed in columns by the longest path from the
-diagram's sources along the wires (wires that close a loop are ignored for that, and
-drawn as return wires below the blocks), ordered within a column by the mean height of
-their sources. A subdiagram is either drawn expanded (a framed group laid out the same way,
+Layout: the layered drawing of Graphviz's ``dot`` (Sugiyama's method). At every level the blocks
+are placed in columns (layers) by the longest path from the diagram's sources along the wires
+(wires that close a loop are ignored for that, and drawn as return wires routed below the
+blocks), ordered within a column to reduce crossings (barycentre sweeps, left to right and back).
+A wire that skips columns runs in a gap clear of every box, or else below the blocks with the
+return wires: no wire passes behind a box. Blocks inserted by ``build()`` (:class:`blocks.shapes.ShapeCast`
+between a scalar and a one-element vector) are not drawn: their two wires are drawn as one. A subdiagram is either drawn expanded (a framed group laid out the same way,
 its exported ports on the frame) or collapsed (one box with its exported ports). Each box
 shows the block's name and class and its port names; each wire runs from an output port
 (right edge) to an input port (left edge). Every source port has its own colour (dashed, then
@@ -24,6 +27,43 @@ from typing import Any
 __all__ = ["plot_diagram", "diagram_svg"]
 
 _W, _ROW, _PAD, _GAP_X, _GAP_Y, _LANE = 1.9, 0.32, 0.35, 1.3, 0.45, 0.2
+_BAND, _BAND_GAP = 6, 0.5  # at most six columns side by side; then the next band below
+_INCH = 0.85  # figure inches per layout unit: the same for every diagram, so the 8.5 pt names stay readable
+
+
+@dataclass(frozen=True)
+class _Wire:
+    """A drawn wire: a connection of the level, or the two halves of one through a hidden ShapeCast."""
+
+    src_block: str
+    src: str
+    dst_block: str
+    dst: str
+
+
+def _is_cast(child: Any) -> bool:
+    from .shapes import ShapeCast
+    return isinstance(child, ShapeCast)
+
+
+def _visible(diagram: Any) -> tuple[dict[str, Any], list[_Wire]]:
+    """The children to draw and the wires between them, each ShapeCast replaced by the wire it sits on."""
+    children = {n: c for n, c in diagram.children.items() if not _is_cast(c)}
+    wires = []
+    for c in diagram.connections:
+        if c.src_block not in children:
+            continue
+        dst_block, dst = c.dst_block, c.dst
+        while dst_block not in children and dst_block in diagram.children:  # through the casts
+            nxt = next(k for k in diagram.connections if k.src_block == dst_block)
+            dst_block, dst = nxt.dst_block, nxt.dst
+        wires.append(_Wire(c.src_block, c.src, dst_block, dst))
+    return children, wires
+
+
+def leaf_count(diagram: Any) -> int:
+    """Blocks a picture of ``diagram`` shows (every leaf but the ShapeCasts that ``build()`` inserted)."""
+    return sum(1 for b in diagram.flat.leaves.values() if not _is_cast(b))
 
 
 @dataclass
@@ -43,11 +83,14 @@ class _Level:
     boxes: dict[str, _Box]
     w: float
     h: float
+    wires: list = field(default_factory=list)                          # what is drawn (casts hidden)
     ins: list[str] = field(default_factory=list)
     outs: list[str] = field(default_factory=list)
     col: dict[str, int] = field(default_factory=dict)                  # column of each child
-    spans: list[tuple[float, float]] = field(default_factory=list)     # (left, right) of each column
-    bottom: float = 0.0                                                # lowest return lane's room
+    spans: list[tuple[float, float]] = field(default_factory=list)     # (left, right) of each column of a band
+    per_band: int = 1                                                  # columns per band
+    band_bottom: list[float] = field(default_factory=list)             # lowest box edge of each band
+    lanes: dict[int, dict] = field(default_factory=dict)               # band -> source port -> lane below it
 
 
 # matplotlib's tab10, mutually distinct colours: one per source port, so a wire can be followed across crossings
@@ -57,6 +100,13 @@ _PALETTE = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#
 
 def _ports_height(n_in: int, n_out: int) -> float:
     return max(0.85, _ROW * (max(n_in, n_out) + 1) + 0.25)
+
+
+def _box_width(name: str, child: Any) -> float:
+    """Wide enough for the name (8.5 pt bold), the class (6.5 pt) and an input and output label side by side."""
+    ins = max((len(n) for n in child.input_ports), default=0)
+    outs = max((len(n) for n in child.output_ports), default=0)
+    return max(_W, 0.062 * (ins + outs) + 0.5, 0.09 * len(name) + 0.3, 0.065 * len(type(child).__name__) + 0.3)
 
 
 def _columns(names: list[str], edges: list[tuple[str, str]]) -> dict[str, int]:
@@ -95,44 +145,141 @@ def _columns(names: list[str], edges: list[tuple[str, str]]) -> dict[str, int]:
 def _layout(diagram: Any, expand: bool) -> _Level:
     # a nested diagram is a child of the diagram's own class (no import of .diagram, which imports this module)
     boxes: dict[str, _Box] = {}
-    for name, child in diagram.children.items():
+    children, wires = _visible(diagram)
+    for name, child in children.items():
         if isinstance(child, type(diagram)) and expand:
             inner = _layout(child, expand)
             boxes[name] = _Box(name, child, inner.w + 2 * _PAD, inner.h + 2 * _PAD + 0.3, inner=inner)
         else:
-            boxes[name] = _Box(name, child, _W, _ports_height(len(child.input_ports), len(child.output_ports)))
+            boxes[name] = _Box(name, child, _box_width(name, child),
+                               _ports_height(len(child.input_ports), len(child.output_ports)))
     names = list(boxes)
-    edges = [(c.src_block, c.dst_block) for c in diagram.connections]
-    col = _columns(names, edges)
+    edges = [(c.src_block, c.dst_block) for c in wires]
+    col = _pull_sources(_columns(names, edges), edges)
     ncol = max(col.values(), default=-1) + 1
-    by_col: list[list[str]] = [[n for n in names if col[n] == k] for k in range(ncol)]
-    widths = [max(boxes[n].w for n in c) for c in by_col]
-    heights = [sum(boxes[n].h for n in c) + _GAP_Y * (len(c) - 1) for c in by_col]
-    total_h = max(heights, default=1.0)
-    x = 0.0
-    centre: dict[str, float] = {}
-    for k, c in enumerate(by_col):
-        preds = {n: [centre[a] for a, b in edges if b == n and a in centre] for n in c}
-        c.sort(key=lambda n: -(sum(preds[n]) / len(preds[n])) if preds[n] else 0.0)
-        y = (total_h + heights[k]) / 2
-        for n in c:
-            bx = boxes[n]
-            y -= bx.h
-            bx.x, bx.y = x + (widths[k] - bx.w) / 2, y
-            centre[n] = y + bx.h / 2
-            y -= _GAP_Y
-        x += widths[k] + _GAP_X
+    by_col = _order(names, edges, col, ncol)
+    # a long chain folds into bands of columns stacked top to bottom (their gaps aligned, so a wire can
+    # run down a gap through every band): at most _BAND columns side by side
+    n_bands = max(1, -(-ncol // _BAND))
+    per = max(1, -(-ncol // n_bands))
+    widths = [max((boxes[n].w for k in range(j, ncol, per) for n in by_col[k]), default=_W) for j in range(per)]
     spans, x = [], 0.0
     for w in widths:
         spans.append((x, x + w))
         x += w + _GAP_X
-    # one lane below the blocks per source port with a wire that runs back (right to left)
-    n_lanes = len({(c.src_block, c.src) for c in diagram.connections if col[c.dst_block] <= col[c.src_block]})
-    margin = _LANE * n_lanes + (0.15 if n_lanes else 0.0)
-    for bx in boxes.values():
-        bx.y += margin
-    return _Level(diagram, boxes, max(x - _GAP_X, _W), total_h + margin,
-                  list(diagram.exported_inputs), list(diagram.exported_outputs), col, spans)
+    heights = [sum(boxes[n].h for n in c) + _GAP_Y * (len(c) - 1) for c in by_col]
+    band_h = [max(heights[k] for k in range(b * per, min(ncol, (b + 1) * per))) for b in range(n_bands)]
+    level = _Level(diagram, boxes, max(x - _GAP_X, _W), 0.0, wires, list(diagram.exported_inputs),
+                   list(diagram.exported_outputs), col, spans)
+    level.per_band = per
+
+    def place(margins: list[float]) -> None:
+        top = sum(band_h) + sum(margins) + _BAND_GAP * (n_bands - 1)
+        level.h, level.band_bottom = top, []
+        for b in range(n_bands):
+            for k in range(b * per, min(ncol, (b + 1) * per)):
+                y = top - (band_h[b] - heights[k]) / 2
+                left = spans[k - b * per][0]
+                for n in by_col[k]:
+                    bx = boxes[n]
+                    y -= bx.h
+                    bx.x, bx.y = left + (widths[k - b * per] - bx.w) / 2, y
+                    y -= _GAP_Y
+            top -= band_h[b]
+            level.band_bottom.append(top)
+            top -= margins[b] + _BAND_GAP
+    place([0.0] * n_bands)
+    # one lane below its band per source port with a wire that runs back (right to left), into another
+    # band, or forward past boxes that no gap lets it clear
+    level.lanes = {}
+    for c in wires:
+        key = (c.src_block, c.src)
+        if _around(level, c):
+            band = level.lanes.setdefault(col[c.src_block] // per, {})
+            band.setdefault(key, len(band))
+    place([_LANE * len(level.lanes.get(b, {})) + (0.15 if level.lanes.get(b) else 0.0) for b in range(n_bands)])
+    return level
+
+
+def _pull_sources(col: dict[str, int], edges: list[tuple[str, str]]) -> dict[str, int]:
+    """A block without inputs sits one column before its first consumer, not in column 0 (as ``dot``'s ranks)."""
+    has_pred = {b for a, b in edges if a != b}
+    out = dict(col)
+    for n in col:
+        succ = [out[b] for a, b in edges if a == n and b != n and out[b] > out[n]]
+        if n not in has_pred and succ:
+            out[n] = min(succ) - 1
+    return out
+
+
+def _order(names: list[str], edges: list[tuple[str, str]], col: dict[str, int], ncol: int) -> list[list[str]]:
+    """Blocks of each column, top to bottom, with few crossings: barycentre sweeps (as ``dot`` does).
+
+    Each block moves to the mean position of its neighbours in the column before (sweeping right)
+    or after (sweeping left); wires within a column or closing a loop are not counted. The order
+    with the fewest crossings between adjacent columns is kept.
+    """
+    by_col = [[n for n in names if col[n] == k] for k in range(ncol)]
+    fwd = [(a, b) for a, b in edges if col[b] > col[a]]
+    nbr_left: dict[str, list[str]] = {n: [] for n in names}
+    nbr_right: dict[str, list[str]] = {n: [] for n in names}
+    for a, b in fwd:
+        nbr_left[b].append(a)
+        nbr_right[a].append(b)
+
+    def crossings(order: list[list[str]]) -> int:
+        pos = {n: i for c in order for i, n in enumerate(c)}
+        segs = [(pos[a], pos[b], col[a]) for a, b in fwd if col[b] == col[a] + 1]
+        return sum(1 for i, (a1, b1, c1) in enumerate(segs) for a2, b2, c2 in segs[i + 1:]
+                   if c1 == c2 and (a1 - a2) * (b1 - b2) < 0)
+
+    def sweep(order: list[list[str]], ks: range, nbrs: dict[str, list[str]]) -> list[list[str]]:
+        order = [list(c) for c in order]
+        for k in ks:
+            pos = {n: i / max(1, len(c) - 1) for c in order for i, n in enumerate(c)}
+            old = {n: i for i, n in enumerate(order[k])}
+            key = {n: (sum(pos[m] for m in nbrs[n]) / len(nbrs[n]) if nbrs[n] else old[n] / max(1, len(order[k]) - 1))
+                   for n in order[k]}
+            order[k].sort(key=lambda n: (key[n], old[n]))
+        return order
+
+    best, best_x = by_col, crossings(by_col)
+    order = by_col
+    for _ in range(4):
+        order = sweep(sweep(order, range(1, ncol), nbr_left), range(ncol - 2, -1, -1), nbr_right)
+        x = crossings(order)
+        if x < best_x:
+            best, best_x = order, x
+    return best
+
+
+def _around(level: "_Level", c: Any) -> bool:
+    """Whether wire ``c`` runs below the blocks: it goes back (or stays in its column), or it skips
+    columns and no gap between them lets both of its horizontals pass clear of every box."""
+    col, per = level.col, level.per_band
+    cs, cd = col[c.src_block], col[c.dst_block]
+    if cd <= cs or cs // per != cd // per:
+        return True
+    return _forward_gap(level, c) is None
+
+
+def _forward_gap(level: "_Level", c: Any) -> int | None:
+    """The first gap (left of column g) between the source's and the destination's columns from which
+    the wire's two horizontals at port height cross no box; None if there is none."""
+    col, spans, per = level.col, level.spans, level.per_band
+    cs, cd = col[c.src_block] % per, col[c.dst_block] % per
+    anchors = {}
+    for name in (c.src_block, c.dst_block):
+        anchors[name] = _anchors(level.boxes[name], 0.0, 0.0)
+    p = anchors[c.src_block][("out", c.src)] if ("out", c.src) in anchors[c.src_block] else None
+    q = anchors[c.dst_block][("in", c.dst)] if ("in", c.dst) in anchors[c.dst_block] else None
+    if p is None or q is None:  # a frame's port (expanded subdiagram): the next gap
+        return cs + 1
+    for g in range(cs + 1, cd + 1):
+        xg = 0.5 * (spans[g - 1][1] + spans[g][0])
+        if not _hits_a_box(level, 0.0, 0.0, p[1], p[0], xg) and not _hits_a_box(level, 0.0, 0.0, q[1], xg, q[0]):
+            return g
+    return None
 
 
 def _port_y(box_y: float, h: float, names: list[str], name: str) -> float:
@@ -174,10 +321,10 @@ def _hits_a_box(level: _Level, ox: float, oy: float, y: float, xa: float, xb: fl
 def _route(ax: Any, level: _Level, ox: float, oy: float, anchors: dict, colors: dict) -> None:
     """Wires of one level. Every source port gets one colour and, in each gap between columns it
     crosses, one vertical trunk of its own (its branches share it, with a dot where they split), so
-    wires of different signals never run on top of each other. Wires that go back (right to left)
-    drop into a lane of their own below the blocks."""
-    conns = list(level.diagram.connections)
-    col, spans = level.col, level.spans
+    wires of different signals never run on top of each other. Wires that go back (right to left), and
+    forward wires that no gap lets pass clear of the boxes, drop into a lane of their own below the blocks."""
+    conns = list(level.wires)
+    col, spans, per = level.col, level.spans, level.per_band
     ncol = len(spans)
 
     def gap(g: int) -> tuple[float, float]:        # gap g lies left of column g (g = ncol: right of all)
@@ -185,25 +332,20 @@ def _route(ax: Any, level: _Level, ox: float, oy: float, anchors: dict, colors: 
         right = ox + (spans[g][0] if g < ncol else spans[-1][1] + 0.9)
         return left, right
 
-    plan = []          # (connection, p, q, kind, gaps)
+    plan = []          # (connection, p, q, kind, gaps, lane height)
     users: dict[int, list[tuple]] = {}
-    lanes: dict[tuple, int] = {}
     for c in conns:
         key = (c.src_block, c.src)
         p, q = anchors[(c.src_block, "out", c.src)], anchors[(c.dst_block, "in", c.dst)]
-        cs, cd = col[c.src_block], col[c.dst_block]
-        if cd > cs:
-            g = cs + 1
-            for cand in range(cs + 1, cd + 1):           # the first gap whose two horizontals are clear
-                xg = sum(gap(cand)) / 2
-                if not _hits_a_box(level, ox, oy, p[1], p[0], xg) and not _hits_a_box(level, ox, oy, q[1], xg, q[0]):
-                    g = cand
-                    break
-            plan.append((c, p, q, "fwd", (g,)))
+        cs, cd = col[c.src_block] % per, col[c.dst_block] % per      # columns within their bands
+        g = None if _around(level, c) else _forward_gap(level, c)
+        if g is not None:
+            plan.append((c, p, q, "fwd", (g,), 0.0))
             users.setdefault(g, []).append((key, p[1]))
-        else:
-            lanes.setdefault(key, len(lanes))
-            plan.append((c, p, q, "back", (cs + 1, cd)))
+        else:  # down the gap after the source, along its lane below the source's band, up or down the gap before
+            band = col[c.src_block] // per
+            yl = oy + level.band_bottom[band] - 0.15 - _LANE * level.lanes[band][key]
+            plan.append((c, p, q, "back", (cs + 1, cd), yl))
             users.setdefault(cs + 1, []).append((key, p[1]))
             users.setdefault(cd, []).append((key, q[1]))
     slot: dict[tuple[int, tuple], float] = {}
@@ -217,7 +359,7 @@ def _route(ax: Any, level: _Level, ox: float, oy: float, anchors: dict, colors: 
         for i, k in enumerate(keys):
             slot[(g, k)] = a + (b - a) * ((i + 0.5) / len(keys)) if len(keys) > 1 else 0.5 * (a + b)
     trunks: dict[tuple[int, tuple, float], list[float]] = {}
-    for c, (x0, y0), (x1, y1), kind, gs in plan:
+    for c, (x0, y0), (x1, y1), kind, gs, yl in plan:
         key = (c.src_block, c.src)
         if key not in colors:     # after ten sources the colours repeat dashed, then dotted
             n = len(colors)
@@ -228,7 +370,6 @@ def _route(ax: Any, level: _Level, ox: float, oy: float, anchors: dict, colors: 
             xs, ys = [x0, xv, xv, x1], [y0, y0, y1, y1]
             trunks.setdefault((gs[0], key, xv), []).extend([y0, y1])
         else:
-            yl = oy + 0.12 + _LANE * lanes[key]
             xa, xb = slot[(gs[0], key)], slot[(gs[1], key)]
             xs, ys = [x0, xa, xa, xb, xb, x1], [y0, y0, yl, yl, y1, y1]
             trunks.setdefault((gs[0], key, xa), []).extend([y0, yl])
@@ -304,27 +445,44 @@ def plot_diagram(diagram: Any, ax: Any = None, *, expand: bool = True, title: st
     level = _layout(diagram, expand)
     if ax is None:
         import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(figsize=(max(4.0, 1.25 * level.w + 1.5), max(2.5, 1.25 * level.h + 1.2)))
+        fig, ax = plt.subplots(figsize=_figsize(level))
     else:
         fig = ax.figure
     anchors = _draw(ax, level, 0.0, 0.0, 0)
-    # the diagram's own exported ports, as labelled stubs at the edges
-    for pname, refs in diagram.exported_inputs.items():
+    # the diagram's own exported ports, as labelled stubs at the edges; one that would pass a box comes
+    # over the top of the blocks and down in the gap beside its port
+    top = level.h + 0.25
+    for k, (pname, refs) in enumerate(diagram.exported_inputs.items()):
         for b, p in refs:
             x, y = anchors[(b, "in", p)]
-            _wire(ax, (-0.6, y), (x, y), "#2e7d32")
+            if _hits_a_box(level, 0.0, 0.0, y, -0.6, x):
+                xg, yt = x - 0.3 - 0.08 * k, top + 0.12 * k
+                _arrow(ax, [-0.6, xg, xg, x], [yt, yt, y, y], "#2e7d32")
+                y = yt
+            else:
+                _wire(ax, (-0.6, y), (x, y), "#2e7d32")
             ax.text(-0.65, y, pname, fontsize=7.5, ha="right", va="center", color="#2e7d32")
-    for pname, (b, p) in diagram.exported_outputs.items():
+    for k, (pname, (b, p)) in enumerate(diagram.exported_outputs.items()):
         x, y = anchors[(b, "out", p)]
-        _wire(ax, (x, y), (level.w + 0.6, y), "#2e7d32")
+        if _hits_a_box(level, 0.0, 0.0, y, x, level.w + 0.6):
+            xg, yt = x + 0.3 + 0.08 * k, top + 0.12 * k
+            _arrow(ax, [x, xg, xg, level.w + 0.6], [y, y, yt, yt], "#2e7d32")
+            y = yt
+        else:
+            _wire(ax, (x, y), (level.w + 0.6, y), "#2e7d32")
         ax.text(level.w + 0.65, y, pname, fontsize=7.5, ha="left", va="center", color="#2e7d32")
-    n_leaf = len(diagram.flat.leaves) if getattr(diagram, "flat", None) is not None else len(diagram.children)
+    n_leaf = leaf_count(diagram) if getattr(diagram, "flat", None) is not None else len(level.boxes)
     ax.set_title(title if title is not None else f"diagram '{diagram.name}': {n_leaf} blocks", fontsize=10)
     ax.set_xlim(-1.6, level.w + 1.6)
-    ax.set_ylim(-0.3, level.h + 0.3)
+    ax.set_ylim(-0.3, level.h + 0.3 + 0.12 * max(len(diagram.exported_inputs), len(diagram.exported_outputs)))
     ax.set_aspect("equal")
     ax.axis("off")
     return fig
+
+
+def _figsize(level: _Level) -> tuple[float, float]:
+    """Inches for a level: the same scale for every diagram (text stays readable), within matplotlib's limits."""
+    return (min(max(4.0, _INCH * (level.w + 3.2)), 300.0), min(max(2.5, _INCH * (level.h + 1.4)), 300.0))
 
 
 def diagram_svg(diagram: Any, *, expand: bool = True, engine: str = "auto") -> str:
@@ -361,7 +519,7 @@ def diagram_svg(diagram: Any, *, expand: bool = True, engine: str = "auto") -> s
     fig = Figure()
     ax = fig.add_subplot()
     level = _layout(diagram, expand)
-    fig.set_size_inches(max(4.0, 1.25 * level.w + 1.5), max(2.5, 1.25 * level.h + 1.2))
+    fig.set_size_inches(*_figsize(level))
     plot_diagram(diagram, ax, expand=expand)
     buf = io.StringIO()
     fig.savefig(buf, format="svg", bbox_inches="tight")
