@@ -5,8 +5,10 @@ are placed in columns (layers) by the longest path from the diagram's sources al
 (wires that close a loop are ignored for that, and drawn as return wires routed below the
 blocks), ordered within a column to reduce crossings (barycentre sweeps, left to right and back).
 A wire that skips columns runs in a gap clear of every box, or else below the blocks with the
-return wires: no wire passes behind a box. Blocks inserted by ``build()`` (:class:`blocks.shapes.ShapeCast`
-between a scalar and a one-element vector) are not drawn: their two wires are drawn as one. A subdiagram is either drawn expanded (a framed group laid out the same way,
+return wires: no wire passes behind a box. More than six columns fold into bands stacked top to
+bottom, their gaps aligned so that wires run down them. Blocks inserted by ``build()``
+(:class:`blocks.shapes.ShapeCast` between a scalar and a one-element vector) are not drawn: their
+two wires are drawn as one. A subdiagram is either drawn expanded (a framed group laid out the same way,
 its exported ports on the frame) or collapsed (one box with its exported ports). Each box
 shows the block's name and class and its port names; each wire runs from an output port
 (right edge) to an input port (left edge). Every source port has its own colour (dashed, then
