@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from blocks.compiled.compile import c_compiler  # $CC read as on every compile path
+from blocks.toolchain import c_compiler  # $CC read as on every compile path
 
 _SOURCE = Path(__file__).with_name("c") / "paper_loop.c"
 

@@ -21,32 +21,16 @@ Semantics
 
 from __future__ import annotations
 
-import functools
-import inspect
 import math
 from typing import Any, Callable, Sequence
 
 from .context import Context
-from .errors import ArgumentTypeError, SolverConfigError, UnknownKeywordError, suggest
+from .errors import ArgumentTypeError, SolverConfigError
+from .keywords import reject_unknown_keywords
 from .result import Result
 from .solver_config import SolverConfig
 
 __all__ = ["simulate"]
-
-
-def _reject_unknown_keywords(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """Turn Python's bare "unexpected keyword" TypeError into one that names the closest keyword."""
-    known = [name for name, p in inspect.signature(fn).parameters.items() if p.kind is p.KEYWORD_ONLY]
-
-    @functools.wraps(fn)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        for key in kwargs:
-            if key not in known:
-                hint = _meaning(key) or suggest(key, known)
-                raise UnknownKeywordError(f"{fn.__name__}() has no keyword '{key}'" + hint
-                                          + f" (keywords: {', '.join(known)})", keyword=key)
-        return fn(*args, **kwargs)
-    return wrapper
 
 
 def _meaning(key: str) -> str:
@@ -56,13 +40,14 @@ def _meaning(key: str) -> str:
         return (" Did you mean 'rtol' or 'atol' (tolerances of the adaptive solvers), or 'event_tol' "
                 "(event location)?")
     if "step" in k or k in ("h", "dt_max", "hmax"):
-        return " Did you mean 'dt' (the step of the fixed-step solvers) or 'max_step' (the largest step of an adaptive solver)?"
+        return (" Did you mean 'dt' (the step of the fixed-step solvers) or 'max_step' (the largest step of an "
+                "adaptive solver)?")
     if k in ("method", "integrator", "scheme"):
         return " Did you mean 'solver'?"
     return ""
 
 
-@_reject_unknown_keywords
+@reject_unknown_keywords(meaning=_meaning)
 def simulate(diagram: Any, t_final: float, *, solver: str = "rk4", dt: float | None = None,
              rtol: float | None = None, atol: float | None = None, max_step: float | None = None,
              record: Sequence[str] | None = None, record_dt: float | None = None,

@@ -10,7 +10,6 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
-import shlex
 import shutil
 import subprocess
 import tempfile
@@ -22,44 +21,18 @@ import casadi as ca
 
 from ..errors import BlocksError, OutputFileError
 from ..files import atomic_write
+from ..toolchain import c_compiler, compiler_words
 from . import c_bodies
 from .units import split_units
 
 _log = logging.getLogger("blocks")
 
-__all__ = ["NEUTRAL_FLAGS", "c_compiler", "cache_dir", "generate_c", "compile_source", "compile_function",
+__all__ = ["NEUTRAL_FLAGS", "cache_dir", "generate_c", "compile_source", "compile_function",
            "library_intact", "optimisation_flags"]
 
 # Flags that change no result: errno is never read (lets gcc inline sqrt); CasADi's helpers
 # (casadi_sq, ...) are exported, and without -fno-semantic-interposition each call goes through the PLT.
 NEUTRAL_FLAGS = ("-fno-math-errno", "-fno-semantic-interposition")
-
-
-def c_compiler() -> list[str]:
-    """The C compiler command of every compile path (the compiled kernels and FMU export).
-
-    ``$CC`` split as a shell would split it, so a launcher and a compiler (``CC="ccache gcc"``) work;
-    ``cc`` when unset or empty.
-
-    Returns
-    -------
-    list of str
-        The command words, to be followed by flags and files.
-
-    Raises
-    ------
-    BlocksError
-        When the command (its first word) is not on ``PATH``.
-    """
-    command = _cc_words()
-    if shutil.which(command[0]) is None:
-        raise BlocksError(f"no C compiler: '{command[0]}' (from CC={os.environ.get('CC', '')!r}) is not on PATH; "
-                          f"install gcc or clang, or set the CC environment variable to a C compiler (e.g. CC=gcc)")
-    return command
-
-
-def _cc_words() -> list[str]:
-    return shlex.split(os.environ.get("CC", "").strip() or "cc")
 
 
 _private_cache: list[Path] = []  # the fallback of this process, made once
@@ -145,7 +118,7 @@ def compile_source(source: str, flags: tuple[str, ...], libs: tuple[str, ...] = 
         ``compile_s`` is 0 for a library found in the cache.
     """
     src = source.encode()
-    cc = _cc_words()  # in the key without looking it up: a cached library needs no compiler
+    cc = compiler_words()  # in the key without looking it up: a cached library needs no compiler
     n_units = _unit_count(len(src))
     salt = f" units={n_units}".encode() if n_units > 1 else b""
     key = hashlib.sha256(src + " ".join(tuple(cc) + flags + libs).encode() + ca.__version__.encode()

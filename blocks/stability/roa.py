@@ -20,7 +20,7 @@ import numpy as np
 import casadi as ca
 
 from ..errors import ParameterError
-from ..symbolic.linearization import reject_unknown_keywords
+from ..keywords import reject_unknown_keywords
 from .bnb import BoxProof, Problem, bounding_box, branch_and_bound, prove_ball
 from .counterexample import level_points, upper_bound
 from .methods import METHODS, classify, polynomials, sos_level

@@ -17,7 +17,7 @@ import numpy as np
 
 import casadi as ca
 
-from ..symbolic.linearization import reject_unknown_keywords
+from ..keywords import reject_unknown_keywords
 from ..errors import ParameterError
 from .bnb import BoxProof, Problem, bounding_box, branch_and_bound
 from .counterexample import search

@@ -5,7 +5,8 @@ from __future__ import annotations
 from typing import Any, Sequence
 
 from ..context import Context
-from .linearization import linearize, reject_unknown_keywords
+from ..keywords import reject_unknown_keywords
+from .linearization import linearize
 
 __all__ = ["frequency_response"]
 

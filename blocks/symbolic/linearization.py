@@ -10,39 +10,22 @@ signal, as an output its value, and ``openings=`` cuts loops there (see
 
 from __future__ import annotations
 
-import functools
-import inspect
 import warnings
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
 import casadi as ca
 
 from ..context import Context, layout_of
-from ..errors import (LinearizationError, NotEquilibriumWarning, ParameterError, UnknownKeywordError,
-                      UnknownNameError, suggest)
+from ..keywords import reject_unknown_keywords
+from ..errors import LinearizationError, NotEquilibriumWarning, ParameterError, UnknownNameError
 from ._select import Selection, select
 from .analysis_points import AnalysisPointView
 from .fusion import fuse
 from .sampled import default_period, discretize
 
 __all__ = ["linearize", "loop_transfer"]
-
-
-def reject_unknown_keywords(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """An unknown keyword is an :class:`~blocks.errors.UnknownKeywordError` naming the closest one."""
-    known = [n for n, p in inspect.signature(fn).parameters.items()
-             if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)]
-
-    @functools.wraps(fn)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        for key in kwargs:
-            if key not in known:
-                raise UnknownKeywordError(f"{fn.__name__}() has no keyword '{key}'" + suggest(key, known)
-                                          + f" (keywords: {', '.join(known)})", keyword=key)
-        return fn(*args, **kwargs)
-    return wrapper
 
 
 @reject_unknown_keywords

@@ -17,10 +17,10 @@ import numpy as np
 
 from ..context import Context, layout_of
 from ..errors import OperatingPointError, ParameterError, SymbolicUnsupportedError, UnknownNameError
+from ..keywords import reject_unknown_keywords
 from ._select import Selection, select
 from .fusion import fuse
-from .linearization import (discrete_labels, input_offsets, input_vector, operating_context,
-                            reject_unknown_keywords)
+from .linearization import discrete_labels, input_offsets, input_vector, operating_context
 from .sampled import hit_expression
 
 _log = logging.getLogger("blocks")

@@ -16,6 +16,7 @@ from typing import Any, Literal, Sequence
 from blocks.errors import BlocksError, OutputFileError, suggest
 from blocks.files import atomic_write, output_error
 from blocks.schemes import ERROR_CONTROLLED, FIXED_STEP, SCHEMES
+from blocks.toolchain import c_compiler  # CC is read one way for every compile path
 
 from .errors import (CompilationError, CompilerNotFoundError, FMUExportError, FMUWriteError, InvalidModelError,
                      NoOutputsError)
@@ -65,7 +66,6 @@ def _is_diagram(obj: Any) -> bool:
 
 
 def _compiler() -> list[str]:
-    from blocks.compiled.compile import c_compiler  # CC is read one way for every compile path
     try:
         return c_compiler()
     except BlocksError as exc:
