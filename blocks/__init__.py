@@ -21,7 +21,14 @@ the symbolic and compiled parts (``fuse``, ``linearize``, ``lie_derivative``, ``
 that says so and how to install it. They are loaded on first use.
 """
 
+from importlib import metadata as _metadata
+
 from . import backend, errors
+
+try:
+    __version__: str = _metadata.version("bfnn-cosim")  # the installed distribution's, one number to keep
+except _metadata.PackageNotFoundError:  # run from a source tree that was never installed
+    __version__ = "0+unknown"
 from .block import (ALL, Block, EventSpec, InputPort, LocalContext, OutputPort, ParameterSpec,
                     PeriodicUpdateSpec, StopTimeSpec, finite, nonnegative, positive, positive_definite)
 from .checks import reject_unknown
@@ -56,7 +63,7 @@ def __getattr__(name):
 
 
 __all__ = [
-    "backend", "errors", "ALL", "Block", "EventSpec", "InputPort", "LocalContext", "OutputPort",
+    "__version__", "backend", "errors", "ALL", "Block", "EventSpec", "InputPort", "LocalContext", "OutputPort",
     "ParameterSpec", "PeriodicUpdateSpec", "StopTimeSpec", "finite", "nonnegative", "positive", "positive_definite",
     "reject_unknown",
     "Context", "Connection", "Diagram", "DiagramBuilder", "EventRecord", "Result", "simulate", "SolverConfig",

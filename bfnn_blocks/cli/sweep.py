@@ -184,7 +184,12 @@ def run(args: argparse.Namespace) -> int:
     if executor == "auto":
         executor = "dask" if args.scheduler else "processes" if args.workers else "batch"
     if executor == "dask":
-        import distributed
+        try:
+            import distributed
+        except ImportError:
+            print("bfnn sweep: the dask executor needs Dask, an optional extra: pip install 'bfnn-cosim[dask]'",
+                  file=sys.stderr)
+            return 2
         if args.scheduler:
             try:
                 client = distributed.Client(args.scheduler, timeout=f"{args.connect_timeout}s")
