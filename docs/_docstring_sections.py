@@ -1,7 +1,8 @@
 """The block sections of the docstrings (``Ports``, ``Events``, ``Class Attributes``) on the site.
 
 numpydoc knows only its own sections; these are taken out of the docstring before numpydoc reads it and
-put back after it, as a rubric with one item per entry.
+put back after it, as a rubric with one item per entry. A one-paragraph form (``Ports: u : input, ...``)
+is taken out too (numpydoc would read it as part of the last parameter) and put back as a paragraph.
 """
 
 from __future__ import annotations
@@ -23,6 +24,14 @@ def take(app, what, name, obj, options, lines):
                 body.append(lines[i])
                 i += 1
             found.append((title, body))
+        elif re.match(r"(Ports|Events):\s", lines[i]):
+            title, rest = lines[i].split(":", 1)
+            body, i = [rest.strip()], i + 1
+            while i < len(lines) and lines[i].strip() and not (i + 1 < len(lines)
+                                                              and re.fullmatch(r"\s*-{3,}\s*", lines[i + 1])):
+                body.append(lines[i].strip())
+                i += 1
+            found.append((title, [" ".join(body)], True))
         else:
             kept.append(lines[i])
             i += 1
@@ -32,7 +41,10 @@ def take(app, what, name, obj, options, lines):
 
 
 def put_back(app, what, name, obj, options, lines):
-    for title, body in _taken.pop(name, []):
+    for title, body, *paragraph in _taken.pop(name, []):
+        if paragraph:
+            lines += ["", f".. rubric:: {title}", "", *body, ""]
+            continue
         items: list[str] = []
         for line in body:
             if not line.strip():

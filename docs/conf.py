@@ -91,6 +91,8 @@ def _write_api_pages(app, config) -> None:
     index = ["API reference", "=============", "", "Every public name, with its numpydoc docstring.", "",
              ".. toctree::", "   :maxdepth: 1", ""] + [f"   {m}" for m in written]
     (out / "index.rst").write_text("\n".join(index) + "\n")
+    # named, not found: an incremental build's environment does not know pages written since the last one
+    config.autosummary_generate = [f"api/{m}.rst" for m in written]
 
 
 sphinx_gallery_conf = {
