@@ -147,8 +147,14 @@ def bounding_box(problem: Problem, rho: float, max_boxes: int = 20000, tries: in
     return None
 
 
+class _Kinked(tuple):
+    """An interval that a kink (an undecided fabs/fmin/fmax) flows into."""
+
+
 class _Tracking(Intervals):
-    """Intervals that note when a piecewise or comparison operation is undecided on the box."""
+    """Intervals that note whether the result may fail to be twice differentiable on the box: a comparison
+    (or ``if_else``, ``sign``) undecided on it, or an undecided kink of ``fabs``/``fmin``/``fmax`` whose value
+    flows into the outputs (a kink that only feeds a decided comparison is harmless)."""
 
     def __init__(self) -> None:
         self.ambiguous = False
@@ -157,35 +163,47 @@ class _Tracking(Intervals):
         if np.any(flag):
             self.ambiguous = True
 
-    def fmin(self, a, b):
-        self._mark((a[1] > b[0]) & (b[1] > a[0]))
-        return super().fmin(a, b)
 
-    def fmax(self, a, b):
-        self._mark((a[1] > b[0]) & (b[1] > a[0]))
-        return super().fmax(a, b)
+def _tracked(name: str, kind: str):
+    base = getattr(Intervals, name)
 
-    def lt(self, a, b):
-        r = super().lt(a, b)
-        self._mark(r[0] != r[1])
+    def op(self, *args):
+        r = base(self, *args)
+        if kind == "compare":
+            lo, hi = r
+            self._mark(np.asarray(lo) != np.asarray(hi))
+            return r
+        if kind == "kink":
+            a = args
+            if name == "fabs":
+                undecided = (a[0][0] < 0) & (a[0][1] > 0)
+            else:
+                undecided = (a[0][1] > a[1][0]) & (a[1][1] > a[0][0])
+            if np.any(undecided) or any(isinstance(x, _Kinked) for x in args):
+                return _Kinked(r)
+            return r
+        if kind == "select":  # if_else_zero(c, x)
+            c = args[0]
+            self._mark((np.asarray(c[0]) <= 0) & (np.asarray(c[1]) >= 0) & ~((np.asarray(c[0]) == 0)
+                                                                            & (np.asarray(c[1]) == 0)))
+        if any(isinstance(x, _Kinked) for x in args[(1 if kind == "select" else 0):]):
+            return _Kinked(r)
         return r
+    return op
 
-    def le(self, a, b):
-        r = super().le(a, b)
-        self._mark(r[0] != r[1])
-        return r
 
-    def fabs(self, a):
-        self._mark((a[0] < 0) & (a[1] > 0))
-        return super().fabs(a)
+for _n in ("lt", "le", "eq", "ne", "not_", "and_", "or_", "sign", "floor", "ceil"):
+    setattr(_Tracking, _n, _tracked(_n, "compare"))
+for _n in ("fabs", "fmin", "fmax"):
+    setattr(_Tracking, _n, _tracked(_n, "kink"))
+_Tracking.if_else_zero = _tracked("if_else_zero", "select")
+for _n in ("add", "sub", "neg", "twice", "mul", "inv", "div", "sq", "pow", "sqrt", "exp", "expm1", "log", "log1p",
+           "tanh", "atan", "sinh", "erf", "asin", "acos", "cosh", "sin", "cos", "tan", "atan2", "hypot", "copysign"):
+    setattr(_Tracking, _n, _tracked(_n, "arith"))
 
-    def sign(self, a):
-        self._mark((a[0] <= 0) & (a[1] >= 0))
-        return super().sign(a)
 
-    def if_else_zero(self, c, x):
-        self._mark((c[0] <= 0) & (c[1] >= 0) & ~((c[0] == 0) & (c[1] == 0)))
-        return super().if_else_zero(c, x)
+def _kinked_outputs(outs: list) -> bool:
+    return any(isinstance(v, _Kinked) for o in outs for v in o)
 
 
 @dataclass
@@ -200,7 +218,48 @@ class Ball:
     hessian_bound: float
 
 
-def prove_ball(problem: Problem, rho_max: float, shrink: float = 0.25, tries: int = 40) -> Ball | None:
+def _negative_definite(Hl: np.ndarray, Hh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For interval matrices (N, n, n): whether every symmetric member is negative definite
+    (``lambda_max(mid) + ||radius||_F < 0``, with a margin for the rounding of the eigenvalues), and that bound."""
+    Hc = 0.5 * (Hl + Hh)
+    Hc = 0.5 * (Hc + np.swapaxes(Hc, 1, 2))
+    R = np.maximum(Hh - Hc, Hc - Hl)
+    R = np.maximum(R, np.swapaxes(R, 1, 2))
+    finite = np.all(np.isfinite(Hl) & np.isfinite(Hh), axis=(1, 2))
+    Hc = np.where(finite[:, None, None], Hc, 0.0)
+    R = np.where(finite[:, None, None], R, 0.0)
+    M = (np.max(np.linalg.eigvalsh(Hc), axis=1) + np.linalg.norm(R, axis=(1, 2)) * (1 + 1e-12)
+         + 1e-12 * (1 + np.linalg.norm(Hc, axis=(1, 2))))
+    return finite & (M < 0), np.where(finite, M, np.inf)
+
+
+def _hessian_negative(problem: Problem, b: np.ndarray, max_boxes: int) -> float | None:
+    """An upper bound < 0 on the eigenvalues of the Hessian of Vdot over ``[-b, b]`` (each piece of a
+    subdivision checked: a convex combination of negative definite matrices is one), or None."""
+    n = problem.n
+    lo, hi = -b[None, :], b[None, :]
+    worst = -np.inf
+    used = 0
+    while lo.shape[0]:
+        used += lo.shape[0]
+        if used > max_boxes:
+            return None
+        alg = _Tracking()
+        outs = walk(problem.fH, [[(lo[:, i], hi[:, i]) for i in range(n)]], alg)
+        if alg.ambiguous or _kinked_outputs(outs):
+            return None
+        N = lo.shape[0]
+        Hl = np.stack([np.broadcast_to(np.asarray(o[0], dtype=float), (N,)) for o in outs[0]], 1).reshape(N, n, n)
+        Hh = np.stack([np.broadcast_to(np.asarray(o[1], dtype=float), (N,)) for o in outs[0]], 1).reshape(N, n, n)
+        ok, M = _negative_definite(Hl, Hh)
+        if np.any(ok):
+            worst = max(worst, float(np.max(M[ok])))
+        lo, hi = _split(lo[~ok], hi[~ok], 2 * b)
+    return worst
+
+
+def prove_ball(problem: Problem, rho_max: float, shrink: float = 0.25, tries: int = 40,
+               max_boxes: int = 64) -> Ball | None:
     """The largest ``rho <= rho_max`` (tried down by factors ``shrink``) on whose level set the quadratic part
     of Vdot dominates; None if none is found."""
     rho = rho_max
@@ -210,20 +269,8 @@ def prove_ball(problem: Problem, rho_max: float, shrink: float = 0.25, tries: in
         b = bounding_box(problem, rho, max_boxes=2000, tries=3)
         if b is None:
             continue
-        alg = _Tracking()
-        outs = walk(problem.fH, [[(np.array([-bi]), np.array([bi])) for bi in b]], alg)
-        if alg.ambiguous:
-            continue
-        Hl = np.array([np.ravel(o[0])[0] for o in outs[0]], dtype=float).reshape(n, n)
-        Hh = np.array([np.ravel(o[1])[0] for o in outs[0]], dtype=float).reshape(n, n)
-        if not (np.all(np.isfinite(Hl)) and np.all(np.isfinite(Hh))):
-            continue
-        Hc = 0.5 * (Hl + Hh)
-        Hc = 0.5 * (Hc + Hc.T)
-        R = np.maximum(Hh - Hc, Hc - Hl)
-        R = np.maximum(R, R.T)
-        M = np.max(np.linalg.eigvalsh(Hc)) + np.linalg.norm(R) * (1 + 1e-12) + 1e-12 * (1 + np.linalg.norm(Hc))
-        if not M < 0:
+        M = _hessian_negative(problem, b, max_boxes)
+        if M is None:
             continue
         z = [(np.array([0.0]), np.array([0.0])) for _ in range(n)]
         at0 = walk(problem.fH, [z], Intervals())

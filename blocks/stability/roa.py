@@ -161,7 +161,7 @@ def _simulated(loop: ClosedLoop, b: np.ndarray, k: int, t_final: float) -> float
     """Area of the grid states whose fixed-step RK4 run ends near the equilibrium (a sample)."""
     X, vol = _grid(b, k)
     f = ca.Function("f", [loop.e], [loop.f]).map(X.shape[0])
-    h = 0.01
+    h = min(0.01, 1.0 / max(1e-12, float(np.max(np.abs(np.linalg.eigvals(loop.A))))))  # inside RK4's stability
     E = X.T.copy()
     scale = float(np.max(b))
     with np.errstate(all="ignore"):
