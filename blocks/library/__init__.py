@@ -41,22 +41,32 @@ Conventions
   :class:`~blocks.Block` base checks every constructor's keywords) naming the block and the argument.
 """
 
-from .control import LQR, PID, Derivative, FirstOrderLowPass, LeadLag, StateFeedback
+from .control import LQR, PID, DiscreteLQR, Derivative, FirstOrderLowPass, LeadLag, StateFeedback
+from .counters import Counter, DigitalClock
 from .delays import TransportDelay, VariableTransportDelay
 from .discrete_control import DiscreteIntegrator, DiscretePID, KalmanFilter
 from .discrete import UnitDelay, ZeroOrderHold
+from .discrete_filters import Delay, Difference, DiscreteDerivative, DiscreteFIR, TappedDelay
+from .elementwise import Bias, Polynomial, ReciprocalSqrt, Rounding, SignedSqrt, UnaryMinus, WrapToZero
+from .logic import (CompareToConstant, CompareToZero, DetectChange, DetectDecrease, DetectFallNegative,
+                    DetectIncrease, DetectRisePositive, IntervalTest, LogicalOperator, RelationalOperator)
 from .linear import DiscreteStateSpace, DiscreteTransferFunction, Integrator, StateSpace, TransferFunction
 from .math_function import MathFunction
 from .math_ops import Gain, Product, Sum
 from .memory import Backlash, RateLimiter, Relay
 from .noise import BandLimitedWhiteNoise, RandomSource, WhiteNoise
+from .reductions import DotProduct, ProductOfElements, SumOfElements
+from .reshaping import Reshape, Terminator, Transpose
 from .nonlinear import Abs, Clamp, CoulombViscousFriction, DeadZone, Quantizer, Saturation, Sign
 from .routing import Demux, Mux
 from .selection import MinMax, Switch
+from .sequences import RepeatingSequence, RepeatingSequenceStair
 from .sources import Clock, Constant, FromFunction, Sine, Step
+from .switching import Assignment, ManualSwitch, MultiportSwitch, Selector
 from .tables import FromData, LookupTable1D, LookupTable2D
 from .user_function import Function
-from .waveforms import Chirp, Pulse, Ramp, Square
+from .zero_pole import DiscreteZeroPole, ZeroPole
+from .waveforms import Chirp, Pulse, Ramp, Sawtooth, Square
 
 __all__ = [
     "Constant", "Step", "Sine", "Clock", "FromFunction", "Ramp", "Pulse", "Square", "Chirp",
@@ -71,4 +81,12 @@ __all__ = [
     "ZeroOrderHold", "Mux", "Demux",
     "UnitDelay", "DiscreteStateSpace", "DiscreteTransferFunction",
     "DiscretePID", "DiscreteIntegrator", "KalmanFilter",
+    "Bias", "UnaryMinus", "Polynomial", "Rounding", "SignedSqrt", "ReciprocalSqrt", "WrapToZero",
+    "DotProduct", "SumOfElements", "ProductOfElements", "Reshape", "Transpose", "Terminator",
+    "Delay", "TappedDelay", "Difference", "DiscreteDerivative", "DiscreteFIR", "Counter", "DigitalClock",
+    "Sawtooth", "RepeatingSequence", "RepeatingSequenceStair",
+    "MultiportSwitch", "ManualSwitch", "Selector", "Assignment",
+    "RelationalOperator", "LogicalOperator", "CompareToConstant", "CompareToZero", "IntervalTest",
+    "DetectIncrease", "DetectDecrease", "DetectChange", "DetectRisePositive", "DetectFallNegative",
+    "ZeroPole", "DiscreteZeroPole", "DiscreteLQR",
 ]

@@ -306,3 +306,12 @@ def declare_shaped_state(block: Block, shape: Any, parameters: Mapping[str, Any]
     if shape_is_open(shape, parameters):
         block.declare_inferred_shape()
     return shp
+
+
+def vector_argument(block: Block, name: str, value: Any) -> np.ndarray:
+    """A non-empty 1-D float array (coefficients, a cycle of values), or :class:`ParameterError` naming ``name``."""
+    arr = numeric(block, name, value)
+    if arr.ndim != 1 or arr.size == 0:
+        raise ParameterError(f"{type(block).__name__} '{block.name}': {name} must be a non-empty 1-D sequence, got "
+                             f"shape {arr.shape}", block=block.name, parameter=name)
+    return arr

@@ -16,7 +16,7 @@ from ..checks import nonnegative, positive
 from ._common import declare_shaped, declare_shaped_state, limit_parameters, numeric, shape_is_open
 from .feedthrough import Param
 
-__all__ = ["PID", "LeadLag", "FirstOrderLowPass", "Derivative", "StateFeedback", "LQR"]
+__all__ = ["DiscreteLQR", "PID", "LeadLag", "FirstOrderLowPass", "Derivative", "StateFeedback", "LQR"]
 
 _ANTI_WINDUP = ("none", "back_calculation", "clamping")
 
@@ -329,16 +329,19 @@ class LQR(StateFeedback):
         Closed-loop eigenvalues of ``A - B K``.
     """
 
+    _discrete = False
+
     def __init__(self, model: Any, Q: Any, R: Any, *, reference: bool = False, linearize_kw: dict | None = None,
                  name: str | None = None) -> None:
         import control as ct  # heavy: imported only for a design
         Block.__init__(self, name)
         sys = self._model(model, linearize_kw, ct)
+        design = ct.dlqr if self._discrete else ct.lqr
         try:
-            K, S, E = ct.lqr(sys, np.asarray(Q, dtype=float), np.asarray(R, dtype=float))
+            K, S, E = design(sys, np.asarray(Q, dtype=float), np.asarray(R, dtype=float))
         except Exception as exc:  # python-control raises ValueError/ControlArgument/LinAlgError variously
-            raise ParameterError(f"LQR '{self.name}': control.lqr failed: {exc}", block=self.name,
-                                 parameter="Q") from None
+            raise ParameterError(f"{type(self).__name__} '{self.name}': control.{design.__name__} failed: {exc}",
+                                 block=self.name, parameter="Q") from None
         self.S, self.poles = np.asarray(S), np.asarray(E)
         StateFeedback.__init__(self, np.asarray(K), reference=reference, name=self.name)
 
@@ -353,7 +356,31 @@ class LQR(StateFeedback):
         if not isinstance(model, ct.StateSpace):
             raise DeclarationError(f"LQR '{self.name}': model must be a control.StateSpace, a StateSpace block or a "
                                    f"Diagram, got {type(model).__name__}", block=self.name)
-        if model.dt not in (0, None):
-            raise DeclarationError(f"LQR '{self.name}': the model is discrete (dt = {model.dt}); use control.dlqr "
-                                   "and StateFeedback", block=self.name)
+        if (model.dt not in (0, None)) != self._discrete:
+            raise DeclarationError(f"{type(self).__name__} '{self.name}': the model is "
+                                   f"{'continuous' if self._discrete else f'discrete (dt = {model.dt})'}; use "
+                                   f"{'LQR' if self._discrete else 'DiscreteLQR'} for it", block=self.name)
         return model
+
+
+class DiscreteLQR(LQR):
+    """State feedback with the discrete LQR gain (``control.dlqr``), ``u_k = -K (x_k - x_ref)``.
+
+    ``K`` minimises ``sum_k x_k' Q x_k + u_k' R u_k`` for ``x_{k+1} = A x_k + B u_k``; the model is a
+    discrete ``control.StateSpace``, a discrete :class:`~blocks.library.StateSpace` block, or a built
+    sampled-data diagram (linearized exactly by :func:`blocks.linearize`, which discretises it). Its
+    ``S`` is the discrete Riccati solution and its ``poles`` lie inside the unit circle.
+
+    Parameters
+    ----------
+    model, Q, R, reference, linearize_kw, name
+        As for :class:`LQR`, with a model of ``dt > 0``.
+
+    Ports: as :class:`LQR`'s; sample time inherited (place it after the plant's sampler).
+    """
+
+    _discrete = True
+
+    def __init__(self, model: Any, Q: Any, R: Any, *, reference: bool = False, linearize_kw: dict | None = None,
+                 name: str | None = None) -> None:
+        super().__init__(model, Q, R, reference=reference, linearize_kw=linearize_kw, name=name)

@@ -21,6 +21,7 @@ import numpy as np
 from ..block import Block, LocalContext, SampleTime
 from ..errors import DeclarationError, ParameterError
 from ..checks import positive
+from .discrete import declare_rate
 from ._common import Param, clip, declare_shaped, limit_parameters, numeric, scalar
 
 __all__ = ["DiscretePID", "DiscreteIntegrator", "KalmanFilter"]
@@ -80,6 +81,8 @@ class DiscretePID(Block):
         Back-calculation gain ``Kb`` [1/s].
     x0 : float, default 0.0
         Initial integrator state.
+    offset : float, default 0.0
+        Time of the first hit [s], ``0 <= offset < period`` (hits at ``offset + k period``).
     name : str, optional
         Block name.
 
@@ -90,7 +93,7 @@ class DiscretePID(Block):
     def __init__(self, P: float = 1.0, I: float = 0.0, D: float = 0.0, N: float = 100.0, *, period: float = 0.01,
                  method: str = "forward_euler", b: float = 1.0, c: float = 1.0, lower: Any = None,
                  upper: Any = None, anti_windup: str = "back_calculation", tracking_gain: float = 1.0,
-                 x0: float = 0.0, name: str | None = None) -> None:
+                 x0: float = 0.0, offset: float = 0.0, name: str | None = None) -> None:
         super().__init__(name)
         self.period = scalar(self, "period", period, positive)
         self.method, self._c = method, _method(self, method)
@@ -106,7 +109,7 @@ class DiscretePID(Block):
         self._lo, self._hi = lower is not None, upper is not None
         self.declare_input("r", ())
         self.declare_input("y", ())
-        self.declare_sample_time(SampleTime.discrete(self.period))
+        declare_rate(self, self.period, offset)
         self.declare_discrete_state((2,), initial=_pid_initial)
         self.declare_output("u", (), self.calc_u)
         self.declare_update(self.update)
@@ -153,6 +156,8 @@ class DiscreteIntegrator(Block):
         Limits of the state and the output (saturating integrator).
     x0 : float, default 0.0
         Initial state, and the value a reset sets.
+    offset : float, default 0.0
+        Time of the first hit [s], ``0 <= offset < period`` (hits at ``offset + k period``).
     reset : bool, default False
         Declare an input ``reset``: at a hit where it is > 0 the output is ``x0`` and the state
         restarts from ``x0`` (level reset).
@@ -164,7 +169,8 @@ class DiscreteIntegrator(Block):
     """
 
     def __init__(self, K: float = 1.0, *, period: float = 0.01, method: str = "forward_euler", lower: Any = None,
-                 upper: Any = None, x0: float = 0.0, reset: bool = False, name: str | None = None) -> None:
+                 upper: Any = None, x0: float = 0.0, reset: bool = False, offset: float = 0.0,
+                 name: str | None = None) -> None:
         super().__init__(name)
         self.period = scalar(self, "period", period, positive)
         self._c = _method(self, method)
@@ -175,7 +181,7 @@ class DiscreteIntegrator(Block):
         self.declare_input("u", ())
         if self.reset:
             self.declare_input("reset", ())
-        self.declare_sample_time(SampleTime.discrete(self.period))
+        declare_rate(self, self.period, offset)
         self.declare_discrete_state((), initial=initial_x0)
         ft = [n for n in (("u",) if self._c else ()) + (("reset",) if self.reset else ())]
         self.declare_output("y", (), self.calc_y, feedthrough=ft)

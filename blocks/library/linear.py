@@ -97,6 +97,8 @@ class StateSpace(Block):
         refused: give the sample time [s].
     x0 : array_like, optional
         Initial state ``x(0)`` (or ``x[0]``), shape ``(n,)``; default zeros.
+    offset : float, default 0.0
+        Discrete time: the time of the first hit [s], ``0 <= offset < dt`` (hits at ``offset + k dt``).
     name : str, optional
         Block name.
 
@@ -111,9 +113,12 @@ class StateSpace(Block):
     structural and cannot be swept.
     """
 
-    def __init__(self, sys: Any, x0: Any = None, *, name: str | None = None) -> None:
+    def __init__(self, sys: Any, x0: Any = None, *, offset: float = 0.0, name: str | None = None) -> None:
         super().__init__(name)
         A, B, C, D, dt = self._matrices(sys)
+        if offset and dt == 0:
+            raise ParameterError(f"{type(self).__name__} '{self.name}': an offset needs a discrete system (dt > 0)",
+                                 block=self.name, parameter="offset")
         n, m, p = A.shape[0], B.shape[1], C.shape[0]
         if p == 0:
             raise ParameterError(f"{type(self).__name__} '{self.name}': the system has no outputs",
@@ -130,7 +135,10 @@ class StateSpace(Block):
         if m:
             self.declare_input("u", (m,))
         if dt > 0:
-            self.declare_sample_time(SampleTime.discrete(dt))
+            try:
+                self.declare_sample_time(SampleTime.discrete(dt, float(offset)))
+            except DeclarationError as e:
+                raise ParameterError(str(e), block=self.name, parameter="offset") from None
         if n and dt == 0:
             self.declare_state((n,), initial=_initial_from("x0"))
         elif n:
@@ -263,6 +271,8 @@ class TransferFunction(StateSpace):
         (``dt > 0``) gives a periodic-update block with sample time ``dt``.
     x0 : array_like, optional
         Initial state of the realisation, shape ``(n,)``; default zeros.
+    offset : float, default 0.0
+        Discrete time: the time of the first hit [s], ``0 <= offset < dt``.
     name : str, optional
         Block name.
 
@@ -270,7 +280,7 @@ class TransferFunction(StateSpace):
     realisation's ``D != 0``.
     """
 
-    def __init__(self, tf: Any, x0: Any = None, *, name: str | None = None) -> None:
+    def __init__(self, tf: Any, x0: Any = None, *, offset: float = 0.0, name: str | None = None) -> None:
         Block.__init__(self, name)
         if not _control_isinstance(tf, "TransferFunction"):
             raise DeclarationError(f"TransferFunction '{self.name}': expected a control.TransferFunction "
@@ -286,7 +296,7 @@ class TransferFunction(StateSpace):
                                  "unspecified sample time (dt=True); build it with a numeric dt [s]",
                                  block=self.name, parameter="dt")
         dt = 0 if tf.dt is None else tf.dt
-        StateSpace.__init__(self, _ct().ss(*realize(tf), dt), x0, name=self.name)
+        StateSpace.__init__(self, _ct().ss(*realize(tf), dt), x0, offset=offset, name=self.name)
 
 
 class DiscreteStateSpace(StateSpace):
@@ -302,6 +312,8 @@ class DiscreteStateSpace(StateSpace):
         Sample period [s], > 0.
     x0 : array_like, optional
         Initial state ``x_0``, shape ``(n,)``; default zeros.
+    offset : float, default 0.0
+        Time of the first hit [s], ``0 <= offset < dt`` (hits at ``offset + k dt``).
     name : str, optional
         Block name.
 
@@ -309,10 +321,11 @@ class DiscreteStateSpace(StateSpace):
     discrete at ``dt``.
     """
 
-    def __init__(self, A: Any, B: Any, C: Any, D: Any, dt: float, x0: Any = None, *, name: str | None = None) -> None:
+    def __init__(self, A: Any, B: Any, C: Any, D: Any, dt: float, x0: Any = None, *, offset: float = 0.0,
+                 name: str | None = None) -> None:
         Block.__init__(self, name)
         sys = _discrete_system(self, lambda: _ct().ss(A, B, C, D, dt), dt)
-        StateSpace.__init__(self, sys, x0, name=self.name)
+        StateSpace.__init__(self, sys, x0, offset=offset, name=self.name)
 
 
 class DiscreteTransferFunction(TransferFunction):
@@ -329,6 +342,8 @@ class DiscreteTransferFunction(TransferFunction):
         Sample period [s], > 0.
     x0 : array_like, optional
         Initial state of the realisation; default zeros.
+    offset : float, default 0.0
+        Time of the first hit [s], ``0 <= offset < dt``.
     name : str, optional
         Block name.
 
@@ -336,10 +351,11 @@ class DiscreteTransferFunction(TransferFunction):
     Sample time: discrete at ``dt``.
     """
 
-    def __init__(self, num: Any, den: Any, dt: float, x0: Any = None, *, name: str | None = None) -> None:
+    def __init__(self, num: Any, den: Any, dt: float, x0: Any = None, *, offset: float = 0.0,
+                 name: str | None = None) -> None:
         Block.__init__(self, name)
         tf = _discrete_system(self, lambda: _ct().tf(num, den, dt), dt)
-        TransferFunction.__init__(self, tf, x0, name=self.name)
+        TransferFunction.__init__(self, tf, x0, offset=offset, name=self.name)
 
 
 def _discrete_system(block: Block, make: Any, dt: Any) -> Any:

@@ -139,6 +139,8 @@ class Abs(FeedthroughBlock):
 class Sign(FeedthroughBlock):
     """Sign ``y = sign(u)`` element-wise, -1, 0 or +1; ports, shape and sample time as :class:`~blocks.library.feedthrough.FeedthroughBlock`.
 
+    ``sign(0) = 0``, as numpy's and CasADi's; the output jumps at 0 (``linearize`` gives slope 0 off it).
+
     Parameters
     ----------
     shape, name

@@ -64,6 +64,10 @@ class LookupTable1D(Block):
         Table values (unit of ``y``); declared as parameter ``y``.
     method : {"linear", "nearest", "cubic"}, default "linear"
     extrapolation : {"clip", "extrapolate"}, default "clip"
+        Outside ``[x[0], x[-1]]``: hold the end values (``"clip"``, the default here: a table's data is
+        not trusted beyond its range) or extend the end segments (``"extrapolate"``, Simulink's default
+        for its 1-D Lookup Table, "Linear" extrapolation). Give ``extrapolation="extrapolate"`` to get
+        Simulink's behaviour.
     shape, name
         Shape of ``u`` and ``y`` (the table is applied to each element); default: from the wiring; and the block's name.
 
@@ -115,6 +119,8 @@ class LookupTable2D(Block):
         Values ``table[i, j] = f(x0[i], x1[j])``; declared as parameter ``table``.
     method : {"linear", "nearest"}, default "linear"
     extrapolation : {"clip", "extrapolate"}, default "clip"
+        Outside the grid: hold the edge values (the default here) or extend the edge cells linearly
+        (Simulink's default for its 2-D Lookup Table).
     shape, name
         Shape of ``u0``, ``u1`` and ``y``; default: from the wiring; and the block's name.
 

@@ -17,7 +17,7 @@ from ..checks import in_range, nonnegative, positive
 from ._common import floor
 from .feedthrough import Param, SourceBlock
 
-__all__ = ["Ramp", "Pulse", "Square", "Chirp"]
+__all__ = ["Ramp", "Pulse", "Square", "Chirp", "Sawtooth"]
 
 _EDGE = 1e-9
 
@@ -170,3 +170,17 @@ class Chirp(SourceBlock):
         arg = 2.0 * np.pi * (p["f0"] * t + (p["f1"] - p["f0"]) * t * t / (2.0 * p["t1"])) + p["phase"]
         return p["amplitude"] * ctx.xp.cos(arg)
 
+
+class Sawtooth(Square):
+    """A sawtooth rising from ``bias - amplitude`` to ``bias + amplitude`` over each period, then falling back at once.
+
+    Equation: ``y = bias + amplitude (2 frac(frequency t) - 1)``, scipy's ``signal.sawtooth(2 pi
+    frequency t)`` scaled (Simulink's Signal Generator, sawtooth). The constructor is :class:`Square`'s:
+    ``Sawtooth(amplitude=1.0, frequency=1.0 [Hz], bias=0.0, *, shape=None, name=None)``. Sample time:
+    continuous; the fall at each ``t = k / frequency`` is no event (a time within 1e-9 periods below it
+    counts as the fall).
+    """
+
+    def calc(self, ctx: LocalContext) -> Any:
+        p = ctx.p
+        return p["bias"] + p["amplitude"] * (2.0 * _phase(ctx.xp, ctx.t, 1.0 / p["frequency"], 0.0) - 1.0)

@@ -646,8 +646,12 @@ class SymbolicModel:
                                                    descriptions.get(n, n if fmi_name != n else "")))
         convert = _as_five_argument if with_z else _as_four_argument
         funs = [convert(fz.f, "f", name, discrete), convert(fz.g, "g", name, discrete)]
-        events = [to_structured_name(f"{path}.{getattr(ev, 'name', 'event')}")
-                  for path, ev, _ in list(getattr(fz, "guards", None) or [])]
+        taken = {v.name for group in tables.values() for v in group}
+        # a guard named as a parameter of its block (Saturation's "lower" event and its parameter "lower")
+        # gets "_guard" added: FMU variable names must be unique
+        events = [to_structured_name(f"{path}.{getattr(ev, 'name', 'event')}") for path, ev, _ in
+                  list(getattr(fz, "guards", None) or [])]
+        events = [e if e not in taken else to_structured_name(e + "_guard") for e in events]
         indicators = _indicator_function(fz) if events else None
         if indicators is not None:
             funs.append(convert(indicators, "e", name, discrete))

@@ -121,3 +121,46 @@ def test_kalman_error_covariance_matches_dlqe(tmp_path):
     np.testing.assert_allclose(np.var(err, axis=0), np.diag(P), rtol=0.1)
     raw = np.var(res["meas.y"][200:] - res["mass.y"][200:, 0])
     assert np.var(err[:, 0]) < 0.5 * raw            # the filter beats the raw sensor
+
+
+def test_adc_fir_filter_matches_numpy_and_scipy(tmp_path):
+    from scipy import signal
+    ex = load("adc_fir_filter")
+    res = run(ex, tmp_path)
+    t = np.arange(len(res.t)) * ex.TS
+    np.testing.assert_allclose(res.t, t, atol=1e-12)
+    x = 0.8 * np.sin(2 * np.pi * ex.F_SIGNAL * t) + 0.05 * np.sin(2 * np.pi * ex.F_RIPPLE * t)
+    q = ex.LSB * np.floor(x / ex.LSB + 0.5)
+    f = signal.lfilter(ex.TAPS, [1.0], q)
+    np.testing.assert_allclose(res["bits.y"], q, atol=1e-12)
+    np.testing.assert_allclose(res["fir.y"], f, atol=1e-12)
+    np.testing.assert_allclose(res["rate.y"], np.diff(f, prepend=0.0) / ex.TS, atol=1e-9)
+    assert np.std(np.diff(f)) < np.std(np.diff(q))          # the filter smooths the ripple
+
+
+def test_traffic_light_follows_its_cycle(tmp_path):
+    ex = load("traffic_light")
+    res = run(ex, tmp_path)
+    k = np.round(res.t / ex.TICK).astype(int)
+    count = k % ex.CYCLE
+    phase = 1 + (count >= ex.GREEN_END) + (count >= ex.YELLOW_END)
+    r = ex.REQUEST
+    since = k * ex.TICK - r["delay"]
+    pressed = (since >= 0) & (np.mod(since, r["period"]) < r["duty"] * r["period"] - 1e-9)
+    np.testing.assert_array_equal(res["count.y"], count)
+    np.testing.assert_array_equal(res["phase.y"], phase)
+    np.testing.assert_array_equal(res["lamp.y"], np.array(ex.BRIGHTNESS)[phase - 1])
+    np.testing.assert_array_equal(res["walk.y"], (pressed & (phase == 3)).astype(float))
+    assert res["walk.y"].max() == 1.0
+
+
+def test_discrete_lqr_matches_the_discrete_closed_loop(tmp_path):
+    ex = load("discrete_lqr")
+    res = run(ex, tmp_path)
+    sysd = ct.c2d(ex.PLANT, ex.TS, "zoh")
+    K, _, _ = ct.dlqr(sysd, ex.Q, ex.R)
+    n = int(round(res.t[-1] / ex.TS))
+    cl = ct.ss(sysd.A - sysd.B @ K, np.zeros((2, 1)), np.eye(2), np.zeros((2, 1)), ex.TS)
+    truth = ct.initial_response(cl, np.arange(n + 1) * ex.TS, ex.X0).outputs.T
+    np.testing.assert_allclose(res["rail.y"][::4], truth, atol=1e-12)
+    assert np.abs(truth[-1]).max() < 1e-2                   # settled

@@ -60,7 +60,35 @@ CASES = {
     "DiscretePID": lambda: L.DiscretePID(2.0, 1.0, 0.05, period=0.01),
     "DiscreteIntegrator": lambda: L.DiscreteIntegrator(2.0, period=0.01),
     "KalmanFilter": lambda: L.KalmanFilter(_dss(), QN=np.eye(2) * 0.01, RN=[[0.1]]),
+    "Bias": lambda: L.Bias(0.5), "UnaryMinus": lambda: L.UnaryMinus(), "Polynomial": lambda: L.Polynomial([1.0, -2.0, 0.5]),
+    "Rounding": lambda: L.Rounding("round"), "SignedSqrt": lambda: L.SignedSqrt(),
+    "ReciprocalSqrt": lambda: L.ReciprocalSqrt(), "WrapToZero": lambda: L.WrapToZero(0.5),
+    "DotProduct": lambda: L.DotProduct(shape=2), "SumOfElements": lambda: L.SumOfElements(shape=2),
+    "ProductOfElements": lambda: L.ProductOfElements(shape=2), "Reshape": lambda: L.Reshape((1, 2), shape=2),
+    "Transpose": lambda: L.Transpose((2,)), "Terminator": lambda: L.Terminator(),
+    "Delay": lambda: L.Delay(2, period=0.05), "TappedDelay": lambda: L.TappedDelay(3, period=0.05),
+    "Difference": lambda: L.Difference(period=0.05), "DiscreteDerivative": lambda: L.DiscreteDerivative(0.5, period=0.05),
+    "DiscreteFIR": lambda: L.DiscreteFIR([0.5, 0.3, 0.2], period=0.05), "Counter": lambda: L.Counter(0.05, limit=3),
+    "DigitalClock": lambda: L.DigitalClock(0.05), "Sawtooth": lambda: L.Sawtooth(1.0, 4.0),
+    "RepeatingSequence": lambda: L.RepeatingSequence([0.0, 0.1, 0.2], [0.0, 1.0, -1.0]),
+    "RepeatingSequenceStair": lambda: L.RepeatingSequenceStair([1.0, -1.0, 2.0], period=0.05),
+    "MultiportSwitch": lambda: L.MultiportSwitch(2), "ManualSwitch": lambda: L.ManualSwitch(1),
+    "Selector": lambda: L.Selector([1, 0, 1], 2), "Assignment": lambda: L.Assignment([1], 3),
+    "RelationalOperator": lambda: L.RelationalOperator("<"), "LogicalOperator": lambda: L.LogicalOperator("XOR"),
+    "CompareToConstant": lambda: L.CompareToConstant("<=", 0.2), "CompareToZero": lambda: L.CompareToZero(">"),
+    "IntervalTest": lambda: L.IntervalTest(-0.1, 0.1), "DetectIncrease": lambda: L.DetectIncrease(period=0.05),
+    "DetectDecrease": lambda: L.DetectDecrease(period=0.05), "DetectChange": lambda: L.DetectChange(period=0.05),
+    "DetectRisePositive": lambda: L.DetectRisePositive(period=0.05),
+    "DetectFallNegative": lambda: L.DetectFallNegative(initial=1.0, period=0.05),
+    "ZeroPole": lambda: L.ZeroPole([-1.0], [-2.0, -3.0]),
+    "DiscreteZeroPole": lambda: L.DiscreteZeroPole([0.5], [0.9, 0.8], 0.2, 0.01),
+    "DiscreteLQR": lambda: L.DiscreteLQR(_dss(), np.eye(2), [[1.0]]),
 }
+
+#: stimuli other than the plain sine: a bias that keeps the input in the block's domain, or the sine rounded
+#: (whole numbers: logic inputs that are 0 at times, a signal that changes only at times)
+BIAS = {"ReciprocalSqrt": 2.0}
+ROUNDED = {"LogicalOperator", "DetectChange"}
 
 
 def case_diagram(name: str) -> blocks.Diagram:
@@ -71,6 +99,12 @@ def case_diagram(name: str) -> blocks.Diagram:
     blk_name = blk.name
     for k, (port, spec) in enumerate(blk.input_ports.items()):
         shape = spec.shape if spec.shape is not None else ()
-        b.add(L.Sine(0.8, 10.0 + 3.0 * k, -0.4 + 0.1 * k, 0.05, shape=shape or None, name=f"src{k}"))  # crosses 0
-        b.connect(f"src{k}.y", f"{blk_name}.{port}")
+        b.add(L.Sine(0.8, 10.0 + 3.0 * k, -0.4 + 0.1 * k, BIAS.get(name, 0.05), shape=shape or None,
+                     name=f"src{k}"))  # crosses 0
+        if name in ROUNDED:
+            b.add(L.Rounding("round", name=f"round{k}"))
+            b.connect(f"src{k}.y", f"round{k}.u")
+            b.connect(f"round{k}.y", f"{blk_name}.{port}")
+        else:
+            b.connect(f"src{k}.y", f"{blk_name}.{port}")
     return b.build()

@@ -59,4 +59,4 @@ def test_every_library_block_pickles_and_runs_the_same_in_a_fresh_process(tmp_pa
         for sig in here[n]:
             np.testing.assert_array_equal(there[n][sig], here[n][sig], err_msg=f"{n}: {sig}")
         moved = any(np.ptp(np.asarray(v, dtype=float)) > 0 for k, v in here[n].items() if not k.startswith("src"))
-        assert moved or n == "Constant", n  # the block's own outputs are not trivially equal
+        assert moved or n in ("Constant", "Terminator"), n  # the block's own outputs are not trivially equal
