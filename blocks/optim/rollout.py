@@ -93,6 +93,9 @@ class Rollout:
         Entries whose derivatives are taken by finite differences (:class:`SwitchingParameterWarning`).
     dt : float
         The step [s].
+    parts : tuple
+        ``(step, constants, hs, flags)``: the fused step, its per-run constants and the grid's step
+        lengths and update flags (for :meth:`cost_function`).
     """
 
     function: Any
@@ -106,6 +109,7 @@ class Rollout:
     x0_index: list[int] = field(repr=False)
     switching: list[str] = field(default_factory=list)
     dt: float = 0.0
+    parts: Any = field(default=None, repr=False)
 
     def base(self, params: dict[str, Any] | None = None, inputs: dict[str, Any] | None = None,
              context: Context | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -190,6 +194,31 @@ class Rollout:
             tm[j] -= h
             J[:, :, j] = (self.samples(tp, xf, (p, x0, z0, u)) - self.samples(tm, xf, (p, x0, z0, u))) / (2 * h)
         return J
+
+    def cost_function(self, cost: Any) -> Any:
+        """``(theta, x0_free, p, x0, z0, u) -> (J, dJ/dtheta, dJ/dx0_free)`` for ``J = cost(samples)``.
+
+        The gradient is a discrete adjoint over the fused step (:mod:`blocks.optim.adjoint`): a few
+        runs' cost whatever the number of parameters. Compile it with
+        :func:`blocks.compiled.compile.compile_function` for speed.
+
+        Parameters
+        ----------
+        cost : callable
+            ``cost(samples) -> scalar``, with ``samples`` a CasADi MX of shape (len(times), n_rows).
+        """
+        import casadi as ca
+
+        from .adjoint import cost_gradient
+        step, constants, hs, flags = self.parts
+        f = self.function
+        theta, xf, p, x0, z0, u = (ca.MX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in()))
+        pf = _with_entries(p, self.index, theta)
+        xs = _with_entries(x0, self.x0_index, xf)
+        J, g, gx, _ = cost_gradient(step, constants, self.times, hs, flags, theta, xs, z0, pf, u, xf,
+                                    self.x0_index, cost)
+        return ca.Function("rollout_cost", [theta, xf, p, x0, z0, u], [J, g, gx],
+                           ["theta", "x0_free", "p", "x0", "z0", "u"], ["J", "dJ_dtheta", "dJ_dx0_free"])
 
     def _positions(self, name: str) -> list[int]:
         hits = [i for i, n in enumerate(self.names) if n == name or n.startswith(name + "[")]
@@ -297,9 +326,10 @@ def differentiable(diagram: Any, params: Sequence[str], *, t_final: float, recor
     pf = _with_entries(p, index, theta)
     xs = _with_entries(x0, x0_index, xf)
     e = constants(u, pf)
-    chain = step.mapaccum("rollout_steps", n, [0, 1], [0, 1])
+    from .adjoint import carried_step
+    chain = carried_step(step).mapaccum("rollout_steps", n, [0, 1, 2], [0, 1, 2])
     fl = ca.DM(flags) if flags.size else ca.DM(0, n)
-    _, _, cols = chain(xs, z0, ca.DM(times).T, ca.DM(hs).T, fl, ca.repmat(e, 1, n))
+    _, _, _, cols = chain(xs, z0, e, ca.DM(times).T, ca.DM(hs).T, fl)
     fn = ca.Function("rollout", [theta, xf, p, x0, z0, u], [cols.T],
                      ["theta", "x0_free", "p", "x0", "z0", "u"], ["samples"])
     switching = _switching(fs, index, names)
@@ -309,7 +339,7 @@ def differentiable(diagram: Any, params: Sequence[str], *, t_final: float, recor
                       f"derivatives are central finite differences of the run (a step of a few dt)",
                       SwitchingParameterWarning, stacklevel=2)
     return Rollout(fn, names, ca_vector(fs.p0)[index], times, signals, x0_names, ctx, index, x0_index,
-                   switching, cfg.dt)
+                   switching, cfg.dt, (step, constants, hs, flags))
 
 
 def ca_vector(v: Any) -> np.ndarray:

@@ -100,3 +100,30 @@ def test_initial_states_are_inputs_and_their_jacobian_is_the_state_transition():
     A = blocks.Context.default(d).get_parameter("plant.A")
     C = blocks.Context.default(d).get_parameter("plant.C")
     np.testing.assert_allclose(np.array(jac(x0)).ravel(), (C @ scipy.linalg.expm(A * 1.0)).ravel(), rtol=1e-10)
+
+
+@pytest.mark.parametrize("case", ["msd", "sampled"])
+def test_the_compiled_adjoint_gradient_equals_the_forward_jacobian(case):
+    """The backward sweep over the fused step (states, discrete states and per-run constants) against forward
+    mode through the rollout, and the rollout's own adjoint cost function against both."""
+    import casadi as ca
+
+    from blocks.optim.gradient import fused_gradient
+    make, names, signal, T, dt = CASES[case]
+    d = make()
+    ro = blocks.differentiable(d, names, t_final=T, record=[signal], dt=dt)
+    y = ro()[signal].ravel()
+    forward = 2 * (y - np.sin(ro.times)) @ ro.jacobian()[:, 0, :]
+    grad = fused_gradient(d, names, t_final=T, record=[signal], dt=dt)
+
+    def cost(sig, t):
+        e = sig[signal].reshape(len(t)) - np.sin(t)
+        return float(e @ e), {signal: 2 * e}
+
+    J, g, res = grad(ro.theta0, cost)
+    assert J == pytest.approx(float(np.sum((y - np.sin(ro.times)) ** 2)), rel=1e-14)
+    np.testing.assert_allclose(g, forward, rtol=1e-10, atol=1e-12 * np.max(np.abs(forward)))
+    ref = ca.DM(np.sin(ro.times)).T
+    cf = ro.cost_function(lambda S: ca.sumsqr(S[:, 0] - ref.T))
+    out = cf(ro.theta0, [], *ro.base())
+    np.testing.assert_allclose(np.array(out[1]).ravel(), forward, rtol=1e-10, atol=1e-12 * np.max(np.abs(forward)))
