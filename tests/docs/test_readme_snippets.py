@@ -96,3 +96,32 @@ def test_pid_with_dead_time_snippet_is_four_blocks_four_wires_and_settles():
     assert np.all(res["lag.y"][before] == 0.0)        # nothing reaches the lag before the dead time
     assert abs(res["lag.y"][-1] - 1.0) < 1e-3        # integral action: no steady-state error
     assert res["pid.u"].max() <= 1.5 + 1e-12 and res["pid.u"].min() >= -0.5 - 1e-12  # output limits
+
+
+def _estimation_models():
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("estimation_example", ROOT / "examples" / "estimation.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_estimation_example_recovers_m_k_c_within_three_standard_errors():
+    mod = _estimation_models()
+    msd = mod.msd()
+    t = np.linspace(0.0, 10.0, 201)
+    y = blocks.simulate(msd, 10.0, dt=0.01, record=["msd.y"])["msd.y"][::5]
+    y = y + 0.01 * np.random.default_rng(1).standard_normal(t.size)
+    ns = _run(_block("## Estimating parameters", page=GUIDE / "estimation.md"), msd=msd, t=t, y=y)
+    est = ns["est"]
+    for name, truth in {"msd.m": 1.0, "msd.k": 4.0, "msd.c": 0.5}.items():
+        assert abs(est.values[name] - truth) <= 3 * est.std_errors[name]
+    np.testing.assert_allclose(ns["again"]["msd.y"][::5], ns["fitted"]["msd.y"][::5], atol=1e-14)
+
+
+def test_the_tuning_example_meets_five_percent_overshoot_by_python_control():
+    loop = _estimation_models().pid_loop()
+    des = _run(_block("## Tuning a controller", page=GUIDE / "estimation.md"), loop=loop)["des"]
+    P, I, D = (float(np.ravel(des.params[k])[0]) for k in ("pid.P", "pid.I", "pid.D"))
+    C = ct.tf([P + 20 * D, 20 * P + I, 20 * I], [1.0, 20.0, 0.0])
+    assert ct.step_info(ct.feedback(C * ct.tf([1.0], [1.0, 3.0, 3.0, 1.0]), 1))["Overshoot"] <= 5.0

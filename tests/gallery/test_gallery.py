@@ -164,3 +164,15 @@ def test_discrete_lqr_matches_the_discrete_closed_loop(tmp_path):
     truth = ct.initial_response(cl, np.arange(n + 1) * ex.TS, ex.X0).outputs.T
     np.testing.assert_allclose(res["rail.y"][::4], truth, atol=1e-12)
     assert np.abs(truth[-1]).max() < 1e-2                   # settled
+
+
+def test_estimation_recovers_the_truth_within_three_standard_errors_and_the_tuned_pid_meets_its_envelope(tmp_path):
+    mod = load("estimation")
+    out = run(mod, tmp_path)
+    est, des = out["estimate"], out["design"]
+    for name, truth in {"msd.m": 1.0, "msd.k": 4.0, "msd.c": 0.5}.items():
+        assert abs(est.values[name] - truth) <= 3 * est.std_errors[name]
+    assert out["band"][0] == 0.0 and np.all(out["band"][1:] > 0) and np.max(out["band"]) < 0.01  # x(0) is known
+    P, I, D = (float(np.ravel(des.params[k])[0]) for k in ("pid.P", "pid.I", "pid.D"))
+    C = ct.tf([P + 20 * D, 20 * P + I, 20 * I], [1.0, 20.0, 0.0])
+    assert ct.step_info(ct.feedback(C * ct.tf([1.0], [1.0, 3.0, 3.0, 1.0]), 1))["Overshoot"] <= 5.0
