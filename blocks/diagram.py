@@ -136,6 +136,37 @@ class Diagram:
         state["_cache"] = {}
         return state
 
+    def copy(self, name: str | None = None) -> "Diagram":
+        """A copy of the diagram with its own blocks (deep), to use a subsystem twice: ``b.add(sub.copy("right"))``.
+
+        A block object belongs to one diagram; the copy's blocks are new objects of the same
+        declarations and defaults, so the copy can go where the original cannot.
+
+        Parameters
+        ----------
+        name : str, optional
+            The copy's name (its prefix when nested); default the original's.
+
+        Returns
+        -------
+        Diagram
+            The copy, nothing derived from the original kept (its fused system is built anew).
+
+        Raises
+        ------
+        DeclarationError
+            for a name that is not letters, digits and ``_``.
+        """
+        import copy as _copy
+        new = _copy.deepcopy(self)
+        if name is not None:
+            if not isinstance(name, str) or not name or not all(ch.isalnum() or ch == "_" for ch in name):
+                raise DeclarationError(f"diagram '{self.name}': invalid copy name {name!r}: use letters, digits "
+                                       f"and '_'", block=self.name)
+            new.name = name
+            new._own_children()
+        return new
+
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         self._own_children()

@@ -45,23 +45,23 @@ from .control import LQR, PID, DiscreteLQR, Derivative, FirstOrderLowPass, LeadL
 from .counters import Counter, DigitalClock
 from .delays import TransportDelay, VariableTransportDelay
 from .discrete_control import DiscreteIntegrator, DiscretePID, KalmanFilter
-from .discrete import UnitDelay, ZeroOrderHold
+from .discrete import Memory, UnitDelay, ZeroOrderHold
 from .discrete_filters import Delay, Difference, DiscreteDerivative, DiscreteFIR, TappedDelay
 from .elementwise import Bias, Polynomial, ReciprocalSqrt, Rounding, SignedSqrt, UnaryMinus, WrapToZero
-from .logic import (CompareToConstant, CompareToZero, DetectChange, DetectDecrease, DetectFallNegative,
+from .logic import (CombinatorialLogic, CompareToConstant, CompareToZero, DetectChange, DetectDecrease, DetectFallNegative,
                     DetectIncrease, DetectRisePositive, IntervalTest, LogicalOperator, RelationalOperator)
-from .linear import DiscreteStateSpace, DiscreteTransferFunction, Integrator, StateSpace, TransferFunction
+from .linear import SecondOrderIntegrator, DiscreteStateSpace, DiscreteTransferFunction, Integrator, StateSpace, TransferFunction
 from .math_function import MathFunction
 from .math_ops import Gain, Product, Sum
-from .memory import Backlash, RateLimiter, Relay
+from .memory import Backlash, RateLimiter, RateLimiterDynamic, Relay
 from .noise import BandLimitedWhiteNoise, RandomSource, WhiteNoise
 from .reductions import DotProduct, ProductOfElements, SumOfElements
-from .reshaping import Reshape, Terminator, Transpose
-from .nonlinear import Abs, Clamp, CoulombViscousFriction, DeadZone, Quantizer, Saturation, Sign
+from .reshaping import MatrixMultiply, Reshape, Squeeze, Terminator, Transpose
+from .nonlinear import DeadZoneDynamic, Abs, Clamp, CoulombViscousFriction, DeadZone, Quantizer, Saturation, Sign
 from .routing import Demux, Mux
 from .selection import MinMax, Switch
 from .sequences import RepeatingSequence, RepeatingSequenceStair
-from .sources import Clock, Constant, FromFunction, Sine, Step
+from .sources import Clock, Constant, DiscreteSine, FromFunction, Sine, Step
 from .switching import Assignment, ManualSwitch, MultiportSwitch, Selector
 from .tables import FromData, LookupTable1D, LookupTable2D
 from .user_function import Function
@@ -89,4 +89,6 @@ __all__ = [
     "RelationalOperator", "LogicalOperator", "CompareToConstant", "CompareToZero", "IntervalTest",
     "DetectIncrease", "DetectDecrease", "DetectChange", "DetectRisePositive", "DetectFallNegative",
     "ZeroPole", "DiscreteZeroPole", "DiscreteLQR",
+    "RateLimiterDynamic", "DeadZoneDynamic", "Squeeze", "MatrixMultiply", "DiscreteSine", "CombinatorialLogic",
+    "SecondOrderIntegrator", "Memory",
 ]

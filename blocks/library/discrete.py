@@ -17,7 +17,7 @@ from ..block import Block, LocalContext, SampleTime
 from ..errors import ParameterError, plain
 from ._common import broadcast_values
 
-__all__ = ["ZeroOrderHold", "UnitDelay"]
+__all__ = ["ZeroOrderHold", "UnitDelay", "Memory"]
 
 
 class ZeroOrderHold(Block):
@@ -154,3 +154,25 @@ def _time(block: Block, what: str, value: Any, strict: bool) -> float:
                              f"{'> 0' if strict else '>= 0'} and finite [s], got {plain(value)}",
                              block=block.name, parameter=what)
     return v
+
+
+class Memory(UnitDelay):
+    """The input of the previous hit, ``y[k] = u[k-1]``, at the rate of what feeds it (Simulink's Memory, discrete).
+
+    Simulink's Memory holds its input over one *solver step*; in a discrete part of a diagram that is
+    one sample, :class:`UnitDelay` with an inherited sample time, which this block is. A continuous
+    input has no previous sample here (the engine's steps are not signals): the build then asks for
+    a period, as ``UnitDelay`` does; put a :class:`ZeroOrderHold` before it.
+
+    Parameters
+    ----------
+    x0 : array_like, default 0.0
+        Output at the first hit.
+    shape, name
+        Shape of ``u`` and ``y`` (default that of ``x0``); the block's name.
+
+    Ports: ``u``, ``y`` of ``shape``; no direct feedthrough. Sample time: inherited (discrete).
+    """
+
+    def __init__(self, x0: Any = 0.0, *, shape: Any = None, name: str | None = None) -> None:
+        super().__init__(None, shape, x0=x0, name=name)

@@ -11,11 +11,11 @@ import numpy as np
 
 from ..block import Block, LocalContext, SampleTime
 from ..errors import DeclarationError, ParameterError
-from ._common import broadcast_values, declare_shaped_state, lift, numeric
+from ._common import broadcast_values, declare_shaped, declare_shaped_state, lift, numeric, shape_is_open
 from .feedthrough import Param
 from .realization import is_proper, realize
 
-__all__ = ["Integrator", "StateSpace", "TransferFunction", "DiscreteStateSpace", "DiscreteTransferFunction"]
+__all__ = ["SecondOrderIntegrator", "Integrator", "StateSpace", "TransferFunction", "DiscreteStateSpace", "DiscreteTransferFunction"]
 
 
 def _control_isinstance(obj: Any, name: str) -> bool:
@@ -69,6 +69,56 @@ def _initial_from(pname: str) -> Any:
 
 def _parameter_value(pname: str, p: dict[str, np.ndarray]) -> np.ndarray:
     return p[pname]
+
+
+class SecondOrderIntegrator(Block):
+    """Two integrators in a chain (Simulink's Second-Order Integrator, without limits): ``dx/dt = v``, ``dv/dt = u``.
+
+    Parameters
+    ----------
+    x0, v0 : array_like, default 0.0
+        Initial position and velocity (declared parameters; the initial state follows them).
+    shape, name
+        Shape of ``u``, ``x`` and ``dx`` (``shape``, that of ``x0``/``v0``, or the wiring's); the block's name.
+
+    Ports: ``u`` (the second derivative); ``x`` and ``dx`` (its first derivative) of ``shape``, no direct
+    feedthrough. Sample time: continuous. Simulink's limits on ``x`` and ``dx`` (with their resets of
+    the velocity) are not offered: saturate the outputs, or use a block with events, where needed.
+    """
+
+    def __init__(self, *, x0: Any = 0.0, v0: Any = 0.0, shape: Any = None, name: str | None = None) -> None:
+        super().__init__(name)
+        values = {"x0": Param(x0, "initial position"), "v0": Param(v0, "initial velocity")}
+        shp = declare_shaped(self, shape, values)
+        self._shape, self._size = shp, int(np.prod(shp)) if shp else 1
+        self.declare_state((2 * self._size,), initial=self._initial_state)
+        self.declare_output("x", shp, self.calc_x, feedthrough=())
+        self.declare_output("dx", shp, self.calc_dx, feedthrough=())
+        if shape_is_open(shape, values):
+            self.declare_inferred_shape()
+
+    def _initial_state(self, p: dict[str, np.ndarray]) -> np.ndarray:
+        return np.concatenate([np.ravel(p["x0"]), np.ravel(p["v0"])])
+
+    def _half(self, ctx: LocalContext, k: int) -> Any:
+        h = ctx.x[k * self._size:(k + 1) * self._size]
+        if self._shape == ():
+            return h[0]
+        return h if len(self._shape) == 1 else ctx.xp.reshape(h, self._shape)
+
+    def calc_x(self, ctx: LocalContext) -> Any:
+        return self._half(ctx, 0)
+
+    def calc_dx(self, ctx: LocalContext) -> Any:
+        return self._half(ctx, 1)
+
+    def derivatives(self, ctx: LocalContext) -> Any:
+        xp, u = ctx.xp, ctx.u["u"]
+        if self._shape == ():
+            u = xp.stack([u]) if xp.symbolic else np.array([u], dtype=float)
+        elif len(self._shape) == 2:
+            u = xp.reshape(u, (self._size,))
+        return xp.concat([ctx.x[self._size:], u])
 
 
 class StateSpace(Block):

@@ -15,13 +15,15 @@ from __future__ import annotations
 
 from typing import Any, Callable
 
+import numpy as np
+
 from ..block import Block, LocalContext
 from ..errors import DeclarationError
-from ._common import Param, declare_shaped, shape_is_open, variadic_names
+from ._common import Param, declare_shaped, numeric, shape_is_open, variadic_names
 from .discrete import declare_rate
 from .feedthrough import FeedthroughBlock
 
-__all__ = ["RelationalOperator", "LogicalOperator", "CompareToConstant", "CompareToZero", "IntervalTest",
+__all__ = ["CombinatorialLogic", "RelationalOperator", "LogicalOperator", "CompareToConstant", "CompareToZero", "IntervalTest",
            "DetectIncrease", "DetectDecrease", "DetectChange", "DetectRisePositive", "DetectFallNegative",
            "RELATIONS", "LOGICAL_OPERATORS"]
 
@@ -280,3 +282,44 @@ class DetectFallNegative(_EdgeDetector):
 
     def _detect(self, xp: Any, u: Any, previous: Any) -> Any:
         return _truth(xp, u < 0) * _truth(xp, previous >= 0) > 0.5
+
+
+class CombinatorialLogic(Block):
+    """A truth table: ``y = table[i]`` with ``i`` the binary number of the inputs' truth (Simulink's Combinatorial Logic).
+
+    The input is a vector of ``n`` logic values (nonzero is true); row ``i = sum_j 2^(n-1-j) [u[j] != 0]``
+    (the first element the most significant bit, Simulink's row order) gives ``y``.
+
+    Parameters
+    ----------
+    table : array_like, shape (2**n,) or (2**n, m)
+        The outputs of the ``2**n`` rows (a column of scalars, or ``m`` outputs per row); a declared parameter.
+    name : str, optional
+        Block name.
+
+    Ports: ``u`` of ``(n,)``; ``y`` scalar, or ``(m,)``; direct feedthrough. Sample time: inherited.
+    """
+
+    def __init__(self, table: Any, *, name: str | None = None) -> None:
+        super().__init__(name)
+        tab = numeric(self, "table", table)
+        rows = tab.shape[0] if tab.ndim in (1, 2) else 0
+        n = int(round(np.log2(rows))) if rows else 0
+        if rows < 2 or 2 ** n != rows:
+            raise DeclarationError(f"CombinatorialLogic '{self.name}': table must have 2**n rows (n >= 1 inputs), got "
+                                   f"shape {tab.shape}", block=self.name, parameter="table")
+        self._n, self._rows, self._two_d = n, rows, tab.ndim == 2
+        self.declare_parameter("table", tab, doc="the output of each row")
+        self.declare_input("u", (n,))
+        self.declare_output("y", tab.shape[1:], self.calc_y)
+
+    def calc_y(self, ctx: LocalContext) -> Any:
+        xp, u, tab = ctx.xp, ctx.u["u"], ctx.p["table"]
+        index = 0.0
+        for j in range(self._n):
+            index = index + 2.0 ** (self._n - 1 - j) * _truth(xp, u[j] != 0)
+        row = (lambda i: tab[i, :].T) if self._two_d and xp.symbolic else (lambda i: tab[i])
+        y = row(0)
+        for i in range(1, self._rows):
+            y = xp.where(index > i - 0.5, row(i), y)
+        return y

@@ -21,7 +21,7 @@ from ..checks import negative, nonnegative, ordered, positive
 from ._common import declare_shaped, element_indices, pick, scalar, shape_is_open
 from .feedthrough import Param
 
-__all__ = ["RateLimiter", "Backlash", "Relay"]
+__all__ = ["RateLimiter", "RateLimiterDynamic", "Backlash", "Relay"]
 
 
 # initial states as module-level functions (not lambdas): the blocks pickle
@@ -87,23 +87,28 @@ class RateLimiter(Block):
                  shape: Any = None, name: str | None = None) -> None:
         super().__init__(name)
         falling = -np.asarray(rising, dtype=float) if falling is None else falling
+        self._declare(period, shape, {"rising": Param(rising, "largest rate [1/s]", positive),
+                                      "falling": Param(falling, "smallest rate [1/s]", negative),
+                                      "initial": Param(initial, "output at t = 0")}, ("u",))
+
+    def _declare(self, period: float, shape: Any, values: dict[str, Param], inputs: tuple[str, ...]) -> None:
         self.period = scalar(self, "period", period, positive)
-        values = {"rising": Param(rising, "largest rate [1/s]", positive),
-                  "falling": Param(falling, "smallest rate [1/s]", negative), "initial": Param(initial, "output at t = 0")}
-        shp = declare_shaped(self, shape, values)
-        self._shape = shp
-        n = _size(shp)
-        self.declare_discrete_state((1 + n,), initial=_rate_limiter_initial)
+        shp = self._shape = declare_shaped(self, shape, values, inputs)
+        self.declare_discrete_state((1 + _size(shp),), initial=_rate_limiter_initial)
         self.declare_periodic_update(self.period, self.update)
         self.declare_output("y", shp, self.calc_y)
         if shape_is_open(shape, values):
             self.declare_inferred_shape()
 
+    def _limits(self, ctx: LocalContext) -> tuple[Any, Any]:
+        return ctx.p["falling"], ctx.p["rising"]
+
     def calc_y(self, ctx: LocalContext) -> Any:
-        xp, z, p = ctx.xp, ctx.z, ctx.p
+        xp, z = ctx.xp, ctx.z
         y_k = _unflat(xp, z[1:], self._shape)
         h = ctx.t - z[0]
-        return y_k + xp.minimum(xp.maximum(ctx.u["u"] - y_k, p["falling"] * h), p["rising"] * h)
+        lo, up = self._limits(ctx)
+        return y_k + xp.minimum(xp.maximum(ctx.u["u"] - y_k, lo * h), up * h)
 
     def update(self, ctx: LocalContext) -> Any:
         xp = ctx.xp
@@ -238,3 +243,33 @@ class Relay(Block):
 
     def _guard(self, which: str, index: Any, ctx: LocalContext) -> Any:
         return pick(ctx.u["u"], index) - pick(ctx.p[which], index)
+
+
+class RateLimiterDynamic(RateLimiter):
+    """:class:`RateLimiter` with its limits as signals (Simulink's Rate Limiter Dynamic): ``lo <= dy/dt <= up``.
+
+    ``y(t) = y_k + min(max(u(t) - y_k, lo(t) (t - t_k)), up(t) (t - t_k))`` with ``y_k`` the output
+    at the last refresh ``t_k``; the memory is refreshed every ``period``. ``up`` should be >= 0 and
+    ``lo`` <= 0 (otherwise the output is pushed away from ``u`` at that rate).
+
+    Parameters
+    ----------
+    period : float, default 1e-3
+        Refresh period of the memory [s].
+    initial : array_like, default 0.0
+        Output at ``t = 0``.
+    shape, name
+        Shape of ``u``, ``up``, ``lo`` and ``y``: ``shape``, that of ``initial``, or the wiring's; the
+        block's name.
+
+    Ports: ``u``, ``up`` (largest rate [1/s]), ``lo`` (smallest rate [1/s]) and ``y`` of ``shape``; direct
+    feedthrough from all three. Sample time: continuous, the memory refreshed every ``period``.
+    """
+
+    def __init__(self, *, period: float = 1e-3, initial: Any = 0.0, shape: Any = None,
+                 name: str | None = None) -> None:
+        Block.__init__(self, name)
+        self._declare(period, shape, {"initial": Param(initial, "output at t = 0")}, ("u", "up", "lo"))
+
+    def _limits(self, ctx: LocalContext) -> tuple[Any, Any]:
+        return ctx.u["lo"], ctx.u["up"]

@@ -17,7 +17,7 @@ from ..errors import DeclarationError
 from ._common import clip, declare_shaped, element_indices, floor, limit_parameters, pick, shape_is_open
 from .feedthrough import FeedthroughBlock, Param
 
-__all__ = ["Saturation", "DeadZone", "Quantizer", "Abs", "Sign", "CoulombViscousFriction", "Clamp"]
+__all__ = ["DeadZoneDynamic", "Saturation", "DeadZone", "Quantizer", "Abs", "Sign", "CoulombViscousFriction", "Clamp"]
 
 
 class Saturation(Block):
@@ -192,3 +192,19 @@ class Clamp(FeedthroughBlock):
     def calc(self, ctx: LocalContext) -> Any:
         xp, u = ctx.xp, ctx.u
         return xp.minimum(xp.maximum(u["u"], u["lower"]), u["upper"])
+
+
+class DeadZoneDynamic(Clamp):
+    """A dead band whose edges are signals (Simulink's Dead Zone Dynamic): ``y = u - min(max(u, lower), upper)``.
+
+    :class:`DeadZone` with the edges as inputs ``lower`` and ``upper`` of the shape of ``u`` (``y = 0``
+    between them, ``u - upper`` above, ``u - lower`` below).
+
+    Parameters
+    ----------
+    shape, name
+        As for :class:`Clamp`.
+    """
+
+    def calc(self, ctx: LocalContext) -> Any:
+        return ctx.u["u"] - super().calc(ctx)

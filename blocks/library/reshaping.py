@@ -14,7 +14,7 @@ from ..block import Block, LocalContext
 from ..errors import DeclarationError
 from ._common import block_shape, declare_shaped
 
-__all__ = ["Reshape", "Transpose", "Terminator"]
+__all__ = ["Reshape", "Squeeze", "Transpose", "MatrixMultiply", "Terminator"]
 
 
 class Reshape(Block):
@@ -49,6 +49,53 @@ class Reshape(Block):
         if self.out_shape == ():
             return u if ctx.xp.symbolic else np.reshape(u, ())
         return ctx.xp.reshape(u, self.out_shape)
+
+
+class Squeeze(Reshape):
+    """Drop the dimensions of length 1: ``(1, n)`` and ``(n, 1)`` become ``(n,)``, ``(1,)`` and ``(1, 1)`` a scalar.
+
+    Parameters
+    ----------
+    shape : int or tuple of int
+        Shape of ``u``.
+    name : str, optional
+        Block name.
+
+    Ports: ``u`` of ``shape``; ``y`` of ``shape`` without its 1s; direct feedthrough. Sample time: inherited.
+    """
+
+    def __init__(self, shape: Any, *, name: str | None = None) -> None:
+        Block.__init__(self, name)
+        shp = block_shape(self, shape)
+        super().__init__(tuple(d for d in shp if d != 1), shape=shp, name=self.name)
+
+
+class MatrixMultiply(Block):
+    """The matrix product ``y = u0 @ u1`` (Simulink's Product in "Matrix(*)" mode).
+
+    Parameters
+    ----------
+    left, right : tuple of int
+        Shapes of ``u0`` ``(m, k)`` and ``u1`` ``(k, n)`` or ``(k,)`` (a vector: ``y`` is ``(m,)``).
+    name : str, optional
+        Block name.
+
+    Ports: ``u0`` of ``left``, ``u1`` of ``right``, ``y`` of ``(m, n)`` or ``(m,)``; direct feedthrough.
+    Sample time: inherited.
+    """
+
+    def __init__(self, left: Any, right: Any, *, name: str | None = None) -> None:
+        super().__init__(name)
+        a, b = block_shape(self, left, "left"), block_shape(self, right, "right")
+        if len(a) != 2 or len(b) not in (1, 2) or a[1] != b[0]:
+            raise DeclarationError(f"MatrixMultiply '{self.name}': left {a} and right {b} do not multiply; left must "
+                                   f"be (m, k) and right (k, n) or (k,)", block=self.name, port="u1")
+        self.declare_input("u0", a)
+        self.declare_input("u1", b)
+        self.declare_output("y", (a[0],) + b[1:], self.calc_y)
+
+    def calc_y(self, ctx: LocalContext) -> Any:
+        return ctx.u["u0"] @ ctx.u["u1"]
 
 
 class Transpose(Block):

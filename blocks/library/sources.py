@@ -13,9 +13,10 @@ from ..block import Block, LocalContext
 from ..errors import DeclarationError
 from ._common import (accepts_keyword, block_shape, broadcast_values, check_call_signature, declare_shaped,
                       fix_result_shape, lift, numeric, shape_is_open)
+from .discrete import declare_rate
 from .feedthrough import Param, SourceBlock
 
-__all__ = ["Constant", "Step", "Sine", "Clock", "FromFunction"]
+__all__ = ["Constant", "Step", "Sine", "DiscreteSine", "Clock", "FromFunction"]
 
 
 class Constant(Block):
@@ -121,6 +122,32 @@ class Sine(SourceBlock):
     def calc(self, ctx: LocalContext) -> Any:
         p = ctx.p
         return p["amplitude"] * ctx.xp.sin(p["frequency"] * ctx.t + p["phase"]) + p["bias"]
+
+
+class DiscreteSine(Sine):
+    """A sampled sinusoid ``y[k] = amplitude sin(frequency t_k + phase) + bias`` at ``t_k = offset + k period``, held.
+
+    Simulink's Sine Wave with a sample time (time-based: the sine of the hit's time); its sample-based
+    mode with ``N`` samples per period is ``frequency = 2 pi / (N period)``.
+
+    Parameters
+    ----------
+    amplitude, frequency, phase, bias : array_like
+        As for :class:`Sine` (frequency in rad/s).
+    period : float
+        Sample period [s], > 0.
+    offset : float, default 0.0
+        Time of the first hit [s].
+    shape, name
+        Shape of ``y``; the block's name.
+
+    Ports: ``y`` of ``shape``, no inputs, held between hits. Sample time: discrete ``(period, offset)``.
+    """
+
+    def __init__(self, amplitude: Any = 1.0, frequency: Any = 1.0, phase: Any = 0.0, bias: Any = 0.0, *,
+                 period: float, offset: float = 0.0, shape: Any = None, name: str | None = None) -> None:
+        super().__init__(amplitude, frequency, phase, bias, shape=shape, name=name)
+        declare_rate(self, period, offset)
 
 
 class Clock(Block):

@@ -7,6 +7,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..errors import BlockRuntimeError, UnknownNameError, suggest
+from ..shapes import ShapeCast
 
 __all__ = ["resolve_signals", "Recorder"]
 
@@ -27,13 +28,15 @@ def _exported_aliases(diagram: Any, prefix: str = "") -> dict[str, tuple[str, st
 def resolve_signals(diagram: Any, record: Sequence[str] | None) -> dict[str, tuple[str, str]]:
     """Map each requested signal name to the leaf output port behind it.
 
-    ``None`` records every leaf output and every exported output.
+    ``None`` records every leaf output and every exported output, except the outputs of the
+    :class:`~blocks.shapes.ShapeCast` blocks the builder inserted (the same value as their input,
+    in another shape); named explicitly, they are recorded too.
     """
     flat = diagram.flat
     leaf_ports = {f"{p}.{n}": (p, n) for p, n in flat.order}
     aliases = _exported_aliases(diagram)
     if record is None:
-        chosen = dict(leaf_ports)
+        chosen = {k: v for k, v in leaf_ports.items() if not isinstance(flat.leaves[v[0]], ShapeCast)}
         for k, v in aliases.items():
             chosen.setdefault(k, v)
         return chosen

@@ -118,3 +118,27 @@ def test_a_failed_build_leaves_its_blocks_free():
     b2.add(L.Constant(1.0, name="c"))
     b2.connect("c.y", "g.u")
     assert b2.build().children["g"] is g
+
+
+def test_a_subsystem_used_twice_through_copy():
+    sub = blocks.DiagramBuilder("lag")
+    sub.add(L.Integrator(name="i"))
+    sub.add(L.Gain(-2.0, name="k"))
+    sub.add(L.Sum("++", name="s"))
+    sub.connect("i.y", "k.u"); sub.connect("k.y", "s.u1"); sub.connect("s.y", "i.u")
+    sub.export_input("s.u0", "u"); sub.export_output("i.y", "y")
+    lag = sub.build()
+    b = blocks.DiagramBuilder()
+    b.add(L.Constant(1.0, name="one"))
+    b.add(lag)
+    twin = b.add(lag.copy("twin"))
+    assert twin.name == "twin" and twin.children["i"] is not lag.children["i"]
+    b.connect("one.y", "lag.u"); b.connect("lag.y", "twin.u")
+    res = blocks.simulate(b.build(), 1.0, solver="rk45", rtol=1e-10, atol=1e-12, record=["lag.y", "twin.y"])
+    t = res.t
+    x1 = (1 - np.exp(-2 * t)) / 2                            # dx/dt = 1 - 2x
+    x2 = 0.25 - 0.25 * np.exp(-2 * t) - 0.5 * t * np.exp(-2 * t)   # dx/dt = x1 - 2x
+    np.testing.assert_allclose(res["lag.y"], x1, atol=1e-8)
+    np.testing.assert_allclose(res["twin.y"], x2, atol=1e-8)
+    with pytest.raises(E.DeclarationError, match="invalid copy name"):
+        lag.copy("a.b")

@@ -83,12 +83,19 @@ CASES = {
     "ZeroPole": lambda: L.ZeroPole([-1.0], [-2.0, -3.0]),
     "DiscreteZeroPole": lambda: L.DiscreteZeroPole([0.5], [0.9, 0.8], 0.2, 0.01),
     "DiscreteLQR": lambda: L.DiscreteLQR(_dss(), np.eye(2), [[1.0]]),
+    "RateLimiterDynamic": lambda: L.RateLimiterDynamic(period=0.01), "DeadZoneDynamic": lambda: L.DeadZoneDynamic(),
+    "Squeeze": lambda: L.Squeeze((1, 2)), "MatrixMultiply": lambda: L.MatrixMultiply((2, 2), (2,)),
+    "DiscreteSine": lambda: L.DiscreteSine(1.0, 5.0, period=0.05),
+    "CombinatorialLogic": lambda: L.CombinatorialLogic([0.0, 1.0, 1.0, 0.0]),
+    "SecondOrderIntegrator": lambda: L.SecondOrderIntegrator(x0=0.1), "Memory": lambda: L.Memory(),
 }
 
 #: stimuli other than the plain sine: a bias that keeps the input in the block's domain, or the sine rounded
 #: (whole numbers: logic inputs that are 0 at times, a signal that changes only at times)
 BIAS = {"ReciprocalSqrt": 2.0}
-ROUNDED = {"LogicalOperator", "DetectChange"}
+ROUNDED = {"LogicalOperator", "DetectChange", "CombinatorialLogic"}
+#: blocks whose input must be discrete (an inherited sample time): the sine through a 50 ms hold
+SAMPLED = {"Memory"}
 
 
 def case_diagram(name: str) -> blocks.Diagram:
@@ -101,10 +108,12 @@ def case_diagram(name: str) -> blocks.Diagram:
         shape = spec.shape if spec.shape is not None else ()
         b.add(L.Sine(0.8, 10.0 + 3.0 * k, -0.4 + 0.1 * k, BIAS.get(name, 0.05), shape=shape or None,
                      name=f"src{k}"))  # crosses 0
-        if name in ROUNDED:
-            b.add(L.Rounding("round", name=f"round{k}"))
-            b.connect(f"src{k}.y", f"round{k}.u")
-            b.connect(f"round{k}.y", f"{blk_name}.{port}")
-        else:
-            b.connect(f"src{k}.y", f"{blk_name}.{port}")
+        src = f"src{k}"
+        for kind, make in (("round", lambda n: L.Rounding("round", name=n)),
+                           ("hold", lambda n: L.ZeroOrderHold(0.05, name=n))):
+            if name in (ROUNDED if kind == "round" else SAMPLED):
+                b.add(make(f"{kind}{k}"))
+                b.connect(f"{src}.y", f"{kind}{k}.u")
+                src = f"{kind}{k}"
+        b.connect(f"{src}.y", f"{blk_name}.{port}")
     return b.build()

@@ -19,7 +19,7 @@ from blocks import library as L
 from blocks.errors import SymbolicUnsupportedError
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _pickle_cases import BIAS, CASES, ROUNDED  # noqa: E402
+from _pickle_cases import BIAS, CASES, ROUNDED, SAMPLED  # noqa: E402
 
 T_FINAL, DT = 0.3, 1e-2
 
@@ -27,7 +27,7 @@ T_FINAL, DT = 0.3, 1e-2
 def test_every_exported_class_has_a_case():
     classes = {n for n in L.__all__ if isinstance(getattr(L, n), type)}
     assert classes <= set(CASES), sorted(classes - set(CASES))
-    assert len(classes) >= 90
+    assert len(classes) >= 100
 
 
 def _all_blocks():
@@ -45,6 +45,10 @@ def _all_blocks():
                 b.add(L.Rounding("round", name=f"r_{name}_{k}"))
                 b.connect(f"{src}.y", f"r_{name}_{k}.u")
                 src = f"r_{name}_{k}"
+            if name in SAMPLED:
+                b.add(L.ZeroOrderHold(0.05, name=f"h_{name}_{k}"))
+                b.connect(f"{src}.y", f"h_{name}_{k}.u")
+                src = f"h_{name}_{k}"
             b.connect(f"{src}.y", f"{blk.name}.{port}")
         for port in blk.output_ports:
             outputs.append(b.export_output(f"{blk.name}.{port}", name=f"{name}_{port}"))
@@ -90,7 +94,12 @@ def test_linearize_runs_on_every_block(name):
     b = blocks.DiagramBuilder()
     b.add(blk)
     for port in blk.input_ports:
-        b.export_input(f"b.{port}", port)
+        if name in SAMPLED:            # an inherited discrete rate: through a hold
+            b.add(L.ZeroOrderHold(0.05, name=f"h_{port}"))
+            b.connect(f"h_{port}.y", f"b.{port}")
+            b.export_input(f"h_{port}.u", port)
+        else:
+            b.export_input(f"b.{port}", port)
     outs = [b.export_output(f"b.{p}", p) for p in blk.output_ports]
     if not outs:
         assert isinstance(blk, L.Terminator)

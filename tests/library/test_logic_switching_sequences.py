@@ -162,3 +162,45 @@ def test_offsets_of_the_discrete_lti_and_pid_blocks():
         L.DiscreteTransferFunction([1.0], [1.0, 0.5], 0.1, offset=0.2)
     with pytest.raises(ParameterError, match="an offset needs a discrete system"):
         L.StateSpace(ct.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]]), offset=0.1)
+
+
+def test_dynamic_dead_zone_and_rate_limiter_squeeze_matrix_product_truth_table():
+    u, lo, hi = np.array([-2.0, -0.5, 0.2, 1.5]), np.array([-1.0, -1.0, 0.0, 0.0]), np.array([1.0, 1.0, 0.1, 1.0])
+    np.testing.assert_allclose(output(L.DeadZoneDynamic(shape=4), u={"u": u, "lower": lo, "upper": hi}),
+                               u - np.clip(u, lo, hi), rtol=1e-15)
+    m = np.arange(6.0).reshape(1, 6) - 2.0
+    np.testing.assert_array_equal(output(L.Squeeze((1, 6)), u={"u": m}), m.ravel())
+    a, v = np.array([[1.0, 2.0], [-3.0, 0.5]]), np.array([0.25, -4.0])
+    np.testing.assert_allclose(output(L.MatrixMultiply((2, 2), (2,)), u={"u0": a, "u1": v}), a @ v, rtol=1e-15)
+    np.testing.assert_allclose(output(L.MatrixMultiply((2, 2), (2, 2)), u={"u0": a, "u1": a.T}), a @ a.T, rtol=1e-15)
+    table = np.array([0.0, 1.0, 1.0, 0.0, 1.0, 0.0, 0.0, 1.0])                   # 3-input XOR, rows 000..111
+    blk = L.CombinatorialLogic(table)
+    for bits in np.ndindex(2, 2, 2):
+        assert output(blk, u={"u": np.array(bits, dtype=float) * 2.5}) == sum(bits) % 2
+    b = blocks.DiagramBuilder()
+    b.add(L.Step(0.0, name="step")); b.add(L.Constant(2.0, name="up")); b.add(L.Constant(-2.0, name="lo"))
+    b.add(L.RateLimiterDynamic(period=0.01, name="rl"))
+    b.connect("step.y", "rl.u"); b.connect("up.y", "rl.up"); b.connect("lo.y", "rl.lo")
+    res = blocks.simulate(b.build(), 1.0, solver="rk4", dt=0.01, record_dt=0.01)
+    np.testing.assert_allclose(res["rl.y"], np.minimum(2.0 * res.t, 1.0), atol=1e-12)
+
+
+def test_discrete_sine_memory_and_second_order_integrator():
+    b = blocks.DiagramBuilder()
+    b.add(L.DiscreteSine(2.0, 3.0, 0.5, 1.0, period=0.1, offset=0.05, name="ds"))
+    b.add(L.ZeroOrderHold(0.1, name="zoh"))
+    b.add(L.Memory(x0=-1.0, name="mem"))
+    b.add(L.Constant(1.0, name="one"))
+    b.add(L.SecondOrderIntegrator(x0=0.5, v0=-1.0, name="soi"))
+    b.connect("ds.y", "zoh.u"); b.connect("zoh.y", "mem.u"); b.connect("one.y", "soi.u")
+    d = b.build()
+    for fused in (False, True):
+        res = blocks.simulate(d, 1.0, solver="rk4", dt=0.05, record_dt=0.05, fused=fused)
+        t = res.t
+        last_hit = 0.05 + 0.1 * np.floor((t - 0.05) / 0.1 + 1e-9)
+        ds = np.where(t >= 0.05 - 1e-12, 2.0 * np.sin(3.0 * last_hit + 0.5) + 1.0, 0.0)
+        np.testing.assert_allclose(res["ds.y"], ds, atol=1e-12)
+        samples = ds[::2]                                          # the hold's hits at 0, 0.1, ...
+        np.testing.assert_allclose(res["mem.y"][::2], np.concatenate([[-1.0], samples[:-1]]), atol=1e-12)
+        np.testing.assert_allclose(res["soi.x"], 0.5 - t + t ** 2 / 2, atol=1e-12)      # RK4 is exact on it
+        np.testing.assert_allclose(res["soi.dx"], -1.0 + t, atol=1e-12)

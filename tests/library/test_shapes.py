@@ -86,3 +86,15 @@ def test_explicit_shape_is_not_overridden():
     b.connect("c.y", "g.u")
     with pytest.raises(ShapeMismatchError, match="g.u"):
         b.build()
+
+
+def test_inserted_casts_are_left_out_of_the_default_recording():
+    b = blocks.DiagramBuilder()
+    b.add(L.Clock(name="c"))
+    b.add(L.TransferFunction(ct.tf([1.0], [1.0, 0.0]), name="p"))
+    b.connect("c.y", "p.u")
+    d = b.build()
+    res = blocks.simulate(d, 0.5, solver="rk4", dt=0.1)
+    assert "p_u_cast.y" not in res.signals and {"c.y", "p.y"} <= set(res.signals)
+    np.testing.assert_allclose(blocks.simulate(d, 0.5, solver="rk4", dt=0.1, record=["p_u_cast.y"])["p_u_cast.y"][:, 0],
+                               res["c.y"], atol=1e-15)
