@@ -131,7 +131,8 @@ def test_an_fmu_state_of_a_different_fmu_is_refused(loops, tmp_path, version):
 
 
 def test_a_step_the_tolerances_cannot_finish_returns_within_its_trial_bound(tmp_path):
-    # x' = -1e9 x under the explicit rk45: stable only below ~3e-9 s, so a 10 s step needs ~3e9 trials;
+    # x' = -1e9 x under the explicit Dormand-Prince (dopri5): stable only below ~3e-9 s, so a 10 s step needs
+    # ~3e9 trials;
     # the FMU stops after 4 * ceil(10 / h) + 1e6 of them with Discard (it used to run up to 1e9)
     import blocks
     import control as ct
@@ -142,7 +143,7 @@ def test_a_step_the_tolerances_cannot_finish_returns_within_its_trial_bound(tmp_
     b.add(L.Constant([1.0], name="c"))
     b.connect("c.y", "p.u")
     b.export_output("p.y", name="y")
-    path = fmu.export_fmu(b.build(), tmp_path / "stiff.fmu", method="rk45", step=1.0, rtol=1e-6, atol=1e-9)
+    path = fmu.export_fmu(b.build(), tmp_path / "stiff.fmu", method="dopri5", step=1.0, rtol=1e-6, atol=1e-9)
     import zipfile
     with zipfile.ZipFile(path) as zf:
         zf.extractall(tmp_path / "stiff")
