@@ -17,7 +17,7 @@ import numpy as np
 
 import blocks
 from blocks.compiled.kernel import batch_kernel
-from blocks.sweeps.run import sweep, sweep_diagram
+from blocks.sweeps.executors import sweep, sweep_diagram
 from bfnn_blocks.cli.sweep import paper_factory
 from bfnn_blocks.scenario.study import DELTA_SCALE_GRID, GAMMA_GRID, STUDY_RECORD, study_metrics, study_points
 

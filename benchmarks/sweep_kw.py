@@ -24,7 +24,7 @@ import arm_wall_pd  # noqa: E402
 
 import blocks  # noqa: E402
 from blocks.compiled.kernel import batch_kernel  # noqa: E402
-from blocks.sweeps.run import sweep  # noqa: E402
+from blocks.sweeps.executors import sweep  # noqa: E402
 
 T_FINAL, H = arm_wall_pd.T_FINAL, arm_wall_pd.H
 RECORD = ["arm.x", "wall.f"]

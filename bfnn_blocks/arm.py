@@ -10,7 +10,7 @@ import numpy as np
 from blocks import Block, LocalContext, finite, nonnegative, positive
 from blocks.errors import ParameterError
 
-from . import _m2 as m2
+from . import matrix2x2 as m2
 from . import arm_model
 from .arm_model import TABLE_I
 
@@ -141,7 +141,7 @@ class TwoLinkArm(Block):
         """``[qdot, D^-1 (tau - C qdot - G)]`` with ``tau = J^T (tau_x - f_e)`` or ``tau_q - J^T f_e``.
 
         Written out on scalars (the arithmetic of :func:`arm_model.solve_dynamics`
-        and :func:`_m2.mtv`): it runs four times per RK4 step.
+        and :func:`matrix2x2.mtv`): it runs four times per RK4 step.
         """
         xp = ctx.xp
         t, s = self._terms(ctx)

@@ -33,8 +33,8 @@ from __future__ import annotations
 
 from typing import Any, Mapping, NamedTuple
 
-from . import _m2 as m2
-from ._xp import scalar_ns
+from . import matrix2x2 as m2
+from .backend_arrays import scalar_ns
 
 __all__ = [
     "TABLE_I", "ArmTerms", "arm_terms", "jacobian_terms", "cartesian_terms", "solve_dynamics",
@@ -49,7 +49,7 @@ Params = Mapping[str, Any]
 
 
 class ArmTerms(NamedTuple):
-    """All model terms at one ``(q, qdot)`` as tuples of scalars (see :mod:`bfnn_blocks._m2`).
+    """All model terms at one ``(q, qdot)`` as tuples of scalars (see :mod:`bfnn_blocks.matrix2x2`).
 
     ``D, C, J, Jdot`` are row-major 2x2 tuples, ``G, x, xdot`` 2-tuples.
     Computing them together shares the trigonometry; the public functions

@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from ._xp import to_matrix, to_vector, vmin
+from .backend_arrays import to_matrix, to_vector, vmin
 
 __all__ = ["NetworkLayout", "regressor", "network_output", "grow", "nearest_sq_distance",
            "active_nearest_sq_distance", "active_regressor"]

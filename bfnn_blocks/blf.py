@@ -24,8 +24,8 @@ import numpy as np
 
 from blocks import Block, LocalContext, positive
 
-from . import _m2 as m2
-from ._xp import scalar_ns
+from . import matrix2x2 as m2
+from .backend_arrays import scalar_ns
 from .checks import diagonal_positive
 
 __all__ = ["sinc", "blf_value", "blf_phi", "blf_phi_derivative", "blf_rho", "BLFVirtualControl"]

@@ -10,9 +10,9 @@ import numpy as np
 from blocks import Block, LocalContext, nonnegative, positive, positive_definite, reject_unknown
 from blocks.errors import ParameterError
 
-from . import _m2 as m2
+from . import matrix2x2 as m2
 from . import arm_model
-from ._xp import scalar_ns
+from .backend_arrays import scalar_ns
 from .arm_model import TABLE_I
 from .checks import diagonal_positive
 

@@ -28,7 +28,7 @@ from blocks import Block, LocalContext, finite, nonnegative, positive
 from blocks.errors import ParameterError
 
 from . import bfnn, bfnn_active
-from ._xp import to_matrix, to_vector
+from .backend_arrays import to_matrix, to_vector
 from .errors import NodeCapacityError
 
 

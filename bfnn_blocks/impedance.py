@@ -8,7 +8,7 @@ import numpy as np
 
 from blocks import Block, LocalContext, finite, positive_definite
 
-from . import _m2 as m2
+from . import matrix2x2 as m2
 from .checks import symmetric_psd
 
 __all__ = ["ImpedanceReference"]
@@ -95,7 +95,7 @@ class ImpedanceReference(Block):
         return m2.to_vec(ctx.xp, ctx.cache.get("xddot_r") or self._xddot_r(ctx))
 
     def _xddot_r(self, ctx: LocalContext) -> tuple:
-        # the arithmetic of the _m2 helpers (mv, minv, vadd, vsub) written out on scalars: this runs
+        # the arithmetic of the matrix2x2 helpers (mv, minv, vadd, vsub) written out on scalars: this runs
         # four times per RK4 step and the helper calls cost more than the math
         xp, u, p = ctx.xp, ctx.u, ctx.p
         x0, x1, v0, v1 = (ctx.x[0], ctx.x[1], ctx.x[2], ctx.x[3]) if xp.symbolic else ctx.x.tolist()

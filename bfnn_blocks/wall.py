@@ -6,7 +6,7 @@ from typing import Any
 
 from blocks import Block, LocalContext, finite, nonnegative
 
-from ._xp import scalar_ns
+from .backend_arrays import scalar_ns
 
 __all__ = ["Wall"]
 

@@ -37,13 +37,13 @@ from .diagram import Connection, Diagram, DiagramBuilder
 from .result import EventRecord, Result
 from .simulator import simulate
 from .solver_config import SolverConfig
-from .sweeps.run import sweep
+from .sweeps.executors import sweep
 from .sweeps.table import SweepTable
 from .specs import SampleTime
 
 # parts that need CasADi (or heavier imports) load on first use
 _LAZY = {"fuse": ".symbolic.fusion", "linearize": ".symbolic.linearization", "lie_derivative": ".symbolic.lyapunov",
-         "batch_simulate": ".compiled.run"}
+         "batch_simulate": ".compiled.kernel_runs"}
 _LAZY.update({"loop_transfer": ".symbolic.linearization", "trim": ".symbolic.trim", "OperatingPoint": ".symbolic.trim",
               "frequency_response": ".symbolic.frequency"})
 _LAZY.update({"differentiable": ".optim.rollout", "estimate": ".optim.estimate", "Experiment": ".optim.estimate",

@@ -10,7 +10,7 @@ Run: python examples/paper_section4.py [OUT_DIR]   (same as `bfnn paper --out OU
 import json
 import sys
 
-from bfnn_blocks.scenario.run import run_paper
+from bfnn_blocks.scenario.paper_run import run_paper
 
 if __name__ == "__main__":
     out = sys.argv[1] if len(sys.argv) > 1 else "out/paper"

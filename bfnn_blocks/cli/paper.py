@@ -23,7 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..scenario.run import run_paper
+    from ..scenario.paper_run import run_paper
     overrides = {"sign": args.sign, "model": args.model}
     if args.kw is not None:
         overrides["k_w"] = args.kw

@@ -153,7 +153,7 @@ def _gamma_paths(diagram) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from blocks.sweeps.run import sweep
+    from blocks.sweeps.executors import sweep
     if args.kw is None and args.gamma is None:
         raise ParameterError("bfnn sweep: give --kw and/or --gamma values to sweep", parameter="kw")
     if args.diagram == "paper":
@@ -168,7 +168,7 @@ def run(args: argparse.Namespace) -> int:
         plot = None
     if args.record:
         record = [s.strip() for s in args.record.split(",") if s.strip()]
-    from blocks.sweeps.run import sweep_diagram
+    from blocks.sweeps.executors import sweep_diagram
     probe = sweep_diagram(factory, {})  # the diagram the sweep itself reuses in this process
     grid: dict[str, list[float]] = {}
     links: dict[str, list[str]] = {}

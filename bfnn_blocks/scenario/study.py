@@ -276,7 +276,7 @@ def run_study(out: str | Path, *, gammas: Sequence[float] = tuple(GAMMA_GRID),
     """
     import time
 
-    from blocks.sweeps.run import sweep
+    from blocks.sweeps.executors import sweep
 
     from ..cli.sweep import paper_factory
     from ..diagram import PAPER_DEFAULTS
@@ -296,7 +296,7 @@ def run_study(out: str | Path, *, gammas: Sequence[float] = tuple(GAMMA_GRID),
                   workers=workers, progress=progress, simulate_kwargs=sim)
     wall_s = time.perf_counter() - t0
     from blocks.context import Context
-    from blocks.sweeps.run import sweep_diagram
+    from blocks.sweeps.executors import sweep_diagram
     defaults = Context.default(sweep_diagram(paper_factory, {})).parameter_dict()  # the diagram the runs used
     settings = {"solver": "rk4", "dt": float(dt), "t_final": float(t_final), "engine": "fused (compiled RK4)",
                 "executor": executor, "workers": workers, "record": STUDY_RECORD, "runs": len(points),

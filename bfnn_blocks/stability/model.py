@@ -34,7 +34,7 @@ from blocks.backend import CASADI
 from blocks.symbolic.lyapunov import evaluate_at
 
 from .. import arm_model
-from .._xp import inv2
+from ..backend_arrays import inv2
 from ..arm_model import TABLE_I
 from .result import CheckResult, worst_of
 

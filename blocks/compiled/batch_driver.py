@@ -1,5 +1,5 @@
 """The C loops of the batch kernel around CasADi's generated step (one run per iteration, or W runs
-in vector lanes); :mod:`blocks.compiled.kernel` compiles them with the step, :mod:`blocks.compiled.run`
+in vector lanes); :mod:`blocks.compiled.kernel` compiles them with the step, :mod:`blocks.compiled.kernel_runs`
 calls them through the table of :mod:`blocks.compiled.abi`."""
 
 from .abi import BATCH

@@ -23,7 +23,7 @@ from ..errors import BlocksError, OutputFileError
 from ..files import atomic_write
 from ..toolchain import c_compiler, compiler_words
 from . import c_bodies
-from .units import split_units
+from .translation_units import split_units
 
 _log = logging.getLogger("blocks")
 

@@ -3,7 +3,7 @@
 The step of :func:`blocks.symbolic.fuse`'s closed loop (:func:`blocks.symbolic.step.step_function`:
 discrete updates due at the step's start, then one step of a fixed-step scheme of :mod:`blocks.schemes`) is generated as C by
 CasADi and compiled, with a plain C loop over the steps, into the scalar kernel of
-:mod:`blocks.compiled.kernel`, run by :mod:`blocks.compiled.run`; the library is cached on disk
+:mod:`blocks.compiled.kernel`, run by :mod:`blocks.compiled.kernel_runs`; the library is cached on disk
 under a hash of the source, so a second run (another process, another parameter set) only loads it. Parameters are inputs of the compiled
 code: a new value needs no recompilation (what depends on parameters alone is computed once per
 run). Only the recorded signals are computed.
@@ -32,7 +32,7 @@ __all__ = ["simulate_fused"]
 def simulate_fused(diagram, ctx, t_final, cfg, record, record_states, inputs, progress) -> Result:
     """Run the fused path (called by :func:`blocks.simulate` with ``fused=True``)."""
     from .kernel import batch_kernel
-    from .run import run_context
+    from .kernel_runs import run_context
     if inputs:
         bad = [k for k, v in inputs.items() if callable(v)]
         if bad:

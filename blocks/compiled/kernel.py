@@ -16,7 +16,8 @@
 5. the loaded library (:func:`load_library`): compiled into one shared library, cached on disk
    under a hash of the source, its entry point loaded through the table of :mod:`.abi`.
 
-:mod:`.run` runs it (:func:`~blocks.compiled.run.batch_simulate`, :func:`~blocks.compiled.run.run_context`);
+:mod:`.kernel_runs` runs it (:func:`~blocks.compiled.kernel_runs.batch_simulate`,
+:func:`~blocks.compiled.kernel_runs.run_context`);
 the run's per-run constants come from the context's flat vectors (:func:`blocks.context.flat_params`),
 not from the fused system.
 

@@ -61,7 +61,7 @@ def cost_gradient(step: Any, constants: Any, times: Any, hs: Any, flags: Any, th
     step, constants : casadi.Function
         The fused step and its per-run constants (:func:`blocks.compiled.kernel.flat_step`).
     times, hs, flags : ndarray
-        The grid (:func:`blocks.compiled.run.grid`).
+        The grid (:func:`blocks.compiled.kernel_runs.grid`).
     theta, xs0, z0, pf, u, x0_free : casadi.MX
         The free parameters, the initial state (with ``x0_free`` in place), the discrete state, the
         parameter vector (with ``theta`` in place), the inputs and the free initial states.

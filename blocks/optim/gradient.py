@@ -1,6 +1,6 @@
 """The gradient of a cost of a fused run's samples: the fused run itself, then a compiled adjoint sweep.
 
-The forward pass is ``simulate(..., fused=True)``'s compiled loop (:func:`blocks.compiled.run.run_context`
+The forward pass is ``simulate(..., fused=True)``'s compiled loop (:func:`blocks.compiled.kernel_runs.run_context`
 with the states kept); the backward pass is a C loop over the columns from the last to the first,
 calling the vector-Jacobian product of the same fused step (:func:`blocks.optim.adjoint.adjoint_step`,
 CasADi's exact derivative of it, generated as C): it carries the state's adjoint and sums the per-run
@@ -126,7 +126,7 @@ class FusedGradient:
             derivative a dict of arrays of the same shapes.
         """
         from ..compiled import abi
-        from ..compiled.run import grid, run_context
+        from ..compiled.kernel_runs import grid, run_context
         from ..symbolic.fusion import flat_inputs, flat_params
         ctx = self.ctx.copy()
         p = flat_params(self.diagram, ctx)

@@ -4,7 +4,7 @@ The run is the fused path's: the compiled loop of ``simulate(..., fused=True)`` 
 function per grid column (:mod:`blocks.compiled.kernel`: the discrete work due at the column,
 then one RK4 or Euler step, and the recorded signals at the column after the updates); here the
 same step function is chained with ``casadi.Function.mapaccum`` over the same grid
-(:func:`blocks.compiled.run.grid` gives times, step lengths and update flags). The samples are
+(:func:`blocks.compiled.kernel_runs.grid` gives times, step lengths and update flags). The samples are
 therefore the fused path's bit for bit, and CasADi differentiates them exactly (forward or
 reverse mode, any order).
 
@@ -275,7 +275,7 @@ def differentiable(diagram: Any, params: Sequence[str], *, t_final: float, recor
     import casadi as ca
 
     from ..compiled.kernel import Loop, flat_step
-    from ..compiled.run import grid
+    from ..compiled.kernel_runs import grid
     from ..sim.recorder import resolve_signals
     from ..solver_config import SolverConfig
     from ..symbolic.fusion import fuse

@@ -130,7 +130,7 @@ def sensitivity(diagram: Any, params: Any, *, t_final: float, method: str = "loc
                                 parameter="params")
     from scipy.stats import qmc
 
-    from ..compiled.run import batch_simulate
+    from ..compiled.kernel_runs import batch_simulate
     names = list(params)
     lo = np.array([float(params[k][0]) for k in names])
     hi = np.array([float(params[k][1]) for k in names])

@@ -12,7 +12,7 @@ from ..result import EventRecord
 from ..solver_config import EXPLICIT_ADAPTIVE
 from .guards import fastest_mode
 from .excursion import excursion_time, sign_changed
-from .run import Run, _NonFinite
+from .driver import Run, _NonFinite
 
 __all__ = ["Adaptive"]
 

@@ -2,7 +2,7 @@
 
 The sign test at the ends of a step cannot see such an excursion (a ball grazing a wall, a threshold
 overshot and recovered). The interpreted drivers (:mod:`blocks.sim.fixed_step`, :mod:`blocks.sim.adaptive`)
-confirm a candidate on the trajectory; the compiled paths (:mod:`blocks.compiled.run` and the C driver's
+confirm a candidate on the trajectory; the compiled paths (:mod:`blocks.compiled.kernel_runs` and the C driver's
 ``bfnn_excursion``, the same rule in C) take the parabola's roots as the event times, as they interpolate
 ordinary crossings.
 

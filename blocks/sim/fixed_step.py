@@ -11,7 +11,7 @@ from ..errors import ZenoError
 from ..result import EventRecord
 from ..schemes import scheme
 from .excursion import excursion_time, sign_changed
-from .run import Run, _NonFinite, _crossings
+from .driver import Run, _NonFinite, _crossings
 
 __all__ = ["FixedStep"]
 

@@ -8,6 +8,6 @@ rollback, and optionally controls the communication step with rollback (:class:`
 
 from .control import StepControl
 from .errors import CosimError, CosimLoopError, CosimStepError
-from .run import cosimulate
+from .master import cosimulate
 
 __all__ = ["cosimulate", "StepControl", "CosimError", "CosimLoopError", "CosimStepError"]

@@ -16,7 +16,7 @@ from blocks.errors import suggest
 from ..importer.base import FMUBlockBase
 from ..importer.cs import CoSimulationFMUBlock
 from .errors import CosimError
-from .units import FMUUnit, NativeUnit
+from .cosim_units import FMUUnit, NativeUnit
 
 __all__ = ["Link", "Coupling", "couple", "EXTRAPOLATIONS"]
 

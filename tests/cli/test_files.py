@@ -42,7 +42,7 @@ def _modes(folder: Path) -> dict[str, int]:
 @pytest.mark.parametrize("mask, mode", [(0o022, 0o644), (0o027, 0o640)])
 def test_every_result_file_follows_the_umask(tmp_path, umask, mask, mode):
     from bfnn_blocks.cli.main import main
-    from bfnn_blocks.scenario.run import run_paper
+    from bfnn_blocks.scenario.paper_run import run_paper
     from bfnn_blocks.stability.report import StabilityReport
     umask(mask)
     paper = tmp_path / "paper"

@@ -1,4 +1,4 @@
-"""Large generated C is compiled as translation units in parallel (blocks.compiled.units): the library so
+"""Large generated C is compiled as translation units in parallel (blocks.compiled.translation_units): the library so
 built computes the same function, bit for bit, as the source compiled whole, and as CasADi itself."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import blocks.compiled.compile as C
-from blocks.compiled.units import split_units
+from blocks.compiled.translation_units import split_units
 
 _COMPILE_UNITS = C._compile_units
 

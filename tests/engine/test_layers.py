@@ -229,7 +229,7 @@ def test_no_import_cycles_and_imports_point_one_way():
     bfnn_blocks."""
     root = pathlib.Path(blocks.__file__).resolve().parent.parent
     graph = import_graph(root)
-    assert {"blocks.simulator", "fmu.importer.base", "bfnn_blocks.scenario.run"} <= set(graph)
+    assert {"blocks.simulator", "fmu.importer.base", "bfnn_blocks.scenario.paper_run"} <= set(graph)
     assert cycles(graph) == []
     upward = sorted(f"{m} -> {d}" for m, deps in graph.items() for d in deps
                     if PACKAGES.index(d.split(".")[0]) > PACKAGES.index(m.split(".")[0]))

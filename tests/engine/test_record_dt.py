@@ -12,7 +12,7 @@ import pytest
 
 import blocks
 from blocks import library as L
-from blocks.compiled.run import batch_simulate
+from blocks.compiled.kernel_runs import batch_simulate
 from blocks.errors import RunLimitError
 
 TS, DT, REC = 0.01, 1e-3, 0.05

@@ -7,7 +7,7 @@ import pytest
 
 from bfnn_blocks.cli.main import main
 from bfnn_blocks.scenario.metrics import contact_phases
-from bfnn_blocks.scenario.run import run_paper
+from bfnn_blocks.scenario.paper_run import run_paper
 
 
 @pytest.fixture(scope="module")

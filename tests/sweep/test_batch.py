@@ -1,4 +1,4 @@
-"""blocks.compiled.run: the batch kernel reproduces blocks.simulate(..., fused=True) run by run.
+"""blocks.compiled.kernel_runs: the batch kernel reproduces blocks.simulate(..., fused=True) run by run.
 
 The scalar kernel (simd=False) bit for bit; the SIMD kernel (runs in vector lanes) bit for bit where the
 step uses no sin/cos/exp/log, and to rounding (libmvec, within 4 ulp) where it does.
@@ -15,7 +15,7 @@ import pytest
 
 import blocks
 from blocks.compiled.kernel import batch_kernel
-from blocks.compiled.run import batch_simulate
+from blocks.compiled.kernel_runs import batch_simulate
 from blocks.errors import NonFiniteError, ParameterError, TerminalEventError
 
 import sweep_models as M

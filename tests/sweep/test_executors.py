@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from blocks.sweeps.run import sweep
+from blocks.sweeps.executors import sweep
 
 import sweep_models as M
 

@@ -9,7 +9,7 @@ import pytest
 
 import blocks
 from blocks.errors import ParameterError, SolverConfigError, SymbolicUnsupportedError
-from blocks.sweeps.run import SweepTable, expand_grid, sweep
+from blocks.sweeps.executors import SweepTable, expand_grid, sweep
 
 import sweep_models as M
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from blocks.errors import ParameterError
-from blocks.sweeps.run import SweepTable
+from blocks.sweeps.executors import SweepTable
 from bfnn_blocks import paper_diagram
 from bfnn_blocks.cli.sweep import _gamma_paths, add_arguments, parse_values, run
 

@@ -11,7 +11,7 @@ such as ``"wall.k_w"`` builds one diagram per worker.
 
 Executors give identical metrics for the same grid: serial, ``"processes"``
 and a Dask client run the same code on the same inputs (bit-identical);
-``"batch"`` runs the fused-path arithmetic compiled to C (:mod:`blocks.compiled.run`,
+``"batch"`` runs the fused-path arithmetic compiled to C (:mod:`blocks.compiled.kernel_runs`,
 SIMD lanes where the CPU has them), which agrees with the interpreted path to
 rounding: "identical" there means equal to 1e-9 relative, which the tests check
 (observed: 2e-14 on the arm-wall-pd metrics).
@@ -383,7 +383,7 @@ def _run_futures(kind, executor, tasks, results, workers, bar) -> None:
 
 
 def _run_batch(tasks, results, workers, batch_size, bar) -> None:
-    from ..compiled.run import batch_simulate
+    from ..compiled.kernel_runs import batch_simulate
     if not tasks:
         return
     factory, _, links, metrics, t_final, sim_kw = tasks[0]
