@@ -16,6 +16,9 @@ until the next hit.
 
 from __future__ import annotations
 
+import itertools
+import linecache
+import weakref
 from typing import Any, Callable
 
 import numpy as np
@@ -27,6 +30,8 @@ from ..context import Context, layout_of
 from ..errors import BlockRuntimeError, BlocksError, ShapeMismatchError, UnconnectedInputError, plain
 from ..flatten import plan_calls
 from .guards import check_value
+
+_SERIAL = itertools.count(1)  # tells the generated functions of different evaluators apart in linecache
 
 __all__ = ["Evaluator"]
 
@@ -166,6 +171,7 @@ class Evaluator:
         self.S = [False] * len(self.stop_list)
 
         self._owners: dict[tuple[str, int], tuple[str, str]] = {}
+        self._filenames: dict[str, str] = {}  # file name of each generated function -> its mode
         self.eval_all = self._generate("all")
         self.eval_deriv = self._generate("deriv")
         self._eval_hit = self._generate("hit") if self.rates else None
@@ -333,14 +339,19 @@ class Evaluator:
         # hundreds of blocks) crosses the interpreter's 16 kB data-stack chunks, so that, depending on the
         # depth it is called at, every block call from it maps and unmaps a fresh chunk (5-25 x slower).
         # A specialised global load costs about what a cell load does, and the frame stays small.
-        body = "\n".join(lines)
-        code = compile(body, f"<blocks evaluator {mode}>", "exec")
+        body = "\n".join(lines) + "\n"
+        # a file name of its own, its source in linecache: a traceback, pdb or a debugger shows the generated
+        # line ("f3(c2)") with the block calls around it; the entry goes when the function does
+        filename = f"<blocks evaluator {mode} of diagram '{self.diagram.name}' #{next(_SERIAL)}>"
+        self._filenames[filename] = mode
+        code = compile(body, filename, "exec")
         scope: dict[str, Any] = dict(env)
         scope["__builtins__"] = __builtins__
         exec(code, scope)
         fn = scope["_eval"]
-        src = body
-        fn.__source__ = src  # kept for debugging and for the docs
+        fn.__source__ = body  # kept for debugging and for the docs
+        linecache.cache[filename] = (len(body), None, body.splitlines(True), filename)
+        weakref.finalize(fn, linecache.cache.pop, filename, None)
         return fn
 
     # ------------------------------------------------------------------ guards, updates, resets
@@ -466,8 +477,8 @@ class Evaluator:
         found = None
         while tb is not None:
             code = tb.tb_frame.f_code
-            if code.co_filename.startswith("<blocks evaluator"):
-                mode, line = code.co_filename[len("<blocks evaluator "):-1], tb.tb_lineno  # line k + 1: lines[k]
+            if code.co_filename in self._filenames:
+                mode, line = self._filenames[code.co_filename], tb.tb_lineno  # line k + 1: lines[k]
                 # a line that stores the value of a call (into a held slot, a consumer's input) is the call's
                 owned = [k for k in self._owners if k[0] == mode and k[1] <= line]
                 key = max(owned, key=lambda k: k[1]) if owned else None
