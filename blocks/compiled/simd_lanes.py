@@ -3,6 +3,20 @@
 Every scalar of the generated step becomes a vector of W doubles; each lane does the scalar
 code's IEEE operations, except that sin, cos, exp and log come from glibc's libmvec (within
 4 ulp of libm). Used by :mod:`blocks.compiled.kernel`.
+
+Why rewriting CasADi's C with regular expressions is safe here. The input is not arbitrary C: it
+is the body of ``casadi_f0`` that :func:`blocks.compiled.compile.generate_c` asks of CasADi for
+one SX function without call nodes, which CasADi writes as straight-line code, one statement per
+line, each of the forms that :data:`FORMS` names (declarations ``casadi_real a0, a1;``; input
+reads ``a0=arg[0]? arg[0][3] : 0;``; output writes ``if (res[0]!=0) res[0][2]=a5;``; and
+assignments ``aN=<expression of aK and constants>;``). The rewrite is a closed list: every line
+must match one form whose vector meaning is that form's scalar meaning lane by lane, else
+:func:`lane_source` returns None and the caller keeps the scalar kernel, which is always right. A
+line no form knows (a new way of reading inputs, a call, a pointer, a loop) cannot be half
+rewritten: it names ``arg``/``res``/``iw``/``w`` or a function, which the lane-by-lane fallback
+refuses, or it is not an assignment. What a change of CasADi's output can cost is the SIMD
+speed-up, never a wrong result; ``tests/engine/test_simd_lanes.py`` fails when CasADi stops
+writing a step in these forms (so the loss is seen), and checks that each form occurs.
 """
 
 from __future__ import annotations
@@ -10,7 +24,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-__all__ = ["simd_target", "lane_source"]
+__all__ = ["simd_target", "lane_source", "statement_forms", "FORMS"]
 
 _VECTOR_FUNCS = ("sin", "cos", "exp", "log")
 _RE_DECL = re.compile(r"^\s*casadi_real\s+(a\d+(?:\s*,\s*a\d+)*)\s*;\s*$")
@@ -69,6 +83,57 @@ def _vector_op(rhs: str) -> str | None:
     return None
 
 
+#: The statement forms of CasADi's straight-line C that :func:`lane_source` rewrites, in the order tried.
+FORMS = ("declaration", "input", "output", "vector function", "square", "constant", "arithmetic", "selection",
+         "lane by lane")
+
+
+def _statement(line: str, lanes: int, prefix: str, vec: str) -> tuple[str, str] | None:
+    """``(form, vector statement)`` of one line of ``casadi_f0``'s body, or None for a line of no known form."""
+    if m := _RE_DECL.match(line):
+        return "declaration", "  bfnn_vd " + ", ".join(v.strip() for v in m.group(1).split(",")) + ";"
+    if m := _RE_IN.match(line):
+        return "input", f"  memcpy(&{m[1]}, arg[{m[2]}] + {m[3]} * BFNN_W, sizeof(bfnn_vd));"
+    if m := _RE_OUT.match(line):
+        return "output", f"  memcpy(res[{m[1]}] + {m[2]} * BFNN_W, &{m[3]}, sizeof(bfnn_vd));"
+    if m := _RE_FUNC.match(line):
+        return "vector function", f"  {m[1]}=(bfnn_vd){prefix}{m[2]}(({vec}){m[3]});"
+    if m := _RE_SQ.match(line):
+        return "square", f"  {m[1]}=({m[2]}*{m[2]});"
+    if m := _RE_CONST.match(line):
+        return "constant", f"  {m[1]}=(bfnn_vd){{" + ", ".join([m[2]] * lanes) + "};"
+    m = _RE_ASSIGN.match(line)
+    if m is None:
+        return None
+    if _RE_ARITH.match(m[2]) and _RE_VAR.search(m[2]):
+        return "arithmetic", f"  {m[1]}={m[2]};"
+    if (v := _vector_op(m[2])) is not None:
+        return "selection", f"  {m[1]}={v};"
+    if not _RE_BAD.search(m[2]):
+        rhs = _RE_VAR.sub(lambda v: f"{v.group(0)}[l]", m[2])
+        return "lane by lane", f"  for (l=0; l<BFNN_W; ++l) {m[1]}[l]={rhs};"
+    return None
+
+
+def statement_forms(c_src: str) -> list[str] | None:
+    """The form of each statement of ``casadi_f0`` in ``c_src`` (None if one has no known form, or no step)."""
+    body = _body(c_src)
+    if body is None:
+        return None
+    forms = [_statement(line, 4, "", "") for line in body]
+    return None if any(f is None for f in forms) else [f[0] for f in forms]
+
+
+def _body(c_src: str) -> list[str] | None:
+    """The statements of the single generated function ``casadi_f0`` (comments, blanks and return left out)."""
+    start = c_src.find("static int casadi_f0(")
+    if start < 0 or c_src.find("static int casadi_f1(") >= 0:
+        return None
+    end = c_src.find("\n}\n", start)
+    lines = c_src[c_src.find("{", start) + 1:end].splitlines()
+    return [ln for ln in lines if ln.strip() and not ln.strip().startswith("/*") and ln.strip() != "return 0;"]
+
+
 def lane_source(c_src: str, target: tuple[int, str, str]) -> str | None:
     """Rewrite CasADi's scalar ``casadi_f0`` of the step as ``bfnn_lanes`` on W runs at once.
 
@@ -80,37 +145,16 @@ def lane_source(c_src: str, target: tuple[int, str, str]) -> str | None:
     caller then keeps the scalar kernel).
     """
     lanes, prefix, _ = target
-    start = c_src.find("static int casadi_f0(")
-    if start < 0 or c_src.find("static int casadi_f1(") >= 0:
+    body = _body(c_src)
+    if body is None:
         return None
-    end = c_src.find("\n}\n", start)
-    body = c_src[c_src.find("{", start) + 1:end].splitlines()
     vec = "__m512d" if lanes == 8 else "__m256d"
     out = ["static void bfnn_lanes(const double* const* arg, double* const* res) {", "  int l;"]
     for line in body:
-        if not line.strip() or line.strip().startswith("/*") or line.strip() == "return 0;":
-            continue
-        if m := _RE_DECL.match(line):
-            out.append("  bfnn_vd " + ", ".join(v.strip() for v in m.group(1).split(",")) + ";")
-        elif m := _RE_IN.match(line):
-            out.append(f"  memcpy(&{m[1]}, arg[{m[2]}] + {m[3]} * BFNN_W, sizeof(bfnn_vd));")
-        elif m := _RE_OUT.match(line):
-            out.append(f"  memcpy(res[{m[1]}] + {m[2]} * BFNN_W, &{m[3]}, sizeof(bfnn_vd));")
-        elif m := _RE_FUNC.match(line):
-            out.append(f"  {m[1]}=(bfnn_vd){prefix}{m[2]}(({vec}){m[3]});")
-        elif (m := _RE_SQ.match(line)):
-            out.append(f"  {m[1]}=({m[2]}*{m[2]});")
-        elif (m := _RE_CONST.match(line)):
-            out.append(f"  {m[1]}=(bfnn_vd){{" + ", ".join([m[2]] * lanes) + "};")
-        elif (m := _RE_ASSIGN.match(line)) and _RE_ARITH.match(m[2]) and _RE_VAR.search(m[2]):
-            out.append(f"  {m[1]}={m[2]};")
-        elif (m := _RE_ASSIGN.match(line)) and (v := _vector_op(m[2])) is not None:
-            out.append(f"  {m[1]}={v};")
-        elif (m := _RE_ASSIGN.match(line)) and not _RE_BAD.search(m[2]):
-            rhs = _RE_VAR.sub(lambda v: f"{v.group(0)}[l]", m[2])
-            out.append(f"  for (l=0; l<BFNN_W; ++l) {m[1]}[l]={rhs};")
-        else:
+        st = _statement(line, lanes, prefix, vec)
+        if st is None:
             return None
+        out.append(st[1])
     out.append("}")
     head = [f"#define BFNN_W {lanes}", "#include <immintrin.h>", "#include <string.h>",
             f"typedef double bfnn_vd __attribute__((vector_size({8 * lanes})));",
