@@ -74,8 +74,9 @@ def drake_roa(P00: float) -> dict:
     sysd = SymbolicVectorSystem(state=x, dynamics=cubic(x))
     ctx = sysd.CreateDefaultContext()
     t, V = best(lambda: RegionOfAttraction(sysd, ctx))
-    coef = next(c for m, c in Polynomial(V).monomial_to_coefficient_map().items() if m.degree(x[0]) == 2)
-    return {"drake_roa_2state_seconds": t, "drake_roa_2state_rho": P00 / float(coef.Evaluate())}
+    vs = sorted(Polynomial(V).indeterminates(), key=lambda v: v.get_name())  # Drake's own x(0), x(1)
+    coef = V.Evaluate({vs[0]: 1.0, vs[1]: 0.0})                                  # V / rho at (1, 0)
+    return {"drake_roa_2state_seconds": t, "drake_roa_2state_rho": P00 / float(coef)}
 
 
 def main() -> dict:

@@ -9,7 +9,10 @@ its equation, what failed and why), and one figure per case,
 implementation); a claim of the paper that fails is reported, not an error.
 Without ``--K1/--Kp/--Kr`` two gain sets are checked: the paper's and the
 same with Kp = diag(1000, 1000); with any of them, one set (the others at the
-paper's values).
+paper's values). ``--region`` adds a proof (not samples) of a region of
+attraction of the arm under (21) with the exact model, regulating to a fixed
+point (:mod:`bfnn_blocks.stability.region`), printed and written to
+``DIR/region.txt``.
 """
 
 from __future__ import annotations
@@ -39,6 +42,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dt", type=float, default=1e-3, help="fixed RK4 step [s] (default 1e-3)")
     parser.add_argument("--points", type=int, default=200, help="random states per family (default 200)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random states")
+    parser.add_argument("--region", action="store_true",
+                        help="also prove a region of attraction of the arm under (21) with the exact model, "
+                             "regulating to a fixed point (blocks.stability; about a minute)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -75,4 +81,10 @@ def run(args: argparse.Namespace) -> int:
     atomic_write(md, lambda fh: fh.write(text.encode()))
     print(f"wrote {path}, {md} and {len(figures)} figures ({time.perf_counter() - t0:.1f} s)")
     print(text.splitlines()[2].strip("*"))  # the verdict
+    if args.region:
+        from ..stability.region import certified_region
+        progress("proving a region of attraction of the regulation loop")
+        region = certified_region()
+        print(region.format())
+        atomic_write(out / "region.txt", lambda fh: fh.write((region.format() + "\n").encode()))
     return report.exit_code

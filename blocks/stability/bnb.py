@@ -44,8 +44,10 @@ class Problem:
         self.fHV = ca.Function("HV", [e], [ca.densify(ca.hessian(self.V, e)[0])])
         # the mean-value form needs the function continuous (piecewise smooth); its gradient may jump (the
         # derivative of fmin compares), as the interval enclosure of a jump covers the generalized gradient
-        self.mv_V = not (op_names(ca.Function("v", [e], [self.V])) & DISCONTINUOUS)
-        self.mv_D = not (op_names(ca.Function("d", [e], [self.Vdot])) & DISCONTINUOUS)
+        self.fVv = ca.Function("v", [e], [self.V])
+        self.fDv = ca.Function("d", [e], [self.Vdot])
+        self.mv_V = not (op_names(self.fVv) & DISCONTINUOUS)
+        self.mv_D = not (op_names(self.fDv) & DISCONTINUOUS)
         self.point = ca.Function("VVdot", [e], [self.V, self.Vdot])
         self._maps: dict = {}
 
@@ -132,18 +134,15 @@ def _faces_above(problem: Problem, b: np.ndarray, rho: float, max_boxes: int) ->
 def bounding_box(problem: Problem, rho: float, max_boxes: int = 20000, tries: int = 12) -> np.ndarray | None:
     """Half-widths ``b`` with ``V > rho`` on the faces of ``[-b, b]``, so the component of ``{V <= rho}``
     that contains the equilibrium lies inside; None when none is found."""
-    H = np.asarray(problem.fHV(np.zeros(problem.n)), dtype=float)
-    try:
-        Pinv = np.linalg.inv(0.5 * (H + H.T) / 2.0)
-        b = np.sqrt(np.maximum(rho * np.diag(Pinv), 0.0)) * 1.05 + 1e-300
-    except np.linalg.LinAlgError:
+    from .counterexample import level_points
+    pts = level_points(problem, rho, k=64 if problem.n == 2 else 64 * problem.n)
+    if pts.shape[0]:
+        b = np.max(np.abs(pts), axis=0) + 1e-300   # the first crossing of V = rho along each ray
+    else:
         b = np.ones(problem.n)
-    if not np.all(np.isfinite(b)) or np.any(b <= 0):
-        b = np.ones(problem.n)
-    for _ in range(tries):
-        if _faces_above(problem, b, rho, max_boxes):
-            return b
-        b = b * 1.5
+    for grow in (1.02, 1.05, 1.1, 1.25, 1.5, 2.0, 3.0, 5.0, 10.0)[:tries]:
+        if _faces_above(problem, b * grow, rho, max_boxes):
+            return b * grow
     return None
 
 
@@ -301,19 +300,55 @@ def _settle(problem: Problem, l: np.ndarray, h: np.ndarray, rho: float, rho_ball
     LD, HD, dcl, dch, _ = _parts(problem.fD, l, h)
     vlo, vhi = LV[:, 0], HV[:, 0]
     dlo, dhi = LD[:, 0], HD[:, 0]
-    if problem.mv_V:
+    # the mean-value form where the function is continuous on the box: everywhere, or (with if_else, sign,
+    # comparisons) on the boxes where every such operation is decided
+    okV = np.ones(l.shape[0], bool) if problem.mv_V else _decided(problem.fVv, l, h)
+    okD = np.ones(l.shape[0], bool) if problem.mv_D else _decided(problem.fDv, l, h)
+    if np.any(okV):
         a = _mean_value((vcl, vch), (LV[:, 1:], HV[:, 1:]), l, h, c)
-        vlo, vhi = np.maximum(vlo, a[0]), np.minimum(vhi, a[1])
-    if problem.mv_D:
+        vlo, vhi = np.where(okV, np.maximum(vlo, a[0]), vlo), np.where(okV, np.minimum(vhi, a[1]), vhi)
+    if np.any(okD):
         a = _mean_value((dcl, dch), (LD[:, 1:], HD[:, 1:]), l, h, c)
-        dlo, dhi = np.maximum(dlo, a[0]), np.minimum(dhi, a[1])
+        dlo, dhi = np.where(okD, np.maximum(dlo, a[0]), dlo), np.where(okD, np.minimum(dhi, a[1]), dhi)
     out = vlo > rho
     inball = (vhi <= rho_ball) & ~out
     neg = (dhi < 0) & ~out & ~inball
-    rest = ~(out | inball | neg)
-    if problem.mv_V and problem.mv_D and np.any(rest):
+    rest = ~(out | inball | neg) & okV & okD
+    if np.any(rest):
         return out, inball, neg | (rest & _combined(LV, HV, vcl, vch, LD, HD, dcl, dch, c, l, h, rho))
     return out, inball, neg
+
+
+class _Masking(Intervals):
+    """Intervals that mark, per box, whether an operation that jumps is undecided there."""
+
+    def __init__(self, n: int) -> None:
+        self.undecided = np.zeros(n, bool)
+
+    def _flag(self, r):
+        self.undecided |= np.broadcast_to(np.asarray(r[0]) != np.asarray(r[1]), self.undecided.shape)
+        return r
+
+
+for _n in ("lt", "le", "eq", "ne", "sign", "floor", "ceil"):
+    setattr(_Masking, _n, (lambda name: lambda self, *a: self._flag(getattr(Intervals, name)(self, *a)))(_n))
+
+
+def _masking_select(self, c, x):
+    r = Intervals.if_else_zero(self, c, x)
+    self.undecided |= np.broadcast_to(r.undecided, self.undecided.shape)
+    return r
+
+
+_Masking.if_else_zero = _masking_select
+
+
+def _decided(fn: Any, l: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Per box: whether every operation of ``fn`` that jumps is decided (so ``fn`` is continuous there)."""
+    alg = _Masking(l.shape[0])
+    with np.errstate(all="ignore"):
+        walk(fn, [[(l[:, i], h[:, i]) for i in range(l.shape[1])]], alg)
+    return ~alg.undecided
 
 
 def _combined(LV, HV, vcl, vch, LD, HD, dcl, dch, c, l, h, rho):

@@ -37,12 +37,18 @@ def level_points(problem: Problem, rho: float, k: int = 400, seed: int = 0, r_ma
     """Points with ``V = rho`` (to 1e-12 relative), one per direction that reaches that level."""
     U = _directions(problem.n, k, seed)
     lo = np.zeros(k)
-    hi = np.full(k, 1e-3)
-    for _ in range(60):  # grow until past the level
+    H = np.asarray(problem.fHV(np.zeros(problem.n)), dtype=float)
+    top = float(np.max(np.linalg.eigvalsh(0.5 * (H + H.T)))) / 2 if np.all(np.isfinite(H)) else 0.0
+    start = 0.5 * np.sqrt(rho / top) if top > 0 else 1e-3   # half the quadratic part's reach: inside
+    hi = np.full(k, start)
+    inside = _V(problem, hi[:, None] * U) < rho
+    hi = np.where(inside, hi, 1e-3 * start)                  # if not, start from far closer
+    for _ in range(3000):  # grow in small steps until past the level (a V with poles is not jumped over)
         below = _V(problem, hi[:, None] * U) < rho
         if not np.any(below) or np.all(hi >= r_max):
             break
-        hi = np.where(below, np.minimum(hi * 2, r_max), hi)
+        lo = np.where(below, hi, lo)
+        hi = np.where(below, np.minimum(hi * 1.01, r_max), hi)
     ok = _V(problem, hi[:, None] * U) >= rho
     for _ in range(60):
         mid = 0.5 * (lo + hi)
@@ -50,6 +56,13 @@ def level_points(problem: Problem, rho: float, k: int = 400, seed: int = 0, r_ma
         lo = np.where(below, mid, lo)
         hi = np.where(below, hi, mid)
     return (lo[:, None] * U)[ok]
+
+
+def _joined(problem: Problem, e: np.ndarray, rho: float, k: int = 400) -> bool:
+    """Whether V <= rho along the segment from the equilibrium to ``e`` (so ``e`` lies in the component of
+    the level set that contains the equilibrium; checked at ``k`` points, a sample)."""
+    v, _ = problem.values(np.linspace(0.0, 1.0, k)[:, None] * e[None, :])
+    return bool(np.all(v <= rho * (1 + 1e-12)))
 
 
 def verified(problem: Problem, e: np.ndarray, rho: float) -> bool:
@@ -69,8 +82,10 @@ def _ipopt(problem: Problem, objective: Any, g: Any, lbg: Any, ubg: Any, x0: np.
     return np.asarray(sol["x"], dtype=float).ravel(), solver.stats().get("success", False)
 
 
-def search(problem: Problem, rho: float, starts: int = 6, seed: int = 0) -> tuple[np.ndarray | None, float]:
-    """A counterexample on the level set ``{V = rho}``, if the local search finds one.
+def search(problem: Problem, rho: float, starts: int = 6, seed: int = 0,
+           box: np.ndarray | None = None) -> tuple[np.ndarray | None, float]:
+    """A counterexample on the level set ``{V = rho}``, if the local search finds one (inside ``[-box, box]``,
+    the box of the component that contains the equilibrium, when given).
 
     Returns
     -------
@@ -91,6 +106,8 @@ def search(problem: Problem, rho: float, starts: int = 6, seed: int = 0) -> tupl
     for x in cands:
         for shrink in (1.0, 1 - 1e-12, 1 - 1e-9, 1 - 1e-6):
             xs = x * shrink
+            if (box is not None and np.any(np.abs(xs) > box)) or not _joined(problem, xs, rho):
+                continue
             v, dd = problem.values(xs[None, :])
             if v[0] <= rho:
                 best = max(best, float(dd[0]))

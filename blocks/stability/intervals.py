@@ -270,7 +270,44 @@ class Intervals:
         false = (c[0] == 0) & (c[1] == 0)
         lo = np.where(true, x[0], np.where(false, 0.0, np.minimum(x[0], 0.0)))
         hi = np.where(true, x[1], np.where(false, 0.0, np.maximum(x[1], 0.0)))
-        return _clean(lo, hi)
+        out = _Selected(_clean(lo, hi))
+        out.cond, out.value, out.undecided = c, x, ~(true | false)
+        return out
+
+
+class _Negated(tuple):
+    """``not c``, remembering ``c``."""
+
+
+class _Selected(tuple):
+    """``if_else_zero(c, x)``, remembering ``c`` and ``x``: CasADi writes ``if_else(c, a, b)`` as
+    ``if_else_zero(c, a) + if_else_zero(not c, b)``, whose sum on a box where ``c`` is undecided is the
+    hull of ``a`` and ``b`` (not the hulls of each with 0, added)."""
+
+
+def _not(self, a):
+    lo, hi = Intervals._not_plain(self, a)
+    out = _Negated((lo, hi))
+    out.source = a
+    return out
+
+
+def _add(self, a, b):
+    s = Intervals._add_plain(self, a, b)
+    if isinstance(a, _Selected) and isinstance(b, _Selected):
+        ca_, cb = a.cond, b.cond
+        if getattr(cb, "source", None) is ca_ or getattr(ca_, "source", None) is cb:
+            u = a.undecided | b.undecided
+            lo = np.where(u, np.minimum(a.value[0], b.value[0]), s[0])
+            hi = np.where(u, np.maximum(a.value[1], b.value[1]), s[1])
+            return _clean(lo, hi)
+    return s
+
+
+Intervals._not_plain = Intervals.not_
+Intervals._add_plain = Intervals.add
+Intervals.not_ = _not
+Intervals.add = _add
 
 
 _ALGEBRA = Intervals()

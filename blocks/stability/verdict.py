@@ -184,11 +184,11 @@ def check(diagram: Any, V: Any = None, rho: float | None = None, op: Any = None,
     problem = Problem(loop.e, Ve, loop.f)
     text = describe(loop, Ve)
     notes: list = []
-    point, best = search(problem, rho)
+    box = bounding_box(problem, rho)
+    point, best = search(problem, rho, box=box)
     used = "bnb"
     material = None
     if sos and method != "bnb":
-        box = bounding_box(problem, rho)
         kind, polys = classify(loop.e, loop.f, Ve, None if box is None else (-box, box))
         if polys is not None and (method == "auto" or method == polys.method):
             used = polys.method
