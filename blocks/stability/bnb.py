@@ -21,6 +21,7 @@ import casadi as ca
 
 from .graph import DISCONTINUOUS, op_names, walk
 from .intervals import Intervals, enclose
+from .levels import level_points
 
 __all__ = ["Problem", "BoxProof", "bounding_box", "prove_ball", "branch_and_bound"]
 
@@ -134,7 +135,6 @@ def _faces_above(problem: Problem, b: np.ndarray, rho: float, max_boxes: int) ->
 def bounding_box(problem: Problem, rho: float, max_boxes: int = 20000, tries: int = 12) -> np.ndarray | None:
     """Half-widths ``b`` with ``V > rho`` on the faces of ``[-b, b]``, so the component of ``{V <= rho}``
     that contains the equilibrium lies inside; None when none is found."""
-    from .counterexample import level_points
     pts = level_points(problem, rho, k=64 if problem.n == 2 else 64 * problem.n)
     if pts.shape[0]:
         b = np.max(np.abs(pts), axis=0) + 1e-300   # the first crossing of V = rho along each ray

@@ -22,7 +22,8 @@ import casadi as ca
 from ..errors import ParameterError
 from ..keywords import reject_unknown_keywords
 from .bnb import BoxProof, Problem, bounding_box, branch_and_bound, prove_ball
-from .counterexample import level_points, upper_bound
+from .counterexample import upper_bound
+from .levels import level_points
 from .methods import METHODS, classify, polynomials, sos_level
 from .polynomial import NotPolynomial, to_casadi
 from .sos import lyapunov_program
