@@ -364,6 +364,66 @@ int bfnn_check_all_parameters(BfnnInstance *inst, const double *r) {
     return BFNN_OK;
 }
 
+/* Row of an unknown (derivative, output) and column of a known (state, input) in MODEL_JAC, or -1. */
+static int jac_row(unsigned int vr) {
+    if (vr >= MODEL_VR_DX && vr < MODEL_VR_DX + MODEL_NX) return (int)(vr - MODEL_VR_DX);
+    if (vr >= MODEL_VR_Y && vr < MODEL_VR_Y + MODEL_NY) return MODEL_NX + (int)(vr - MODEL_VR_Y);
+    return -1;
+}
+
+static int jac_col(unsigned int vr) {
+    if (vr >= MODEL_VR_X && vr < MODEL_VR_X + MODEL_NX) return (int)(vr - MODEL_VR_X);
+    if (vr >= MODEL_VR_U && vr < MODEL_VR_U + MODEL_NU) return MODEL_NX + (int)(vr - MODEL_VR_U);
+    return -1;
+}
+
+int bfnn_directional(BfnnInstance *inst, const unsigned int unknowns[], size_t n_unknowns,
+                     const unsigned int knowns[], size_t n_knowns, const double seed[], size_t n_seed,
+                     double sensitivity[], size_t n_sensitivity, int adjoint) {
+    size_t i, j;
+    const size_t rows = MODEL_NX + MODEL_NY;
+    size_t want_seed = adjoint ? n_unknowns : n_knowns, want_sens = adjoint ? n_knowns : n_unknowns;
+    if ((n_unknowns > 0 && unknowns == NULL) || (n_knowns > 0 && knowns == NULL) || (n_seed > 0 && seed == NULL) ||
+        (n_sensitivity > 0 && sensitivity == NULL) || n_seed != want_seed || n_sensitivity != want_sens) {
+        bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: needs %lu seeds and room for %lu sensitivities (%lu "
+                 "unknowns, %lu knowns), got %lu and %lu (or a NULL array).", inst->function,
+                 (unsigned long)want_seed, (unsigned long)want_sens, (unsigned long)n_unknowns,
+                 (unsigned long)n_knowns, (unsigned long)n_seed, (unsigned long)n_sensitivity);
+        return BFNN_ERROR;
+    }
+    for (i = 0; i < n_unknowns; i++) {
+        if (jac_row(unknowns[i]) < 0) {
+            bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: unknown %u ('%s') is not a state derivative or an "
+                     "output; derivatives are provided of those only.", inst->function, unknowns[i],
+                     bfnn_variable_name(unknowns[i]));
+            return BFNN_ERROR;
+        }
+    }
+    for (j = 0; j < n_knowns; j++) {
+        if (jac_col(knowns[j]) < 0) {
+            bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: known %u ('%s') is not a continuous state or an "
+                     "input; derivatives are provided with respect to those only.", inst->function, knowns[j],
+                     bfnn_variable_name(knowns[j]));
+            return BFNN_ERROR;
+        }
+    }
+    if (model_eval(inst, MODEL_JAC, inst->s.r[0], inst->s.r + MODEL_VR_X, inst->jac) != 0) {
+        bfnn_log(inst, BFNN_ERROR, "logStatusError", "Evaluating the model Jacobian failed at t=%.17g.",
+                 inst->s.r[0]);
+        return BFNN_ERROR;
+    }
+    for (i = 0; i < n_sensitivity; i++) sensitivity[i] = 0.0;
+    for (i = 0; i < n_unknowns; i++) {
+        size_t row = (size_t)jac_row(unknowns[i]);
+        for (j = 0; j < n_knowns; j++) {
+            double a = inst->jac[row + rows * (size_t)jac_col(knowns[j])];
+            if (adjoint) sensitivity[j] += a * seed[i];
+            else sensitivity[i] += a * seed[j];
+        }
+    }
+    return BFNN_OK;
+}
+
 int bfnn_setup_experiment(BfnnInstance *inst, int tolerance_defined, double tolerance, double start_time,
                           int stop_time_defined, double stop_time) {
     if (!isfinite(start_time)) {

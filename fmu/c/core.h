@@ -64,6 +64,7 @@
 #define BFNN_NRK (MODEL_STAGES > 0 ? MODEL_STAGES : 1) /* stage derivatives of the scheme inside doStep */
 #define BFNN_ND1 (MODEL_ND > 0 ? MODEL_ND : 1)
 #define BFNN_NT1 (MODEL_NT > 0 ? MODEL_NT : 1)
+#define BFNN_NJ1 (MODEL_NJ > 0 ? MODEL_NJ : 1)
 
 /* More internal steps than this in one doStep is refused before integrating (RK4: the count is known;
    it also catches doStep(t, 1e20) and an internal step of 1e-300 s). */
@@ -119,6 +120,7 @@ typedef struct {
     double scratch[MODEL_CHECK_SCRATCH]; /* a positive-definite parameter matrix under test */
     double zn[BFNN_ND1];    /* the discrete state after an update */
     double flags[BFNN_NT1]; /* the timers that hit at an update's instant */
+    double jac[BFNN_NJ1];   /* MODEL_JAC at the current point */
 } BfnnInstance;
 
 /* Magic number and layout tag of a serialized FMU state. */
@@ -158,6 +160,13 @@ int bfnn_variable_kind(unsigned int vr); /* BFNN_KIND_*, -1 for an unknown value
 /* Value references an output or derivative depends on: in Initialization Mode the InitialUnknown
    dependencies (inputs, states, parameters, time), otherwise the Step Mode ones (inputs, states, time). */
 int bfnn_dependencies(unsigned int vr, unsigned mode, const unsigned int **list, size_t *n);
+
+/* Directional (sensitivity = J seed) or, with adjoint, adjoint (sensitivity = J^T seed) derivatives of
+   derivatives and outputs (unknowns) with respect to states and inputs (knowns), exactly from the CasADi
+   Jacobian of the model at the current time, states, inputs, parameters and discrete states. */
+int bfnn_directional(BfnnInstance *inst, const unsigned int unknowns[], size_t n_unknowns,
+                     const unsigned int knowns[], size_t n_knowns, const double seed[], size_t n_seed,
+                     double sensitivity[], size_t n_sensitivity, int adjoint);
 
 /* FMU state, shared by FMI 2 and FMI 3 (an FMU state is a BfnnState allocated by inst->alloc). */
 int bfnn_get_fmu_state(BfnnInstance *inst, void **state);

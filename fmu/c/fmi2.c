@@ -33,6 +33,7 @@
 #define MASK_fmi2SerializedFMUstateSize    BFNN_MASK_FMU_STATE
 #define MASK_fmi2SerializeFMUstate         BFNN_MASK_FMU_STATE
 #define MASK_fmi2DeSerializeFMUstate       BFNN_MASK_FMU_STATE
+#define MASK_fmi2GetDirectionalDerivative BFNN_MASK_GET
 /* model exchange */
 #define MASK_fmi2EnterEventMode            (BFNN_EVENT | BFNN_CONTINUOUS)
 #define MASK_fmi2NewDiscreteStates         BFNN_EVENT
@@ -243,8 +244,9 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
                                         const fmi2ValueReference vKnown_ref[], size_t nKnown,
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
-    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
-    UNSUPPORTED(fmi2GetDirectionalDerivative, "providesDirectionalDerivative is false.");
+    BEGIN(fmi2GetDirectionalDerivative);
+    END(bfnn_directional(&w->core, vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown, nKnown, dvUnknown, nUnknown,
+                         0));
 }
 
 /* ---- Model exchange ------------------------------------------------------------------------- */

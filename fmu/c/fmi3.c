@@ -26,6 +26,8 @@
 #define MASK_SETTER                              (BFNN_INSTANTIATED | BFNN_INITIALIZATION | BFNN_STEP | BFNN_EVENT)
 #define MASK_fmi3GetNumberOfVariableDependencies BFNN_MASK_GET
 #define MASK_fmi3GetVariableDependencies         BFNN_MASK_GET
+#define MASK_fmi3GetDirectionalDerivative        BFNN_MASK_GET
+#define MASK_fmi3GetAdjointDerivative            BFNN_MASK_GET
 #define MASK_fmi3GetFMUState                     BFNN_MASK_FMU_STATE
 #define MASK_fmi3SetFMUState                     BFNN_MASK_FMU_STATE
 #define MASK_fmi3FreeFMUState                    BFNN_MASK_FMU_STATE
@@ -369,17 +371,15 @@ fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueRe
                                         size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns,
                                         const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[],
                                         size_t nSensitivity) {
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
-    (void)nSensitivity;
-    UNSUPPORTED(fmi3GetDirectionalDerivative, "providesDirectionalDerivatives is false.");
+    BEGIN(fmi3GetDirectionalDerivative);
+    END(bfnn_directional(&w->core, unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity, nSensitivity, 0));
 }
 
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
                                     const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
                                     size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
-    (void)nSensitivity;
-    UNSUPPORTED(fmi3GetAdjointDerivative, "providesAdjointDerivatives is false.");
+    BEGIN(fmi3GetAdjointDerivative);
+    END(bfnn_directional(&w->core, unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity, nSensitivity, 1));
 }
 
 fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) {

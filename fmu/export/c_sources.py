@@ -44,6 +44,17 @@ def _wrap(fun: casadi.Function, name: str, nx: int, nu: int, np_: int, nd: int =
     return casadi.Function(name, params, [out], ["t", "x", "u", "p", "z", "flags"][:len(params)], ["out"])
 
 
+def _jacobian(f: casadi.Function, g: casadi.Function, name: str, nx: int, nu: int, np_: int,
+              nd: int) -> casadi.Function:
+    """The dense Jacobian of (xdot, y) with respect to (x, u), of shape (nx + ny, nx + nu), from f and g
+    (as wrapped by :func:`_wrap`): what the FMU's directional and adjoint derivatives multiply seeds by."""
+    sym = casadi.SX if f.is_a("SXFunction") and g.is_a("SXFunction") else casadi.MX
+    t, x, u, p, z = sym.sym("t"), sym.sym("x", nx), sym.sym("u", nu), sym.sym("p", np_), sym.sym("z", nd)
+    out = casadi.vertcat(f(t, x, u, p, z), g(t, x, u, p, z))
+    jac = casadi.densify(casadi.jacobian(out, casadi.vertcat(x, u)))
+    return casadi.Function(name, [t, x, u, p, z], [jac], ["t", "x", "u", "p", "z"], ["jac"])
+
+
 def casadi_source(layout: Layout, directory: Path) -> tuple[str, dict[str, int]]:
     """Write ``model_functions.c`` with the CasADi code of f and g (and e for model exchange).
 
@@ -59,7 +70,7 @@ def casadi_source(layout: Layout, directory: Path) -> tuple[str, dict[str, int]]
     filename = "model_functions.c"
     gen = casadi.CodeGenerator(filename, {"with_header": False, "with_export": False, "casadi_real": "double",
                                           "casadi_int": "long long int", "prefix": f"{m.name}_casadi_"})
-    funs = [f, g]
+    funs = [f, g, _jacobian(f, g, f"{m.name}_jac", m.nx, m.nu, m.np, m.nd)]
     if layout.interface == "me" and m.event_indicators is not None:
         funs.append(_wrap(m.event_indicators, f"{m.name}_events", m.nx, m.nu, m.np, m.nd))
     if m.update is not None:
@@ -196,9 +207,12 @@ def model_data_header(layout: Layout, work: dict[str, int], token: str, layout_h
         f"#define MODEL_F {m.name}_ode",
         f"#define MODEL_G {m.name}_out",
         f"#define MODEL_E {m.name}_events",
+        f"#define MODEL_JAC {m.name}_jac /* d(xdot, y) / d(x, u), dense, column-major */",
+        f"#define MODEL_NJ {(m.nx + m.ny) * (m.nx + m.nu)}",
         "",
         "int MODEL_F(const double **arg, double **res, long long int *iw, double *w, int mem);",
         "int MODEL_G(const double **arg, double **res, long long int *iw, double *w, int mem);",
+        "int MODEL_JAC(const double **arg, double **res, long long int *iw, double *w, int mem);",
         *(["int MODEL_E(const double **arg, double **res, long long int *iw, double *w, int mem);"] if ni else []),
         *(["int MODEL_UPDATE(const double **arg, double **res, long long int *iw, double *w, int mem);"]
           if m.timers else []),

@@ -82,7 +82,7 @@ def _fmi2(layout: Layout, token: str, sources: Sequence[str], generation_tool: s
     root.set("numberOfEventIndicators", str(len(layout.by_kind("indicator"))))
     common = dict(modelIdentifier=layout.model.name, needsExecutionTool="false",
                   canBeInstantiatedOnlyOncePerProcess="false", canNotUseMemoryManagementFunctions="false",
-                  canGetAndSetFMUstate="true", canSerializeFMUstate="true", providesDirectionalDerivative="false")
+                  canGetAndSetFMUstate="true", canSerializeFMUstate="true", providesDirectionalDerivative="true")
     if layout.interface == "me":
         cs = ET.SubElement(root, "ModelExchange", {**dict(list(common.items())[:2]),
                                                    "completedIntegratorStepNotNeeded": "true",
@@ -136,13 +136,13 @@ def _fmi3(layout: Layout, token: str, generation_tool: str, description: str,
     if layout.interface == "me":
         ET.SubElement(root, "ModelExchange", {"modelIdentifier": layout.model.name,
                                               "canGetAndSetFMUState": "true", "canSerializeFMUState": "true",
-                                              "providesDirectionalDerivatives": "false",
-                                              "providesAdjointDerivatives": "false",
+                                              "providesDirectionalDerivatives": "true",
+                                              "providesAdjointDerivatives": "true",
                                               "needsCompletedIntegratorStep": "false"})
     else:
         cs_attrs = {"modelIdentifier": layout.model.name, "canHandleVariableCommunicationStepSize": "true",
                     "canGetAndSetFMUState": "true", "canSerializeFMUState": "true",
-                    "providesDirectionalDerivatives": "false", "providesAdjointDerivatives": "false",
+                    "providesDirectionalDerivatives": "true", "providesAdjointDerivatives": "true",
                     "hasEventMode": "false", "providesIntermediateUpdate": "false",
                     "canReturnEarlyAfterIntermediateUpdate": "false", "maxOutputDerivativeOrder": "0"}
         if layout.method in FIXED_STEP:
