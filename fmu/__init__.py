@@ -29,6 +29,7 @@ from .importer.base import FMUBlockBase
 from .importer.load import FMUBlock, load_fmu
 from .importer.cs import CoSimulationFMUBlock
 from .importer.me import ModelExchangeFMUBlock
+from .importer.scheduled import ScheduledFMUBlock
 from .master import CosimError, CosimLoopError, CosimStepError, StepControl, cosimulate
 from .importer.errors import (FMUCallError, FMUImportError, FMUStateError, FMUTerminatedError, FMUThreadError,
                             InvalidModelDescriptionError,
@@ -40,6 +41,7 @@ __all__ = [
     "CompilationError", "CompilerNotFoundError", "FMUExportError", "FMUWriteError", "InvalidModelError",
     "FMUError", "NoOutputsError", "SSPError", "export_ssp", "load_ssp",
     "FMUBlock", "load_fmu", "FMUBlockBase", "CoSimulationFMUBlock", "ModelExchangeFMUBlock",
+    "ScheduledFMUBlock",
     "FMUCallError", "FMUImportError", "FMUStateError", "FMUTerminatedError", "FMUThreadError",
     "InvalidModelDescriptionError",
     "MissingModelDescriptionError", "NoBinaryError", "NotAnFMUError", "UnknownVariableError",

@@ -173,8 +173,8 @@ def _kinds_with_binary(p: str, md: Any, major: int, names: list[str]) -> tuple[s
     suffix = library_suffix()
     declared = [(k, iface) for k, iface in (("cs", md.coSimulation), ("me", md.modelExchange)) if iface is not None]
     if not declared:
-        raise UnsupportedFMUError(f"'{p}' declares neither co-simulation nor model exchange (FMI 3 scheduled "
-                                  f"execution is not supported by fmu.FMUBlock).", path=p)
+        raise UnsupportedFMUError(f"'{p}' declares neither co-simulation nor model exchange (an FMI 3 scheduled "
+                                  f"execution FMU is imported with fmu.ScheduledFMUBlock(path, ticks=...)).", path=p)
     kinds = tuple(k for k, iface in declared if f"binaries/{folder}/{iface.modelIdentifier}{suffix}" in names)
     if kinds:
         return kinds

@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 import blocks
+import fmu
 from fmu import FMUBlock
 
 ROOT = os.environ.get("BFNN_REFERENCE_FMUS")
@@ -152,3 +153,67 @@ def _check_me(path, kw):
           f"max |ours - CVode| / max(1, |CVode|) = {worst:.3g}, event times within "
           f"{max(gaps) if ev_ref.size else 0.0:.3g}")
     assert worst <= 1e-5
+
+
+def _clocks_truth(times, ticks2, input2):
+    """The tick counts and outputs of the Reference FMU ``Clocks`` after each hit, from its C source
+    (``Clocks/model.c``): partition 1 (inClock1, every second) counts and at t = 4 sets the countdown
+    clock inClock3 to interval 0; partition 2 (inClock2, triggered) counts and adds input2 to result2;
+    partition 3 (inClock3) counts and sets output3 = 1000; outClock ticks when a partition leaves the
+    total count a multiple of 5 (read, and so cleared, after each partition that signals it)."""
+    c1 = c2 = c3 = total = result2 = output3 = 0
+    rows = []
+    for t in times:
+        tick = False
+        due3 = False
+        for clock in (1, 2, 3):
+            if clock == 1:
+                c1 += 1
+                total += 1
+                due3 = due3 or int(t) == 4
+            elif clock == 2:
+                if t not in ticks2:
+                    continue
+                c2 += 1
+                total += 1
+                result2 += input2
+            else:
+                if not due3:
+                    continue
+                c3 += 1
+                output3 = 1000
+                total += 1
+            tick = tick or total % 5 == 0
+        rows.append((c1, c2, c3, total, result2, output3, 1.0 if tick else 0.0))
+    return np.array(rows, dtype=float)
+
+
+@pytest.mark.parametrize("path", [p for p in (sorted(Path(ROOT).rglob("Clocks.fmu")) if ROOT else [])],
+                         ids=lambda p: f"{Path(p).parent.parent.name}/{Path(p).stem}")
+def test_the_clocks_fmu_runs_its_partitions_at_their_ticks(path):
+    from blocks import library as L
+    ticks2 = [0.0, 1.0, 8.0, 9.0]  # the triggered clock's ticks the FMU's documentation gives
+    blk = fmu.ScheduledFMUBlock(path, name="clk", ticks={"inClock2": ticks2})
+    b = blocks.DiagramBuilder(name="clocks")
+    b.add(blk)
+    b.add(L.Constant(3.0, name="k"))
+    b.connect("k.y", "clk.input2")
+    res = blocks.simulate(b.build(), 9.0, record=[f"clk.{p}" for p in blk.output_ports], record_dt=1.0)
+    assert np.array_equal(res.t, np.arange(10.0))
+    names = ["inClock1Ticks", "inClock2Ticks", "inClock3Ticks", "totalInClockTicks", "result2", "output3",
+             "outClock"]
+    got = np.column_stack([res[f"clk.{n}"] for n in names])
+    truth = _clocks_truth(res.t, ticks2, 3)
+    print(f"{Path(path).stem}: activations {blk.activations}")
+    assert np.array_equal(got, truth), np.column_stack([res.t, got, truth])
+    assert [a for a in blk.activations if a[1] == "inClock3"] == [(4.0, "inClock3")]
+    assert list(np.flatnonzero(got[:, 6])) == [2, 6, 9]
+    blk.close()
+
+
+def test_the_clocks_fmu_is_refused_by_load_fmu_with_the_way_to_import_it():
+    paths = sorted(Path(ROOT).rglob("Clocks.fmu"))
+    if not paths:
+        pytest.skip("no Clocks.fmu in the build")
+    with pytest.raises(fmu.UnsupportedFMUError, match="ScheduledFMUBlock"):
+        FMUBlock(str(paths[0]), name="c")
