@@ -11,6 +11,7 @@
 #include <string.h>
 
 #include "fmi3Functions.h"
+#define BFNN_FMI3_TABLES
 #include "core.h"
 
 /* ---- Legal states of each function ---------------------------------------------------------- */
@@ -56,6 +57,8 @@ typedef struct {
     BfnnInstance core;
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback log_message;
+    unsigned int unknowns[MODEL_NR]; /* the elements of the variables of a directional derivative */
+    unsigned int knowns[MODEL_NR];
 } Fmi3Instance;
 
 #define BEGIN_IN(F, mask)                                                               \
@@ -218,26 +221,70 @@ fmi3Status fmi3Reset(fmi3Instance instance) {
     END(BFNN_OK);
 }
 
-static int scalar_counts(BfnnInstance *inst, size_t nValues, size_t nValueReferences) {
-    if (nValues == nValueReferences) return BFNN_OK;
-    bfnn_log(inst, BFNN_ERROR, "logStatusError",
-             "%s: nValues (%lu) must equal nValueReferences (%lu): all variables are scalars.", inst->function,
-             (unsigned long)nValues, (unsigned long)nValueReferences);
-    return BFNN_ERROR;
+/* Array variables: the value reference of an FMI 3 variable is that of its first element inside the
+   core, whose elements follow it (bfnn_fmi3_size, bfnn_fmi3_head in model_data.h). Number of elements of
+   variable vr (1 for an unknown one, which the core refuses; 0 for an element that is not a variable). */
+static size_t fmi3_elements(fmi3ValueReference vr) {
+    return vr < MODEL_NR ? bfnn_fmi3_size[vr] : 1;
+}
+
+static const unsigned int *fmi3_refs(fmi3ValueReference vr) {
+    return vr < MODEL_NR ? bfnn_iota + vr : NULL;
+}
+
+/* Checks that nValues is the number of elements of the variables (each a variable of this FMU). */
+static int fmi3_count(BfnnInstance *inst, const fmi3ValueReference vr[], size_t nvr, size_t n_values) {
+    size_t i, total = 0;
+    if (nvr > 0 && vr == NULL) {
+        bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: NULL value-reference array.", inst->function);
+        return BFNN_ERROR;
+    }
+    for (i = 0; i < nvr; i++) {
+        size_t n = fmi3_elements(vr[i]);
+        if (n == 0) {
+            bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: value reference %u is not a variable (it is element "
+                     "%u of the array variable with value reference %u).", inst->function, vr[i],
+                     vr[i] - bfnn_fmi3_head[vr[i]], bfnn_fmi3_head[vr[i]]);
+            return BFNN_ERROR;
+        }
+        total += n;
+    }
+    if (total != n_values) {
+        bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: the %lu variables have %lu elements, but nValues is %lu.",
+                 inst->function, (unsigned long)nvr, (unsigned long)total, (unsigned long)n_values);
+        return BFNN_ERROR;
+    }
+    return BFNN_OK;
 }
 
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, fmi3Float64 values[], size_t nValues) {
+    size_t i, k = 0;
     BEGIN(fmi3GetFloat64);
-    if (scalar_counts(&w->core, nValues, nValueReferences) != BFNN_OK) END(BFNN_ERROR);
-    END(bfnn_get_real(&w->core, valueReferences, nValueReferences, values));
+    if (fmi3_count(&w->core, valueReferences, nValueReferences, nValues) != BFNN_OK) END(BFNN_ERROR);
+    for (i = 0; i < nValueReferences; i++) {
+        size_t n = fmi3_elements(valueReferences[i]);
+        const unsigned int *refs = fmi3_refs(valueReferences[i]);
+        int status = bfnn_get_real(&w->core, refs ? refs : valueReferences + i, n, values + k);
+        if (status != BFNN_OK) END(status);
+        k += n;
+    }
+    END(BFNN_OK);
 }
 
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, const fmi3Float64 values[], size_t nValues) {
+    size_t i, k = 0;
     BEGIN(fmi3SetFloat64);
-    if (scalar_counts(&w->core, nValues, nValueReferences) != BFNN_OK) END(BFNN_ERROR);
-    END(bfnn_set_real(&w->core, valueReferences, nValueReferences, values));
+    if (fmi3_count(&w->core, valueReferences, nValueReferences, nValues) != BFNN_OK) END(BFNN_ERROR);
+    for (i = 0; i < nValueReferences; i++) {
+        size_t n = fmi3_elements(valueReferences[i]);
+        const unsigned int *refs = fmi3_refs(valueReferences[i]);
+        int status = bfnn_set_real(&w->core, refs ? refs : valueReferences + i, n, values + k);
+        if (status != BFNN_OK) END(status);
+        k += n;
+    }
+    END(BFNN_OK);
 }
 
 /* Typed accessors of the types this FMU does not use: OK for an empty request, Error otherwise. */
@@ -306,11 +353,33 @@ fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueRef
     UNSUPPORTED(fmi3SetClock, "this FMU has no clocks.");
 }
 
+/* The dependencies of variable vr: those of each of its elements, each independent named by its variable
+   and element (1-based inside an array, 0 for a scalar), as FMI 3 lists them. */
+static int fmi3_dependencies(BfnnInstance *inst, fmi3ValueReference vr, size_t *count, size_t dep_elements[],
+                             fmi3ValueReference independents[], size_t ind_elements[], size_t capacity) {
+    size_t n = fmi3_elements(vr), e, i, k = 0;
+    const unsigned int *list;
+    size_t m;
+    if (n == 0 || vr >= MODEL_NR) return -1;
+    for (e = 0; e < n; e++) {
+        if (bfnn_dependencies(vr + (unsigned)e, inst->s.mode, &list, &m) != 0) return -1;
+        for (i = 0; i < m; i++, k++) {
+            unsigned int head = bfnn_fmi3_head[list[i]];
+            if (k >= capacity) continue;
+            if (dep_elements) dep_elements[k] = n > 1 ? e + 1 : 0;
+            if (independents) independents[k] = head;
+            if (ind_elements) ind_elements[k] = bfnn_fmi3_size[head] > 1 ? list[i] - head + 1 : 0;
+        }
+    }
+    *count = k;
+    return 0;
+}
+
 fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference,
                                                size_t *nDependencies) {
-    const unsigned int *list;
     BEGIN(fmi3GetNumberOfVariableDependencies);
-    if (nDependencies == NULL || bfnn_dependencies(valueReference, w->core.s.mode, &list, nDependencies) != 0)
+    if (nDependencies == NULL ||
+        fmi3_dependencies(&w->core, valueReference, nDependencies, NULL, NULL, NULL, 0) != 0)
         END(bfnn_not_supported(&w->core, "the value reference is not one of an output, derivative or event "
                                          "indicator."));
     END(BFNN_OK);
@@ -320,18 +389,14 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
                                        size_t elementIndicesOfDependent[], fmi3ValueReference independents[],
                                        size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[],
                                        size_t nDependencies) {
-    const unsigned int *list;
     size_t n, i;
     BEGIN(fmi3GetVariableDependencies);
-    if (bfnn_dependencies(dependent, w->core.s.mode, &list, &n) != 0 || n != nDependencies)
+    if (fmi3_dependencies(&w->core, dependent, &n, elementIndicesOfDependent, independents,
+                          elementIndicesOfIndependents, nDependencies) != 0 || n != nDependencies)
         END(bfnn_not_supported(&w->core, "the value reference is not one of an output, derivative or event "
                                          "indicator, or nDependencies is wrong."));
-    for (i = 0; i < n; i++) {
-        if (elementIndicesOfDependent) elementIndicesOfDependent[i] = 0;
-        if (independents) independents[i] = list[i];
-        if (elementIndicesOfIndependents) elementIndicesOfIndependents[i] = 0;
+    for (i = 0; i < n; i++)
         if (dependencyKinds) dependencyKinds[i] = fmi3Dependent;
-    }
     END(BFNN_OK);
 }
 
@@ -367,19 +432,48 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte seriali
     END(bfnn_deserialize(&w->core, (const unsigned char *)serializedState, size, FMUState));
 }
 
+/* The element value references of variables vr (an array variable: each of its elements), into out
+   (room for MODEL_NR). */
+static int expand(BfnnInstance *inst, const fmi3ValueReference vr[], size_t nvr, unsigned int out[], size_t *n) {
+    size_t i, e, k = 0;
+    if (nvr > 0 && vr == NULL) {
+        bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: NULL value-reference array.", inst->function);
+        return BFNN_ERROR;
+    }
+    for (i = 0; i < nvr; i++) {
+        size_t m = fmi3_elements(vr[i]);
+        if (m == 0 || k + m > MODEL_NR) {
+            bfnn_log(inst, BFNN_ERROR, "logStatusError", "%s: value reference %u is not a variable, or more "
+                     "than %d elements were asked for.", inst->function, vr[i], MODEL_NR);
+            return BFNN_ERROR;
+        }
+        for (e = 0; e < m; e++) out[k++] = vr[i] + (unsigned)e;
+    }
+    *n = k;
+    return BFNN_OK;
+}
+
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[],
                                         size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns,
                                         const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[],
                                         size_t nSensitivity) {
+    size_t nu, nk;
     BEGIN(fmi3GetDirectionalDerivative);
-    END(bfnn_directional(&w->core, unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity, nSensitivity, 0));
+    if (expand(&w->core, unknowns, nUnknowns, w->unknowns, &nu) != BFNN_OK ||
+        expand(&w->core, knowns, nKnowns, w->knowns, &nk) != BFNN_OK)
+        END(BFNN_ERROR);
+    END(bfnn_directional(&w->core, w->unknowns, nu, w->knowns, nk, seed, nSeed, sensitivity, nSensitivity, 0));
 }
 
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
                                     const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
                                     size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
+    size_t nu, nk;
     BEGIN(fmi3GetAdjointDerivative);
-    END(bfnn_directional(&w->core, unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity, nSensitivity, 1));
+    if (expand(&w->core, unknowns, nUnknowns, w->unknowns, &nu) != BFNN_OK ||
+        expand(&w->core, knowns, nKnowns, w->knowns, &nk) != BFNN_OK)
+        END(BFNN_ERROR);
+    END(bfnn_directional(&w->core, w->unknowns, nu, w->knowns, nk, seed, nSeed, sensitivity, nSensitivity, 1));
 }
 
 fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) {

@@ -18,7 +18,7 @@ import casadi
 
 from blocks.schemes import SCHEMES, c_step_lines, c_tableau_lines
 
-from .layout import CHECKS, KINDS, Layout
+from .layout import CHECKS, KINDS, Layout, array_groups
 
 __all__ = ["C_DIR", "casadi_source", "model_data_header", "model_step_header", "model_token"]
 
@@ -134,6 +134,8 @@ def model_token(layout: Layout, casadi_code: str) -> tuple[str, int]:
     h.update(layout.method.encode())
     h.update(repr(list(layout.model.timers)).encode())
     h.update(layout.interface.encode())
+    if layout.arrays:
+        h.update(b"arrays")
     h.update(repr([(v.vr, v.check) for v in layout.variables if v.check]).encode())
     h.update(repr(layout.groups).encode())
     h.update(casadi_code.encode())
@@ -162,6 +164,12 @@ def model_data_header(layout: Layout, work: dict[str, int], token: str, layout_h
             offsets.append(len(deps))
         return ", ".join(map(str, offsets)), ", ".join(map(str, deps)) or "0"
 
+    arrays = array_groups(layout)
+    fmi3_size, fmi3_head = [1] * nr, list(range(nr))
+    for head, (_, _, vrs) in arrays.items():
+        for e in vrs:
+            fmi3_size[e], fmi3_head[e] = 0, head
+        fmi3_size[head] = len(vrs)
     step_offsets, step_deps = csr(layout.step_dependencies)
     init_offsets, init_deps = csr(layout.initial_dependencies)
     scheme = SCHEMES.get(layout.method)
@@ -239,6 +247,14 @@ def model_data_header(layout: Layout, work: dict[str, int], token: str, layout_h
         f"static const unsigned int bfnn_dep_vr[] = {{{step_deps}}};",
         f"static const unsigned int bfnn_init_dep_offset[MODEL_NR + 1] = {{{init_offsets}}};",
         f"static const unsigned int bfnn_init_dep_vr[] = {{{init_deps}}};",
+        "#endif",
+        "",
+        "#ifdef BFNN_FMI3_TABLES",
+        "/* FMI 3 variables: elements per value reference (n at the head of an array variable, 0 at its",
+        "   other elements, 1 for a scalar), the head of each, and 0, 1, ..., MODEL_NR - 1. */",
+        f"static const unsigned int bfnn_fmi3_size[MODEL_NR] = {{{', '.join(map(str, fmi3_size))}}};",
+        f"static const unsigned int bfnn_fmi3_head[MODEL_NR] = {{{', '.join(map(str, fmi3_head))}}};",
+        f"static const unsigned int bfnn_iota[MODEL_NR] = {{{', '.join(map(str, range(nr)))}}};",
         "#endif",
         "",
         "#endif",

@@ -129,7 +129,7 @@ def export_fmu(model: Any, path: str | os.PathLike, *, fmi_version: Literal[2, 3
                atol: float = 1e-10, description: str | None = None,
                default_experiment: Sequence[float] | None = None,
                generation_tool: str = "bfnn-cosim fmu.export_fmu", kind: Literal["cs", "me"] = "cs",
-               **unknown: Any) -> Path:
+               arrays: bool = False, **unknown: Any) -> Path:
     """Write a native FMU of ``model`` (co-simulation or model exchange); the binary needs only libc and libm.
 
     With ``kind="me"`` the FMU is a model-exchange FMU: the importer integrates the states
@@ -184,6 +184,10 @@ def export_fmu(model: Any, path: str | os.PathLike, *, fmi_version: Literal[2, 3
     kind : {"cs", "me"}
         Co-simulation (integrator inside ``doStep``) or model exchange.
 
+    arrays : bool
+        FMI 3 only: each vector or matrix input and output port is one ``Float64`` array variable
+        with ``<Dimension>`` (``tau`` of 2 elements, not ``tau[0]``, ``tau[1]``); states, derivatives
+        and parameters stay scalars. Default False (scalars, as FMI 2 needs).
     Returns
     -------
     pathlib.Path
@@ -205,7 +209,7 @@ def export_fmu(model: Any, path: str | os.PathLike, *, fmi_version: Literal[2, 3
     """
     if unknown:
         accepted = ["fmi_version", "step", "method", "rtol", "atol", "description", "default_experiment",
-                    "generation_tool", "kind"]
+                    "generation_tool", "kind", "arrays"]
         bad = sorted(unknown)
         raise InvalidModelError(f"export_fmu: unknown keyword argument(s) {', '.join(map(repr, bad))}."
                                 f"{suggest(bad[0], accepted)}")
@@ -216,8 +220,12 @@ def export_fmu(model: Any, path: str | os.PathLike, *, fmi_version: Literal[2, 3
     if not out.parent.is_dir():
         raise InvalidModelError(f"Folder {str(out.parent)!r} of the output FMU does not exist.", block=model.name)
     folder, suffix = binary_platform(fmi_version)
+    if arrays and fmi_version != 3:
+        raise InvalidModelError("export_fmu: arrays=True needs fmi_version=3 (FMI 2 has scalar variables only).",
+                                block=model.name)
     layout = build_layout(model, method=method, step=float(step), rtol=float(rtol), atol=float(atol),
                           interface=kind)
+    layout.arrays = bool(arrays)
     try:
         with tempfile.TemporaryDirectory(prefix="bfnn_fmu_") as tmp:
             _build(model, Path(tmp), out, layout, fmi_version, folder, suffix, generation_tool, description,

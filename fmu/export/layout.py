@@ -13,9 +13,12 @@ without a start value).
 
 from __future__ import annotations
 
+import re
+
 from dataclasses import dataclass, field
 
 import casadi
+import numpy as np
 
 from blocks.schemes import SCHEMES
 
@@ -84,6 +87,9 @@ class Layout:
     vr_atol: int = -1
     vr_z: int = 0
     vr_d: int = 0
+
+    #: FMI 3 only: inputs and outputs of one port as one array variable (see :func:`array_groups`)
+    arrays: bool = False
 
     def by_kind(self, *kinds: str) -> list[FmuVariable]:
         """Variables of the given kinds, in value-reference order."""
@@ -208,3 +214,35 @@ def build_layout(model: SymbolicModel, *, method: str, step: float, rtol: float,
             lay.step_dependencies[vr0 + i] = sorted(step_deps)
             lay.initial_dependencies[vr0 + i] = sorted(step_deps + [lay.vr_p + j for j in dep_p[i]])
     return lay
+
+
+_INDEXED = re.compile(r"^(?P<base>.+)\[(?P<idx>[0-9]+(?:,[0-9]+)*)\]$")
+
+
+def array_groups(layout: Layout) -> dict[int, tuple[str, tuple[int, ...], list[int]]]:
+    """FMI 3 array variables of an export with ``arrays=True``: head value reference -> (name, shape, vrs).
+
+    Consecutive inputs (or outputs) named ``base[i]`` (``base[i,j]``) whose indices form the complete
+    row-major grid from 0 become one variable ``base`` of that shape, with the value reference of its
+    first element; the elements keep their value references inside the FMU. Empty without arrays.
+    """
+    if not layout.arrays:
+        return {}
+    out: dict[int, tuple[str, tuple[int, ...], list[int]]] = {}
+    for kind in ("input", "output"):
+        run: list[tuple[str, tuple[int, ...], int]] = []
+        for v in sorted(layout.by_kind(kind), key=lambda v: v.vr) + [None]:
+            m = _INDEXED.match(v.name) if v is not None else None
+            item = (m.group("base"), tuple(int(i) for i in m.group("idx").split(",")), v.vr) if m else None
+            if run and (item is None or item[0] != run[0][0] or item[2] != run[-1][2] + 1
+                        or len(item[1]) != len(run[0][1])):
+                base = run[0][0]
+                idx = [r[1] for r in run]
+                shape = tuple(max(i[d] for i in idx) + 1 for d in range(len(idx[0])))
+                grid = [tuple(int(k) for k in np.unravel_index(n, shape)) for n in range(int(np.prod(shape)))]
+                if idx == grid:
+                    out[run[0][2]] = (base, shape, [r[2] for r in run])
+                run = []
+            if item is not None:
+                run.append(item)
+    return out

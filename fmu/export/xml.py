@@ -8,7 +8,7 @@ from typing import Sequence
 
 from blocks.schemes import ERROR_CONTROLLED, FIXED_STEP
 
-from .layout import FmuVariable, Layout
+from .layout import FmuVariable, Layout, array_groups
 
 __all__ = ["model_description", "build_description"]
 
@@ -150,23 +150,47 @@ def _fmi3(layout: Layout, token: str, generation_tool: str, description: str,
         ET.SubElement(root, "CoSimulation", cs_attrs)
     _common_tail(root, layout, default_experiment)
     mv = ET.SubElement(root, "ModelVariables")
+    arrays = array_groups(layout)
+    head_of = {vr: head for head, (_, _, vrs) in arrays.items() for vr in vrs}
     for v in layout.variables:
+        if v.vr in head_of and v.vr not in arrays:
+            continue  # an element of an array variable, declared with its head
         attrs = _variable_attrs(v)
-        if v.start is not None:
+        dims: tuple[int, ...] = ()
+        if v.vr in arrays:
+            attrs["name"], dims, vrs = arrays[v.vr]
+            starts = [layout.variables[e].start for e in vrs]
+            if v.start is not None:
+                attrs["start"] = " ".join(_num(x) for x in starts)
+        elif v.start is not None:
             attrs["start"] = _num(v.start)
         if v.unit:
             attrs["unit"] = v.unit
         if v.derivative_of is not None:
             attrs["derivative"] = str(v.derivative_of)
-        ET.SubElement(mv, "Float64", attrs)
+        el = ET.SubElement(mv, "Float64", attrs)
+        for n in dims:
+            ET.SubElement(el, "Dimension", start=str(n))
     ms = ET.SubElement(root, "ModelStructure")
+
+    def deps(vr: int, table: dict[int, list[int]]) -> str:
+        elements = arrays[vr][2] if vr in arrays else [vr]
+        seen: list[int] = []
+        for e in elements:
+            for d in table[e]:
+                d = head_of.get(d, d)
+                if d not in seen:
+                    seen.append(d)
+        return " ".join(str(d) for d in seen)
+
     for tag, kinds, table in (("Output", ("output",), layout.step_dependencies),
                               ("ContinuousStateDerivative", ("derivative",), layout.step_dependencies),
                               ("InitialUnknown", ("derivative", "output"), layout.initial_dependencies),
                               ("EventIndicator", ("indicator",), layout.step_dependencies)):
         for v in sorted(layout.by_kind(*kinds), key=lambda v: v.vr):
-            ET.SubElement(ms, tag, valueReference=str(v.vr),
-                          dependencies=" ".join(str(d) for d in table[v.vr]))
+            if v.vr in head_of and v.vr not in arrays:
+                continue
+            ET.SubElement(ms, tag, valueReference=str(v.vr), dependencies=deps(v.vr, table))
     return root
 
 
