@@ -277,6 +277,13 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
     size_t i, k = 0;
     BEGIN(fmi3SetFloat64);
     if (fmi3_count(&w->core, valueReferences, nValueReferences, nValues) != BFNN_OK) END(BFNN_ERROR);
+    if (nValues <= MODEL_NR) {  /* one call: the checks of a matrix parameter see every element set with it */
+        for (i = 0; i < nValueReferences; i++) {
+            size_t n = fmi3_elements(valueReferences[i]), e;
+            for (e = 0; e < n; e++) w->knowns[k++] = valueReferences[i] + (unsigned)e;
+        }
+        END(bfnn_set_real(&w->core, w->knowns, nValues, values));
+    }
     for (i = 0; i < nValueReferences; i++) {
         size_t n = fmi3_elements(valueReferences[i]);
         const unsigned int *refs = fmi3_refs(valueReferences[i]);

@@ -229,3 +229,27 @@ def pendulum_diagram():
     b.export_output("pend.y", name="angles")
     b.export_output("k.y", name="scaled")
     return b.build()
+
+
+def instantiate(fmu_obj, log=None):
+    """``fmu_obj.instantiate()`` (FMPy FMU2/FMU3 Slave or Model) with a logger of its own that appends
+    ``(status, message)`` to ``log``: FMPy's default logger goes through one process-wide callback that
+    other importers in the process replace, and an FMU logging through a stale one crashes."""
+    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                           fmi2CallbackLoggerTYPE, calloc, free)
+    log = [] if log is None else log
+    if type(fmu_obj).__name__.startswith("FMU2"):
+        def logger(env, name, status, category, message):
+            log.append((status, message.decode()))
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        fmu_obj._test_callbacks = cb
+        fmu_obj.instantiate(visible=False, callbacks=cb)
+    else:
+        def log_message(env, status, category, message):
+            log.append((status, message.decode()))
+        fmu_obj._test_callbacks = log_message
+        fmu_obj.instantiate(visible=False, logMessage=log_message)
+    return log

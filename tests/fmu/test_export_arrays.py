@@ -23,6 +23,8 @@ import fmu
 from bfnn_blocks.cli.export_fmu import arm_diagram
 from blocks import library as L
 
+sys.path.insert(0, str(Path(__file__).parent))
+
 H, T_END = 0.01, 0.5
 TAU = np.array([0.5, -0.2])
 
@@ -91,7 +93,8 @@ def test_directional_derivatives_of_arrays_equal_the_scalar_fmus(pair):
         vr = {v.name: v.valueReference for v in md.modelVariables}
         s = FMU3Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
                       instanceName="d")
-        s.instantiate()
+        from _models import instantiate
+        instantiate(s)
         s.enterInitializationMode(startTime=0.0)
         s.exitInitializationMode()
         s.doStep(0.0, H)

@@ -69,7 +69,7 @@ class Point:
         cls = {("cs", 2): FMU2Slave, ("cs", 3): FMU3Slave, ("me", 2): FMU2Model, ("me", 3): FMU3Model}[(kind, version)]
         self.f = cls(guid=md.guid, unzipDirectory=unzip, modelIdentifier=ident, instanceName="d")
         f = self.f
-        f.instantiate()
+        self.log = M.instantiate(f)
         set_real = f.setReal if version == 2 else f.setFloat64
         self.set, self.get = set_real, (f.getReal if version == 2 else f.getFloat64)
         if version == 2:

@@ -39,7 +39,8 @@ def _slave(path, name="s"):
     cls = FMU2Slave if md.fmiVersion.startswith("2") else FMU3Slave
     s = cls(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
             instanceName=name)
-    s.instantiate()
+    from _models import instantiate
+    instantiate(s)
     vrs = {v.name: v.valueReference for v in md.modelVariables}
     return s, vrs, md.fmiVersion.startswith("2")
 
