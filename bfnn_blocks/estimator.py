@@ -220,6 +220,14 @@ class BFNNEstimator(Block):
         return to_vector(ctx.xp, self.layout.weights(ctx.xp, ctx.x, ctx.z))
 
     # ------------------------------------------------------------------ dynamics
+    def live_state_length(self, xp: Any, z: Any) -> Any:
+        """Leading entries of the state (the integrated weights) whose rate may be nonzero: ``count * m``.
+
+        The weights of slots not grown yet have zero rate (zero regressor, zero weights): the
+        compiled step combines its stages over the active slots only and copies the rest.
+        """
+        return self.layout.count(z) * self.layout.m
+
     def adaptation_signal(self, ctx: LocalContext) -> Any:
         """``vec(z2 a^T)`` (row-major) for a matrix estimate, ``z2`` for a vector one."""
         if self.multiplier is None:

@@ -204,7 +204,7 @@ def _c_point(x: str, hd: str, comb: Combination, k: Callable[[int], str]) -> str
 
 def c_step_lines(s: ExplicitRK, *, n: str, x: str, xn: str, xs: str, k: Callable[[int], str],
                  stage: Callable[[int, str, str, str], list[str]], t: str = "t", h: str = "h",
-                 real: str = "double", indent: str = "  ") -> list[str]:
+                 real: str = "double", indent: str = "  ", loop: str | None = None) -> list[str]:
     """C statements of one step of fixed-step scheme ``s`` from ``(t, x)`` into ``xn``.
 
     The stage derivatives go to ``k(0) .. k(stages-1)``; ``k(0)`` must be computed first by the
@@ -228,18 +228,22 @@ def c_step_lines(s: ExplicitRK, *, n: str, x: str, xn: str, xs: str, k: Callable
         ``t_expr`` and state ``point`` into ``out`` (and returning on failure).
     t, h : str
         C names of the step's start time and size.
+    loop : str, optional
+        The C loop header over the entries combined (default ``for (i = 0; i < n; ++i)``); a caller
+        that knows some entries' derivatives are zero may loop over the others and copy those.
     """
+    head = loop if loop is not None else f"for (i = 0; i < {n}; ++i)"
     lines = [f"{indent}{{", f"{indent}  long long i;"]
     ind = indent + "  "
     for j, comb in enumerate(s.rows, start=1):
         hd = _c_scaled(h, Fraction(1, comb.den))
         lines.append(f"{ind}const {real} h_{j} = {hd}, t_{j} = {t} + {_c_scaled(h, s.c[j])};"
                      if s.c[j] else f"{ind}const {real} h_{j} = {hd}, t_{j} = {t};")
-        lines.append(f"{ind}for (i = 0; i < {n}; ++i) {xs}[i] = {_c_point(x, f'h_{j}', comb, k)};")
+        lines.append(f"{ind}{head} {xs}[i] = {_c_point(x, f'h_{j}', comb, k)};")
         lines += [ind + ln for ln in stage(j, f"t_{j}", xs, k(j))]
     w = s.weights
     lines.append(f"{ind}const {real} h_b = {_c_scaled(h, Fraction(1, w.den))};")
-    lines.append(f"{ind}for (i = 0; i < {n}; ++i) {xn}[i] = {_c_point(x, 'h_b', w, k)};")
+    lines.append(f"{ind}{head} {xn}[i] = {_c_point(x, 'h_b', w, k)};")
     lines.append(f"{indent}}}")
     return lines
 

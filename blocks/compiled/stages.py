@@ -32,9 +32,37 @@ from ..symbolic.step import StructuredParts
 __all__ = ["step_source", "functions_of"]
 
 
+def _live_segments(live: tuple, nx: int) -> list[str]:
+    """C of the state's segments the stages combine (``seg_a[g] <= i < seg_b[g]``, ``n_seg`` of them).
+
+    A slot declaring its live length (:attr:`StructuredParts.live`, read from the discrete state after
+    the updates) is combined over that many leading entries; its other entries have zero derivative,
+    so their stage points and new values are the start's values, copied (``x + h * 0`` is ``x``). A
+    length that is not a number in ``0..size`` combines the whole slot.
+    """
+    if not live:
+        return []
+    lines = [f"  long long seg_a[{2 * len(live) + 1}], seg_b[{2 * len(live) + 1}], n_seg = 0, n_live, g;",
+             "  casadi_real len_live;"]
+    cur = 0
+    for fn, start, stop in live:
+        if start > cur:
+            lines.append(f"  seg_a[n_seg] = {cur}; seg_b[n_seg] = {start}; ++n_seg;")
+        lines += [f"  a[0] = zn; r[0] = &len_live;",
+                  f"  if ({fn.name()}(a, r, iw, w, 0)) return 1;",
+                  f"  n_live = (len_live >= 0. && len_live <= {stop - start}.) ? (long long)ceil(len_live) : {stop - start};",
+                  f"  if (n_live > 0) {{ seg_a[n_seg] = {start}; seg_b[n_seg] = {start} + n_live; ++n_seg; }}",
+                  f"  for (i = {start} + n_live; i < {stop}; ++i) {{ xs[i] = x[i]; xn[i] = x[i]; }}"]
+        cur = stop
+    if cur < nx:
+        lines.append(f"  seg_a[n_seg] = {cur}; seg_b[n_seg] = {nx}; ++n_seg;")
+    return lines
+
+
 def functions_of(parts: StructuredParts) -> list:
     """The CasADi functions the step calls, in the order their C is generated."""
-    return [parts.rhs] + ([parts.disc] if parts.disc is not None else [f for f, _, _ in parts.updates])
+    return ([parts.rhs] + ([parts.disc] if parts.disc is not None else [f for f, _, _ in parts.updates])
+            + [f for f, _, _ in parts.live])
 
 
 def step_source(parts: StructuredParts, method: str, nx: int, nz: int) -> str:
@@ -100,7 +128,10 @@ def step_source(parts: StructuredParts, method: str, nx: int, nz: int) -> str:
                 f"if ({rhs}(a, r, iw, w, 0)) return 1;"]
 
     lines += ["  " + ln for ln in stage(0, "t", "x", "k[0]")]
+    lines += _live_segments(parts.live, nx)
     lines += c_step_lines(s, n=str(nx), x="x", xn="xn", xs="xs", k=lambda j: f"k[{j}]", stage=stage,
-                          real="casadi_real")
+                          real="casadi_real",
+                          loop="for (g = 0; g < n_seg; ++g) for (i = seg_a[g]; i < seg_b[g]; ++i)"
+                          if parts.live else None)
     lines += ["  return 0;", "}", ""]
     return "\n".join(lines)

@@ -129,12 +129,18 @@ class StructuredParts:
         update of the same block wins).
     constants : casadi.Function
         ``constants(u, p) -> e``: the parameter-only values, computed once per run.
+    live : tuple of (casadi.Function, int, int)
+        For each block that declares the live part of its state (``live_state_length``):
+        ``live_k(z) -> n``, the number of leading entries of its state slot ``start:stop`` whose
+        derivative may be nonzero (the rest have zero derivative while ``z`` holds: the step
+        copies them instead of combining stages).
     """
 
     rhs: Any
     disc: Any
     updates: tuple
     constants: Any
+    live: tuple = ()
 
 
 def structured_parts(fs: FusedSystem, rows: list[int], prefix: str = "bfnn_") -> StructuredParts:
@@ -171,11 +177,27 @@ def structured_parts(fs: FusedSystem, rows: list[int], prefix: str = "bfnn_") ->
     e = ca.vertcat(*symbols) if symbols else ca.SX.sym("e", 0)
     constants = ca.Function("constants", [u, p], [ca.vertcat(*parametric) if parametric else ca.SX(0, 1)])
     rhs = ca.Function(f"{prefix}rhs", [t, x, z, e], ca.cse([xdot, sel]))
+    live = _live_parts(fs, prefix)
     if fs.hit is not None:
-        return StructuredParts(rhs, ca.Function(f"{prefix}disc", [t, x, z, flags, e], pieces), (), constants)
+        return StructuredParts(rhs, ca.Function(f"{prefix}disc", [t, x, z, flags, e], pieces), (), constants, live)
     updates = tuple((ca.Function(f"{prefix}update_{k}", [t, x, z, e], [new]), z_slots[path].start,
                      z_slots[path].stop) for k, ((_, _, path, _), new) in enumerate(zip(fs.updates, pieces)))
-    return StructuredParts(rhs, None, updates, constants)
+    return StructuredParts(rhs, None, updates, constants, live)
+
+
+def _live_parts(fs: FusedSystem, prefix: str) -> tuple:
+    """``(live_k(z) -> n, start, stop)`` of each block declaring ``live_state_length(xp, z)``, by state slot."""
+    from ..backend import CASADI
+    lay = layout_of(fs.diagram)
+    out = []
+    for path, block in fs.diagram.flat.leaves.items():
+        fn = getattr(block, "live_state_length", None)
+        if fn is None or path not in lay.x_slots or path not in lay.z_slots:
+            continue
+        xs, zs = lay.x_slots[path], lay.z_slots[path]
+        n = ca.SX(fn(CASADI, fs.z[zs.start:zs.stop]))
+        out.append((ca.Function(f"{prefix}live_{len(out)}", [fs.z], [n]), xs.start, xs.stop))
+    return tuple(sorted(out, key=lambda e: e[1]))
 
 
 def parametric_parts(exprs: list[Any], par: Any) -> tuple[list[Any], list[Any], list[Any]]:

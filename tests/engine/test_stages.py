@@ -148,3 +148,56 @@ def test_the_c_step_equals_the_flat_step_bit_for_bit(make, method, tmp_path, mon
         for path, sl in layout_of(d).z_slots.items():
             if not any(flags[k] for k, (_, _, p, _) in enumerate(fs.updates) if p == path):
                 assert np.array_equal(got[1][sl.start:sl.stop], z[sl.start:sl.stop]), path  # carried over
+
+
+class Prefix(Block):
+    """Four states of which the first ``ceil(z[0])`` move: a block declaring the live part of its state."""
+
+    def __init__(self, name=None):
+        super().__init__(name)
+        self.declare_state((4,), [0.3, -0.2, 0.5, 0.9])
+        self.declare_discrete_state((1,), [2.0])
+        self.declare_output("y", (4,), lambda c: c.x, feedthrough=())
+
+    def derivatives(self, c):
+        xp, x, n = c.xp, c.x, c.z[0]
+        rates = [xp.where(n > i, -x[i] * (1.0 + xp.sin(x[i]) ** 2), 0.0) for i in range(4)]
+        return xp.stack(rates)
+
+    def live_state_length(self, xp, z):
+        return z[0]
+
+
+@pytest.mark.parametrize("method", ["rk4", "euler"])
+def test_a_declared_live_length_combines_those_entries_only_and_copies_the_rest_bit_for_bit(method, tmp_path,
+                                                                                            monkeypatch):
+    """The C step combines the stages over the live entries and copies the others: equal to the flat step
+    (which combines every entry) for every live length, and the whole slot for one out of range."""
+    b = blocks.DiagramBuilder()
+    b.add(CalledLeak(name="leak"))
+    b.add(Prefix(name="prefix"))
+    b.add(L.Gain(0.5, shape=(2,), name="k"))
+    b.connect("leak.y", "k.u")
+    b.connect("k.y", "leak.u")
+    d = b.build()
+    fs = fuse(d)
+    rows = list(range(signals_and_guards(fs).numel()))
+    flat, flat_constants = flat_step(fs, method, rows)
+    parts = structured_parts(fs, rows)
+    assert [(start, stop) for _, start, stop in parts.live] == [(2, 6)]
+    src = generate_c(*functions_of(parts)) + step_source(parts, method, fs.x.numel(), fs.z.numel())
+    assert "seg_a" in src
+    step = _load_step(src, tmp_path, monkeypatch)
+    ctx = d.create_context()
+    u, p = flat_inputs(d, ctx), flat_params(d, ctx)
+    e_flat = np.asarray(flat_constants(u, p), dtype=float).ravel()
+    e_c = np.asarray(parts.constants(u, p), dtype=float).ravel()
+    rng = np.random.default_rng(4)
+    for n_live in (0.0, 1.0, 2.5, 4.0, 7.0, -1.0):
+        x, z = rng.normal(size=fs.x.numel()), np.array([n_live])
+        want = [np.asarray(v, dtype=float).ravel() for v in flat(x, z, 0.3, 1e-3, [], e_flat)]
+        got = step(x, z, 0.3, 1e-3, [], e_c, len(rows))
+        for g, w in zip(got, want):
+            assert np.array_equal(g, w), (n_live, g, w)
+        moved = int(np.count_nonzero(got[0][2:6] != x[2:6]))
+        assert moved == min(max(int(np.ceil(n_live)), 0), 4)
