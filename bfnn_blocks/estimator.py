@@ -225,6 +225,18 @@ class BFNNEstimator(Block):
 
         The weights of slots not grown yet have zero rate (zero regressor, zero weights): the
         compiled step combines its stages over the active slots only and copies the rest.
+
+        Parameters
+        ----------
+        xp : namespace
+            The backend (:data:`blocks.backend.CASADI` when the compiled step is built).
+        z : array_like
+            The block's discrete state, ``(z_size,)``.
+
+        Returns
+        -------
+        scalar
+            The number of live entries, ``count * m``.
         """
         return self.layout.count(z) * self.layout.m
 
