@@ -10,7 +10,9 @@ carrying the function, the status and those messages. Between runs the instance 
 from __future__ import annotations
 
 import collections
+import itertools
 import os
+import weakref
 from typing import Any
 
 from .archive import FMUArchive
@@ -19,6 +21,29 @@ from .errors import FMUCallError
 __all__ = ["FMUInstance", "STATUS_LABELS"]
 
 STATUS_LABELS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending", -1: "no instance"}
+
+# FMPy's logger proxy (which formats the variadic message in C) keeps ONE logger in a global of its library:
+# every registration replaces it, and FMPy's own default callbacks go through it too. A logger per instance
+# would leave that global pointing at a freed callback once its block is gone (a segfault at the next FMU's
+# message). So one logger for the process, registered every time, routes each message by the callbacks'
+# componentEnvironment (a key per instance) and passes the others to FMPy's printer.
+_INSTANCES: "weakref.WeakValueDictionary[int, FMUInstance]" = weakref.WeakValueDictionary()
+_KEYS = itertools.count(1)
+_SHARED: list[Any] = []  # the process's one ctypes logger, alive as long as the process
+
+
+def _shared_logger() -> Any:
+    if not _SHARED:
+        from fmpy.fmi2 import fmi2CallbackLoggerTYPE, printLogMessage
+
+        def dispatch(env: Any, instance_name: Any, status: int, category: Any, message: Any) -> None:
+            inst = _INSTANCES.get(int(env or 0))
+            if inst is not None:
+                inst._append(status, category, message)
+            else:
+                printLogMessage(env, instance_name, status, category, message)
+        _SHARED.append(fmi2CallbackLoggerTYPE(dispatch))
+    return _SHARED[0]
 
 
 class FMUInstance:
@@ -160,17 +185,16 @@ class FMUInstance:
         self.log.append(f"[{STATUS_LABELS.get(int(status), status)}] {text(category)}: {text(message)}")
 
     def _fmi2_callbacks(self) -> Any:
-        from ctypes import byref
+        from ctypes import byref, c_void_p
 
         from fmpy import calloc, free
-        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions
 
-        def logger(env: Any, instance_name: Any, status: int, category: Any, message: Any) -> None:
-            self._append(status, category, message)
-
+        key = next(_KEYS)
+        _INSTANCES[key] = self
         cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.logger = _shared_logger()
+        cb.componentEnvironment = c_void_p(key)
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         try:  # FMPy's C proxy formats the variadic message before it reaches Python
