@@ -190,7 +190,7 @@ class DiscreteDerivative(Difference):
 
 
 class DiscreteFIR(Block):
-    """A finite impulse response filter ``y[k] = b[0] u[k] + b[1] u[k-1] + ... + b[m] u[k-m]`` (Simulink's Discrete FIR Filter).
+    """A finite impulse response filter ``y[k] = sum_i b[i] u[k-i]`` for ``i = 0..m`` (Simulink's Discrete FIR Filter).
 
     ``scipy.signal.lfilter(b, [1.0], u)`` computes the same sequence (from a zero initial state).
 

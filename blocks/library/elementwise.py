@@ -53,7 +53,7 @@ class UnaryMinus(FeedthroughBlock):
 
 
 class Polynomial(FeedthroughBlock):
-    """``y = c[0] u^n + c[1] u^(n-1) + ... + c[n]`` element-wise (Simulink's Polynomial, numpy's ``polyval``).
+    """``y = sum_i c[i] u^(n-i)`` for ``i = 0..n`` element-wise (Simulink's Polynomial, numpy's ``polyval``).
 
     Evaluated by Horner's rule, as ``numpy.polyval``.
 

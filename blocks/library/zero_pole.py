@@ -38,7 +38,7 @@ def _zpk(block: Any, zeros: Any, poles: Any, gain: Any, dt: Any) -> Any:
 
 
 class ZeroPole(TransferFunction):
-    """``H(s) = gain (s - z_1) ... (s - z_m) / ((s - p_1) ... (s - p_n))`` (Simulink's Zero-Pole).
+    """``H(s) = gain prod_i (s - z_i) / prod_j (s - p_j)`` (Simulink's Zero-Pole).
 
     Parameters
     ----------
@@ -61,7 +61,7 @@ class ZeroPole(TransferFunction):
 
 
 class DiscreteZeroPole(TransferFunction):
-    """``H(z) = gain (z - z_1) ... (z - z_m) / ((z - p_1) ... (z - p_n))`` at period ``dt`` (Simulink's Discrete Zero-Pole).
+    """``H(z) = gain prod_i (z - z_i) / prod_j (z - p_j)`` at period ``dt`` (Simulink's Discrete Zero-Pole).
 
     Parameters
     ----------
