@@ -17,7 +17,7 @@ A requirement's *margin* is ``-max(g)`` in the signal's unit (positive: met with
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 

@@ -9,7 +9,7 @@ is minimised by iteratively reweighted least squares (weights ``min(1, delta / |
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 
