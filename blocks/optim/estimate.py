@@ -146,8 +146,8 @@ def estimate(diagram: Any, data: Any, params: Any, *, dt: float | None = None, s
         ``"plant.A[0,1]"`` frees one entry of a matrix.
     dt : float, optional
         Step [s]; default: the smallest sample spacing divided into steps of at most 10 ms.
-    solver : {"rk4", "euler"}
-        Fixed-step method of the rollout (the fused path's).
+    solver : str
+        A fixed-step scheme of :mod:`blocks.schemes` (``"rk4"``, ``"euler"``, ``"heun"``, ``"ralston3"``, ``"rk38"``).
     x0_free : list of str
         Blocks whose initial continuous state is unknown (one unknown per experiment).
     noise : float or dict, optional

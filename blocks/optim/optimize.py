@@ -102,8 +102,8 @@ def optimize(diagram: Any, params: Any, objective: Any, constraints: Sequence[An
         End of the design run [s].
     dt : float, optional
         Step of the design run [s] (default 1e-3).
-    solver : {"rk4", "euler"}
-        Its fixed-step method.
+    solver : str
+        A fixed-step scheme of :mod:`blocks.schemes` (``"rk4"``, ``"euler"``, ``"heun"``, ``"ralston3"``, ``"rk38"``).
     context : Context, optional
         Values of everything else.
     log_scale : bool, optional

@@ -245,8 +245,8 @@ def differentiable(diagram: Any, params: Sequence[str], *, t_final: float, recor
         Output ports to sample (default every output).
     dt : float, optional
         Step [s] (default 1e-3).
-    solver : {"rk4", "euler"}
-        The fixed-step method (the fused path's).
+    solver : str
+        A fixed-step scheme of :mod:`blocks.schemes` (``"rk4"``, ``"euler"``, ``"heun"``, ``"ralston3"``, ``"rk38"``).
     x0_free : list of str
         Blocks whose initial continuous state is an input of the function (``x0_free``).
     context : Context, optional

@@ -95,7 +95,8 @@ def sensitivity(diagram: Any, params: Any, *, t_final: float, method: str = "loc
         Signals (default every output).
     dt : float, optional
         Step [s] (default 1e-3).
-    solver : {"rk4", "euler"}
+    solver : str
+        A fixed-step scheme of :mod:`blocks.schemes` (``"rk4"``, ``"euler"``, ``"heun"``, ``"ralston3"``, ``"rk38"``).
     context : Context, optional
         Values of everything else (local: also of the parameters).
     samples : int

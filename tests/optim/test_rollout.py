@@ -127,3 +127,15 @@ def test_the_compiled_adjoint_gradient_equals_the_forward_jacobian(case):
     cf = ro.cost_function(lambda S: ca.sumsqr(S[:, 0] - ref.T))
     out = cf(ro.theta0, [], *ro.base())
     np.testing.assert_allclose(np.array(out[1]).ravel(), forward, rtol=1e-10, atol=1e-12 * np.max(np.abs(forward)))
+
+
+@pytest.mark.parametrize("scheme", ["euler", "heun", "ralston3", "rk38"])
+def test_every_fixed_step_scheme_is_the_fused_run(scheme):
+    """The rollout derives from the one step definition of blocks.schemes, so every scheme's samples are the
+    fused path's exactly (a ZOH + discrete PI loop: the discrete work as well)."""
+    d = sampled_pi()
+    ro = blocks.differentiable(d, ["pi.P"], t_final=2.0, record=["plant.y"], dt=0.01, solver=scheme)
+    fused = blocks.simulate(d, 2.0, dt=0.01, solver=scheme, fused=True, record=["plant.y"])
+    interp = blocks.simulate(d, 2.0, dt=0.01, solver=scheme, record=["plant.y"])
+    assert np.max(np.abs(ro()["plant.y"] - fused["plant.y"])) == 0.0
+    assert np.max(np.abs(ro()["plant.y"] - interp["plant.y"])) <= 1e-14
