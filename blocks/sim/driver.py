@@ -6,6 +6,7 @@ import logging
 import math
 import time as _time
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -47,8 +48,61 @@ class _NonFinite(Exception):
         self.t = t
         self.x = x
 
+@dataclass
+class Schedule:
+    """When the discrete work of a run is due: its timers, their hit counts, and a block's stop request.
+
+    Attributes
+    ----------
+    timers : list of (period, offset)
+        One timer per periodic update (in ``Evaluator.update_list`` order), then one per discrete
+        rate (whose hits compute and hold outputs); hit ``k`` of a timer is at ``offset + k period``.
+    n_updates : int
+        How many of the timers are updates (the rest are rates).
+    counters : list of int
+        Per timer, the index of its next hit.
+    common : (period, offset) or None
+        The one schedule of every timer when they all hit together (a single-rate discrete diagram,
+        an FMU and its controller): then :meth:`Run.do_updates` needs no loop over them.
+    after_hit : float or None
+        Set by :meth:`Run.do_updates`: the next hit of any timer after its instant.
+    t_stop : float
+        The earliest time a block asked the run to end at (``declare_stop_time``), ``inf`` if none.
+    stopper : int
+        Index in ``Evaluator.stop_list`` of the block that asked for ``t_stop`` (-1: none).
+    """
+
+    timers: list[tuple[float, float]]
+    n_updates: int
+    counters: list[int]
+    common: tuple[float, float] | None
+    after_hit: float | None = None
+    t_stop: float = math.inf
+    stopper: int = -1
+
+    @classmethod
+    def of(cls, ev: Evaluator) -> "Schedule":
+        timers = [(up.period, up.offset) for _, up in ev.update_list] + [(st.period, st.offset) for st in ev.rates]
+        common = timers[0] if timers and len(set(timers)) == 1 else None
+        return cls(timers, len(ev.update_list), [0] * len(timers), common)
+
+
 class Run:
-    """State shared by both drivers: evaluator, recorder, events, error handling."""
+    """State shared by both drivers: evaluator, recorder, events, error handling.
+
+    Attributes (the drivers' buffers)
+    ---------------------------------
+    X : ndarray, shape (nx,)
+        The continuous state at ``t``; ``D`` a derivative buffer of the same shape.
+    ev : Evaluator
+        The generated evaluation; ``ev.E`` is the state it evaluates at, ``ev.V`` the port values.
+    rec : Recorder
+        The samples taken so far.
+    schedule : Schedule
+        The timers of the periodic updates and discrete rates, and a block's stop request.
+    n_steps, n_evals : int
+        Steps taken and right-hand-side evaluations made (the result's statistics).
+    """
 
     def __init__(self, diagram, ctx, t_final, cfg, record, record_states, inputs, progress):
         self.diagram = diagram
@@ -76,15 +130,8 @@ class Run:
         self.n_evals = 0
         self.progress = _progress_bar(progress, self.t0, t_final)
         self.wall = 0.0
-        # one timer per update, then one per discrete rate (whose hits compute and hold outputs)
-        self.timers = [(up.period, up.offset) for _, up in self.ev.update_list]
-        self.timers += [(st.period, st.offset) for st in self.ev.rates]
-        self.n_updates = len(self.ev.update_list)
-        self.hit_counters = [0] * len(self.timers)
-        # one schedule for every timer (a single-rate discrete diagram, an FMU and its controller): all hit
-        # together, so do_updates needs no loop over them
-        self._one_schedule = self.timers[0] if self.timers and len(set(self.timers)) == 1 else None
-        self._all_updates = list(range(self.n_updates))
+        self.schedule = Schedule.of(self.ev)
+        self._all_updates = list(range(self.schedule.n_updates))
         self._all_rates = [True] * len(self.ev.rates)
         self.tol = 1e-12 * max(1.0, abs(t_final))
         # run limits and the progress bar's step count are looked at every CHECK_EVERY steps only
@@ -92,9 +139,6 @@ class Run:
         self._started = _time.perf_counter()
         self._bar_refreshed = self._started
         self._event_times: list[float] = []
-        # the earliest stop time a block declares (declare_stop_time) and its index in ev.stop_list
-        self.t_stop, self.stopper = math.inf, -1
-        self.after_hit: float | None = None  # set by do_updates: the next hit of any timer after its instant
 
     # -- helpers ---------------------------------------------------------------
     def eval_all(self, t: float, X: np.ndarray, D: np.ndarray) -> None:
@@ -104,16 +148,18 @@ class Run:
 
     def next_hit_after_updates(self) -> float:
         """:meth:`next_hit` right after :meth:`do_updates`, from what it found on its way."""
-        after = self.after_hit
+        sch = self.schedule
+        after = sch.after_hit
         if after is None:
             return self.next_hit()
-        return after if after < self.t_stop else self.t_stop
+        return after if after < sch.t_stop else sch.t_stop
 
     def next_hit(self) -> float:
         """The next sample hit, or the time a block asked the run to stop at if that comes first."""
-        best = self.t_stop
-        for k, (period, offset) in enumerate(self.timers):
-            best = min(best, offset + self.hit_counters[k] * period)
+        sch = self.schedule
+        best = sch.t_stop
+        for k, (period, offset) in enumerate(sch.timers):
+            best = min(best, offset + sch.counters[k] * period)
         return best
 
     def refresh_stop(self) -> None:
@@ -121,30 +167,30 @@ class Run:
         stops = self.ev.stop_list
         if len(stops) == 1:  # the usual case (one FMU that may end the run), in few operations
             path, spec = stops[0]
-            self.t_stop, self.stopper = float(spec.stop_time(self.ev.ctxs[path])), 0
+            self.schedule.t_stop, self.schedule.stopper = float(spec.stop_time(self.ev.ctxs[path])), 0
         elif stops:
             times = self.ev.stop_times()
             k = min(range(len(times)), key=times.__getitem__)
-            self.t_stop, self.stopper = times[k], k
+            self.schedule.t_stop, self.schedule.stopper = times[k], k
 
     def stop_due(self, t: float) -> bool:
         """True if a block asked the run to end at or before ``t``."""
-        return t >= self.t_stop - self.tol
+        return t >= self.schedule.t_stop - self.tol
 
     def final_instant(self, t: float, X: np.ndarray, D: np.ndarray) -> None:
         """End the run at ``t``, where a block asked it to stop: the outputs of the instant, then _Stop.
 
         The rates that hit at ``t`` compute their outputs (not their updates: the run ends before
         them), and so does the stopping block, as its last hit; the sample of ``t`` is taken from these."""
-        nu = self.n_updates
-        rates = [abs(offset + self.hit_counters[k] * period - t) <= self.tol
-                 for k, (period, offset) in enumerate(self.timers) if k >= nu]
+        sch = self.schedule
+        rates = [abs(offset + sch.counters[k] * period - t) <= self.tol
+                 for k, (period, offset) in enumerate(sch.timers) if k >= sch.n_updates]
         self.t = t
-        self.ev.eval_final(t, rates, self.stopper)
+        self.ev.eval_final(t, rates, sch.stopper)
         self.eval_all(t, X, D)
         if self.rec.n and abs(self.rec.t[self.rec.n - 1] - t) <= self.tol:
             self.rec.replace_last(t, X)  # a sample of this instant taken before its outputs were final
-        path, spec = self.ev.stop_list[self.stopper]
+        path, spec = self.ev.stop_list[sch.stopper]
         rec = EventRecord(float(t), path, spec.name, 0)
         self.events.append(rec)
         raise _Stop(rec, spec)
@@ -156,29 +202,30 @@ class Run:
         computed from this hit's inputs and held; then every due update, each from the values of
         that pass. True if anything discrete happened (outputs and derivatives must be recomputed).
         """
+        sch = self.schedule
         if abs(t - self.ctx.updates_done_at) <= self.tol:  # a continued run: z already holds them
-            for k, (period, offset) in enumerate(self.timers):
-                self.hit_counters[k] = int(math.floor((t - offset) / period + 1e-9)) + 1
-            self.after_hit = None
+            for k, (period, offset) in enumerate(sch.timers):
+                sch.counters[k] = int(math.floor((t - offset) / period + 1e-9)) + 1
+            sch.after_hit = None
             return False
         tol = self.tol
-        counters = self.hit_counters
-        if self._one_schedule is not None:
-            period, offset = self._one_schedule
+        counters = sch.counters
+        if sch.common is not None:
+            period, offset = sch.common
             hit = offset + counters[0] * period
             if abs(hit - t) <= tol:  # every timer is due (they advance together)
                 n_hits = counters[0] + 1
                 counters[:] = [n_hits] * len(counters)
-                self.after_hit = offset + n_hits * period
+                sch.after_hit = offset + n_hits * period
                 return self._apply_due(t, self._all_updates, self._all_rates if self._all_rates else None)
             if hit > t + tol:
-                self.after_hit = hit
+                sch.after_hit = hit
                 return False
-        nu = self.n_updates
+        nu = sch.n_updates
         updates: list[int] = []
         rates = None
         after = math.inf  # the next hit after this instant, found on the way (next_hit without its loop)
-        for k, (period, offset) in enumerate(self.timers):
+        for k, (period, offset) in enumerate(sch.timers):
             hit = offset + counters[k] * period
             if hit > t + tol:  # the usual case of a timer that is not due
                 if hit < after:
@@ -201,7 +248,7 @@ class Run:
                 if rates is None:
                     rates = [False] * len(self.ev.rates)
                 rates[k - nu] = True
-        self.after_hit = after
+        sch.after_hit = after
         if rates is None and not updates:
             return False
         return self._apply_due(t, updates, rates)
