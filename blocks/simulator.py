@@ -64,8 +64,10 @@ def simulate(diagram: Any, t_final: float, *, solver: str = "rk4", dt: float | N
         A built diagram.
     t_final : float
         End time [s].
-    solver : {"rk4", "euler", "heun", "ralston3", "rk38", "rk45", "dop853", "radau", "bdf", "lsoda"}
-        Integration method (see :class:`SolverConfig`).
+    solver : str
+        Integration method (see :class:`SolverConfig`): a fixed-step scheme of
+        :data:`blocks.schemes.SCHEMES` (``"rk4"``, ``"euler"``, ``"heun"``, ...) or one of scipy's
+        ``"rk45"``, ``"dop853"``, ``"radau"``, ``"bdf"``, ``"lsoda"``.
     dt : float, optional
         Fixed step [s] of the fixed-step schemes (default 1e-3). Rejected with an adaptive solver.
     rtol, atol, max_step : float, optional

@@ -33,8 +33,8 @@ class SolverConfig:
     Parameters
     ----------
     solver : str
-        A fixed-step scheme of :mod:`blocks.schemes` (``"euler"``, ``"heun"``, ``"ralston3"``,
-        ``"rk4"``, ``"rk38"``: our own loop, also fused and in FMUs), or ``"rk45"``,
+        A fixed-step scheme of :data:`blocks.schemes.SCHEMES` (``"euler"``, ``"heun"``,
+        ``"rk4"``, ...: our own loop, also fused and in FMUs), or ``"rk45"``,
         ``"dop853"``, ``"radau"``, ``"bdf"``, ``"lsoda"`` (scipy's adaptive and stiff
         integrators, interpreted only).
     dt : float, optional

@@ -15,7 +15,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gamma", type=float, default=None, help="adaptation gain Gamma of (26) (default 1)")
     p.add_argument("--model", choices=("bfnn", "true"), default="bfnn",
                    help="BFNN estimates (default) or the exact D_x, C_x, G_x")
-    p.add_argument("--solver", default="rk4", help="rk4 (default), another fixed-step scheme (euler, heun, ralston3, rk38) or an adaptive solver")
+    p.add_argument("--solver", default="rk4", help="rk4 (default), another fixed-step scheme of blocks.schemes (euler, heun, ...) or an adaptive solver")
     p.add_argument("--dt", type=float, default=1e-3, help="fixed step [s] (default 1e-3)")
     p.add_argument("--interpreted", action="store_true", help="run the interpreted engine instead of the "
                    "compiled fused path")

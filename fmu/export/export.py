@@ -171,8 +171,9 @@ def export_fmu(model: Any, path: str | os.PathLike, *, fmi_version: Literal[2, 3
         FMI 2.0 (binaries/linux64) or FMI 3.0 (binaries/x86_64-linux) co-simulation.
     step : float
         Internal step [s] (fixed for a fixed-step scheme, maximal for dopri5).
-    method : {"rk4", "euler", "heun", "ralston3", "rk38", "dopri5"}
-        Integrator inside ``doStep`` (a name of :data:`blocks.schemes.SCHEMES`).
+    method : str
+        Integrator inside ``doStep``: a name of :data:`blocks.schemes.SCHEMES` (a fixed-step scheme,
+        ``"rk4"`` by default, or the error-controlled ``"dopri5"``).
     rtol, atol : float
         Tolerances of dopri5 (start values of its tolerance parameters).
     description : str, optional
