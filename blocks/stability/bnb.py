@@ -265,7 +265,7 @@ def prove_ball(problem: Problem, rho_max: float, shrink: float = 0.25, tries: in
     n = problem.n
     for _ in range(tries):
         rho *= shrink
-        b = bounding_box(problem, rho, max_boxes=2000, tries=3)
+        b = bounding_box(problem, rho, max_boxes=2000, tries=6)
         if b is None:
             continue
         M = _hessian_negative(problem, b, max_boxes)
