@@ -14,8 +14,10 @@ OUT = Path(__file__).parent / "_build" / "gallery"
 
 
 def reset_argv(gallery_conf, script_vars):
-    # relative to the example's folder (its working directory), so that what it prints names no machine path
-    return [os.path.relpath(OUT / Path(script_vars["src_file"]).stem)]
+    # relative to the example's folder, its working directory while it runs, so that what it prints names no
+    # machine path
+    src = Path(script_vars["src_file"])
+    return [os.path.relpath(OUT / src.stem, start=src.parent)]
 
 
 class _PngFiles:
