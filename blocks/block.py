@@ -206,6 +206,7 @@ class Block:
         self._hit_update: Callable[[LocalContext], Any] | None = None
         self._stop_time: StopTimeSpec | None = None
         self._relations: list[tuple[str, Relation]] = []
+        self._switch_times: Callable[[LocalContext], Any] | None = None
 
     def __getattr__(self, name: str) -> Any:
         # only reached when normal lookup fails: a subclass that skipped Block.__init__ lacks these
@@ -527,6 +528,27 @@ class Block:
             terminal = True
         self._events.append(EventSpec(name, guard, direction, reset, terminal, error, error_type))
 
+    def declare_switch_times(self, next_switch: Callable[[LocalContext], Any]) -> None:
+        """Declare the block's known switch times: times, known in advance, where its output jumps or kinks.
+
+        A source whose output changes its piece at times it knows (a step, the edges of a pulse
+        train, the breakpoints of data) declares them, and its output reads its piece from
+        ``ctx.t_mode``, not ``ctx.t``. Every solver then lands on each switch time without
+        searching for it: a fixed-step solver ends a step there (a time within the hit
+        tolerance of a grid point is that grid point), an adaptive one ends its segment there
+        and restarts; and every stage of a step sees the piece of the step's start.
+
+        Parameters
+        ----------
+        next_switch : callable
+            ``next_switch(ctx) -> float``: the first switch time strictly after ``ctx.t`` [s]
+            (``inf`` if there is none); it reads the parameters in ``ctx.p``.
+        """
+        if not callable(next_switch):
+            raise DeclarationError(f"block '{self.name}': declare_switch_times needs a function "
+                                   f"next_switch(ctx) -> float, got {next_switch!r}", block=self.name)
+        self._switch_times = next_switch
+
     def declare_stop_time(self, stop_time: Callable[[LocalContext], Any], name: str = "stop") -> None:
         """Declare the time at which the block ends the run (see :class:`StopTimeSpec`).
 
@@ -632,6 +654,11 @@ class Block:
     def stop_time(self) -> StopTimeSpec | None:
         """The stop time declared with :meth:`declare_stop_time`, or None."""
         return self._stop_time
+
+    @property
+    def switch_times(self) -> Callable[[LocalContext], Any] | None:
+        """The next-switch function declared with :meth:`declare_switch_times`, or None."""
+        return self._switch_times
 
     @property
     def hit_update(self) -> Callable[[LocalContext], Any] | None:

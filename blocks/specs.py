@@ -361,9 +361,18 @@ class LocalContext:
         Input values by port name, each of the port's shape.
     p : dict of str to array, optional
         Parameter values by name, each of its declared shape.
+
+    Attributes
+    ----------
+    t_mode : float or casadi.SX
+        The time that decides a time-switched block's mode (which piece of its function is
+        active): the start of the solver step being taken, so that every stage of a step sees
+        the piece of the step's start, or the switch time itself when the step starts on a known
+        switch (see :meth:`Block.declare_switch_times`). Equal to ``t`` outside a step (a
+        recorded sample, a symbolic evaluation that has no step).
     """
 
-    __slots__ = ("t", "x", "z", "u", "p", "xp", "block", "cache")
+    __slots__ = ("t", "x", "z", "u", "p", "xp", "block", "cache", "tm")
 
     def __init__(self, block: str, xp: Any, t: Any = 0.0, x: Any = None, z: Any = None,
                  u: dict | None = None, p: dict | None = None) -> None:
@@ -375,6 +384,12 @@ class LocalContext:
         self.u = {} if u is None else u
         self.p = {} if p is None else p
         self.cache: dict[str, Any] = {}
+        self.tm: Any = None  # the mode time a driver set for the step under way (None: ``t``)
+
+    @property
+    def t_mode(self) -> Any:
+        """The time that decides a time-switched block's mode [s] (``t`` unless a step is under way)."""
+        return self.t if self.tm is None else self.tm
 
     def __repr__(self) -> str:
         return f"LocalContext(block={self.block!r}, t={self.t!r})"

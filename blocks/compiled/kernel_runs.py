@@ -113,6 +113,7 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
         ctxs.append(ctx)
         index.append(i)
     times, hs, flags = grid(loop, t_final, cfg.dt)
+    times, hs, flags, kept, report = with_switches(times, hs, flags, known_switches(diagram, ctxs, 0.0, t_final))
     n_cols = len(times)
     n = len(ctxs)
     nx, nz = loop.nx, loop.nz
@@ -158,10 +159,10 @@ def batch_simulate(diagram: Any, params_list: Sequence[dict[str, Any]], t_final:
             "lanes": kernel.lanes,
             "setup_s": t_run - started}
     for j, i in enumerate(index):
-        out[i] = _assemble(kernel, cfg, ctxs[j], times, flags, S[j], None if XS is None else XS[j],
+        out[i] = _assemble(kernel, cfg, ctxs[j], report, flags, S[j], None if XS is None else XS[j],
                            None if ZS is None else ZS[j], x_last[j], z_last[j], x_bad[j], int(n_done[j]),
                            int(first_bad[j]),
-                           info, started)
+                           info, started, kept=kept)
     return out  # type: ignore[return-value]
 
 
@@ -185,6 +186,76 @@ def grid(loop: Any, t_final: float, h: float, t0: float = 0.0) -> tuple[np.ndarr
             raise SymbolicUnsupportedError(f"the compiled paths need update periods on the step grid; block "
                                            f"'{path}' samples every {period} s with dt = {h} s", block=path)
     return times, hs, flags
+
+
+def known_switches(diagram: Any, ctxs: Sequence[Context], t0: float, t1: float) -> np.ndarray:
+    """The known switch times in ``(t0, t1)`` of the blocks that declare them, for any of ``ctxs`` [s], sorted.
+
+    A batch whose parameter sets move a switch cuts every run's steps at every set's switch
+    times (a cut changes a smooth step by rounding only)."""
+    from ..backend import NUMPY
+    from ..block import LocalContext
+    found: set[float] = set()
+    for path, block in diagram.flat.leaves.items():
+        fn = block.switch_times
+        if fn is None:
+            continue
+        for ctx in ctxs:
+            c = LocalContext(path, NUMPY, t0, p={n: (float(v) if np.ndim(v) == 0 else np.asarray(v))
+                                                  for n, v in ctx.params.get(path, {}).items()})
+            s = float(fn(c))
+            while s < t1:
+                found.add(s)
+                c.t = s
+                s = float(fn(c))
+    return np.array(sorted(found))
+
+
+def with_switches(times: np.ndarray, hs: np.ndarray, flags: np.ndarray, switches: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
+    """The grid cut at the known switch times, as the interpreted fixed-step driver cuts its steps.
+
+    A switch within the hit tolerance of a grid time is that grid time: the kernel gets the switch
+    time there (the step starting there decides its modes at it), the result the grid time. Any
+    other switch is a column of its own, without updates, that no result keeps.
+
+    Returns
+    -------
+    times, hs, flags
+        The kernel's columns (times, step lengths, update flags).
+    kept : ndarray of bool or None
+        Which columns are grid columns (None: all).
+    report : ndarray
+        The time each column reports.
+    """
+    if not len(switches):
+        return times, hs, flags, None, times
+    t0, t1 = float(times[0]), float(times[-1])
+    tol = 1e-12 * max(1.0, abs(t1))
+    report = times.copy()
+    times = times.copy()
+    extra = []
+    for s in switches:
+        j = int(np.searchsorted(times, s))
+        near = [i for i in (j - 1, j) if 0 <= i < len(times) and abs(times[i] - s) <= tol]
+        if near:
+            times[near[0]] = max(times[near[0]], s)
+        elif t0 + tol < s < t1 - tol:
+            extra.append(s)
+    if not extra:
+        return times, hs, flags, None, report
+    on = np.concatenate([np.ones(len(times), bool), np.zeros(len(extra), bool)])
+    order = np.argsort(np.concatenate([report, extra]), kind="stable")
+    kernel_t = np.concatenate([times, extra])[order]
+    report = np.concatenate([report, extra])[order]
+    on = on[order]
+    new_hs = np.append(np.diff(report), 0.0)
+    # a grid step left whole keeps its length h (what the kernel always took), a cut one the differences
+    grid_h = np.concatenate([hs, np.zeros(len(extra))])[order]
+    whole = on & np.append(on[1:], False)
+    new_hs[whole] = grid_h[whole]
+    new_flags = np.concatenate([flags, np.zeros((flags.shape[0], len(extra)))], axis=1)[:, order]
+    return kernel_t, new_hs, new_flags, on, report
 
 
 def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float, cfg: SolverConfig, *,
@@ -212,6 +283,8 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
     loop = kernel.loop
     t0 = float(ctx.t)
     times, hs, flags = grid(loop, float(t_final), cfg.dt, t0)
+    times, hs, flags, kept, report = with_switches(times, hs, flags, known_switches(diagram, [ctx], t0,
+                                                                                   float(t_final)))
     nx, nz, nup, ng, nrow = loop.nx, loop.nz, len(loop.updates), len(loop.guards), kernel.n_rows
     if nup and abs(ctx.updates_done_at - t0) <= 1e-12 * max(1.0, abs(t0)):
         flags[:, 0] = 0.0
@@ -219,6 +292,8 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
     if cfg.max_steps is not None and n_cols - 1 > cfg.max_steps:  # the interpreted drivers' limit: run that many
         n_cols = cfg.max_steps + 1
         times, hs, flags = times[:n_cols].copy(), hs[:n_cols].copy(), flags[:, :n_cols]
+        report = report[:n_cols]
+        kept = None if kept is None else kept[:n_cols]
         hs[-1] = 0.0
     limited = n_cols < n_grid
     P = kernel.run_constants(diagram, [ctx])
@@ -282,8 +357,8 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
             bar.close()
     info = {"compile_s": kernel.compile_s, "cached": kernel.cached, "run_s": _time.perf_counter() - t_run,
             "setup_s": t_run - started}
-    out = _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, n, bad, info, started,
-                    engine="fused")
+    out = _assemble(kernel, cfg, ctx, report, flags, S, XS, ZS, x_last, z_last, x_bad, n, bad, info, started,
+                    engine="fused", kept=kept)
     if over is None and limited and n == n_cols and isinstance(out, Result) and out.status == "ok":
         over = "max_steps"
     if over == "interrupted":
@@ -339,13 +414,20 @@ def _terminal_crossed(kernel: BatchKernel, cols: np.ndarray, t: np.ndarray, term
     return False
 
 
-def _kept_columns(cfg: SolverConfig, n: int) -> slice | np.ndarray:
+def _kept_columns(cfg: SolverConfig, n: int, kept: np.ndarray | None = None) -> slice | np.ndarray:
     """Indices of the ``n`` columns done that a result keeps: every ``record_dt / dt``-th and the last.
 
     The interpreted fixed-step driver's rule (samples on the grid ``t0 + k record_dt``, and the
-    instant the run ended at), so both paths give the same samples.
+    instant the run ended at), so both paths give the same samples. ``kept`` marks the grid
+    columns among columns cut at known switch times (None: every column is one).
     """
     every = int(round(cfg.record_dt / cfg.dt)) if cfg.record_dt else 1
+    if kept is not None:
+        on = np.flatnonzero(kept[:n])
+        keep = on[::every]
+        if n and (not keep.size or keep[-1] != n - 1):
+            keep = np.append(keep, n - 1)
+        return keep
     if every == 1:
         return slice(0, n)  # a view: the batch's signals stay views into its one buffer
     keep = np.arange(0, n, every)
@@ -355,7 +437,7 @@ def _kept_columns(cfg: SolverConfig, n: int) -> slice | np.ndarray:
 
 
 def _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, n, first_bad, info, started,
-              engine="batch"):
+              engine="batch", kept=None):
     """One run's Result from its sample columns; ``engine`` ("batch", "fused") names the caller."""
     loop = kernel.loop
     t = times[:n]
@@ -382,7 +464,7 @@ def _assemble(kernel, cfg, ctx, times, flags, S, XS, ZS, x_last, z_last, x_bad, 
     events.sort(key=lambda e: e.time)
     if stop_ev is not None:
         events = [e for e in events if e.time <= stop_ev[0].time]
-    keep = _kept_columns(cfg, n)
+    keep = _kept_columns(cfg, n, kept)
     t = t[keep]
     m = len(t)
     signals = {name: S[keep, sl].reshape((m,) + shape) for name, (sl, shape) in kernel.signals.items()}

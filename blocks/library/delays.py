@@ -14,6 +14,8 @@ interpolation of the two nearest samples: an error of at most ``period^2 / 8 max
 (a jump of the input is spread over one period). Before ``t = delay`` the output is
 ``initial`` (the history before ``t = 0``) and from ``t = delay`` on the delayed input, so
 a jump at ``t = 0`` (a step reference, a controller's first output) arrives exactly.
+``TransportDelay``'s ``t = delay`` is a known switch time (:meth:`~blocks.Block.declare_switch_times`):
+every stage of the step ending there still sees ``initial``.
 """
 
 from __future__ import annotations
@@ -105,12 +107,18 @@ class TransportDelay(_HistoryBuffer):
         shp = declare_shaped(self, shape, values)
         self._declare_buffer(shp, m + 2)
         self.declare_output("y", shp, self.calc_y, feedthrough=())
+        self.declare_switch_times(self.next_switch)
         if shape_is_open(shape, values):
             self.declare_inferred_shape()
 
+    def next_switch(self, ctx: LocalContext) -> float:
+        """``delay`` while it lies ahead of ``ctx.t`` [s]: where the output turns from ``initial`` to the history."""
+        return self.delay if self.delay > ctx.t else np.inf
+
     def calc_y(self, ctx: LocalContext) -> Any:
         xp, m, f = ctx.xp, self._m, self._f
-        if not xp.symbolic and ctx.t < self.delay - _TOL * self.period:
+        # the piece (initial or history) of the step's start: a jump of the input at t = 0 arrives at t = delay
+        if not xp.symbolic and ctx.t_mode < self.delay - _TOL * self.period:
             return ctx.p["initial"]
         theta = (ctx.t - ctx.z[0]) / self.period
         newer, mid = self._sample(ctx, m - 1), self._sample(ctx, m)
@@ -124,7 +132,7 @@ class TransportDelay(_HistoryBuffer):
             out = xp.where(theta <= f, early, late)
         if not xp.symbolic:
             return out
-        return xp.where(ctx.t < self.delay - _TOL * self.period, ctx.p["initial"], out)
+        return xp.where(ctx.t_mode < self.delay - _TOL * self.period, ctx.p["initial"], out)
 
 
 class VariableTransportDelay(_HistoryBuffer):

@@ -145,6 +145,10 @@ class DiscretePID(Block):
 class DiscreteIntegrator(Block):
     """Simulink's Discrete-Time Integrator: ``y = x + c K u``, ``x <- sat(x + T K u)``, with limits and reset.
 
+    At its switches (its hits ``k T``) the output is computed from this hit's input (``c = 0`` for
+    forward Euler, which reads no input: it breaks a loop, as a unit delay does) and held until the
+    next hit; a continuous block it drives sees the held value during the whole step after the hit.
+
     Parameters
     ----------
     K : float, default 1.0

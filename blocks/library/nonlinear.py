@@ -26,8 +26,12 @@ class Saturation(Block):
     For every element ``i`` and every finite limit the block declares a non-terminal
     witness event, ``upper[i]`` with guard ``u[i] - upper[i]`` and ``lower[i]`` with guard
     ``u[i] - lower[i]`` (both directions, no reset; a scalar block names them ``upper``
-    and ``lower``). They let event-locating solvers stop exactly at the corners where
-    ``y`` stops or starts following ``u``, instead of stepping across the kink.
+    and ``lower``; an exported FMU names their indicators ``upper_guard``, ``lower_guard``).
+
+    At its switches (the corners where ``y`` stops or starts following ``u``): adaptive and
+    stiff solvers stop at each located crossing of a corner and restart there, so no step
+    integrates across the kink; fixed-step solvers evaluate the clipping at every stage and
+    step across the corner (its time is recorded from the located crossing).
 
     Parameters
     ----------
@@ -78,6 +82,9 @@ class DeadZone(FeedthroughBlock):
     """A dead band: ``y = 0`` on ``[lower, upper]``, ``y = u - upper`` above it, ``y = u - lower`` below.
 
     Equation (element-wise): ``y = u - min(max(u, lower), upper)`` (Simulink's Dead Zone).
+
+    At its switches (the edges of the band) it declares no events: every solver evaluates it
+    at every stage and steps across an edge (continuous output, a kink in ``y``).
 
     Parameters
     ----------

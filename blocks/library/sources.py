@@ -55,9 +55,13 @@ class Constant(Block):
 class Step(Block):
     """A step: ``y = initial`` for ``t < step_time`` and ``y = final`` for ``t >= step_time``.
 
-    The output is right-continuous (``final`` at ``t = step_time``). A non-terminal
-    witness event ``step`` (guard ``t - step_time``, rising) lets event-locating solvers
-    land exactly on the discontinuity instead of stepping across it.
+    At its switch: the output is right-continuous (``final`` at ``t = step_time``), and
+    ``step_time`` is a known switch time (:meth:`~blocks.Block.declare_switch_times`): every
+    solver lands on it without searching (a fixed-step solver ends a step there, a grid time
+    within the hit tolerance of it is it; an adaptive one restarts there), and every stage of
+    a step sees the value of the step's start, so an integrator of the output is exact. The
+    witness event ``step`` (guard ``t - step_time``, rising) records the time in
+    ``res.events``.
 
     Parameters
     ----------
@@ -79,18 +83,25 @@ class Step(Block):
                   "initial": Param(initial, "output before the step"), "final": Param(final, "output from the step on")}
         self.declare_output("y", declare_shaped(self, shape, values, ()), self.calc_y, feedthrough=())
         self.declare_event("step", self.step_guard, direction=1)
+        self.declare_switch_times(self.next_switch)
         if shape_is_open(shape, values):
             self.declare_inferred_shape()
 
     def calc_y(self, ctx: LocalContext) -> Any:
         p, xp = ctx.p, ctx.xp
         if xp.symbolic:
-            return xp.where(ctx.t >= p["step_time"], lift(xp, p["final"]), lift(xp, p["initial"]))
+            return xp.where(ctx.t_mode >= p["step_time"], lift(xp, p["final"]), lift(xp, p["initial"]))
         # numeric time is a float: a plain branch is several times cheaper than np.where
-        return p["final"] if ctx.t >= p["step_time"] else p["initial"]
+        return p["final"] if ctx.t_mode >= p["step_time"] else p["initial"]
 
     def step_guard(self, ctx: LocalContext) -> Any:
+        """``t - step_time``."""
         return ctx.t - ctx.p["step_time"]
+
+    def next_switch(self, ctx: LocalContext) -> float:
+        """``step_time`` while it lies ahead of ``ctx.t``, then ``inf`` [s]."""
+        st = float(ctx.p["step_time"])
+        return st if st > ctx.t else np.inf
 
 
 class Sine(SourceBlock):

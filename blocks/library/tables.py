@@ -176,10 +176,13 @@ class FromData(Block):
     ``method="linear"`` interpolates linearly between samples; ``"hold"`` holds each
     sample until the next (right-continuous: ``values[i]`` on ``t[i] <= t < t[i+1]``).
     Before ``t[0]`` the first value is held; after ``t[-1]`` the last one (``after="hold"``)
-    or, for linear, the last segment is extended (``after="extrapolate"``). With a
-    fixed-step solver whose grid contains the sample times the played-back values are
-    exact there; adaptive solvers should be given ``max_step`` no larger than the sample
-    spacing so they do not step over a change.
+    or, for linear, the last segment is extended (``after="extrapolate"``).
+
+    At its switches: the sample times are known switch times
+    (:meth:`~blocks.Block.declare_switch_times`), so every solver lands on each of them
+    (fixed-step and adaptive alike) and every stage of a step uses the segment of the step's
+    start (held value, or that segment's line): an integrator of the output is exact with a
+    fixed step, at the tolerance with an adaptive one.
 
     Parameters
     ----------
@@ -215,6 +218,12 @@ class FromData(Block):
         self.values = vals
         self._rows = [ca.DM(v) if vals.ndim == 2 else float(v) for v in vals] if ca is not None else None
         self.declare_output("y", block_shape(self, vals.shape[1:]), self.calc_y, feedthrough=())
+        self.declare_switch_times(self.next_switch)
+
+    def next_switch(self, ctx: LocalContext) -> float:
+        """The first sample time strictly after ``ctx.t`` [s] (``inf`` after the last)."""
+        i = int(np.searchsorted(self.t, float(ctx.t), side="right"))
+        return float(self.t[i]) if i < self.t.size else np.inf
 
     @classmethod
     def from_csv(cls, path: str | Path, columns: Sequence[str] | None = None, time_column: str = "t",
@@ -273,15 +282,18 @@ class FromData(Block):
     def calc_y(self, ctx: LocalContext) -> Any:
         xp, t = ctx.xp, ctx.t
         if not xp.symbolic:
+            tm, x = ctx.t_mode, self.t  # the segment is the one of the step's start
             if self.method == "hold":
-                return _interp.hold(xp, self.t, self.values, t)
-            if self.after == "extrapolate":
-                t = max(t, self.t[0])     # the first value is held before t[0] in either case
-            out = _interp.linear(xp, self.t, self.values, t, clip=self.after == "hold")
+                return _interp.hold(xp, x, self.values, tm)
+            if tm < x[0] or (tm >= x[-1] and self.after == "hold"):
+                out = self.values[0] if tm < x[0] else self.values[-1]
+            else:
+                i = min(int(np.searchsorted(x, tm, side="right")) - 1, x.size - 2)
+                out = self.values[i] + (self.values[i + 1] - self.values[i]) * ((t - x[i]) / (x[i + 1] - x[i]))
             return out if np.ndim(out) else float(out)
         rows = self._rows
         if self.method == "hold":
-            return lift(xp, _interp.hold(xp, self.t, rows, t))
+            return lift(xp, _interp.hold(xp, self.t, rows, ctx.t_mode))
         if self.after == "extrapolate":
             t = xp.maximum(t, float(self.t[0]))
         return _interp.linear(xp, self.t, rows, t, clip=self.after == "hold")

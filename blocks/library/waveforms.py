@@ -3,11 +3,15 @@
 With scalar arguments and no ``shape`` they take the shape of what they feed (resolved at
 ``build()``). Edges of ``Pulse`` and ``Square`` fall at exact multiples of the period (a
 time within 1e-9 periods below an edge counts as the edge, so rounding of ``t / period``
-does not move it); adaptive solvers should be given a ``max_step`` below the pulse width.
+does not move it). The edges (and the kink of ``Ramp``) are known switch times
+(:meth:`~blocks.Block.declare_switch_times`): every solver lands on each of them, and every
+stage of a step sees the level of the step's start, so an integrator of the output is exact
+with a fixed step and at the tolerance with an adaptive one.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -26,6 +30,23 @@ def _phase(xp: Any, t: Any, period: Any, delay: Any) -> Any:
     """Fraction of the period elapsed since the last edge, in [0, 1)."""
     s = (t - delay) / period
     return s - floor(xp, s + _EDGE)
+
+
+def _next_edge(t: float, period: float, delay: float, duty: float) -> float:
+    """The first edge of a pulse train (rising at ``delay + k period``, falling ``duty`` periods later,
+    ``k >= 0``) strictly after ``t`` [s]; each edge computed from its integer ``k``, never accumulated."""
+    if t < delay:
+        return delay
+    k = math.floor((t - delay) / period)
+    best = math.inf
+    for j in (k - 1, k, k + 1):
+        for frac in ((0.0, duty) if duty < 1.0 else (0.0,)):
+            e = delay + (j + frac) * period
+            if j >= 0 and t < e < best:
+                best = e
+    if best == math.inf:  # rounding of k: the next period's rise
+        best = delay + (k + 2) * period
+    return best
 
 
 class Ramp(SourceBlock):
@@ -53,14 +74,23 @@ class Ramp(SourceBlock):
             "start_time": Param(start_time, "start [s]", scalar=True), "slope": Param(slope, "rate [1/s]"),
             "initial": Param(initial, "output before the start")})
         self.declare_event("start", self.guard, direction=1)
+        self.declare_switch_times(self.next_switch)
 
     def guard(self, ctx: LocalContext) -> Any:
         """``t - start_time``."""
         return ctx.t - ctx.p["start_time"]
 
+    def next_switch(self, ctx: LocalContext) -> float:
+        """``start_time`` while it lies ahead of ``ctx.t``, then ``inf`` [s]."""
+        st = float(ctx.p["start_time"])
+        return st if st > ctx.t else math.inf
+
     def calc(self, ctx: LocalContext) -> Any:
-        p = ctx.p
-        return p["initial"] + p["slope"] * ctx.xp.maximum(ctx.t - p["start_time"], 0.0)
+        p, xp = ctx.p, ctx.xp
+        if xp.symbolic:
+            return p["initial"] + p["slope"] * xp.where(ctx.t_mode >= p["start_time"], ctx.t - p["start_time"], 0.0)
+        # the piece of the step's start: a step ending at start_time integrates the flat piece
+        return p["initial"] + p["slope"] * ((ctx.t - p["start_time"]) if ctx.t_mode >= p["start_time"] else 0.0)
 
 
 class Pulse(SourceBlock):
@@ -91,12 +121,18 @@ class Pulse(SourceBlock):
             "period": Param(period, "period [s]", positive, scalar=True),
             "duty": Param(duty, "fraction of the period high", in_range(0, 1, low_open=True), scalar=True),
             "delay": Param(delay, "first rising edge [s]", scalar=True), "amplitude": Param(amplitude, "height")})
+        self.declare_switch_times(self.next_switch)
 
     def calc(self, ctx: LocalContext) -> Any:
-        xp, p = ctx.xp, ctx.p
-        phi = _phase(xp, ctx.t, p["period"], p["delay"])
-        on = xp.where(ctx.t >= p["delay"] - _EDGE * p["period"], xp.where(phi < p["duty"], 1.0, 0.0), 0.0)
+        xp, p, t = ctx.xp, ctx.p, ctx.t_mode  # the level of the step's start
+        phi = _phase(xp, t, p["period"], p["delay"])
+        on = xp.where(t >= p["delay"] - _EDGE * p["period"], xp.where(phi < p["duty"] - _EDGE, 1.0, 0.0), 0.0)
         return p["amplitude"] * on
+
+    def next_switch(self, ctx: LocalContext) -> float:
+        """The first rising or falling edge strictly after ``ctx.t`` [s]."""
+        p = ctx.p
+        return _next_edge(float(ctx.t), float(p["period"]), float(p["delay"]), float(p["duty"]))
 
 
 class Square(SourceBlock):
@@ -125,11 +161,16 @@ class Square(SourceBlock):
         super().__init__(shape=shape, name=name, _parameters={
             "frequency": Param(frequency, "[Hz]", positive, scalar=True), "amplitude": Param(amplitude, "half height"),
             "bias": Param(bias, "offset")})
+        self.declare_switch_times(self.next_switch)
 
     def calc(self, ctx: LocalContext) -> Any:
         xp, p = ctx.xp, ctx.p
-        phi = _phase(xp, ctx.t, 1.0 / p["frequency"], 0.0)
-        return p["bias"] + p["amplitude"] * xp.where(phi < 0.5, 1.0, -1.0)
+        phi = _phase(xp, ctx.t_mode, 1.0 / p["frequency"], 0.0)  # the level of the step's start
+        return p["bias"] + p["amplitude"] * xp.where(phi < 0.5 - _EDGE, 1.0, -1.0)
+
+    def next_switch(self, ctx: LocalContext) -> float:
+        """The first edge (every half period from ``t = 0``) strictly after ``ctx.t`` [s]."""
+        return _next_edge(float(ctx.t), 1.0 / float(ctx.p["frequency"]), 0.0, 0.5)
 
 
 class Chirp(SourceBlock):

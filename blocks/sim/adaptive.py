@@ -7,7 +7,7 @@ import warnings
 
 import numpy as np
 
-from ..errors import SolverFailureError, StiffnessWarning
+from ..errors import SolverFailureError, StiffnessWarning, ZenoError
 from ..result import EventRecord
 from ..solver_config import EXPLICIT_ADAPTIVE
 from .guards import fastest_mode
@@ -19,6 +19,12 @@ __all__ = ["Adaptive"]
 
 class Adaptive(Run):
     """scipy's adaptive and stiff steppers between sample hits, one step at a time.
+
+    Every crossing of a guard stops the integration at the crossing and restarts it there (a
+    witness as well as an event with a reset), and every known switch time ends a segment, so
+    each step integrates one smooth piece. A crossing counts once: a guard is on the side it was
+    last seen off zero, and one left at zero (by the crossing itself or by a reset that does not
+    move it) is on the side the flow takes it to.
 
     The steppers (``scipy.integrate.RK45`` and the others) are driven step by step as
     ``solve_ivp`` drives them, with the same event rule (a guard at zero at either end of
@@ -42,6 +48,7 @@ class Adaptive(Run):
         n_events = len(ev.event_list)
         t = t0
         self.t = t
+        self.reach(t)
         self.eval_all(t, X, D)
         self.refresh_stop()
         if self.stop_due(t):
@@ -54,6 +61,7 @@ class Adaptive(Run):
         self._next_rec = t0 + cfg.record_dt if cfg.record_dt else None
         self._rec_k = 1
         self._stall_warned = False
+        self._witness_stops: list[float] = []
 
         def fun(tt, y):
             np.copyto(ev.E, y)
@@ -78,8 +86,12 @@ class Adaptive(Run):
             ev.eval_all(tt, self.D)
             return np.array([float(gk(c)) for gk, c in zip(guards, gctx)])
 
+        # each guard's side: the sign it was last seen with (0: not yet seen off zero); a crossing is a move
+        # from one side to zero or beyond, counted once, whatever a reset then does to the guard
+        side = np.sign(all_guards(t, X)) if n_events else None
         while t < tf - self.tol:
-            seg_end = min(self.next_hit(), tf)
+            # a segment ends at the next sample hit, the next known switch time, or t_final
+            seg_end = min(self.next_hit(), self.next_sw, tf)
             if seg_end <= t + self.tol:
                 seg_end = min(tf, t + max(self.tol, 1e-12))
             np.copyto(self.last_good, X)
@@ -96,28 +108,27 @@ class Adaptive(Run):
                 dense = None
                 if n_events:
                     g_new = all_guards(t_new, stepper.y)
-                    active = _active(g, g_new, direction)
+                    active = _active(side, g_new, direction)
                     roots = []
                     if active.size:
-                        from scipy.optimize import brentq
                         dense = stepper.dense_output()
-                        roots = sorted((brentq(lambda s, k=k: guard(k, s, dense(s)), t_old, t_new,
-                                               xtol=4 * _EPS, rtol=4 * _EPS), int(k)) for k in active)
+                        roots = sorted((_root(lambda s, k=k: guard(k, s, dense(s)), t_old, t_new, side[k]), int(k),
+                                        1 if side[k] < 0 else -1) for k in active)
                     elif g_hist is not None:  # a guard through zero and back within the step: its two roots
                         t_star = excursion_time(t_hist, g_hist, t_old, g, t_new, g_new)
                         if t_star is not None:
                             dense = stepper.dense_output()
                             roots = self._excursion_roots(guard, dense, direction, t_old, t_star, t_new, g,
                                                           all_guards(t_star, dense(t_star)), g_new)
-                    for te, k in roots:
-                        ye = dense(te)
-                        d = _direction_at(ev, k, te, ye, D)
-                        if acting[k]:
-                            stop_here = (te, k, d, ye)
-                            break
-                        self.events.append(EventRecord(te, ev.event_list[k][0], ev.event_list[k][1].name, d))
+                    if roots and math.isnan(roots[-1][0]):
+                        self._returned_at_once(roots[-1][1], t_old, stepper)
+                    if roots:
+                        # the step ends at the first crossing; the integration restarts there, on the new piece
+                        stop_here = self._first_crossings(roots, dense, acting)
                     g_hist, t_hist = g, t_old
                     g = g_new
+                    if stop_here is None:
+                        _update_side(side, g_new)
                 t_end = stop_here[0] if stop_here else t_new
                 np.copyto(X, stop_here[3] if stop_here else stepper.y)
                 self.t = t_end
@@ -131,12 +142,36 @@ class Adaptive(Run):
                     break
             t = self.t
             if stop_here is not None:
-                te, k, d, ye = stop_here
+                te, found, _, ye = stop_here
                 self.eval_all(te, X, D)
-                self.fire(te, k, d)
-                np.copyto(X, ev.E)
+                g_before = ev.eval_guards().copy()
+                fired = None
+                for k, d in found:
+                    if acting[k] and fired is None:
+                        fired = k
+                        self.fire(te, k, d)  # the first acting event of the instant; its reset may move the rest
+                    elif not acting[k]:
+                        self.events.append(EventRecord(te, ev.event_list[k][0], ev.event_list[k][1].name, d))
+                if fired is not None:
+                    np.copyto(X, ev.E)
+                    self.eval_all(te, X, D)
+                    self.rec.sample(te, X)
+                g_after = all_guards(te, X)
+                _update_side(side, g_after)
+                for k, d in found:
+                    # a crossed guard that a reset put off zero is where the reset put it; one left at zero
+                    # (or a rounding from it) is on the side the flow takes it to, so it fires once
+                    if g_after[k] == g_before[k] or g_after[k] == 0.0:
+                        side[k] = self._flow_side(k, te, X, d)
                 self.eval_all(te, X, D)
-                self.rec.sample(te, X)
+            # a guard that a switch or a discrete update moves is on its new side: a jump is not a crossing
+            g_pre = all_guards(t, X) if n_events and (self.at_switch(t) or abs(t - self.next_hit()) <= self.tol) \
+                else None
+            if self.at_switch(t):  # the modes change at the segment's end: the next segment is the new piece
+                self.reach(t)
+                self.eval_all(t, X, D)
+                if self.rec.n and abs(self.rec.t[self.rec.n - 1] - t) <= self.tol:
+                    self.rec.replace_last(t, X)  # the sample of a switch time shows the new piece
             if abs(t - self.next_hit()) <= self.tol:
                 self.eval_all(t, X, D)
                 if self.stop_due(t):
@@ -148,13 +183,67 @@ class Adaptive(Run):
                     # samples are taken after the updates of their instant, as in the fixed-step driver
                     if self.rec.n and abs(self.rec.t[self.rec.n - 1] - t) <= self.tol:
                         self.rec.replace_last(t, X)
+            if g_pre is not None:
+                g_post = all_guards(t, X)
+                moved = g_post != g_pre
+                _update_side(side, np.where(moved, g_post, 0.0))
+                self.eval_all(t, X, D)
         if self.rec.t[self.rec.n - 1] < t - self.tol:
             self.eval_all(t, X, self.D)
             self.rec.sample(t, X)
 
+    def _returned_at_once(self, k: int, t_old: float, stepper) -> None:
+        """A guard a reset left at zero is back on the crossed side at once: events accumulate."""
+        path, spec = self.ev.event_list[k]
+        self.t = t_old
+        raise ZenoError(
+            f"event '{spec.name}' of block '{path}' fired again at once after its reset at t = {t_old:.12g} s "
+            f"(its guard does not leave zero on the reset's side): events accumulate (Zeno behaviour). End the "
+            f"run before t = {t_old:.6g} s or add a terminal event that stops it",
+            time=t_old, result=self.result("error", "Zeno"), block=path)
+
+    def _flow_side(self, k: int, te: float, X: np.ndarray, default: int) -> int:
+        """The side guard ``k`` moves to from ``(te, X)`` along the flow (``default`` if it stays at zero)."""
+        ev = self.ev
+        path, spec = ev.event_list[k]
+        c = ev.ctxs[path]
+        D = np.empty(self.nx)
+        np.copyto(ev.E, X)
+        ev.eval_deriv(te, D)
+        delta = 1e-9 * max(1.0, abs(te))
+        np.copyto(ev.E, X + delta * D)
+        ev.eval_all(te + delta, np.empty(self.nx))
+        g1 = float(spec.guard(c))
+        return 1 if g1 > 0.0 else (-1 if g1 < 0.0 else default)
+
+    MAX_WITNESS_STOPS = 100
+
+    def _first_crossings(self, roots: list[tuple[float, int, int]], dense, acting: list[bool]):
+        """``(t_e, [(k, direction), ...], None, y_e)``: the crossings at the first root (within the hit tolerance).
+
+        A run stops at every crossing, witness or acting, so that the next step starts on the
+        function's new piece. A witness that keeps crossing (a chattering signal: more than
+        MAX_WITNESS_STOPS stops within the Zeno window) is recorded but no longer stops the run.
+        """
+        ev = self.ev
+        te = roots[0][0]
+        found = [(k, d) for s, k, d in roots if s <= te + self.tol]
+        at = [k for k, _ in found]
+        ye = dense(te)
+        if not any(acting[k] for k in at):
+            stops = self._witness_stops
+            stops.append(te)
+            if len(stops) > self.MAX_WITNESS_STOPS:
+                del stops[0]
+                if te - stops[0] <= self.zeno_window():
+                    for k, d in found:
+                        self.events.append(EventRecord(te, ev.event_list[k][0], ev.event_list[k][1].name, d))
+                    return None
+        return te, found, None, ye
+
     @staticmethod
     def _excursion_roots(guard, dense, direction, t_a: float, t_m: float, t_b: float, g_a: np.ndarray,
-                         g_m: np.ndarray, g_b: np.ndarray) -> list[tuple[float, int]]:
+                         g_m: np.ndarray, g_b: np.ndarray) -> list[tuple[float, int, int]]:
         """The crossings of guards that change sign between ``t_a`` and ``t_m`` and back by ``t_b``
         (``g_*`` their values there), located on the step's dense output, in time order and in
         the guards' directions."""
@@ -165,7 +254,7 @@ class Adaptive(Run):
             for lo, hi, d, ok in ((t_a, t_m, d1, True), (t_m, t_b, -d1, (g_b[k] > 0.0) != (g_m[k] > 0.0))):
                 if ok and direction[k] in (0, d):
                     roots.append((brentq(lambda s, k=k: guard(k, s, dense(s)), lo, hi, xtol=4 * _EPS,
-                                         rtol=4 * _EPS), int(k)))
+                                         rtol=4 * _EPS), int(k), d))
         return sorted(roots)
 
     def _record_step(self, stepper, dense, t_end: float, stop) -> None:
@@ -227,29 +316,46 @@ class Adaptive(Run):
 _EPS = float(np.finfo(float).eps)
 
 
-def _active(g: np.ndarray, g_new: np.ndarray, direction: np.ndarray) -> np.ndarray:
-    """Guards that crossed (or touched) zero in their direction over a step: solve_ivp's rule."""
-    up = (g <= 0) & (g_new >= 0)
-    down = (g >= 0) & (g_new <= 0)
-    mask = up & (direction > 0) | down & (direction < 0) | (up | down) & (direction == 0)
+def _active(side: np.ndarray, g_new: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """Guards that crossed (or reached) zero in their direction over a step, from the side last seen.
+
+    A guard reaching zero crosses once: it is then on its new side (:func:`_update_side`), so
+    a guard that stays at zero, or starts a step at the zero it just reached, does not cross again."""
+    up = (side < 0) & (g_new >= 0)
+    down = (side > 0) & (g_new <= 0)
+    mask = up & (direction >= 0) | down & (direction <= 0)
     return np.nonzero(mask)[0]
 
 
-def _direction_at(ev, k, te, ye, D) -> int:
-    """Sign of the guard's time derivative at an event, by a tiny forward difference of the flow."""
-    spec = ev.event_list[k][1]
-    if spec.direction != 0:
-        return spec.direction
-    path = ev.event_list[k][0]
-    c = ev.ctxs[path]
-    np.copyto(ev.E, ye)
-    ev.eval_all(te, D)
-    g0 = float(spec.guard(c))
-    dt = 1e-9 * max(1.0, abs(te))
-    np.copyto(ev.E, ye + dt * D)
-    ev.eval_all(te + dt, np.empty_like(D))
-    g1 = float(spec.guard(c))
-    return 1 if g1 >= g0 else -1
+def _update_side(side: np.ndarray, g: np.ndarray) -> None:
+    """The side of every guard seen off zero in ``g``; a guard at zero keeps the side it has."""
+    nz = g != 0.0
+    side[nz] = np.sign(g[nz])
+
+
+_SAMPLES = 8
+
+
+def _root(fn, a: float, b: float, side: float) -> float:
+    """The zero of ``fn`` in [a, b] reached from ``side`` (brentq to a few ulps).
+
+    ``b`` when ``fn`` does not change sign over the step (it reached zero at its end). A step that
+    starts at the zero (a guard a reset left there) is sampled for a point on ``side``, the
+    crossing lying after it; without one the guard returned at once (the caller's Zeno check)."""
+    from scipy.optimize import brentq
+    fa, fb = fn(a), fn(b)
+    if fb == 0.0 or (fa > 0.0) == (fb > 0.0) and fa != 0.0:
+        return b
+    if fa == 0.0:
+        for j in range(1, _SAMPLES):  # points ever closer to the start: 1/2, 1/8, ... 2^-43 of the step
+            s = a + (b - a) * 2.0 ** (1 - 6 * j)
+            if s > a and fn(s) * side > 0.0:
+                break
+        else:
+            return math.nan
+        a = s
+    return brentq(fn, a, b, xtol=4 * _EPS, rtol=4 * _EPS)
+
 
 def _fastest_growing(ev, x_start, x_end):
     """The leaf whose state grew most over a failed segment (relative to its start)."""

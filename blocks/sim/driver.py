@@ -139,8 +139,29 @@ class Run:
         self._started = _time.perf_counter()
         self._bar_refreshed = self._started
         self._event_times: list[float] = []
+        # the next known switch time of a block not yet reached (declare_switch_times), inf without any
+        self.has_switches = bool(self.ev.switch_list)
+        self.next_sw = self.ev.next_switch(self.t0 - self.tol) if self.has_switches else math.inf
 
     # -- helpers ---------------------------------------------------------------
+    def at_switch(self, t: float) -> bool:
+        """True if ``t`` reaches the next known switch time (within the hit tolerance: the one rule of hits)."""
+        return t >= self.next_sw - self.tol
+
+    def reach(self, t: float) -> None:
+        """The step boundary ``t``: the modes of time-switched blocks are decided here, for the step that follows.
+
+        A known switch time within the hit tolerance of ``t`` counts as reached, and the mode time is
+        the switch time itself (so ``t0 + k h`` = 0.8999999999999999 switches a step at 0.9); the next
+        switch is then looked up past ``t``."""
+        if not self.has_switches:
+            return
+        tm = t
+        while self.next_sw <= t + self.tol:
+            tm = max(tm, self.next_sw)
+            self.next_sw = self.ev.next_switch(max(self.next_sw, t + self.tol))
+        self.ev.set_mode_time(tm)
+
     def eval_all(self, t: float, X: np.ndarray, D: np.ndarray) -> None:
         np.copyto(self.ev.E, X)
         self.ev.eval_all(t, D)

@@ -193,6 +193,10 @@ class Evaluator:
         # whose evaluation (eval_hit) computes every output: nothing needs evaluating before it
         self.hits_cover_updates = not any(block.periodic_updates for block in flat.leaves.values())
         self.G = np.zeros(len(self.event_list))
+        # blocks with known switch times (declare_switch_times): the drivers land on them, and set the
+        # time that decides these blocks' modes for each step
+        self.switch_list = [(block.switch_times, self.ctxs[path]) for path, block in flat.leaves.items()
+                            if block.switch_times is not None]
         self._checked_updates: set[int] = set()
         # per update, made once: its function, its block's context, its slot and a view of it in Z
         self._update_calls = []
@@ -215,6 +219,25 @@ class Evaluator:
         if slot.shape == ():
             return float(self.Z[slot.start])
         return self.Z[slot.start:slot.stop].reshape(slot.shape).copy()
+
+    def next_switch(self, after: float) -> float:
+        """The first known switch time of any block strictly after ``after`` [s] (``inf``: none)."""
+        best = np.inf
+        for fn, c in self.switch_list:
+            t_save = c.t
+            c.t = after
+            try:
+                s = float(fn(c))
+            finally:
+                c.t = t_save
+            if after < s < best:
+                best = s
+        return best
+
+    def set_mode_time(self, tm: float | None) -> None:
+        """The time that decides the modes of the blocks with known switch times (None: each evaluation's ``t``)."""
+        for _, c in self.switch_list:
+            c.tm = tm
 
     def eval_hit(self, t: float, rates: list[bool]) -> None:
         """Every output at an instant where the discrete ``rates`` (flags, as :attr:`rates`) hit.

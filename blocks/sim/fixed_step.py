@@ -184,7 +184,8 @@ class FixedStep(Run):
         grid = 0  # index of the last grid point reached
         t = t0
         self.t = t
-        # initial instant: outputs, updates, guards, first sample
+        # initial instant: modes, outputs, updates, guards, first sample
+        self.reach(t)
         self.eval_all(t, X, K1)
         self.refresh_stop()
         if self.stop_due(t):
@@ -207,7 +208,7 @@ class FixedStep(Run):
         hits_only = self.nx == 0 and not n_events and ev.hits_cover_updates
         # the plain loop steps by dt exactly; Euler keeps the general loop (its step the difference of
         # grid times, equal to dt to rounding), so its trajectories stay what they have been
-        if cfg.solver != "euler" and not n_events and next_hit == math.inf and bar is None:
+        if cfg.solver != "euler" and not n_events and next_hit == math.inf and bar is None and not self.has_switches:
             grid = self._plain_steps(n_grid - 1, rec_every)
             t = t0 + grid * h
             self.t = t
@@ -217,8 +218,9 @@ class FixedStep(Run):
             if target > tf + tol:
                 target = tf
             on_grid = True
-            if next_hit < target - tol:
-                target, on_grid = next_hit, False
+            cut = min(next_hit, self.next_sw)  # a step ends at a sample hit and at a known switch time
+            if cut < target - tol:
+                target, on_grid = cut, False
             if abs(target - tf) <= tol:
                 target = tf
             hstep = target - t
@@ -257,6 +259,12 @@ class FixedStep(Run):
                     g_older, t_older = g_older_buf, t_prev
                     np.copyto(g_older_buf, g_prev)
                 g_prev[:] = g
+            if self.at_switch(t):  # the modes change here, at the step's end: the next step sees the new piece
+                self.reach(t)
+                self.eval_all(t, X, K1)
+                if n_events:
+                    g_prev[:] = ev.eval_guards()  # a jump at a switch is not a crossing
+                    g_older = None
             if abs(t - next_hit) <= tol:
                 if self.stop_due(t):
                     self.final_instant(t, X, K1)

@@ -121,6 +121,12 @@ class FusedSystem:
     g: Any = None
     h: Any = None
     rates: list = field(default_factory=list)
+    tm: Any = None
+    """With blocks of known switch times (:meth:`~blocks.Block.declare_switch_times`): the symbol of
+    the time that decides their modes, ``ctx.t_mode`` (None without such blocks). Every expression
+    above has it replaced by ``t``; :attr:`xdot_modes` keeps it."""
+    xdot_modes: Any = None
+    """``xdot`` with the modes decided at ``tm`` (a step's stages take ``tm`` = the step's start)."""
     hit: Any = None
     """With discrete rates: ``hit(t, x, z, u, p, flags) -> z`` after the discrete work of an instant
     (outputs in the sorted order, those of the flagged rates computed and held, then the flagged
@@ -223,8 +229,12 @@ def _fuse(diagram: Any, ctx: Context) -> FusedSystem:
     p = ca.SX.sym("p", k)
 
     ctxs: dict[str, LocalContext] = {}
+    switching = [path for path, block in flat.leaves.items() if block.switch_times is not None]
+    tm = ca.SX.sym("tm") if switching else None
     for path, block in flat.leaves.items():
         c = LocalContext(path, CASADI, t)
+        if path in switching:
+            c.tm = tm
         if path in lay.x_slots:
             s = lay.x_slots[path]
             c.x = to_symbolic(x[s.start:s.stop], s.shape)
@@ -302,6 +312,14 @@ def _fuse(diagram: Any, ctx: Context) -> FusedSystem:
     for path, block in flat.leaves.items():
         for ev in block.events:
             guards.append((path, ev, ca.SX(ev.guard(ctxs[path]))))
+    xdot_modes = None
+    if tm is not None:  # everything but the stages' derivatives takes the modes of its own time
+        xdot_modes = xdot
+        xdot = ca.substitute(xdot, tm, t)
+        signals = {k: ca.substitute(v, tm, t) for k, v in signals.items()}
+        guards = [(path, ev, ca.substitute(g, tm, t)) for path, ev, g in guards]
+        updates = [(per, off, path, None if new is None else ca.substitute(new, tm, t))
+                   for per, off, path, new in updates]
     outputs = {name: signals[f"{r[0]}.{r[1]}"] for name, r in flat.outputs.items()}
     output_names = []
     for name, r in flat.outputs.items():
@@ -322,7 +340,7 @@ def _fuse(diagram: Any, ctx: Context) -> FusedSystem:
     fs = FusedSystem(diagram, t, x, z, u, p, xdot, signals, outputs, updates, guards, state_names,
                      discrete_names, input_names, output_names, param_names, param_slices, sig_slices,
                      ctx.x.copy(), ctx.z.copy(), flat_inputs(diagram, ctx), flat_params(diagram, ctx),
-                     rates=list(flat.rates), hit=hit_fn)
+                     rates=list(flat.rates), hit=hit_fn, tm=tm, xdot_modes=xdot_modes)
     args = fs.args
     names = ["t", "x", "z", "u", "p"]
     fs.f = ca.Function("f", args, [xdot], names, ["xdot"])

@@ -68,8 +68,12 @@ def step_function(fs: FusedSystem, method: str) -> Any:
     h = ca.SX.sym("h")
     flags = ca.SX.sym("flags", len(fs.updates))
     z_after = discrete_work(fs, flags)
-    f = ca.Function("rhs", [t, x, z, u, p], [fs.xdot])
-    x_next = rk_step(scheme(method), lambda tj, xj: f(tj, xj, z_after, u, p), t, x, h)
+    if fs.tm is None:
+        f = ca.Function("rhs", [t, x, z, u, p], [fs.xdot])
+        x_next = rk_step(scheme(method), lambda tj, xj: f(tj, xj, z_after, u, p), t, x, h)
+    else:  # every stage takes the modes of time-switched blocks at the step's start t (the grid snaps it)
+        f = ca.Function("rhs", [t, x, z, u, p, fs.tm], [fs.xdot_modes])
+        x_next = rk_step(scheme(method), lambda tj, xj: f(tj, xj, z_after, u, p, t), t, x, h)
     out = signals_and_guards(fs)
     sig = ca.Function("sig", [t, x, z, u, p], [out])
     # the signals and the first RK4 stage are evaluated at the same point: merge what they share

@@ -427,8 +427,12 @@ class SymbolicModel:
         self._validate_checks()
         for e in self.events:
             if not is_structured_name(e) or e.startswith("der(") or e in seen or e in RESERVED_NAMES:
-                raise InvalidModelError(f"Event indicator name {e!r} of model '{self.name}' is not a legal, unused "
-                                        f"FMI structured name (suggestion: {to_structured_name(e)!r}).",
+                fix = to_structured_name(e)
+                while fix in seen or fix in RESERVED_NAMES:
+                    fix = to_structured_name(fix + "_guard")
+                why = f"used by a {seen[e]}" if e in seen else "not a legal FMI structured name"
+                raise InvalidModelError(f"Event indicator name {e!r} of model '{self.name}' is {why}; event "
+                                        f"indicators need legal, unused FMI structured names (suggestion: {fix!r}).",
                                         block=self.name)
             seen[e] = "event indicator"
         if (self.event_indicators is None) != (not self.events):

@@ -53,12 +53,12 @@ def test_pid_dead_time_loop_is_small_and_matches_the_delay_equation():
     d = b.build()
     res = blocks.simulate(d, 8.0, dt=1e-3, record_dt=0.1)
     truth = method_of_steps(8.0)(res.t)
-    # the controller's jump at t = 0 arrives at t = 1 s on a step boundary: RK4 sees it in the last stage of
-    # the step ending there (0.8 dt / 6 = 1.3e-4 in the lag's state), which then decays; a delay off by one
-    # sample would be 6x that
-    np.testing.assert_allclose(res["lag.y"][:, 0], truth, atol=1.5e-4)
+    # the controller's jump at t = 0 arrives at t = 1 s, a known switch time of the delay: every stage of the
+    # step ending there sees the history before t = 0, so the jump costs nothing (it cost 0.8 dt / 6 = 1.3e-4
+    # when the last stage saw it); what is left is the reference's own error (the same 1.8e-8 at dt = 5e-4)
+    np.testing.assert_allclose(res["lag.y"][:, 0], truth, atol=3e-8)
     at_1 = np.argmin(np.abs(res.t - 1.0))
-    assert abs(res["lag.y"][at_1, 0] - truth[at_1] - 0.8e-3 / 6) < 1e-7   # that stage is the whole difference
+    assert abs(res["lag.y"][at_1, 0] - truth[at_1]) < 1e-12
     assert np.max(res["pid.u"]) <= HI
     fused = blocks.simulate(d, 8.0, dt=1e-3, record_dt=0.1, fused=True, record=["lag.y"])
     np.testing.assert_allclose(fused.t, res.t, rtol=0, atol=1e-12)
