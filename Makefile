@@ -59,5 +59,10 @@ bench: $(TSTAMP)
 docs: $(DSTAMP)
 	MPLBACKEND=Agg $(PY) -m sphinx -W --keep-going -q -b html docs docs/_build/html
 
+# the differential test of the paths on FUZZ_N random diagrams; every disagreement becomes a script in out/fuzz
+FUZZ_N ?= 2000
+fuzz: $(TSTAMP)
+	MPLBACKEND=Agg $(PY) tests/differential/fuzz.py --n $(FUZZ_N) --out $(OUT)/fuzz
+
 clean:
 	rm -rf $(VENV) $(OUT) build *.egg-info docs/_build docs/api docs/auto_examples
