@@ -100,6 +100,7 @@ class Adaptive(Run):
             g_hist, t_hist = None, t  # the guards one step back (for excursions within a step), per segment
             stop_here = None
             while stepper.status == "running":
+                y_before = stepper.y.copy() if n_events else None
                 message = stepper.step()
                 if stepper.status == "failed":
                     self._failed(stepper, message)
@@ -125,6 +126,17 @@ class Adaptive(Run):
                     if roots:
                         # the step ends at the first crossing; the integration restarts there, on the new piece
                         stop_here = self._first_crossings(roots, dense, acting)
+                        if stop_here is not None and stop_here[0] > t_old:
+                            # the step crossed a kink: its dense output is no solution at the crossing, so the
+                            # state there is integrated again from the step's start, on the one piece before it
+                            te_, found_, _, _ = stop_here
+                            ye_ = self._again(method, fun, t_old, y_before, te_)
+                            # a guard that this state has not brought to zero crosses a little later: the run
+                            # restarts here without the event, and the next (short) step finds it
+                            g_e = all_guards(te_, ye_)
+                            found_ = [(k, d) for k, d in found_ if g_e[k] * d >= 0.0 or abs(g_e[k]) <= 1e-12 *
+                                      max(1.0, abs(g[k]))]
+                            stop_here = (te_, found_, None, ye_)
                     g_hist, t_hist = g, t_old
                     g = g_new
                     if stop_here is None:
@@ -191,6 +203,16 @@ class Adaptive(Run):
         if self.rec.t[self.rec.n - 1] < t - self.tol:
             self.eval_all(t, X, self.D)
             self.rec.sample(t, X)
+
+    def _again(self, method, fun, t_a: float, y_a: np.ndarray, t_b: float) -> np.ndarray:
+        """The state at ``t_b`` integrated from ``(t_a, y_a)`` by a fresh stepper of the run's method and tolerances."""
+        cfg = self.cfg
+        s = method(fun, t_a, y_a, t_b, rtol=cfg.rtol, atol=cfg.atol, max_step=cfg.max_step)
+        while s.status == "running":  # its steps redo part of a step of the run: not counted as steps
+            message = s.step()
+            if s.status == "failed":
+                self._failed(s, message)
+        return np.array(s.y, dtype=float)
 
     def _returned_at_once(self, k: int, t_old: float, stepper) -> None:
         """A guard a reset left at zero is back on the crossed side at once: events accumulate."""
