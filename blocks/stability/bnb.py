@@ -218,18 +218,42 @@ class Ball:
 
 
 def _negative_definite(Hl: np.ndarray, Hh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For interval matrices (N, n, n): whether every symmetric member is negative definite
-    (``lambda_max(mid) + ||radius||_F < 0``, with a margin for the rounding of the eigenvalues), and that bound."""
+    """For interval matrices (N, n, n): whether every symmetric member is negative definite, and an upper
+    bound on its eigenvalues; rigorous in floating point.
+
+    With ``X`` the computed eigenvectors of the midpoint ``Hc`` (any matrix would do), every member ``H``
+    has ``B = X' H X`` within ``X' Hc X +- (|X|' R |X| + E)``, ``E`` bounding the rounding of the two
+    products (``|fl(AB) - AB| <= gamma_n |A||B|``). If Gershgorin's bound ``max_i B_ii + sum_j!=i |B_ij|``
+    is below zero, ``B`` is negative definite, so ``X`` is nonsingular and ``H`` is too (Sylvester's law
+    of inertia), with ``lambda_max(H) <= lambda_max(B) / lambda_max(X'X)``; ``lambda_max(X'X)`` is bounded
+    by Gershgorin in the same way. Every bound is inflated by more than the rounding of its own sums."""
+    N, n = Hl.shape[0], Hl.shape[1]
+    finite = np.all(np.isfinite(Hl) & np.isfinite(Hh), axis=(1, 2))
+    Hl, Hh = np.where(finite[:, None, None], Hl, 0.0), np.where(finite[:, None, None], Hh, 0.0)
     Hc = 0.5 * (Hl + Hh)
-    Hc = 0.5 * (Hc + np.swapaxes(Hc, 1, 2))
+    Hc = 0.5 * (Hc + np.swapaxes(Hc, 1, 2))          # any matrix: R below is measured from it
     R = np.maximum(Hh - Hc, Hc - Hl)
     R = np.maximum(R, np.swapaxes(R, 1, 2))
-    finite = np.all(np.isfinite(Hl) & np.isfinite(Hh), axis=(1, 2))
-    Hc = np.where(finite[:, None, None], Hc, 0.0)
-    R = np.where(finite[:, None, None], R, 0.0)
-    M = (np.max(np.linalg.eigvalsh(Hc), axis=1) + np.linalg.norm(R, axis=(1, 2)) * (1 + 1e-12)
-         + 1e-12 * (1 + np.linalg.norm(Hc, axis=(1, 2))))
-    return finite & (M < 0), np.where(finite, M, np.inf)
+    u = np.finfo(float).eps / 2
+    gam = 2.0 * (n + 2) * u / (1 - (n + 2) * u)      # gamma_n, doubled for the rounding of R and of the bounds
+    R = R * (1 + gam) + np.finfo(float).tiny
+    _, X = np.linalg.eigh(Hc)
+    aX, XT = np.abs(X), np.swapaxes(X, 1, 2)
+    aXT = np.swapaxes(aX, 1, 2)
+    T = Hc @ X
+    B = XT @ T
+    rad = aXT @ R @ aX + gam * (aXT @ np.abs(T) + aXT @ np.abs(Hc) @ aX)
+    rad = rad * (1 + gam)
+    off = np.abs(B) + rad
+    diag = np.einsum("kii->ki", B) + np.einsum("kii->ki", rad)
+    rows = diag + off.sum(axis=2) - np.einsum("kii->ki", off)
+    rows = rows + gam * (np.abs(np.einsum("kii->ki", B)) + off.sum(axis=2))   # the rounding of these sums
+    top = rows.max(axis=1)
+    G = XT @ X                                        # lambda_max(X'X) <= max_i sum_j |G_ij| + its rounding
+    g = (np.abs(G).sum(axis=2) + gam * (aXT @ aX).sum(axis=2)).max(axis=1) * (1 + gam)
+    ok = finite & (top < 0)
+    M = np.where(ok, top / g * (1 - gam), np.inf)     # top < 0: a larger g and a smaller |top / g| are safe
+    return ok, M
 
 
 def _hessian_negative(problem: Problem, b: np.ndarray, max_boxes: int) -> float | None:
