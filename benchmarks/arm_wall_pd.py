@@ -414,7 +414,7 @@ def main(repeat: int = 3) -> dict:
 
 
 def targets(figures: dict) -> list:
-    """Issue 15's cold compile of arm-wall-pd (<= 0.3 s): the first fused call in this run (fusion, C
+    """The cold compile of arm-wall-pd (<= 0.3 s): the first fused call in this run (fusion, C
     generation, compiler, one run), against the monolithic numpy loop of the same run."""
     import targets as T
     cached = "" if not figures["fused_first_call_cached"] else "; the library was already on disk"

@@ -1,6 +1,6 @@
 """Benchmark: compile latency and warm start of the compiled (fused) paths, each in a fresh process.
 
-Issue 15's targets, measured in new Python processes so that nothing is cached in memory:
+The compile-latency targets, measured in new Python processes so that nothing is cached in memory:
 
 * **cold compile**: the first ``blocks.simulate(..., fused=True)`` with ``BFNN_CACHE`` pointed at a new,
   empty folder (fusion, C generation and the C compiler), for the paper loop of Section IV (target
@@ -105,7 +105,7 @@ def main(repeat: int = 3) -> dict:
 
 
 def targets(figures: dict) -> list:
-    """Issue 15's warm start (<= 0.3 s), measured in a fresh process, against the cold compile of a
+    """The warm start (<= 0.3 s), measured in a fresh process, against the cold compile of a
     one-state loop in the same run (the paper loop's cold compile is ``paper_scenario``'s row)."""
     import targets as T
     base = figures["baseline_minimal_cold"]["simulate_s"]

@@ -1,4 +1,4 @@
-"""Benchmark: import time of ``blocks`` and ``blocks.library`` in fresh processes (issue 15).
+"""Benchmark: import time of ``blocks`` and ``blocks.library`` in fresh processes.
 
 Each statement runs in a new interpreter (``python -c``) that times only the import itself (wall and
 CPU time around it, the interpreter's own start excluded), with bytecode caches as a user's machine
@@ -68,7 +68,7 @@ def main(repeat: int = 7) -> dict:
 
 
 def targets(figures: dict) -> list[T.Target]:
-    """The import rows: ``from blocks import library`` <= 0.5 s (issue 15); ``import blocks`` beside it.
+    """The import rows: ``from blocks import library`` <= 0.5 s; ``import blocks`` beside it.
 
     The figure is the import's CPU time (as the other benchmarks, best CPU time: on the shared machine
     the wall time also counts the other processes); the wall time is in the note.

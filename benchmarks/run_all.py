@@ -2,7 +2,7 @@
 
 Every module of this folder that defines ``main() -> dict`` is a benchmark (no list to edit: a new
 module takes part by existing). A module that also defines ``targets(figures) -> list[Target]``
-(``targets.py``) reports on issue-15 targets: it runs once per repetition (two by default), each
+(``targets.py``) reports on the performance targets: it runs once per repetition (two by default), each
 repetition in a new, empty compile cache (``BFNN_CACHE``), so a compile figure is a cold one, and its
 rows are printed after it and in the summary table at the end. The other modules run once.
 
@@ -28,7 +28,7 @@ HERE = Path(__file__).resolve().parent
 if str(HERE) not in sys.path:
     sys.path.insert(0, str(HERE))
 
-from targets import ISSUE_15, Target, summary  # noqa: E402
+from targets import TARGETS, Target, summary  # noqa: E402
 
 NOT_BENCHMARKS = {"run_all", "targets"}
 
@@ -93,8 +93,8 @@ def main(argv: list[str] | None = None) -> int:
                 os.environ["BFNN_CACHE"] = saved_cache
         rows.append(rep_rows)
     measured = {r.name for rep_rows in rows for r in rep_rows}
-    missing = [t for t in ISSUE_15 if t not in measured] if not args.names else []
-    print(f"\n=== issue-15 targets ({len(rows)} repetitions; [baseline of the same run]) ===")
+    missing = [t for t in TARGETS if t not in measured] if not args.names else []
+    print(f"\n=== targets ({len(rows)} repetitions; [baseline of the same run]) ===")
     print(summary(rows))
     for name in missing:
         print(f"  (no benchmark reports '{name}' yet)")

@@ -1,4 +1,4 @@
-"""Benchmark: ``make demo`` on a fresh clone (venv included) and ``make test`` (issue 15).
+"""Benchmark: ``make demo`` on a fresh clone (venv included) and ``make test``.
 
 The repository's committed HEAD is cloned into a temporary folder (uncommitted changes are not in it)
 and, there, with an empty compile cache (``BFNN_CACHE``):
@@ -76,7 +76,7 @@ def main(run_tests: bool = True) -> dict:
 
 
 def targets(figures: dict) -> list[T.Target]:
-    """``make demo`` on a fresh clone <= 30 s, ``make test`` <= 3 min (issue 15), wall times."""
+    """``make demo`` on a fresh clone <= 30 s, ``make test`` <= 3 min, wall times."""
     rows = [T.Target(T.MAKE_DEMO, figures["make_demo_s"], 30.0, "s", baseline=figures["bfnn_paper_warm_s"],
                      baseline_label="bfnn paper again, installed and compiled",
                      note=f"wall, load {figures['load_before']:.1f}; commit {figures['commit']}")]

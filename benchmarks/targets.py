@@ -1,4 +1,4 @@
-"""The rows of the issue-15 target table: what a benchmark module contributes to ``make bench``.
+"""The rows of the target table: what a benchmark module contributes to ``make bench``.
 
 A benchmark module takes part in ``make bench`` by defining ``main() -> dict`` (it measures, prints its
 own report and returns its figures, saved in ``out/benchmarks.json``). To report on a target it also
@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-# The targets of issue 15, by the names their rows carry (a benchmark module uses these constants, so
+# The targets, by the names their rows carry (a benchmark module uses these constants, so
 # the summary can say which target no module reports yet).
 COLD_COMPILE_PAPER = "cold compile, paper loop"
 COLD_COMPILE_ARM_WALL_PD = "cold compile, arm-wall-pd"
@@ -32,19 +32,19 @@ PAPER_INTERPRETED = "paper loop interpreted, within 1.2 x the monolithic numpy l
 CHAIN_STEP_GROWTH = "Gain/Integrator chain 250 -> 2000 blocks: interpreted step time grows <= 9 x"
 CHAIN_COMPILE_GROWTH = "Gain/Integrator chain 250 -> 2000 blocks: fused cold compile grows <= 9 x"
 CHAIN_NEIGHBOURS = "Gain/Integrator chain: no size near 500 blocks 5 x slower than its neighbours"
-ISSUE_15 = (COLD_COMPILE_PAPER, COLD_COMPILE_ARM_WALL_PD, WARM_START, IMPORT_LIBRARY, IMPORT_BLOCKS, MAKE_DEMO,
+TARGETS = (COLD_COMPILE_PAPER, COLD_COMPILE_ARM_WALL_PD, WARM_START, IMPORT_LIBRARY, IMPORT_BLOCKS, MAKE_DEMO,
             MAKE_TEST, PAPER_FUSED, PAPER_BATCH, ARM_WALL_PD_VS_NUMBA, PAPER_INTERPRETED, CHAIN_STEP_GROWTH,
             CHAIN_COMPILE_GROWTH, CHAIN_NEIGHBOURS)
 
 
 @dataclass(frozen=True)
 class Target:
-    """One issue-15 target as measured in one repetition.
+    """One target as measured in one repetition.
 
     Parameters
     ----------
     name : str
-        The target, as the issue's Targets list words it (one line of the table).
+        The target, as it is worded (one line of the table).
     measured : float
         The figure measured, in ``unit``.
     limit : float

@@ -10,7 +10,7 @@ BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
 sys.path.insert(0, str(BENCH))
 
 import run_all  # noqa: E402
-from targets import ISSUE_15, Target, summary  # noqa: E402
+from targets import TARGETS, Target, summary  # noqa: E402
 
 
 def test_every_module_with_a_main_is_a_benchmark_and_the_support_modules_are_not():
@@ -42,4 +42,4 @@ def test_the_summary_has_one_line_per_target_with_both_repetitions_and_the_verdi
 
 
 def test_the_issue_targets_have_distinct_names():
-    assert len(set(ISSUE_15)) == len(ISSUE_15)
+    assert len(set(TARGETS)) == len(TARGETS)

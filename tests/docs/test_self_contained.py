@@ -43,9 +43,10 @@ def test_the_scan_sees_the_files_it_must():
 
 
 def test_user_documents_carry_no_development_history():
-    """README and the guide speak to users: no issue numbers or rounds of work."""
+    """README, the guide, the packages, examples and benchmarks speak to users: no issue numbers or rounds of work."""
     history = re.compile(r"\b[Ii]ssue[- ]?#?\d+|\bround \d+\b|#\d{1,4}\b(?![0-9a-fA-F])")
-    pages = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md")),
+             *(f for d in ("blocks", "fmu", "bfnn_blocks", "benchmarks", "examples") for f in sorted((ROOT / d).rglob("*.py")))]
     hits = [f"{p.relative_to(ROOT)}:{n}: {line.strip()[:100]}"
             for p in pages if "_build" not in p.parts
             for n, line in enumerate(p.read_text().splitlines(), 1) if history.search(line)]
