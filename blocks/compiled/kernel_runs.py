@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import math
 import os
+import signal
+import threading
 import time as _time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Sequence
@@ -280,6 +282,41 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
     if kernel.lanes != 1:
         raise ValueError("run_context needs the scalar kernel (batch_kernel(..., simd=False))")
     started = _time.perf_counter()
+    with _HeldInterrupt() as held:  # Ctrl-C while the grid and buffers are made: the run stops after its first call
+        return _run_context(kernel, diagram, ctx, t_final, cfg, record_states, progress, started, held)
+
+
+class _HeldInterrupt:
+    """Holds a Ctrl-C that comes before the compiled loop starts (Python's own SIGINT handler, main thread
+    only); the loop then stops after its first call, with that call's samples, as for a Ctrl-C during it,
+    so that a Ctrl-C during the set-up of a long run also returns the run so far."""
+
+    def __init__(self) -> None:
+        self.hit = False
+        self._previous = None
+
+    def __enter__(self) -> "_HeldInterrupt":
+        if (threading.current_thread() is threading.main_thread()
+                and signal.getsignal(signal.SIGINT) is signal.default_int_handler):
+            self._previous = signal.signal(signal.SIGINT, self._note)
+        return self
+
+    def _note(self, signum, frame) -> None:
+        self.hit = True
+
+    def release(self) -> None:
+        """Python's handler back: from here on a Ctrl-C raises KeyboardInterrupt where it lands."""
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+def _run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float, cfg: SolverConfig,
+                 record_states: bool, progress: bool, started: float,
+                 held: _HeldInterrupt) -> Result | BlocksError | SimulationInterrupted:
     loop = kernel.loop
     t0 = float(ctx.t)
     times, hs, flags = grid(loop, float(t_final), cfg.dt, t0)
@@ -321,6 +358,7 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
                         .astype(int).tolist())) if n_cols > 1 else [0, 0])
     t_run = _time.perf_counter()
     n, bad, over, a = 0, -1, None, 0
+    held.release()
     try:
         for a, b in zip(edges[:-1], edges[1:]):
             if cfg.max_wall_time is not None and a > 0 and _time.perf_counter() - started >= cfg.max_wall_time:
@@ -338,6 +376,8 @@ def run_context(kernel: BatchKernel, diagram: Any, ctx: Context, t_final: float,
                      S=S[a:], XS=None if XS is None else XS[a:], ZS=None if ZS is None else ZS[a:], x_last=x_last,
                      z_last=z_last, x_bad=x_bad, n_done=n_done, first_bad=first_bad)
             n = a + int(n_done[0])
+            if held.hit:
+                raise KeyboardInterrupt
             if first_bad[0] >= 0:
                 bad = a + int(first_bad[0])
                 break

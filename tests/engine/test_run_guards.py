@@ -287,3 +287,34 @@ def test_sigint_stops_a_fused_run_with_the_result_so_far(tmp_path):
     assert info["caught"] == "SimulationInterrupted" and info["keyboard"] and info["status"] == "interrupted"
     assert info["n"] > 10 and 0 < info["t_last"] < 2000.0 and "fused path" in info["msg"]
     assert info["ctx_t"] == info["t_last"] == info["time"] and info["same"]
+
+
+def test_ctrl_c_while_a_fused_run_is_set_up_returns_the_run_so_far(monkeypatch):
+    # the signal lands while the step grid is made, before the compiled loop: held, the loop stops after
+    # its first call with those samples (it left as a bare KeyboardInterrupt with nothing)
+    import numpy as np
+    import blocks
+    from blocks import library as L
+    from blocks.compiled import kernel_runs
+    from blocks.errors import SimulationInterrupted
+
+    b = blocks.DiagramBuilder()
+    b.add(L.Constant(1.0, name="c")); b.add(L.Integrator(name="i"))
+    b.connect("c.y", "i.u")
+    d = b.build()
+    kw = dict(dt=1e-3, fused=True, record=["i.y"])
+    blocks.simulate(d, 0.01, **kw)  # compiled before the signal
+    real_grid = kernel_runs.grid
+
+    def grid_then_ctrl_c(*args, **kwargs):
+        out = real_grid(*args, **kwargs)
+        os.kill(os.getpid(), signal.SIGINT)
+        return out
+
+    monkeypatch.setattr(kernel_runs, "grid", grid_then_ctrl_c)
+    with pytest.raises(SimulationInterrupted) as info:
+        blocks.simulate(d, 1000.0, **kw)
+    res = info.value.result
+    assert res.status == "interrupted" and 0 < res.t[-1] < 1000.0
+    np.testing.assert_allclose(res["i.y"], res.t, rtol=0, atol=1e-9)  # y = t: the samples of the run so far
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # Python's handler is back
