@@ -30,30 +30,16 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 
-_MSD = r"""
+EXAMPLES = HERE.parent / "examples"
+
+# the model of examples/estimation.py (its mass-spring-damper driven by a sine), and its data: noisy samples
+_MSD = f"""
+import importlib.util
 import numpy as np, blocks
-from blocks import library as L
-
-class MassSpringDamper(blocks.Block):
-    def __init__(self, m=1.0, k=4.0, c=0.5, *, name=None):
-        super().__init__(name)
-        self.declare_input("f")
-        self.declare_state(shape=(2,), initial=np.array([1.0, 0.0]))
-        for n, v in (("m", m), ("k", k), ("c", c)):
-            self.declare_parameter(n, v, check=blocks.positive)
-        self.declare_output("y", (), self.calc_y, feedthrough=())
-    def calc_y(self, ctx):
-        return ctx.x[0]
-    def derivatives(self, ctx):
-        x, p = ctx.x, ctx.p
-        return ctx.xp.stack([x[1], (ctx.u["f"] - p["k"] * x[0] - p["c"] * x[1]) / p["m"]])
-
-def diagram():
-    b = blocks.DiagramBuilder()
-    b.add(MassSpringDamper(name="msd"))
-    b.add(L.Sine(amplitude=1.0, frequency=0.3, name="f"))
-    b.connect("f.y", "msd.f")
-    return b.build()
+_spec = importlib.util.spec_from_file_location("estimation_example", {str(EXAMPLES / "estimation.py")!r})
+_example = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_example)
+diagram = _example.msd
 
 def data(d, seed):
     y = blocks.simulate(d, 10.0, dt=0.01, record=["msd.y"])["msd.y"][::5]
